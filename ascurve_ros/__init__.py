@@ -1,0 +1,1 @@
+"""Vibration-free motion profiles for lightly damped systems (ROS 2 package)."""

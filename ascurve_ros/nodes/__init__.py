@@ -1,0 +1,1 @@
+"""ROS 2 nodes of ascurve_ros (thin wrappers around the core)."""
