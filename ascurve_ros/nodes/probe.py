@@ -1,0 +1,399 @@
+"""
+An rclpy node with its own Context that records topics and waits for conditions.
+
+Used by ``ascurve demo`` and the process tests.  Messages are received on a background
+executor thread; every wait is bounded and wakes on the arrival of a message, never on a sleep::
+
+    with Probe(domain_id) as probe:
+        plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+        goal = probe.publisher(Float64, 'move_goal')
+        probe.wait_for_subscribers(goal, timeout=10)
+        goal.publish(Float64(data=0.27))
+        plans.wait_for_count(1, timeout=5)
+
+Parameters of other nodes are set and read through their standard services
+(:meth:`Probe.set_parameters`, :meth:`Probe.get_parameters`).
+"""
+
+import threading
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+
+
+def reliable_qos(depth=10000):
+    """
+    Return a reliable, volatile, keep-last QoS of the given depth.
+
+    Parameters
+    ----------
+    depth : int
+        History depth.
+
+    Returns
+    -------
+    rclpy.qos.QoSProfile
+        The profile.
+
+    """
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+class WaitTimeout(AssertionError):
+    """A bounded wait ended before its condition held."""
+
+
+class Recorder:
+    """
+    Messages received on one topic, in arrival order.
+
+    Attributes
+    ----------
+    messages : list
+        The received messages.
+    arrivals : list of float
+        ``time.monotonic()`` of each arrival.
+
+    """
+
+    def __init__(self, probe, topic):
+        self._probe = probe
+        self.topic = topic
+        self.messages = []
+        self.arrivals = []
+        self.subscription = None
+
+    def _callback(self, msg):
+        with self._probe.cond:
+            self.messages.append(msg)
+            self.arrivals.append(time.monotonic())
+            self._probe.cond.notify_all()
+
+    def snapshot(self):
+        """Return a copy of the messages received so far."""
+        with self._probe.cond:
+            return list(self.messages)
+
+    def clear(self):
+        """Forget the messages received so far."""
+        with self._probe.cond:
+            self.messages.clear()
+            self.arrivals.clear()
+
+    def wait_for_count(self, count, timeout):
+        """
+        Wait until at least ``count`` messages have arrived.
+
+        Parameters
+        ----------
+        count : int
+            Number of messages.
+        timeout : float
+            Seconds.
+
+        Returns
+        -------
+        list
+            The messages received (at least ``count``).
+
+        """
+        self._probe.wait_until(lambda: len(self.messages) >= count, timeout,
+                               '%d message(s) on %s (got %d)'
+                               % (count, self.topic, len(self.messages)))
+        return self.snapshot()
+
+    def wait_for(self, predicate, timeout, what=None):
+        """
+        Wait for a message satisfying ``predicate`` and return it.
+
+        Parameters
+        ----------
+        predicate : callable
+            ``predicate(msg) -> bool``.
+        timeout : float
+            Seconds.
+        what : str, optional
+            Description for the timeout message.
+
+        Returns
+        -------
+        object
+            The first matching message (searched from the oldest).
+
+        """
+        found = []
+
+        def check():
+            for msg in self.messages:
+                if predicate(msg):
+                    found.append(msg)
+                    return True
+            return False
+
+        self._probe.wait_until(check, timeout, what or 'a matching message on %s' % self.topic)
+        return found[0]
+
+
+class Probe:
+    """
+    An rclpy node in ``domain_id`` with its own Context and executor thread.
+
+    Parameters
+    ----------
+    domain_id : int
+        ``ROS_DOMAIN_ID`` to join.
+    name : str
+        Node name.
+
+    """
+
+    def __init__(self, domain_id, name='ascurve_probe'):
+        self.cond = threading.Condition()
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=int(domain_id),
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, name='probe-executor', daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except (ExternalShutdownException, rclpy.executors.ShutdownException):
+            pass
+
+    def subscribe(self, msg_type, topic, depth=10000):
+        """
+        Record every message on ``topic`` (reliable QoS).
+
+        Parameters
+        ----------
+        msg_type : type
+            Message class.
+        topic : str
+            Topic name.
+        depth : int
+            History depth.
+
+        Returns
+        -------
+        Recorder
+            The recorder filling as messages arrive.
+
+        """
+        rec = Recorder(self, topic)
+        rec.subscription = self.node.create_subscription(msg_type, topic, rec._callback,
+                                                         reliable_qos(depth))
+        return rec
+
+    def publisher(self, msg_type, topic, depth=100):
+        """
+        Create a reliable publisher.
+
+        Parameters
+        ----------
+        msg_type : type
+            Message class.
+        topic : str
+            Topic name.
+        depth : int
+            History depth.
+
+        Returns
+        -------
+        rclpy.publisher.Publisher
+            The publisher.
+
+        """
+        return self.node.create_publisher(msg_type, topic, reliable_qos(depth))
+
+    def wait_until(self, predicate, timeout, what='condition'):
+        """
+        Wait until ``predicate()`` is true, re-checked on every received message.
+
+        Parameters
+        ----------
+        predicate : callable
+            Called with the probe's lock held.
+        timeout : float
+            Seconds.
+        what : str or callable
+            Description for the error (a callable is evaluated at the timeout).
+
+        Raises
+        ------
+        WaitTimeout
+            When the timeout passes first.
+
+        """
+        deadline = time.monotonic() + timeout
+        with self.cond:
+            while not predicate():
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    text = what() if callable(what) else what
+                    raise WaitTimeout('timed out after %.1f s waiting for %s' % (timeout, text))
+                # Graph changes (matching) do not notify; re-check at least every 50 ms.
+                self.cond.wait(min(left, 0.05))
+
+    def wait_for_subscribers(self, publisher, count=1, timeout=10.0):
+        """
+        Wait until ``publisher`` is matched with at least ``count`` subscriptions.
+
+        Parameters
+        ----------
+        publisher : rclpy.publisher.Publisher
+            The publisher.
+        count : int
+            Subscriptions required.
+        timeout : float
+            Seconds.
+
+        """
+        self.wait_until(lambda: publisher.get_subscription_count() >= count, timeout,
+                        lambda: '%d subscriber(s) on %s (have %d)'
+                        % (count, publisher.topic_name, publisher.get_subscription_count()))
+
+    def wait_for_publishers(self, recorder, count=1, timeout=10.0):
+        """
+        Wait until the recorder's subscription is matched with ``count`` publishers.
+
+        Parameters
+        ----------
+        recorder : Recorder
+            From :meth:`subscribe`.
+        count : int
+            Publishers required.
+        timeout : float
+            Seconds.
+
+        """
+        sub = recorder.subscription
+        self.wait_until(lambda: sub.get_publisher_count() >= count, timeout,
+                        lambda: '%d publisher(s) on %s (have %d)'
+                        % (count, recorder.topic, sub.get_publisher_count()))
+
+    def wait_for_node(self, name, timeout=10.0):
+        """
+        Wait until a node called ``name`` is visible in the graph.
+
+        Parameters
+        ----------
+        name : str
+            Node name without namespace.
+        timeout : float
+            Seconds.
+
+        """
+        self.wait_until(lambda: name in self.node.get_node_names(), timeout,
+                        lambda: 'node %r (seen %s)' % (name, self.node.get_node_names()))
+
+    def call(self, srv_type, service, request, timeout=10.0):
+        """
+        Call a service and return its response.
+
+        Parameters
+        ----------
+        srv_type : type
+            Service class.
+        service : str
+            Service name.
+        request : object
+            Request message.
+        timeout : float
+            Seconds for the service to appear plus the call.
+
+        Returns
+        -------
+        object
+            The response.
+
+        """
+        client = self.node.create_client(srv_type, service)
+        try:
+            self.wait_until(client.service_is_ready, timeout, 'service %s' % service)
+            future = client.call_async(request)
+
+            def done(_):
+                with self.cond:
+                    self.cond.notify_all()
+
+            future.add_done_callback(done)
+            self.wait_until(future.done, timeout, 'response of %s' % service)
+            if future.exception() is not None:
+                raise future.exception()
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def set_parameters(self, node_name, values, timeout=10.0):
+        """
+        Set parameters of another node through its ``set_parameters`` service.
+
+        Parameters
+        ----------
+        node_name : str
+            Target node (relative names resolve in the probe's namespace).
+        values : dict
+            Parameter name to Python value (type inferred as rclpy does).
+        timeout : float
+            Seconds.
+
+        Returns
+        -------
+        list of rcl_interfaces.msg.SetParametersResult
+            One result per parameter, in the order given.
+
+        """
+        from rcl_interfaces.srv import SetParameters
+        request = SetParameters.Request()
+        request.parameters = [Parameter(k, value=v).to_parameter_msg()
+                              for k, v in values.items()]
+        return list(self.call(SetParameters, '%s/set_parameters' % node_name, request,
+                              timeout).results)
+
+    def get_parameters(self, node_name, names, timeout=10.0):
+        """
+        Read parameters of another node through its ``get_parameters`` service.
+
+        Parameters
+        ----------
+        node_name : str
+            Target node.
+        names : list of str
+            Parameter names.
+        timeout : float
+            Seconds.
+
+        Returns
+        -------
+        dict
+            Name to Python value.
+
+        """
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+        request = GetParameters.Request(names=list(names))
+        response = self.call(GetParameters, '%s/get_parameters' % node_name, request, timeout)
+        return {n: parameter_value_to_python(v) for n, v in zip(names, response.values)}
+
+    def close(self):
+        """Stop the executor thread and shut the Context down (idempotent)."""
+        if self.context.ok():
+            self.executor.shutdown(timeout_sec=2.0)
+            self.node.destroy_node()
+            rclpy.try_shutdown(context=self.context)
+        self._thread.join(timeout=5.0)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -1,0 +1,319 @@
+"""
+Run ascurve_ros nodes as real processes in a ROS domain of their own.
+
+Used by ``ascurve demo`` and by the process tests (``test/ros_harness.py``).  No rclpy here.
+
+- :class:`DomainLease` takes a ``ROS_DOMAIN_ID`` no other cooperating process on this machine
+  holds: an exclusive ``fcntl.flock`` on ``/tmp/ascurve_ros_domains/<id>.lock``, held until
+  :meth:`DomainLease.release` (or the process dies, when the kernel drops the lock).
+- :func:`node_env` is the environment for a child process in that domain.
+- :class:`NodeProcess` starts an executable (``<venv>/bin/<exe> --ros-args ...``) with its
+  output captured to a log file, and stops it with SIGINT, then SIGTERM, then SIGKILL, each with
+  a bounded wait.
+"""
+
+import fcntl
+import os
+from pathlib import Path
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+LOCK_DIR = Path('/tmp/ascurve_ros_domains')
+DOMAIN_RANGE_ENV = 'ASCURVE_ROS_DOMAINS'
+DEFAULT_DOMAINS = (1, 100)
+
+
+def _domain_range():
+    """
+    Return the (first, last) domain ids to choose from.
+
+    Returns
+    -------
+    tuple of int
+        Closed range, from ``$ASCURVE_ROS_DOMAINS`` (``"lo-hi"``) or 1..100.
+
+    """
+    spec = os.environ.get(DOMAIN_RANGE_ENV, '')
+    if spec:
+        lo, _, hi = spec.partition('-')
+        first, last = int(lo), int(hi or lo)
+        if not 0 <= first <= last <= 232:
+            raise ValueError('%s must be "lo-hi" within 0..232, got %r' % (DOMAIN_RANGE_ENV, spec))
+        return first, last
+    return DEFAULT_DOMAINS
+
+
+class DomainLease:
+    """
+    An exclusively held ``ROS_DOMAIN_ID``.
+
+    Parameters
+    ----------
+    timeout : float
+        Seconds to keep trying when every domain is taken.
+
+    Attributes
+    ----------
+    domain_id : int
+        The domain held.
+
+    """
+
+    def __init__(self, timeout=30.0):
+        LOCK_DIR.mkdir(mode=0o777, exist_ok=True)
+        try:
+            os.chmod(LOCK_DIR, 0o1777)
+        except OSError:
+            pass
+        first, last = _domain_range()
+        ids = list(range(first, last + 1))
+        # Start at a pid-dependent place so concurrent runs rarely contend for the same file.
+        shift = os.getpid() % len(ids)
+        ids = ids[shift:] + ids[:shift]
+        deadline = time.monotonic() + timeout
+        self._fd = None
+        self.domain_id = None
+        while self._fd is None:
+            for domain in ids:
+                fd = self._try_lock(domain)
+                if fd is not None:
+                    self._fd, self.domain_id = fd, domain
+                    break
+            else:
+                if time.monotonic() > deadline:
+                    raise RuntimeError('no free ROS domain in %d..%d after %.0f s (locks in %s)'
+                                       % (first, last, timeout, LOCK_DIR))
+                time.sleep(0.2)  # polling for a lock to free up, not synchronisation
+
+    @staticmethod
+    def _try_lock(domain):
+        path = LOCK_DIR / ('%d.lock' % domain)
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError:
+            return None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            return None
+        os.ftruncate(fd, 0)
+        os.write(fd, ('%d\n' % os.getpid()).encode())
+        return fd
+
+    def release(self):
+        """Give the domain back (idempotent)."""
+        if self._fd is not None:
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
+
+    def __del__(self):
+        self.release()
+
+
+def node_env(domain_id, base=None):
+    """
+    Return the environment for a node process in ``domain_id``.
+
+    Parameters
+    ----------
+    domain_id : int
+        The ``ROS_DOMAIN_ID`` to use.
+    base : dict, optional
+        Starting environment (default ``os.environ``).
+
+    Returns
+    -------
+    dict
+        Environment with the domain set, unbuffered and uncoloured output.
+
+    """
+    env = dict(os.environ if base is None else base)
+    env['ROS_DOMAIN_ID'] = str(int(domain_id))
+    env.pop('ROS_LOCALHOST_ONLY', None)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env['PYTHONUNBUFFERED'] = '1'
+    env['RCUTILS_COLORIZED_OUTPUT'] = '0'
+    env.setdefault('RCUTILS_CONSOLE_OUTPUT_FORMAT', '[{severity}] [{name}]: {message}')
+    return env
+
+
+def executable(name):
+    """
+    Return the path of a console script of this environment.
+
+    Parameters
+    ----------
+    name : str
+        Executable name, e.g. ``'profile_server'``.
+
+    Returns
+    -------
+    str
+        Path next to the running interpreter, else found on ``PATH``.
+
+    """
+    here = Path(sys.executable).parent / name
+    if here.exists():
+        return str(here)
+    found = shutil.which(name)
+    if found is None:
+        raise FileNotFoundError('executable %r not found next to %s or on PATH'
+                                % (name, sys.executable))
+    return found
+
+
+def _format_value(value):
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(_format_value(v) for v in value) + ']'
+    return str(value)
+
+
+def ros_args(params=None, params_file=None, name=None, remaps=None, extra=None):
+    """
+    Return a ``--ros-args`` argument list.
+
+    Parameters
+    ----------
+    params : dict, optional
+        Parameter overrides (``-p name:=value``), applied after the file.
+    params_file : str or Path, optional
+        A ``--params-file``.
+    name : str, optional
+        Node name remap (``-r __node:=name``).
+    remaps : dict, optional
+        Topic remaps (``-r from:=to``).
+    extra : list of str, optional
+        More arguments appended as given.
+
+    Returns
+    -------
+    list of str
+        Arguments starting with ``--ros-args``.
+
+    """
+    args = ['--ros-args']
+    if name:
+        args += ['-r', '__node:=%s' % name]
+    for src, dst in (remaps or {}).items():
+        args += ['-r', '%s:=%s' % (src, dst)]
+    if params_file is not None:
+        args += ['--params-file', str(params_file)]
+    for key, value in (params or {}).items():
+        args += ['-p', '%s:=%s' % (key, _format_value(value))]
+    return args + list(extra or [])
+
+
+class NodeProcess:
+    """
+    One node executable running as a child process.
+
+    Parameters
+    ----------
+    exe : str
+        Console script name (``'servo_sim'``) or a path.
+    domain_id : int
+        ``ROS_DOMAIN_ID`` of the child.
+    log_path : str or Path
+        File receiving the child's stdout and stderr.
+    params, params_file, name, remaps, extra
+        As for :func:`ros_args`.
+    env : dict, optional
+        Base environment (default ``os.environ``).
+
+    """
+
+    def __init__(self, exe, domain_id, log_path, params=None, params_file=None, name=None,
+                 remaps=None, extra=None, env=None):
+        self.exe = exe
+        self.log_path = Path(log_path)
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        path = exe if os.sep in exe else executable(exe)
+        self.argv = [path] + ros_args(params, params_file, name, remaps, extra)
+        self._log = open(self.log_path, 'wb')
+        self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=self._log,
+                                     stderr=subprocess.STDOUT, env=node_env(domain_id, env),
+                                     start_new_session=True)
+        self.returncode = None
+
+    @property
+    def pid(self):
+        """Process id of the child."""
+        return self.proc.pid
+
+    def running(self):
+        """Return True while the child has not exited."""
+        return self.proc.poll() is None
+
+    def log(self):
+        """Return the captured output so far as text."""
+        self._log.flush()
+        try:
+            return self.log_path.read_text(errors='replace')
+        except OSError:
+            return ''
+
+    def stop(self, sigint_wait=5.0, sigterm_wait=3.0, sigkill_wait=3.0):
+        """
+        Stop the child: SIGINT, then SIGTERM, then SIGKILL, each with a bounded wait.
+
+        Parameters
+        ----------
+        sigint_wait, sigterm_wait, sigkill_wait : float
+            Seconds to wait after each signal.
+
+        Returns
+        -------
+        int or None
+            The exit code (negative: killed by that signal), None if it could not be reaped.
+
+        """
+        for sig, wait in ((signal.SIGINT, sigint_wait), (signal.SIGTERM, sigterm_wait),
+                          (signal.SIGKILL, sigkill_wait)):
+            if self.proc.poll() is not None:
+                break
+            try:
+                self.proc.send_signal(sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.proc.wait(timeout=wait)
+            except subprocess.TimeoutExpired:
+                continue
+        self.returncode = self.proc.poll()
+        if not self._log.closed:
+            self._log.close()
+        return self.returncode
+
+    def describe(self, tail=4000):
+        """
+        Return a failure message: command, state and the end of the log.
+
+        Parameters
+        ----------
+        tail : int
+            Characters of the log to include.
+
+        Returns
+        -------
+        str
+            Multi-line description.
+
+        """
+        state = 'running' if self.running() else 'exited %s' % self.proc.returncode
+        text = self.log()
+        return '--- %s (%s): %s\n%s' % (self.exe, state, ' '.join(self.argv), text[-tail:])
