@@ -1,0 +1,430 @@
+"""
+The one table of node parameters: type, default, range or choices, read-only flag, description.
+
+Every node declares its parameters from :data:`PARAMETERS` (:func:`declare`, which builds a
+``ParameterDescriptor`` with a ``FloatingPointRange`` / ``IntegerRange`` and installs a
+set-parameters callback running :func:`validate`), and the README's parameter table is
+rendered from the same table (:func:`markdown_table`).  Defaults are the paper's experimental
+setup (Table II and Section VI).
+
+To add a parameter, append a :class:`Param` to the node's list; to add a cross-check between
+parameters, append a function to :data:`CROSS_CHECKS`.  Nothing here needs rclpy except
+:func:`declare`, which imports it when called.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Callable, Dict, List, Optional, Tuple
+
+from ascurve_ros.core.tuning import TUNERS
+
+#: ROS parameter types used here (names as in ``rcl_interfaces/msg/ParameterType``).
+TYPES = ('double', 'integer', 'string', 'bool')
+
+
+@dataclass(frozen=True)
+class Param:
+    """
+    One node parameter.
+
+    Attributes
+    ----------
+    name : str
+        Parameter name.
+    kind : str
+        ROS type, one of :data:`TYPES`.
+    default : object
+        Default value (the paper's setup).
+    description : str
+        One sentence, with the unit in brackets.
+    bounds : tuple of float, optional
+        Closed interval ``(lo, hi)`` for numbers.
+    choices : tuple of str, optional
+        Allowed values for strings.
+    read_only : bool
+        Fixed after start (settable only at launch, e.g. with ``--params-file``).
+
+    """
+
+    name: str
+    kind: str
+    default: object
+    description: str
+    bounds: Optional[Tuple[float, float]] = None
+    choices: Optional[Tuple[str, ...]] = None
+    read_only: bool = False
+
+    def check(self, value):
+        """
+        Return an error message for ``value``, or None when it is valid.
+
+        Parameters
+        ----------
+        value : object
+            Candidate value.
+
+        Returns
+        -------
+        str or None
+            What is wrong, naming the parameter, the value and the limit.
+
+        """
+        if self.kind == 'double':
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                return '%s must be a double, got %r' % (self.name, value)
+            if not math.isfinite(value):
+                return '%s must be finite, got %r' % (self.name, value)
+        elif self.kind == 'integer':
+            if isinstance(value, bool) or not isinstance(value, int):
+                return '%s must be an integer, got %r' % (self.name, value)
+        elif self.kind == 'string':
+            if not isinstance(value, str):
+                return '%s must be a string, got %r' % (self.name, value)
+        elif self.kind == 'bool' and not isinstance(value, bool):
+            return '%s must be a bool, got %r' % (self.name, value)
+        if self.bounds is not None and not self.bounds[0] <= value <= self.bounds[1]:
+            lo, hi = self.bounds
+            return '%s must be in [%g, %g], got %r' % (self.name, lo, hi, value)
+        if self.choices is not None and value not in self.choices:
+            return '%s must be one of %s, got %r' % (self.name, ', '.join(self.choices), value)
+        return None
+
+
+def _diagnostics_period():
+    return Param('diagnostics_period_s', 'double', 1.0,
+                 "Period of the node's /diagnostics status [s].", (0.05, 60.0))
+
+
+#: Parameters of each node, in declaration (and README) order.
+PARAMETERS: Dict[str, List[Param]] = {
+    'profile_server': [
+        Param('vmax', 'double', 0.14, 'Maximum velocity of the stage [m/s].', (1e-4, 100.0)),
+        Param('amax', 'double', 1.4, 'Maximum acceleration of the stage [m/s^2].',
+              (1e-4, 1000.0)),
+        Param('natural_frequency_hz', 'double', 15.87,
+              'Model natural frequency of the beam the profile is tuned to [Hz]; a new value '
+              'retunes the next move.', (0.01, 1000.0)),
+        Param('damping_ratio', 'double', 0.015,
+              'Model damping ratio of the beam (for the predicted residual) [-].', (0.0, 0.99)),
+        Param('profile', 'string', 'ascurve',
+              'Profile family: ascurve (beta, gamma from tuning), scurve (gamma = 1, beta from '
+              'beta), trapezoid (beta = 0, gamma = 1).',
+              choices=('ascurve', 'scurve', 'trapezoid')),
+        Param('tuning', 'string', 'crater',
+              'How an ascurve is tuned to the model: crater (double zero on the pole, paper '
+              'S1-S3), chasm (gamma by S2, beta = chasm_beta), manual (beta, gamma as given); '
+              'applies from the next move.', choices=tuple(TUNERS)),
+        Param('beta', 'double', 0.5,
+              'Smoothness for manual tuning and for the scurve profile [-].', (0.0, 1.0)),
+        Param('gamma', 'double', 1.0, 'Asymmetry for manual tuning [-].', (0.05, 20.0)),
+        Param('chasm_beta', 'double', 0.75, 'Smoothness used by chasm tuning [-].',
+              (0.0, 1.0)),
+        Param('rate_hz', 'double', 333.0,
+              'Setpoint rate (the paper samples at 3 ms) [Hz].', (1.0, 10000.0), read_only=True),
+        Param('joint_name', 'string', 'stage',
+              'Joint name in the setpoint trajectories.', read_only=True),
+        Param('position_min', 'double', 0.0, 'Lower travel limit of the stage [m].',
+              (-1000.0, 1000.0)),
+        Param('position_max', 'double', 0.5, 'Upper travel limit of the stage [m].',
+              (-1000.0, 1000.0)),
+        Param('initial_position', 'double', 0.0,
+              'Stage position held from start until the first move [m].', (-1000.0, 1000.0),
+              read_only=True),
+        _diagnostics_period(),
+    ],
+    'servo_sim': [
+        Param('natural_frequency_hz', 'double', 15.87,
+              "True natural frequency of the simulated beam (14.28 emulates the paper's "
+              '10 % modelling error) [Hz].', (0.01, 1000.0)),
+        Param('damping_ratio', 'double', 0.015, 'True damping ratio of the simulated beam [-].',
+              (0.0, 0.99)),
+        Param('tracking', 'string', 'ideal',
+              'Stage model: ideal (the stage follows the setpoint exactly) or servo (a '
+              'second-order position loop of servo_bandwidth_hz and servo_damping).',
+              choices=('ideal', 'servo')),
+        Param('servo_bandwidth_hz', 'double', 30.0,
+              'Natural frequency of the servo loop (tracking = servo) [Hz].', (0.1, 1000.0)),
+        Param('servo_damping', 'double', 0.9, 'Damping ratio of the servo loop [-].',
+              (0.05, 5.0)),
+        Param('setpoint_timeout_s', 'double', 0.1,
+              'A setpoint gap longer than this is logged once; the last setpoint is held [s].',
+              (0.005, 3600.0)),
+        Param('joint_name', 'string', 'stage', 'Joint name in joint_states.', read_only=True),
+        _diagnostics_period(),
+    ],
+    'vibration_monitor': [
+        Param('tolerance', 'double', 0.1,
+              'Settling band on the tip acceleration, +-tolerance [m/s^2].', (1e-9, 1e6)),
+        Param('observation_window_s', 'double', 3.0,
+              "How long after each move's commanded end the tip is observed [s].",
+              (0.01, 600.0)),
+        Param('settle_hold_s', 'double', 1.0,
+              'A move is reported early once the tip has stayed inside the band this long '
+              'after its end (0 = always wait for the whole window) [s].', (0.0, 600.0)),
+        Param('max_sample_gap_s', 'double', 0.05,
+              'A gap between tip samples longer than this marks the move incomplete (WARN) [s].',
+              (0.001, 60.0)),
+        Param('stream_timeout_s', 'double', 2.0,
+              'Wall time without tip samples after which a pending move is reported '
+              'incomplete (WARN) [s].', (0.05, 3600.0)),
+        Param('buffer_s', 'double', 60.0,
+              'Length of the tip-sample history kept in memory (bounds memory and the longest '
+              'move reported) [s].', (1.0, 3600.0), read_only=True),
+        _diagnostics_period(),
+    ],
+}
+
+
+def _limits(values):
+    lo, hi = values.get('position_min'), values.get('position_max')
+    errors = []
+    if lo is not None and hi is not None and not lo < hi:
+        errors.append('position_min must be < position_max, got %r >= %r' % (lo, hi))
+    x0 = values.get('initial_position')
+    if x0 is not None and lo is not None and hi is not None and not lo <= x0 <= hi:
+        errors.append('initial_position must be in [position_min, position_max] = [%r, %r], '
+                      'got %r' % (lo, hi, x0))
+    return errors
+
+
+def _hold_within_window(values):
+    hold, window = values.get('settle_hold_s'), values.get('observation_window_s')
+    if hold is not None and window is not None and hold > window:
+        return ['settle_hold_s must be <= observation_window_s, got %r > %r' % (hold, window)]
+    return []
+
+
+#: Checks across parameters of one node: ``f(values) -> list of error messages``.
+CROSS_CHECKS: Dict[str, List[Callable[[dict], List[str]]]] = {
+    'profile_server': [_limits],
+    'servo_sim': [],
+    'vibration_monitor': [_hold_within_window],
+}
+
+
+def specs(node):
+    """
+    Return the parameter list of a node.
+
+    Parameters
+    ----------
+    node : str
+        Node (executable) name, a key of :data:`PARAMETERS`.
+
+    Returns
+    -------
+    list of Param
+        In declaration order.
+
+    """
+    try:
+        return PARAMETERS[node]
+    except KeyError:
+        raise ValueError('unknown node %r (known: %s)' % (node, ', '.join(PARAMETERS))) from None
+
+
+def defaults(node):
+    """
+    Return the default value of every parameter of a node.
+
+    Parameters
+    ----------
+    node : str
+        Node name.
+
+    Returns
+    -------
+    dict
+        Name to default.
+
+    """
+    return {p.name: p.default for p in specs(node)}
+
+
+def validate(node, values, changed=None):
+    """
+    Check a full set of parameter values of a node.
+
+    Parameters
+    ----------
+    node : str
+        Node name.
+    values : dict
+        Name to value (normally the current values merged with the proposed changes).
+    changed : iterable of str, optional
+        Names being changed; only these get the single-parameter checks (all when None).
+        Cross-checks always run on the whole set.
+
+    Returns
+    -------
+    list of str
+        Error messages; empty when the set is valid.
+
+    """
+    table = {p.name: p for p in specs(node)}
+    names = list(values) if changed is None else list(changed)
+    errors = []
+    for name in names:
+        if name not in table:
+            errors.append('%s has no parameter %r' % (node, name))
+            continue
+        msg = table[name].check(values[name])
+        if msg:
+            errors.append(msg)
+    if not errors:
+        for check in CROSS_CHECKS.get(node, []):
+            errors.extend(check(values))
+    return errors
+
+
+def _range_text(p):
+    if p.bounds is not None:
+        return '[%g, %g]' % p.bounds
+    if p.choices is not None:
+        return ', '.join('`%s`' % c for c in p.choices)
+    return ''
+
+
+def _default_text(p):
+    if p.kind == 'string':
+        return '`%s`' % p.default
+    if p.kind == 'bool':
+        return 'true' if p.default else 'false'
+    return '%g' % p.default
+
+
+def markdown_table(node=None):
+    """
+    Render the parameter table(s) as markdown for the README.
+
+    Parameters
+    ----------
+    node : str, optional
+        One node; all nodes (each under a ``####`` heading) when None.
+
+    Returns
+    -------
+    str
+        Markdown text ending with a newline.
+
+    """
+    nodes = [node] if node is not None else list(PARAMETERS)
+    out = []
+    for name in nodes:
+        if node is None:
+            out.append('#### `%s`\n' % name)
+        out.append('| parameter | type | default | range / choices | description |')
+        out.append('|---|---|---|---|---|')
+        for p in specs(name):
+            desc = p.description + (' Read-only.' if p.read_only else '')
+            cells = (p.name, p.kind, _default_text(p), _range_text(p), desc)
+            out.append('| `%s` | %s | %s | %s | %s |' % cells)
+        out.append('')
+    return '\n'.join(out)
+
+
+def descriptor(p):
+    """
+    Build the ``rcl_interfaces/msg/ParameterDescriptor`` of a parameter.
+
+    Parameters
+    ----------
+    p : Param
+        The parameter.
+
+    Returns
+    -------
+    rcl_interfaces.msg.ParameterDescriptor
+        With type, description, read-only flag, range and choices (as a constraint text).
+
+    """
+    from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                    ParameterType)
+    kinds = {'double': ParameterType.PARAMETER_DOUBLE,
+             'integer': ParameterType.PARAMETER_INTEGER,
+             'string': ParameterType.PARAMETER_STRING,
+             'bool': ParameterType.PARAMETER_BOOL}
+    d = ParameterDescriptor(name=p.name, type=kinds[p.kind], description=p.description,
+                            read_only=p.read_only)
+    if p.bounds is not None and p.kind == 'double':
+        d.floating_point_range = [FloatingPointRange(from_value=float(p.bounds[0]),
+                                                     to_value=float(p.bounds[1]), step=0.0)]
+    elif p.bounds is not None and p.kind == 'integer':
+        d.integer_range = [IntegerRange(from_value=int(p.bounds[0]), to_value=int(p.bounds[1]),
+                                        step=1)]
+    if p.choices is not None:
+        d.additional_constraints = 'one of: ' + ', '.join(p.choices)
+    return d
+
+
+class InvalidParameters(ValueError):
+    """The parameters a node was started with are invalid (the message says which and why)."""
+
+
+class NodeParameters:
+    """
+    Declared parameters of a running node, validated on every set.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node.
+    table : str
+        Its key in :data:`PARAMETERS`.
+    on_change : callable, optional
+        ``on_change(names)`` called after an accepted set, with the changed names.
+
+    Attributes
+    ----------
+    values : dict
+        Current value of every parameter (updated after each accepted set).
+
+    Raises
+    ------
+    InvalidParameters
+        When the start-up values (defaults plus overrides) break a range, choice or
+        cross-check.
+
+    """
+
+    def __init__(self, node, table, on_change=None):
+        from rclpy.exceptions import (InvalidParameterTypeException,
+                                      InvalidParameterValueException)
+        self.node = node
+        self.table = table
+        self.on_change = on_change
+        self.values = {}
+        for p in specs(table):
+            try:
+                param = node.declare_parameter(p.name, p.default, descriptor(p))
+            except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+                raise InvalidParameters('%s: %s' % (p.name, exc)) from None
+            self.values[p.name] = param.value
+        errors = validate(table, self.values)
+        if errors:
+            raise InvalidParameters('; '.join(errors))
+        node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._post_set)
+
+    def __getitem__(self, name):
+        return self.values[name]
+
+    def _on_set(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+        proposed = dict(self.values)
+        for p in params:
+            proposed[p.name] = p.value
+        errors = validate(self.table, proposed, changed=[p.name for p in params])
+        if errors:
+            self.node.get_logger().warning('refused parameter change: ' + '; '.join(errors))
+            return SetParametersResult(successful=False, reason='; '.join(errors))
+        return SetParametersResult(successful=True)
+
+    def _post_set(self, params):
+        for p in params:
+            self.values[p.name] = p.value
+        names = [p.name for p in params]
+        self.node.get_logger().info('parameters set: ' + ', '.join(
+            '%s=%r' % (p.name, p.value) for p in params))
+        if self.on_change is not None:
+            self.on_change(names)

@@ -1,0 +1,69 @@
+"""The parameter table: defaults are the paper's setup, validation names the bad value."""
+
+import re
+
+from ascurve_ros import params
+import pytest
+
+
+def test_defaults_are_the_paper_setup():
+    ps = params.defaults('profile_server')
+    assert (ps['vmax'], ps['amax'], ps['natural_frequency_hz'], ps['damping_ratio']) == (
+        0.14, 1.4, 15.87, 0.015)
+    assert ps['rate_hz'] == 333.0 and ps['tuning'] == 'crater' and ps['profile'] == 'ascurve'
+    assert params.defaults('servo_sim')['natural_frequency_hz'] == 15.87
+    assert params.defaults('vibration_monitor')['tolerance'] == 0.1
+
+
+@pytest.mark.parametrize('node', sorted(params.PARAMETERS))
+def test_every_default_passes_its_own_checks(node):
+    assert params.validate(node, params.defaults(node)) == []
+    for p in params.specs(node):
+        assert p.kind in params.TYPES
+        assert p.description.strip()
+        if p.bounds is not None:
+            assert p.bounds[0] < p.bounds[1]
+
+
+@pytest.mark.parametrize('node,name,value,match', [
+    ('profile_server', 'vmax', -1.0, r'vmax must be in \[0.0001, 100\], got -1.0'),
+    ('profile_server', 'vmax', float('nan'), 'vmax must be finite'),
+    ('profile_server', 'vmax', 'fast', 'vmax must be a double'),
+    ('profile_server', 'beta', 1.5, r'beta must be in \[0, 1\], got 1.5'),
+    ('profile_server', 'tuning', 'best', 'tuning must be one of crater, chasm, manual'),
+    ('profile_server', 'profile', 'sine', 'profile must be one of ascurve, scurve, trapezoid'),
+    ('profile_server', 'position_min', 0.6, 'position_min must be < position_max'),
+    ('profile_server', 'position_max', -0.1, 'position_min must be < position_max'),
+    ('servo_sim', 'tracking', 'magic', 'tracking must be one of ideal, servo'),
+    ('vibration_monitor', 'settle_hold_s', 10.0, 'settle_hold_s must be <= observation_window'),
+    ('vibration_monitor', 'tolerance', 0.0, 'tolerance must be in'),
+])
+def test_bad_values_are_named(node, name, value, match):
+    values = dict(params.defaults(node), **{name: value})
+    errors = params.validate(node, values, changed=[name])
+    assert errors, 'accepted %s=%r' % (name, value)
+    assert any(re.search(match, e) for e in errors), errors
+
+
+def test_unknown_parameter_and_node():
+    assert params.validate('servo_sim', {'nope': 1.0}) == ["servo_sim has no parameter 'nope'"]
+    with pytest.raises(ValueError, match="unknown node 'x'"):
+        params.specs('x')
+
+
+def test_markdown_table_lists_every_parameter_once():
+    text = params.markdown_table()
+    for node, table in params.PARAMETERS.items():
+        assert '#### `%s`' % node in text
+        section = params.markdown_table(node)
+        rows = [line for line in section.splitlines() if line.startswith('| `')]
+        assert [r.split('`')[1] for r in rows] == [p.name for p in table]
+    assert '| `rate_hz` | double | 333 | [1, 10000] |' in text
+    assert 'Read-only.' in params.markdown_table('profile_server')
+
+
+def test_descriptor_carries_range_and_read_only():
+    p = {q.name: q for q in params.specs('profile_server')}
+    d = params.descriptor(p['rate_hz'])
+    assert d.read_only and d.floating_point_range[0].from_value == 1.0
+    assert params.descriptor(p['tuning']).additional_constraints.startswith('one of: crater')
