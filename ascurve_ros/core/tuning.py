@@ -1,0 +1,495 @@
+"""
+Tuning of the AS-curve: residual amplitude (eq. 12), free-vibration conditions, crater/chasm.
+
+The AS-curve's deceleration phase places two sets of zeros on the imaginary axis, at multiples
+of ``1/(beta gamma tau_m)`` (condition C1) and of ``1/(gamma tau_m)`` (condition C2). A *chasm*
+puts one of them on the beam's vibratory pole, a *crater* puts both there (a double zero),
+which keeps the residual vibration small over a wider band of modelling error.
+
+Tuning modes are looked up in a registry (:data:`TUNERS`); a new mode is one function with the
+signature ``f(fn, vmax, amax, beta=None, gamma=None) -> Tuning`` added with
+:func:`register_tuner`.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Callable, Dict, Optional
+
+import numpy as np
+
+from .errors import AscurveValueError, check_positive, check_range
+
+
+def tau_m(vmax, amax):
+    """
+    Return the time the actuator needs to reach ``vmax`` at ``amax`` (eq. 2).
+
+    Parameters
+    ----------
+    vmax : float
+        Maximum velocity [m/s], finite and > 0.
+    amax : float
+        Maximum acceleration [m/s^2], finite and > 0.
+
+    Returns
+    -------
+    float
+        ``tau_m = vmax / amax`` [s].
+
+    """
+    return check_positive('vmax', vmax) / check_positive('amax', amax)
+
+
+def check_array(name, x, lo=None, hi=None, lo_open=False, hi_open=False):
+    """
+    Validate every element of an array against a finite interval and return it as float.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name used in the error message.
+    x : array_like
+        Values to check.
+    lo, hi : float or None
+        Bounds of the interval (``None``: unbounded on that side).
+    lo_open, hi_open : bool
+        Whether the bound itself is excluded.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``x`` as a float array (0-d for a scalar).
+
+    Raises
+    ------
+    AscurveValueError
+        Naming the first offending value and the interval it broke.
+
+    """
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise AscurveValueError('%s must be a real number or array, got %r' % (name, x)) \
+            from None
+    bad = ~np.isfinite(arr)
+    if lo is not None:
+        bad |= (arr <= lo) if lo_open else (arr < lo)
+    if hi is not None:
+        bad |= (arr >= hi) if hi_open else (arr > hi)
+    if np.any(bad):
+        value = float(arr[bad].flat[0])
+        raise AscurveValueError('%s must be %s, got %r' % (
+            name, _describe(lo, hi, lo_open, hi_open), value))
+    return arr
+
+
+def _describe(lo, hi, lo_open, hi_open):
+    """
+    Describe an interval for an error message.
+
+    Parameters
+    ----------
+    lo, hi : float or None
+        Bounds (``None``: unbounded).
+    lo_open, hi_open : bool
+        Whether each bound is excluded.
+
+    Returns
+    -------
+    str
+        E.g. ``'finite and > 0'`` or ``'in [0, 1)'``.
+
+    """
+    if lo is None and hi is None:
+        return 'finite'
+    if hi is None:
+        return 'finite and %s %g' % ('>' if lo_open else '>=', lo)
+    if lo is None:
+        return 'finite and %s %g' % ('<' if hi_open else '<=', hi)
+    return 'in %s%g, %g%s' % ('(' if lo_open else '[', lo, hi, ')' if hi_open else ']')
+
+
+def a_star(beta, gamma, fn_tau):
+    """
+    Return the dimensionless residual vibration amplitude of eq. (12).
+
+    ``a* = 2 / (pi beta gamma^2 fn_tau) |sin(pi beta gamma fn_tau) sin(pi gamma fn_tau)|``,
+    written as ``2 / gamma |sinc(beta gamma fn_tau) sin(pi gamma fn_tau)|`` so that the
+    ``beta -> 0`` limit (trapezoid, ``2 |sin(pi gamma fn_tau)| / gamma``) needs no special case.
+    Arguments broadcast against each other (numpy rules).
+
+    Parameters
+    ----------
+    beta : array_like
+        Smoothness in [0, 1].
+    gamma : array_like
+        Asymmetry, > 0.
+    fn_tau : array_like
+        Natural frequency times ``tau_m`` (dimensionless), > 0.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        Residual amplitude divided by ``amax`` (deceleration phase only, undamped beam);
+        a float for scalar inputs.
+
+    """
+    b = check_array('beta', beta, 0.0, 1.0)
+    g = check_array('gamma', gamma, 0.0, None, lo_open=True)
+    x = check_array('fn_tau', fn_tau, 0.0, None, lo_open=True)
+    out = a_star_unchecked(b, g, x)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def a_star_unchecked(beta, gamma, fn_tau):
+    """
+    Evaluate eq. (12) on float arrays without validation (inner loops of the analysis).
+
+    Parameters
+    ----------
+    beta, gamma, fn_tau : numpy.ndarray
+        As for :func:`a_star`, already validated (``fn_tau = 0`` gives 0).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``2 / gamma |sinc(beta gamma fn_tau) sin(pi gamma fn_tau)|``.
+
+    """
+    return 2.0 / gamma * np.abs(np.sinc(beta * gamma * fn_tau) * np.sin(np.pi * gamma * fn_tau))
+
+
+def _near_integer(x, tol):
+    """
+    Return the integer nearest ``x`` if it is >= 1 and within ``tol`` (relative), else None.
+
+    Parameters
+    ----------
+    x : float
+        Value to test.
+    tol : float
+        Relative tolerance (absolute below 1).
+
+    Returns
+    -------
+    int or None
+        The integer, or ``None``.
+
+    """
+    n = int(round(x))
+    if n >= 1 and abs(x - n) <= tol * max(1.0, abs(x)):
+        return n
+    return None
+
+
+def free_vibration_conditions(beta, gamma, fn_tau, tol=1e-9):
+    """
+    Check the free-vibration conditions C1 and C2 of the paper.
+
+    C1: ``beta gamma fn_tau = k``; C2: ``gamma fn_tau = m``, with ``k, m`` positive integers.
+
+    Parameters
+    ----------
+    beta : float
+        Smoothness in [0, 1] (C1 never holds for ``beta = 0``).
+    gamma : float
+        Asymmetry, > 0.
+    fn_tau : float
+        Natural frequency times ``tau_m``, > 0.
+    tol : float
+        Relative tolerance of the integer test.
+
+    Returns
+    -------
+    dict
+        ``c1``, ``c2`` (bool) and ``k``, ``m`` (the integers, or ``None`` when not met).
+
+    """
+    b = check_range('beta', beta, 0.0, 1.0)
+    g = _check_gamma(gamma)
+    x = check_positive('fn_tau', fn_tau)
+    check_positive('tol', tol)
+    k = _near_integer(b * g * x, tol)
+    m = _near_integer(g * x, tol)
+    return {'c1': k is not None, 'c2': m is not None, 'k': k, 'm': m}
+
+
+def _check_gamma(gamma):
+    """
+    Validate the asymmetry.
+
+    Parameters
+    ----------
+    gamma : float
+        Asymmetry.
+
+    Returns
+    -------
+    float
+        ``float(gamma)``.
+
+    Raises
+    ------
+    AscurveValueError
+        If it is not finite or not > 0.
+
+    """
+    return check_positive('gamma', gamma)
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """
+    Result of a tuning: the profile shape and what it achieves on the model.
+
+    Attributes
+    ----------
+    beta : float
+        Smoothness in [0, 1].
+    gamma : float
+        Asymmetry (> 0).
+    mode : str
+        Tuning mode that produced it (``'crater'``, ``'chasm'``, ``'manual'``, ...).
+    k : int or None
+        C1 integer ``beta gamma fn tau_m`` when C1 holds.
+    m : int or None
+        C2 integer ``gamma fn tau_m`` when C2 holds.
+    fn_tau : float
+        Model natural frequency times ``tau_m``.
+    a_star : float
+        Eq. (12) at the model frequency.
+
+    """
+
+    beta: float
+    gamma: float
+    mode: str
+    k: Optional[int]
+    m: Optional[int]
+    fn_tau: float
+    a_star: float
+
+    def as_dict(self):
+        """
+        Return the fields as a plain dict (for JSON and diagnostics).
+
+        Returns
+        -------
+        dict
+            Field name to value.
+
+        """
+        return {'beta': self.beta, 'gamma': self.gamma, 'mode': self.mode, 'k': self.k,
+                'm': self.m, 'fn_tau': self.fn_tau, 'a_star': self.a_star}
+
+
+def _make_tuning(mode, beta, gamma, fn_tau):
+    """
+    Build a :class:`Tuning`, filling in C1/C2 integers and eq. (12).
+
+    Parameters
+    ----------
+    mode : str
+        Tuning mode name.
+    beta, gamma, fn_tau : float
+        Profile shape and model frequency (validated).
+
+    Returns
+    -------
+    Tuning
+        The filled-in result.
+
+    """
+    cond = free_vibration_conditions(beta, gamma, fn_tau)
+    return Tuning(beta=float(beta), gamma=float(gamma), mode=mode, k=cond['k'], m=cond['m'],
+                  fn_tau=float(fn_tau), a_star=a_star(beta, gamma, fn_tau))
+
+
+def _fn_tau(fn, vmax, amax):
+    """
+    Validate the inputs of a tuner and return ``fn * tau_m``.
+
+    Parameters
+    ----------
+    fn : float
+        Model natural frequency [Hz], > 0.
+    vmax, amax : float
+        Actuator limits, > 0.
+
+    Returns
+    -------
+    float
+        ``fn * vmax / amax``.
+
+    """
+    return check_positive('fn', fn) * tau_m(vmax, amax)
+
+
+def _smallest_m(fn_tau):
+    """
+    Return the smallest integer ``m >= fn_tau`` (paper step S2, so that ``gamma >= 1``).
+
+    Parameters
+    ----------
+    fn_tau : float
+        Model natural frequency times ``tau_m``.
+
+    Returns
+    -------
+    int
+        ``m``, at least 1; a value a rounding error above an integer counts as that integer.
+
+    """
+    return max(1, int(math.ceil(fn_tau * (1.0 - 1e-12))))
+
+
+def tune_crater(fn, vmax, amax, beta=None, gamma=None):
+    """
+    Tune the AS-curve to a crater (both C1 and C2), by the paper's algorithm S1-S3.
+
+    S1 ``tau_m = vmax / amax``; S2 the smallest integer ``m >= fn tau_m`` and
+    ``gamma = m / (fn tau_m)``; S3 ``beta = 1 / m`` (C1 with ``k = 1``).
+
+    Parameters
+    ----------
+    fn : float
+        Model natural frequency [Hz], > 0.
+    vmax, amax : float
+        Actuator limits [m/s, m/s^2], > 0.
+    beta, gamma : None
+        Not used (the crater fixes both); accepted for a uniform tuner signature.
+
+    Returns
+    -------
+    Tuning
+        ``mode = 'crater'``, ``k = 1``.
+
+    """
+    x = _fn_tau(fn, vmax, amax)
+    m = _smallest_m(x)
+    return _make_tuning('crater', 1.0 / m, m / x, x)
+
+
+def tune_chasm(fn, vmax, amax, beta=0.75, gamma=None):
+    """
+    Tune the AS-curve to a chasm: gamma by step S2 (C2), beta as given.
+
+    Parameters
+    ----------
+    fn : float
+        Model natural frequency [Hz], > 0.
+    vmax, amax : float
+        Actuator limits [m/s, m/s^2], > 0.
+    beta : float or None
+        Smoothness in [0, 1]; ``None`` means the paper's 0.75.
+    gamma : None
+        Not used (S2 fixes it).
+
+    Returns
+    -------
+    Tuning
+        ``mode = 'chasm'``.
+
+    """
+    x = _fn_tau(fn, vmax, amax)
+    b = check_range('beta', 0.75 if beta is None else beta, 0.0, 1.0)
+    m = _smallest_m(x)
+    return _make_tuning('chasm', b, m / x, x)
+
+
+def tune_manual(fn, vmax, amax, beta=None, gamma=None):
+    """
+    Use the given beta and gamma, reporting which conditions they meet on the model.
+
+    Parameters
+    ----------
+    fn : float
+        Model natural frequency [Hz], > 0.
+    vmax, amax : float
+        Actuator limits [m/s, m/s^2], > 0.
+    beta : float
+        Smoothness in [0, 1] (required).
+    gamma : float
+        Asymmetry, > 0 (required).
+
+    Returns
+    -------
+    Tuning
+        ``mode = 'manual'``.
+
+    """
+    x = _fn_tau(fn, vmax, amax)
+    if beta is None or gamma is None:
+        raise AscurveValueError('manual tuning needs beta and gamma, got beta=%r, gamma=%r'
+                                % (beta, gamma))
+    b = check_range('beta', beta, 0.0, 1.0)
+    g = _check_gamma(gamma)
+    return _make_tuning('manual', b, g, x)
+
+
+#: Registry of tuning modes: name -> ``f(fn, vmax, amax, beta=None, gamma=None) -> Tuning``.
+TUNERS: Dict[str, Callable[..., Tuning]] = {
+    'crater': tune_crater,
+    'chasm': tune_chasm,
+    'manual': tune_manual,
+}
+
+
+def register_tuner(name, func):
+    """
+    Add a tuning mode to :data:`TUNERS` (used by modes built outside this module).
+
+    Parameters
+    ----------
+    name : str
+        Mode name, as passed to :func:`tune`.
+    func : callable
+        ``func(fn, vmax, amax, beta=None, gamma=None) -> Tuning``.
+
+    Raises
+    ------
+    AscurveValueError
+        If the name is already taken or ``func`` is not callable.
+
+    """
+    if not isinstance(name, str) or not name:
+        raise AscurveValueError('tuning mode name must be a non-empty string, got %r' % (name,))
+    if name in TUNERS:
+        raise AscurveValueError('tuning mode %r is already registered' % name)
+    if not callable(func):
+        raise AscurveValueError('tuner for %r must be callable, got %r' % (name, func))
+    TUNERS[name] = func
+
+
+def tune(mode, fn, vmax, amax, beta=None, gamma=None):
+    """
+    Tune a move for the model frequency ``fn`` with the named mode.
+
+    Parameters
+    ----------
+    mode : str
+        One of :data:`TUNERS` (``'crater'``, ``'chasm'``, ``'manual'``, ...).
+    fn : float
+        Model natural frequency [Hz], > 0.
+    vmax, amax : float
+        Actuator limits [m/s, m/s^2], > 0.
+    beta, gamma : float or None
+        Mode-specific: ``chasm`` takes ``beta``; ``manual`` needs both.
+
+    Returns
+    -------
+    Tuning
+        The tuned shape.
+
+    Raises
+    ------
+    AscurveValueError
+        For an unknown mode or an invalid input.
+
+    """
+    try:
+        tuner = TUNERS[mode]
+    except (KeyError, TypeError):
+        raise AscurveValueError('tuning mode must be one of %s, got %r'
+                                % (', '.join(sorted(TUNERS)), mode)) from None
+    return tuner(fn, vmax, amax, beta=beta, gamma=gamma)
