@@ -1,0 +1,247 @@
+"""
+Settling, residual and ring-frequency metrics from *sampled* tip acceleration.
+
+These are what the vibration monitor and ``ascurve analyze`` can see: samples ``(t, tip_acc)``
+of one move, its commanded start and end, and a tolerance. The settling instant is the last
+sample outside the band, refined by linear interpolation to the crossing of the band edge
+before the next sample (so its error is a small fraction of the sample period on a smooth
+ring). The natural frequency of the free ring after the end is estimated by a least-squares
+fit of a damped sinusoid (started from an interpolated FFT peak), which also gives the damping
+ratio and one-sigma uncertainties.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from scipy.optimize import curve_fit
+
+from .errors import AscurveValueError, check_finite, check_positive
+
+#: Fewest samples after the end of a move for a frequency fit.
+MIN_FIT_SAMPLES = 16
+
+
+def _as_signal(t, y):
+    """
+    Validate a sampled signal: equal-length finite 1-d arrays, times strictly increasing.
+
+    Parameters
+    ----------
+    t, y : array_like
+        Sample times [s] and values.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(t, y)`` as float arrays.
+
+    """
+    try:
+        t = np.asarray(t, dtype=float).ravel()
+        y = np.asarray(y, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise AscurveValueError('t and tip_acc must be real arrays') from None
+    if t.shape != y.shape:
+        raise AscurveValueError('t and tip_acc must have the same length, got %d and %d'
+                                % (t.size, y.size))
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
+        raise AscurveValueError('t and tip_acc must be finite (got NaN or inf)')
+    if t.size > 1 and np.any(np.diff(t) <= 0.0):
+        raise AscurveValueError('t must be strictly increasing')
+    return t, y
+
+
+@dataclass(frozen=True)
+class RingFit:
+    """
+    Damped-sinusoid fit of a free vibration ``exp(-sigma s) (c cos(wd s) + d sin(wd s))``.
+
+    Attributes
+    ----------
+    fn_hz : float
+        Undamped natural frequency ``sqrt(wd^2 + sigma^2) / (2 pi)`` [Hz] (``nan`` if no fit).
+    zeta : float
+        Damping ratio ``sigma / wn``.
+    fn_std_hz : float
+        One-sigma uncertainty of ``fn_hz`` from the fit's covariance [Hz].
+    zeta_std : float
+        One-sigma uncertainty of ``zeta``.
+    amplitude : float
+        Envelope amplitude at the first fitted sample.
+    rms_residual : float
+        RMS of the fit residual (same unit as the signal).
+    n_samples : int
+        Samples used.
+
+    """
+
+    fn_hz: float
+    zeta: float
+    fn_std_hz: float
+    zeta_std: float
+    amplitude: float
+    rms_residual: float
+    n_samples: int
+
+
+_NO_FIT = RingFit(math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, 0)
+
+
+def _fft_peak(t, y):
+    """
+    Return the frequency of the largest spectral peak (Hann window, zero padding, parabola).
+
+    Parameters
+    ----------
+    t, y : numpy.ndarray
+        Samples (nearly uniform in time).
+
+    Returns
+    -------
+    float
+        Peak frequency [Hz].
+
+    """
+    dt = float(np.median(np.diff(t)))
+    n = y.size
+    nfft = 1 << int(math.ceil(math.log2(16 * n)))
+    spec = np.abs(np.fft.rfft((y - y.mean()) * np.hanning(n), nfft))
+    spec[0] = 0.0
+    k = int(np.argmax(spec))
+    shift = 0.0
+    if 0 < k < spec.size - 1:
+        a, b, c = np.log(spec[k - 1:k + 2] + 1e-300)
+        den = a - 2.0 * b + c
+        if den < 0.0:
+            shift = 0.5 * (a - c) / den
+    return (k + shift) / (nfft * dt)
+
+
+def _ring(s, wd, sigma, c, d, offset):
+    """Damped sinusoid model of the fit."""
+    return np.exp(-sigma * s) * (c * np.cos(wd * s) + d * np.sin(wd * s)) + offset
+
+
+def estimate_ring(t, y):
+    """
+    Estimate natural frequency and damping of a free vibration by a damped-sinusoid fit.
+
+    Parameters
+    ----------
+    t : array_like
+        Sample times [s], strictly increasing (need not be uniform).
+    y : array_like
+        Samples of the free vibration (e.g. tip acceleration after a move).
+
+    Returns
+    -------
+    RingFit
+        The estimate (all ``nan`` when there are fewer than :data:`MIN_FIT_SAMPLES`
+        samples, the signal is identically zero, or the fit fails).
+
+    """
+    t, y = _as_signal(t, y)
+    if t.size < MIN_FIT_SAMPLES or not np.any(y != y[0]):
+        return _NO_FIT
+    s = t - t[0]
+    f0 = _fft_peak(t, y)
+    if not f0 > 0.0:
+        return _NO_FIT
+    half = s.size // 2
+    rms1 = math.sqrt(float(np.mean(y[:half] ** 2)))
+    rms2 = math.sqrt(float(np.mean(y[half:] ** 2)))
+    span = 0.5 * (s[-1] - s[0])
+    sigma0 = max(0.0, math.log(rms1 / rms2) / span) if rms2 > 0.0 and span > 0.0 else 0.0
+    w0 = 2.0 * math.pi * f0
+    basis = np.column_stack([np.exp(-sigma0 * s) * np.cos(w0 * s),
+                             np.exp(-sigma0 * s) * np.sin(w0 * s), np.ones_like(s)])
+    c0, d0, off0 = np.linalg.lstsq(basis, y, rcond=None)[0]
+    try:
+        popt, pcov = curve_fit(_ring, s, y, p0=[w0, sigma0, c0, d0, off0], maxfev=2000)
+    except (RuntimeError, ValueError):
+        return _NO_FIT
+    wd, sigma, c, d, _ = popt
+    wd = abs(wd)
+    wn = math.hypot(wd, sigma)
+    if not (np.all(np.isfinite(popt)) and wn > 0.0):
+        return _NO_FIT
+    # Gradients of wn and zeta = sigma / wn with respect to (wd, sigma).
+    cov = pcov[:2, :2] if np.all(np.isfinite(pcov[:2, :2])) else np.full((2, 2), np.nan)
+    g_wn = np.array([wd / wn, sigma / wn])
+    g_zeta = np.array([-sigma * wd / wn ** 3, wd * wd / wn ** 3])
+    fn_std = math.sqrt(max(0.0, float(g_wn @ cov @ g_wn))) / (2.0 * math.pi)
+    zeta_std = math.sqrt(max(0.0, float(g_zeta @ cov @ g_zeta)))
+    rms = math.sqrt(float(np.mean((_ring(s, *popt) - y) ** 2)))
+    return RingFit(fn_hz=wn / (2.0 * math.pi), zeta=float(sigma / wn), fn_std_hz=fn_std,
+                   zeta_std=zeta_std, amplitude=math.hypot(c, d), rms_residual=rms,
+                   n_samples=int(s.size))
+
+
+def settling_from_samples(t, tip_acc, t_start, t_end, tol, amax=None):
+    """
+    Measure the settling of one move from sampled tip acceleration.
+
+    Parameters
+    ----------
+    t : array_like
+        Sample times [s], strictly increasing, on the same clock as ``t_start``/``t_end``.
+    tip_acc : array_like
+        Tip acceleration relative to the base at those times [m/s^2].
+    t_start, t_end : float
+        Commanded start and end of the move [s].
+    tol : float
+        Tolerance on ``|tip_acc|`` [m/s^2], > 0.
+    amax : float or None
+        Acceleration limit of the move; when given, ``residual_a_star = residual_peak / amax``.
+
+    Returns
+    -------
+    dict
+        ``settling_time_s`` (after ``t_end``, 0 if inside the band from then on),
+        ``settled_at_s`` (after ``t_start``), ``residual_peak`` (max ``|tip_acc|`` after
+        ``t_end``, 0 without samples there), ``residual_a_star`` (``nan`` without ``amax``),
+        ``settled`` (False when the last sample is still outside the band; the times are then
+        lower bounds), ``fn_estimate_hz``, ``fn_uncertainty_hz``, ``zeta_estimate`` (from the
+        ring after ``t_end``, ``nan`` when it cannot be fitted), ``tolerance``.
+
+    """
+    t, y = _as_signal(t, tip_acc)
+    t_start = check_finite('t_start', t_start)
+    t_end = check_finite('t_end', t_end)
+    if t_end < t_start:
+        raise AscurveValueError('t_end must be >= t_start (%r), got %r' % (t_start, t_end))
+    tol = check_positive('tol', tol)
+    if amax is not None:
+        amax = check_positive('amax', amax)
+    window = t >= t_start
+    tw, yw = t[window], y[window]
+    outside = np.flatnonzero(np.abs(yw) >= tol)
+    settled = True
+    if outside.size == 0:
+        last = t_start
+    else:
+        i = int(outside[-1])
+        if i == tw.size - 1:
+            settled = False
+            last = float(tw[i])
+        else:
+            # Linear interpolation to the band edge on the side the signal leaves from.
+            edge = math.copysign(tol, yw[i])
+            frac = (yw[i] - edge) / (yw[i] - yw[i + 1])
+            last = float(tw[i] + frac * (tw[i + 1] - tw[i]))
+    after = t > t_end
+    peak = float(np.max(np.abs(y[after]))) if np.any(after) else 0.0
+    fit = estimate_ring(t[after], y[after]) if np.count_nonzero(after) >= MIN_FIT_SAMPLES \
+        else _NO_FIT
+    return {
+        'settling_time_s': max(0.0, last - t_end),
+        'settled_at_s': last - t_start,
+        'residual_peak': peak,
+        'residual_a_star': peak / amax if amax is not None else math.nan,
+        'settled': settled,
+        'fn_estimate_hz': fit.fn_hz,
+        'fn_uncertainty_hz': fit.fn_std_hz,
+        'zeta_estimate': fit.zeta,
+        'tolerance': tol,
+    }

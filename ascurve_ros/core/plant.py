@@ -1,0 +1,355 @@
+"""
+Discrete-time models of the stage and the beam for the simulated servo (exact discretisation).
+
+:class:`BeamPlant` advances the beam ``x2'' + 2 zeta wn x2' + wn^2 x2 = -x1''`` from one sample
+of the base acceleration to the next with ``x1''`` linear in between (first-order hold). That is
+exact for a piecewise-linear acceleration whose kinks fall on samples; a kink inside a sample
+interval is replaced by the chord. The transition matrices come from one augmented matrix
+exponential per distinct step length, cached, so a gap of several samples costs one ``expm``
+the first time and nothing after.
+
+:class:`StageModel` turns the setpoint stream into the base motion: ``'ideal'`` follows it
+exactly; ``'servo'`` is a second-order tracking loop with acceleration and velocity
+feed-forward, ``x'' = a_r + 2 zeta_c wc (v_r - x') + wc^2 (p_r - x)``, whose reference between
+two setpoints is the constant-jerk cubic through the earlier setpoint's position, velocity and
+acceleration and the later one's acceleration (exactly discretised the same way).
+"""
+
+from collections import OrderedDict
+import math
+
+import numpy as np
+from scipy.linalg import expm
+
+from .beam import check_damping
+from .errors import AscurveValueError, check_positive
+
+#: Step lengths are cached by their value rounded to this many seconds (1 ns).
+_DT_QUANTUM = 1e-9
+_CACHE_SIZE = 64
+
+
+class _ExpmCache:
+    """
+    Least-recently-used cache of discretisations keyed by the step length.
+
+    Parameters
+    ----------
+    build : callable
+        ``build(dt)`` returning the matrices for a step of ``dt`` seconds.
+    size : int
+        Number of step lengths kept.
+
+    """
+
+    def __init__(self, build, size=_CACHE_SIZE):
+        self._build = build
+        self._size = size
+        self._items = OrderedDict()
+        self.misses = 0
+
+    def get(self, dt):
+        """
+        Return the matrices for a step of ``dt`` seconds (building them on a miss).
+
+        Parameters
+        ----------
+        dt : float
+            Step length [s], > 0.
+
+        Returns
+        -------
+        object
+            Whatever ``build(dt)`` returned.
+
+        """
+        key = int(round(dt / _DT_QUANTUM))
+        item = self._items.get(key)
+        if item is None:
+            self.misses += 1
+            item = self._build(dt)
+            self._items[key] = item
+            if len(self._items) > self._size:
+                self._items.popitem(last=False)
+        else:
+            self._items.move_to_end(key)
+        return item
+
+
+def _check_dt(name, dt):
+    """
+    Validate a step length.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name used in the error message.
+    dt : float
+        Step length [s].
+
+    Returns
+    -------
+    float
+        ``float(dt)``, finite and > 0.
+
+    """
+    return check_positive(name, dt)
+
+
+class BeamPlant:
+    """
+    Exact sampled-data model of the beam with the base acceleration linear between samples.
+
+    Parameters
+    ----------
+    fn : float
+        Natural frequency [Hz], > 0.
+    zeta : float
+        Damping ratio in [0, 1).
+    dt : float
+        Default sample time [s], > 0 (the setpoint period).
+
+    """
+
+    def __init__(self, fn, zeta, dt):
+        self.fn = check_positive('fn', fn)
+        self.zeta = check_damping('zeta', zeta)
+        self.dt = _check_dt('dt', dt)
+        wn = 2.0 * math.pi * self.fn
+        self._a = np.array([[0.0, 1.0], [-wn * wn, -2.0 * self.zeta * wn]])
+        self._out = self._a[1].copy()
+        self._cache = _ExpmCache(self._discretise)
+        self._cache.get(self.dt)
+        self.reset()
+
+    def _discretise(self, dt):
+        """
+        Return ``(Phi, G0, G1)`` of the first-order-hold step of length ``dt``.
+
+        ``z+ = Phi z + G0 u0 + G1 (u1 - u0) / dt`` from the augmented exponential of
+        ``[[A, B, 0], [0, 0, 1], [0, 0, 0]] dt``.
+
+        Parameters
+        ----------
+        dt : float
+            Step length [s].
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``Phi`` (2x2), ``G0`` (2,), ``G1`` (2,).
+
+        """
+        m = np.zeros((4, 4))
+        m[:2, :2] = self._a
+        m[:2, 2] = [0.0, -1.0]
+        m[2, 3] = 1.0
+        e = expm(m * dt)
+        return e[:2, :2], e[:2, 2], e[:2, 3]
+
+    @property
+    def expm_evaluations(self):
+        """Return how many matrix exponentials were computed (one per new step length)."""
+        return self._cache.misses
+
+    @property
+    def state(self):
+        """Relative position and velocity of the tip ``(x2, x2')`` [m, m/s]."""
+        return float(self._z[0]), float(self._z[1])
+
+    @property
+    def base_acc(self):
+        """Return the base acceleration of the last sample [m/s^2]."""
+        return self._u
+
+    @property
+    def tip_acc(self):
+        """Tip acceleration relative to the base at the last sample [m/s^2]."""
+        return float(self._out @ self._z - self._u)
+
+    def reset(self, x2=0.0, x2_dot=0.0, base_acc=0.0):
+        """
+        Set the state (default: the beam at rest on a base at rest).
+
+        Parameters
+        ----------
+        x2, x2_dot : float
+            Relative position and velocity of the tip [m, m/s].
+        base_acc : float
+            Base acceleration at this sample [m/s^2].
+
+        """
+        self._z = np.array([float(x2), float(x2_dot)])
+        self._u = float(base_acc)
+        if not (np.all(np.isfinite(self._z)) and math.isfinite(self._u)):
+            raise AscurveValueError('beam state must be finite, got x2=%r, x2_dot=%r, '
+                                    'base_acc=%r' % (x2, x2_dot, base_acc))
+
+    def step(self, base_acc_next, dt=None):
+        """
+        Advance one sample interval and return the new tip acceleration.
+
+        Parameters
+        ----------
+        base_acc_next : float
+            Base acceleration at the end of the interval [m/s^2].
+        dt : float or None
+            Length of the interval [s]; default the plant's ``dt`` (a gap of several samples
+            passes its length; each distinct length costs one ``expm``, then it is cached).
+
+        Returns
+        -------
+        float
+            Tip acceleration relative to the base at the end of the interval [m/s^2].
+
+        """
+        h = self.dt if dt is None else _check_dt('dt', dt)
+        u1 = float(base_acc_next)
+        if not math.isfinite(u1):
+            raise AscurveValueError('base_acc_next must be finite, got %r' % (base_acc_next,))
+        phi, g0, g1 = self._cache.get(h)
+        self._z = phi @ self._z + g0 * self._u + g1 * ((u1 - self._u) / h)
+        self._u = u1
+        return self.tip_acc
+
+    def simulate(self, base_acc):
+        """
+        Run the plant over a sequence of base accelerations at the default sample time.
+
+        Parameters
+        ----------
+        base_acc : array_like
+            Base acceleration at samples ``1, 2, ...`` after the current one [m/s^2].
+
+        Returns
+        -------
+        numpy.ndarray
+            Tip acceleration at the same samples.
+
+        """
+        return np.array([self.step(u) for u in np.asarray(base_acc, dtype=float).ravel()])
+
+
+STAGE_MODES = ('ideal', 'servo')
+
+
+class StageModel:
+    """
+    The stage (the beam's base) tracking the streamed setpoints.
+
+    Parameters
+    ----------
+    mode : str
+        ``'ideal'`` (the base is exactly at the setpoint) or ``'servo'`` (second-order loop
+        with feed-forward, see the module docstring).
+    dt : float
+        Default sample time [s], > 0.
+    bandwidth_hz : float
+        Natural frequency of the loop's error dynamics [Hz], > 0 (servo only).
+    damping : float
+        Damping ratio of the loop's error dynamics, > 0 (servo only).
+
+    """
+
+    def __init__(self, mode='ideal', dt=0.003, bandwidth_hz=20.0, damping=0.7):
+        if mode not in STAGE_MODES:
+            raise AscurveValueError('mode must be one of %s, got %r'
+                                    % (', '.join(STAGE_MODES), mode))
+        self.mode = mode
+        self.dt = _check_dt('dt', dt)
+        self.bandwidth_hz = check_positive('bandwidth_hz', bandwidth_hz)
+        self.damping = check_positive('damping', damping)
+        wc = 2.0 * math.pi * self.bandwidth_hz
+        self._kp = wc * wc
+        self._kd = 2.0 * self.damping * wc
+        self._cache = _ExpmCache(self._discretise)
+        if mode == 'servo':
+            self._cache.get(self.dt)
+        self.reset()
+
+    def _discretise(self, dt):
+        """
+        Return the transition matrix of the loop and its cubic reference over ``dt``.
+
+        The augmented state is ``[x, x', p_r, v_r, a_r, j_r]`` with the reference a chain of
+        integrators driven by the constant jerk ``j_r``.
+
+        Parameters
+        ----------
+        dt : float
+            Step length [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The top two rows of ``expm(M dt)`` (2x6).
+
+        """
+        kp, kd = self._kp, self._kd
+        m = np.zeros((6, 6))
+        m[0, 1] = 1.0
+        m[1, :5] = [-kp, -kd, kp, kd, 1.0]
+        m[2, 3] = m[3, 4] = m[4, 5] = 1.0
+        return expm(m * dt)[:2, :]
+
+    @property
+    def expm_evaluations(self):
+        """Return how many matrix exponentials were computed (one per new step length)."""
+        return self._cache.misses
+
+    @property
+    def state(self):
+        """Stage position, velocity and acceleration at the last sample [m, m/s, m/s^2]."""
+        return self._pos, self._vel, self._acc
+
+    def reset(self, position=0.0, velocity=0.0, acceleration=0.0):
+        """
+        Put the stage at the given state, with the reference equal to it.
+
+        Parameters
+        ----------
+        position, velocity, acceleration : float
+            Stage state [m, m/s, m/s^2].
+
+        """
+        vals = [float(position), float(velocity), float(acceleration)]
+        if not all(math.isfinite(v) for v in vals):
+            raise AscurveValueError('stage state must be finite, got %r' % (vals,))
+        self._pos, self._vel, self._acc = vals
+        self._ref = list(vals)
+
+    def step(self, p, v, a, dt=None):
+        """
+        Advance to the next setpoint and return the stage state there.
+
+        Parameters
+        ----------
+        p, v, a : float
+            Setpoint position, velocity and acceleration at the end of the interval.
+        dt : float or None
+            Length of the interval [s]; default the model's ``dt``.
+
+        Returns
+        -------
+        tuple of float
+            Stage ``(position, velocity, acceleration)`` at the end of the interval.
+
+        """
+        h = self.dt if dt is None else _check_dt('dt', dt)
+        ref = [float(p), float(v), float(a)]
+        if not all(math.isfinite(x) for x in ref):
+            raise AscurveValueError('setpoint must be finite, got p=%r, v=%r, a=%r' % (p, v, a))
+        if self.mode == 'ideal':
+            self._pos, self._vel, self._acc = ref
+        else:
+            rows = self._cache.get(h)
+            pr, vr, ar = self._ref
+            jr = (ref[2] - ar) / h
+            z = np.array([self._pos, self._vel, pr, vr, ar, jr])
+            x, xd = rows @ z
+            # The loop sees the new setpoint from this instant on (a step if it is not the
+            # continuation of the cubic), so the acceleration is the right-hand value.
+            acc = ref[2] + self._kd * (ref[1] - xd) + self._kp * (ref[0] - x)
+            self._pos, self._vel, self._acc = float(x), float(xd), float(acc)
+        self._ref = ref
+        return self._pos, self._vel, self._acc
