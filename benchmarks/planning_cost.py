@@ -1,0 +1,180 @@
+"""
+Planning cost: microseconds per goal (tune + plan) and per sample, beside Ruckig's calculate().
+
+Everything runs in one process and one run, on the same move (the paper's 0 -> 0.27 m at
+vmax 0.14 m/s, amax 1.4 m/s^2; Ruckig at jerk 28 m/s^3).  Each call is timed on its own with
+``time.perf_counter_ns`` (the timer's own cost, measured on an empty call, is reported beside
+the figures and not subtracted); the measurements of the different rows are interleaved so
+that they see the same machine state.  Run::
+
+    .venv/bin/python benchmarks/planning_cost.py [--goals 5000] [--json]
+"""
+
+import argparse
+import json
+import sys
+import time
+
+from ascurve_ros.core import tuning
+from ascurve_ros.core.profile import plan_move
+from bench_util import markdown_table, PAPER, percentiles, Progress, RuckigMove
+import numpy as np
+
+
+def _timed(func, *args):
+    """
+    Call ``func(*args)`` once and return the elapsed wall time.
+
+    Parameters
+    ----------
+    func : callable
+        What to time.
+    *args
+        Its arguments.
+
+    Returns
+    -------
+    float
+        Microseconds.
+
+    """
+    t0 = time.perf_counter_ns()
+    func(*args)
+    return (time.perf_counter_ns() - t0) / 1000.0
+
+
+def run(setup=PAPER, goals=5000, mode='crater', quiet=False):
+    """
+    Measure the planning and sampling costs.
+
+    Parameters
+    ----------
+    setup : PaperSetup
+        Plant and move.
+    goals : int
+        Number of timed goals (and of timed samples per sampling row).
+    mode : str
+        Tuning mode timed for our planner.
+    quiet : bool
+        No progress lines.
+
+    Returns
+    -------
+    dict
+        ``rows``: list of ``{name, unit, p50, p99, max, n}`` in microseconds, ``ratios``
+        (ours over Ruckig, medians), ``timer_overhead_us``, ``samples_per_move``.
+
+    """
+    fn, vmax, amax, d = setup.fn_model, setup.vmax, setup.amax, setup.distance
+
+    def tune_and_plan():
+        t = tuning.tune(mode, fn, vmax, amax)
+        return plan_move(0.0, d, vmax, amax, t.beta, t.gamma)
+
+    rk = RuckigMove(0.0, d, vmax, amax, setup.jmax)
+    profile = tune_and_plan()
+    times = np.arange(int(np.ceil(profile.duration / setup.dt)) + 1) * setup.dt
+    at_time = rk.trajectory.at_time
+    sample = profile.sample
+    for _ in range(200):  # warm-up: imports, caches, branch predictors
+        tune_and_plan()
+        rk.calculate()
+        sample(0.5)
+        at_time(0.5)
+
+    plan_us, ruckig_us, sample_us, at_us, empty_us = [], [], [], [], []
+    progress = Progress(goals, 'planning', quiet)
+    for i in range(goals):
+        t = float(times[i % times.size])
+        plan_us.append(_timed(tune_and_plan))
+        ruckig_us.append(_timed(rk.calculate))
+        sample_us.append(_timed(sample, t))
+        at_us.append(_timed(at_time, t))
+        empty_us.append(_timed(int))
+        progress.step()
+    # Vectorised evaluation of the whole move's sample grid, per sample.
+    vector_us = []
+    for _ in range(max(goals // 50, 20)):
+        vector_us.append(_timed(sample, times) / times.size)
+
+    def row(name, unit, values):
+        stats = percentiles(values)
+        return {'name': name, 'unit': unit, 'p50': stats['p50'], 'p99': stats['p99'],
+                'max': stats['max'], 'n': len(values)}
+
+    rows = [
+        row('ascurve tune(%r) + plan_move' % mode, 'per goal', plan_us),
+        row('Ruckig calculate()', 'per goal', ruckig_us),
+        row('ascurve MoveProfile.sample(t), scalar', 'per sample', sample_us),
+        row('Ruckig Trajectory.at_time(t), scalar', 'per sample', at_us),
+        row('ascurve MoveProfile.sample(grid), vectorised', 'per sample', vector_us),
+    ]
+    med = {r['name']: r['p50'] for r in rows}
+    ratios = {
+        'plan': med[rows[0]['name']] / med[rows[1]['name']],
+        'sample': med[rows[2]['name']] / med[rows[3]['name']],
+    }
+    return {'rows': rows, 'ratios': ratios, 'timer_overhead_us': float(np.median(empty_us)),
+            'samples_per_move': int(times.size), 'mode': mode,
+            'ruckig_duration_s': rk.trajectory.duration, 'profile_duration_s': profile.duration}
+
+
+def table(result):
+    """
+    Format the planning-cost table.
+
+    Parameters
+    ----------
+    result : dict
+        Output of :func:`run`.
+
+    Returns
+    -------
+    str
+        Markdown table followed by the ratios line.
+
+    """
+    rows = [[r['name'], r['unit'], '%.2f' % r['p50'], '%.2f' % r['p99'], '%.1f' % r['max'],
+             str(r['n'])] for r in result['rows']]
+    text = markdown_table(['operation', 'unit', 'median [us]', 'p99 [us]', 'max [us]', 'n'],
+                          rows)
+    q = result['ratios']
+    text += ('\n\nRatio of medians, ours / Ruckig: planning %.1fx, scalar sampling %.1fx '
+             '(timer overhead %.3f us per call, not subtracted; %d samples per move).'
+             % (q['plan'], q['sample'], result['timer_overhead_us'],
+                result['samples_per_move']))
+    return text
+
+
+def main(argv=None):
+    """
+    Run the benchmark from the command line.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status.
+
+    """
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    ap.add_argument('--goals', type=int, default=5000, help='timed goals per row')
+    ap.add_argument('--mode', default='crater', help='tuning mode to time')
+    ap.add_argument('--json', action='store_true', help='print the result as JSON')
+    ap.add_argument('--quiet', action='store_true', help='no progress lines')
+    args = ap.parse_args(argv)
+    result = run(goals=args.goals, mode=args.mode, quiet=args.quiet)
+    if args.json:
+        json.dump(result, sys.stdout)
+        sys.stdout.write('\n')
+    else:
+        print(table(result))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

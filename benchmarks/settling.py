@@ -1,0 +1,445 @@
+"""
+Settling benchmark: every profile planned for the model fn, run on a true fn swept +-20 %.
+
+The paper's plant (0.27 m, vmax 0.14 m/s, amax 1.4 m/s^2, zeta 0.015, tolerance 0.1 m/s^2):
+each profile is planned (or shaped) for the *model* natural frequency 15.87 Hz and evaluated on
+the exact damped beam model (``core.beam``) at each *true* frequency of the sweep.  The
+settling instant is counted from the start of the move: the last time the tip's relative
+acceleration is outside the tolerance band, or the end of the motion if that is later (a
+move is not settled before the stage has arrived).
+
+Adding a profile is one entry in :data:`PROFILES` (a name and a function returning the
+motion).  Run::
+
+    .venv/bin/python benchmarks/settling.py            # table on stdout, plot in docs/img
+    .venv/bin/python benchmarks/settling.py --json     # machine-readable
+"""
+
+import argparse
+from dataclasses import dataclass
+import json
+import math
+import sys
+from typing import Callable
+
+from ascurve_ros.core import beam as beam_model
+from ascurve_ros.core import tuning
+from ascurve_ros.core.profile import plan_move
+from ascurve_ros.core.shapers import make_shaper, SegmentedMotion, shape
+from bench_util import markdown_table, PAPER, Progress, ROOT, RuckigMove
+import numpy as np
+
+PLOT = ROOT / 'docs' / 'img' / 'settling_vs_fn_error.png'
+
+
+def _plan(setup, beta, gamma):
+    """
+    Plan the benchmark move with a given shape.
+
+    Parameters
+    ----------
+    setup : PaperSetup
+        The plant and move.
+    beta, gamma : float
+        Smoothness and asymmetry.
+
+    Returns
+    -------
+    MoveProfile
+        The planned move.
+
+    """
+    return plan_move(0.0, setup.distance, setup.vmax, setup.amax, beta, gamma)
+
+
+def _tuned(mode, **kwargs):
+    """
+    Return a builder that tunes with ``mode`` for the model fn and plans the move.
+
+    Parameters
+    ----------
+    mode : str
+        Tuning mode of ``core.tuning.tune``.
+    **kwargs
+        Extra tuner arguments (``beta``, ``gamma``).
+
+    Returns
+    -------
+    callable
+        ``build(setup) -> MoveProfile``.
+
+    """
+    def build(setup):
+        t = tuning.tune(mode, setup.fn_model, setup.vmax, setup.amax, **kwargs)
+        return _plan(setup, t.beta, t.gamma)
+    return build
+
+
+def _fixed(beta, gamma):
+    """
+    Return a builder for a fixed (untuned) shape.
+
+    Parameters
+    ----------
+    beta, gamma : float
+        Smoothness and asymmetry.
+
+    Returns
+    -------
+    callable
+        ``build(setup) -> MoveProfile``.
+
+    """
+    return lambda setup: _plan(setup, beta, gamma)
+
+
+def _ruckig(setup):
+    """
+    Plan the move with Ruckig at the S-curve's jerk limit.
+
+    Parameters
+    ----------
+    setup : PaperSetup
+        The plant and move.
+
+    Returns
+    -------
+    SegmentedMotion
+        Ruckig's trajectory, exact.
+
+    """
+    return RuckigMove(0.0, setup.distance, setup.vmax, setup.amax, setup.jmax).motion()
+
+
+def _shaped(shaper_name, base):
+    """
+    Return a builder that shapes a base motion for the model fn and damping.
+
+    Parameters
+    ----------
+    shaper_name : str
+        ``'zv'``, ``'zvd'`` or ``'ei'``.
+    base : callable
+        Builder of the unshaped motion.
+
+    Returns
+    -------
+    callable
+        ``build(setup) -> SegmentedMotion``.
+
+    """
+    def build(setup):
+        return shape(base(setup), make_shaper(shaper_name, setup.fn_model, setup.zeta))
+    return build
+
+
+def _robust_available():
+    """
+    Tell whether the core offers the robust tuning mode.
+
+    Returns
+    -------
+    bool
+        ``'robust'`` is a registered tuner.
+
+    """
+    return 'robust' in tuning.TUNERS
+
+
+@dataclass(frozen=True)
+class ProfileEntry:
+    """
+    One line of the benchmark table.
+
+    Attributes
+    ----------
+    name : str
+        Label in the table and the plot legend.
+    build : callable
+        ``build(setup) -> motion`` (a ``MoveProfile`` or a ``SegmentedMotion``), planned for
+        ``setup.fn_model``.
+    available : callable
+        ``available() -> bool``; an entry whose feature is not in the core yet is skipped.
+
+    """
+
+    name: str
+    build: Callable
+    available: Callable = lambda: True
+
+
+_trapezoid = _fixed(0.0, 1.0)
+
+#: The profiles compared, in table order.  One entry per profile.
+PROFILES = [
+    ProfileEntry('trapezoid', _trapezoid),
+    ProfileEntry('S-curve (0.5, 1)', _fixed(0.5, 1.0)),
+    ProfileEntry('Ruckig (jerk 28)', _ruckig),
+    ProfileEntry('ZV * trapezoid', _shaped('zv', _trapezoid)),
+    ProfileEntry('ZVD * trapezoid', _shaped('zvd', _trapezoid)),
+    ProfileEntry('EI * trapezoid', _shaped('ei', _trapezoid)),
+    ProfileEntry('ZV * Ruckig', _shaped('zv', _ruckig)),
+    ProfileEntry('ZVD * Ruckig', _shaped('zvd', _ruckig)),
+    ProfileEntry('EI * Ruckig', _shaped('ei', _ruckig)),
+    ProfileEntry('crater (paper)', _tuned('crater')),
+    ProfileEntry('chasm (paper, beta 0.75)', _tuned('chasm', beta=0.75)),
+    ProfileEntry('robust', _tuned('robust'), _robust_available),
+]
+
+
+def peak_jerk(motion):
+    """
+    Return the largest jerk magnitude of a motion (``inf`` for acceleration steps).
+
+    Parameters
+    ----------
+    motion : MoveProfile or SegmentedMotion
+        The motion.
+
+    Returns
+    -------
+    float
+        Peak jerk [m/s^3].
+
+    """
+    seg = motion if isinstance(motion, SegmentedMotion) else SegmentedMotion.from_profile(
+        motion)
+    return seg.peak_jerk
+
+
+def settled_at(motion, fn_true, setup):
+    """
+    Return the settling instant of a motion on a beam of the given true frequency.
+
+    Parameters
+    ----------
+    motion : MoveProfile or SegmentedMotion
+        The motion.
+    fn_true : float
+        True natural frequency [Hz].
+    setup : PaperSetup
+        Damping and tolerance.
+
+    Returns
+    -------
+    float
+        The instant (from the start) from which the stage is at its target and the tip
+        acceleration stays within the tolerance: the later of the motion's end and the last
+        time ``|tip| >= tol`` [s].
+
+    """
+    b = beam_model.Beam(fn_true, setup.zeta)
+    s = beam_model.settling(motion, b, setup.tolerance)
+    return float(motion.duration) + float(s.settling_time_s)
+
+
+def error_grid(span=0.2, step=0.001, marks=(-0.1, 0.0, 0.1)):
+    """
+    Return the relative fn errors swept: a uniform grid plus the table's marks.
+
+    Parameters
+    ----------
+    span : float
+        Largest relative error (both signs).
+    step : float
+        Grid step.
+    marks : sequence of float
+        Errors that must be on the grid.
+
+    Returns
+    -------
+    numpy.ndarray
+        Sorted relative errors ``fn_true / fn_model - 1``.
+
+    """
+    n = int(round(span / step))
+    grid = np.arange(-n, n + 1) * step
+    return np.unique(np.round(np.concatenate([grid, marks]), 12))
+
+
+def run(setup=PAPER, span=0.2, step=0.001, band=0.1, profiles=None, quiet=False):
+    """
+    Run the settling sweep.
+
+    Parameters
+    ----------
+    setup : PaperSetup
+        Plant and move.
+    span, step : float
+        Sweep of the relative fn error.
+    band : float
+        Uncertainty band for the worst case (``+-band``).
+    profiles : sequence of ProfileEntry, optional
+        Default :data:`PROFILES` (those available).
+    quiet : bool
+        No progress lines.
+
+    Returns
+    -------
+    dict
+        ``setup``, ``errors`` (the grid), ``band``, and ``rows``: per profile ``name``,
+        ``motion_time_s``, ``peak_jerk``, ``settled_at_s`` (list over the grid),
+        ``at`` (dict of mark -> settling instant), ``worst_s`` (max over the band) and
+        ``worst_ratio`` (worst over the rigid-body limit).
+
+    """
+    entries = [p for p in (PROFILES if profiles is None else profiles) if p.available()]
+    errors = error_grid(span, step, (-band, 0.0, band))
+    progress = Progress(len(entries) * errors.size, 'settling', quiet)
+    rows = []
+    for entry in entries:
+        motion = entry.build(setup)
+        values = []
+        for e in errors:
+            values.append(settled_at(motion, setup.fn_model * (1.0 + e), setup))
+            progress.step(entry.name)
+        values = np.asarray(values)
+        in_band = np.abs(errors) <= band + 1e-12
+        worst = float(values[in_band].max())
+        at = {}
+        for mark in (-band, 0.0, band):
+            at['%+g' % mark] = float(values[np.argmin(np.abs(errors - mark))])
+        rows.append({
+            'name': entry.name,
+            'motion_time_s': float(motion.duration),
+            'peak_jerk': peak_jerk(motion),
+            'beta': getattr(motion, 'beta', None),
+            'gamma': getattr(motion, 'gamma', None),
+            'settled_at_s': values.tolist(),
+            'at': at,
+            'worst_s': worst,
+            'worst_ratio': worst / setup.rigid_limit,
+        })
+    return {'setup': setup.__dict__, 'rigid_limit_s': setup.rigid_limit,
+            'errors': errors.tolist(), 'band': band, 'step': step, 'rows': rows}
+
+
+def _jerk_text(j):
+    """
+    Format a peak jerk for the table.
+
+    Parameters
+    ----------
+    j : float
+        Jerk [m/s^3].
+
+    Returns
+    -------
+    str
+        ``'inf (steps)'`` or the value.
+
+    """
+    return 'inf (steps)' if math.isinf(j) else '%.1f' % j
+
+
+def table(result):
+    """
+    Format the settling table.
+
+    Parameters
+    ----------
+    result : dict
+        Output of :func:`run`.
+
+    Returns
+    -------
+    str
+        Markdown table.
+
+    """
+    b = result['band']
+    pct = int(round(100 * b))
+    headers = ['profile', 'motion time [s]', 'settled at, fn -%d %% [s]' % pct,
+               'settled at, fn exact [s]', 'settled at, fn +%d %% [s]' % pct,
+               'worst over +-%d %% [s]' % pct, 'worst / rigid limit', 'peak jerk [m/s^3]']
+    rows = []
+    for r in result['rows']:
+        rows.append([r['name'], '%.4f' % r['motion_time_s'], '%.3f' % r['at']['%+g' % -b],
+                     '%.3f' % r['at']['+0'], '%.3f' % r['at']['%+g' % b],
+                     '%.3f' % r['worst_s'], '%.3f' % r['worst_ratio'],
+                     _jerk_text(r['peak_jerk'])])
+    return markdown_table(headers, rows)
+
+
+def plot(result, path=PLOT):
+    """
+    Plot the settling instant against the fn error, one line per profile.
+
+    Parameters
+    ----------
+    result : dict
+        Output of :func:`run`.
+    path : pathlib.Path or str
+        Image file to write.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    err = 100.0 * np.asarray(result['errors'])
+    fig, ax = plt.subplots(figsize=(10, 6))
+    styles = ['-', '--', '-.', ':']
+    for i, r in enumerate(result['rows']):
+        ax.plot(err, r['settled_at_s'], styles[(i // 10) % len(styles)], lw=1.3,
+                label=r['name'])
+    b = 100.0 * result['band']
+    ax.axvspan(-b, b, color='0.92', zorder=0)
+    ax.axhline(result['rigid_limit_s'], color='k', lw=0.8, ls=':')
+    ax.set_xlabel('true fn error relative to the model [%]')
+    ax.set_ylabel('settling instant from the move start [s]')
+    s = result['setup']
+    ax.set_title('%.2f m move, model fn %.2f Hz, zeta %.3f, tolerance %.2f m/s$^2$'
+                 % (s['distance'], s['fn_model'], s['zeta'], s['tolerance']))
+    ax.legend(fontsize=8, ncol=2)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(argv=None):
+    """
+    Run the benchmark from the command line.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status.
+
+    """
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    ap.add_argument('--span', type=float, default=0.2, help='largest relative fn error')
+    ap.add_argument('--step', type=float, default=0.001, help='fn error grid step')
+    ap.add_argument('--band', type=float, default=0.1, help='uncertainty band of the worst case')
+    ap.add_argument('--plot', default=str(PLOT), help='image file ("" for none)')
+    ap.add_argument('--json', action='store_true', help='print the result as JSON')
+    ap.add_argument('--quiet', action='store_true', help='no progress lines')
+    args = ap.parse_args(argv)
+    result = run(span=args.span, step=args.step, band=args.band, quiet=args.quiet)
+    if args.plot:
+        plot(result, args.plot)
+    if args.json:
+        json.dump(result, sys.stdout, default=str)
+        sys.stdout.write('\n')
+    else:
+        print(table(result))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
