@@ -18,30 +18,10 @@ Parameters of other nodes are set and read through their standard services
 import threading
 import time
 
+from ascurve_ros.nodes.common import reliable_qos
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
-
-
-def reliable_qos(depth=10000):
-    """
-    Return a reliable, volatile, keep-last QoS of the given depth.
-
-    Parameters
-    ----------
-    depth : int
-        History depth.
-
-    Returns
-    -------
-    rclpy.qos.QoSProfile
-        The profile.
-
-    """
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
 
 
 class WaitTimeout(AssertionError):

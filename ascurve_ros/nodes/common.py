@@ -1,0 +1,212 @@
+"""
+What the three nodes share: the Jazzy ``main()`` shape, stamps, key/values and /diagnostics.
+
+- :func:`run` is every node's ``main()``: ``rclpy.init``, construct, spin, and on Ctrl-C or
+  SIGTERM a clean exit 0; a node that cannot start (bad parameter, unreadable parameter file)
+  says why in one line on stderr and exits 2.
+- :func:`to_ns` / :func:`to_stamp` convert ``builtin_interfaces/Time``.
+- :func:`key_values` / :func:`values_of` build and read ``DiagnosticStatus.values``.
+- :func:`reliable_qos` is the QoS of the streams (reliable, keep-last, volatile).
+- :class:`DiagnosticsPublisher` publishes the node's health on ``/diagnostics`` periodically.
+"""
+
+import math
+import numbers
+import sys
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
+
+
+def to_ns(stamp):
+    """
+    Convert a ``builtin_interfaces/Time`` to integer nanoseconds.
+
+    Parameters
+    ----------
+    stamp : builtin_interfaces.msg.Time
+        The stamp.
+
+    Returns
+    -------
+    int
+        Nanoseconds.
+
+    """
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def to_stamp(ns):
+    """
+    Convert integer nanoseconds to a ``builtin_interfaces/Time``.
+
+    Parameters
+    ----------
+    ns : int
+        Nanoseconds (>= 0).
+
+    Returns
+    -------
+    builtin_interfaces.msg.Time
+        The stamp.
+
+    """
+    ns = int(ns)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _text(value):
+    if isinstance(value, (bool, np.bool_)):
+        return str(bool(value))
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        value = float(value)
+        return repr(value) if math.isfinite(value) else str(value)
+    return str(value)
+
+
+def key_values(pairs):
+    """
+    Build ``KeyValue`` entries (floats at full precision).
+
+    Parameters
+    ----------
+    pairs : dict
+        Key to value.
+
+    Returns
+    -------
+    list of diagnostic_msgs.msg.KeyValue
+        In the dict's order.
+
+    """
+    return [KeyValue(key=str(k), value=_text(v)) for k, v in pairs.items()]
+
+
+def values_of(status):
+    """
+    Return the key/values of a ``DiagnosticStatus`` as a dict of strings.
+
+    Parameters
+    ----------
+    status : diagnostic_msgs.msg.DiagnosticStatus
+        The status.
+
+    Returns
+    -------
+    dict
+        Key to value text.
+
+    """
+    return {kv.key: kv.value for kv in status.values}
+
+
+def reliable_qos(depth=10000):
+    """
+    Return a reliable, volatile, keep-last QoS of the given depth.
+
+    Parameters
+    ----------
+    depth : int
+        History depth.
+
+    Returns
+    -------
+    rclpy.qos.QoSProfile
+        The profile.
+
+    """
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+class DiagnosticsPublisher:
+    """
+    Publish a node's status on ``/diagnostics`` (``DiagnosticArray``) every period.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node.
+    period_s : float
+        Publishing period [s].
+    status : callable
+        ``status() -> (level, message, dict)`` giving the current health.
+    hardware_id : str
+        Reported hardware id.
+
+    """
+
+    def __init__(self, node, period_s, status, hardware_id=''):
+        self.node = node
+        self.status = status
+        self.hardware_id = hardware_id
+        self.pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.timer = node.create_timer(period_s, self.publish)
+
+    def set_period(self, period_s):
+        """Change the publishing period [s]."""
+        self.timer.cancel()
+        self.node.destroy_timer(self.timer)
+        self.timer = self.node.create_timer(period_s, self.publish)
+
+    def publish(self):
+        """Publish the current status now."""
+        level, message, values = self.status()
+        msg = DiagnosticArray()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.status = [DiagnosticStatus(level=level, name=self.node.get_fully_qualified_name(),
+                                       message=message, hardware_id=self.hardware_id,
+                                       values=key_values(values))]
+        self.pub.publish(msg)
+
+
+def run(node_class, args=None):
+    """
+    Run a node class the Jazzy way; the ``main()`` of every node.
+
+    Parameters
+    ----------
+    node_class : callable
+        Constructs the node (no arguments) after ``rclpy.init``.
+    args : list of str, optional
+        Command line (default ``sys.argv``).
+
+    Returns
+    -------
+    int
+        0 after a normal or signalled shutdown, 2 when the node could not start.
+
+    """
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: B902 - rcl reports bad arguments with several types
+        print('error: cannot start: %s' % str(exc).strip().splitlines()[0], file=sys.stderr)
+        return 2
+    node = None
+    try:
+        node = node_class()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        if node is not None:
+            raise
+        name = getattr(node_class, 'NODE_NAME', node_class.__name__)
+        print('error: %s cannot start: %s' % (name, exc), file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

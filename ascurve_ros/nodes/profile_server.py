@@ -1,0 +1,291 @@
+"""
+profile_server: plans each ``move_goal`` with the core and streams it as 333 Hz setpoints.
+
+Topics (relative names):
+
+- in ``move_goal`` (``std_msgs/Float64``): absolute target of the stage [m].
+- out ``setpoint`` (``trajectory_msgs/JointTrajectory``, one point, stamped with the sample's
+  time), streamed all the time, holding position when idle.
+- out ``move_plan`` (``diagnostic_msgs/DiagnosticStatus``): one per goal, OK with the plan or
+  ERROR with the reason.
+- out ``/diagnostics``.
+
+Sample grid: sample ``n`` has the time ``t0 + n / rate_hz``.  Each timer tick sends every sample
+whose time has come and that has not been sent, in order, so a late tick neither drops nor
+stretches the profile.  A move starts on the next unsent sample; its ``k``-th sample is the
+profile at ``k / rate_hz``, the last one the target at rest.
+"""
+
+import math
+
+from ascurve_ros.core.beam import Beam, residual
+from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.profile import plan_move
+from ascurve_ros.core.tuning import tau_m, tune
+from ascurve_ros.nodes.common import (DiagnosticsPublisher, ERROR, key_values, OK,
+                                      reliable_qos, run, to_stamp, WARN)
+from ascurve_ros.params import NodeParameters
+from diagnostic_msgs.msg import DiagnosticStatus
+import numpy as np
+from rclpy.node import Node
+from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+
+NODE_NAME = 'profile_server'
+#: Idle samples are skipped (not sent late) when the stream lags by more than this [s].
+MAX_IDLE_BACKLOG_S = 1.0
+#: A goal closer than this to the current position counts as equal to it [m].
+SAME_POSITION_M = 1e-9
+
+
+def shape_for(values):
+    """
+    Return ``(beta, gamma, tuning_label, Tuning or None)`` for the node's parameters.
+
+    Parameters
+    ----------
+    values : dict
+        Current parameter values of the server.
+
+    Returns
+    -------
+    tuple
+        Shape parameters and the label reported in ``move_plan``.
+
+    """
+    profile = values['profile']
+    if profile == 'trapezoid':
+        return 0.0, 1.0, 'none', None
+    if profile == 'scurve':
+        return values['beta'], 1.0, 'none', None
+    mode = values['tuning']
+    beta = values['chasm_beta'] if mode == 'chasm' else values['beta']
+    t = tune(mode, values['natural_frequency_hz'], values['vmax'], values['amax'],
+             beta=beta, gamma=values['gamma'])
+    return t.beta, t.gamma, mode, t
+
+
+class Move:
+    """A planned move placed on the sample grid."""
+
+    def __init__(self, move_id, profile, first_index, rate_hz):
+        self.move_id = move_id
+        self.profile = profile
+        self.first_index = first_index
+        self.last_k = int(math.ceil(profile.duration * rate_hz - 1e-9))
+        self.last_index = first_index + self.last_k
+
+
+class ProfileServer(Node):
+    """The profile server node (see the module docstring)."""
+
+    NODE_NAME = NODE_NAME
+
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        self.params = NodeParameters(self, NODE_NAME, on_change=self._on_params)
+        p = self.params.values
+        self.rate_hz = p['rate_hz']
+        self.joint_name = p['joint_name']
+        self.position = p['initial_position']
+        self.t0_ns = self.get_clock().now().nanoseconds
+        self.next_index = 0
+        self.move = None
+        self.goals = 0
+        self.accepted = 0
+        self.rejected = 0
+        self.sent = 0
+        self.late_ticks = 0
+        self.max_backlog = 0
+        self.skipped_idle = 0
+        self.last_reason = ''
+        self.setpoint_pub = self.create_publisher(JointTrajectory, 'setpoint', reliable_qos(1000))
+        self.plan_pub = self.create_publisher(DiagnosticStatus, 'move_plan', reliable_qos(100))
+        self.goal_sub = self.create_subscription(Float64, 'move_goal', self._on_goal,
+                                                 reliable_qos(100))
+        self.timer = self.create_timer(1.0 / self.rate_hz, self._tick)
+        self.diagnostics = DiagnosticsPublisher(self, p['diagnostics_period_s'], self._health,
+                                                self.joint_name)
+        self.get_logger().info(
+            'streaming %s setpoints at %g Hz from %g m; limits [%g, %g] m; profile %s, '
+            'tuning %s, model fn %g Hz' % (self.joint_name, self.rate_hz, self.position,
+                                           p['position_min'], p['position_max'], p['profile'],
+                                           p['tuning'], p['natural_frequency_hz']))
+
+    # -- sample grid -------------------------------------------------------------------------
+
+    def stamp_ns(self, index):
+        """Return the time of grid sample ``index`` [ns]."""
+        return self.t0_ns + int(round(index * 1e9 / self.rate_hz))
+
+    def _tick(self):
+        now = self.get_clock().now().nanoseconds
+        due = int(math.floor((now - self.t0_ns) * self.rate_hz / 1e9))
+        count = due - self.next_index + 1
+        if count <= 0:
+            return
+        if count > 1:
+            self.late_ticks += 1
+            self.max_backlog = max(self.max_backlog, count - 1)
+        if self.move is None and count > MAX_IDLE_BACKLOG_S * self.rate_hz:
+            self.skipped_idle += count - 1
+            self.next_index = due
+            count = 1
+        indices = np.arange(self.next_index, due + 1)
+        if self.move is None:
+            p = np.full(count, self.position)
+            v = np.zeros(count)
+            a = np.zeros(count)
+        else:
+            p, v, a = self._move_samples(indices)
+        for i, n in enumerate(indices):
+            self._publish(int(n), float(p[i]), float(v[i]), float(a[i]))
+        self.next_index = due + 1
+        if self.move is not None and self.next_index > self.move.last_index:
+            self.position = self.move.profile.target
+            self.get_logger().info('move %d done at %g m' % (self.move.move_id, self.position))
+            self.move = None
+
+    def _move_samples(self, indices):
+        move = self.move
+        k = indices - move.first_index
+        t = np.clip(k, 0, move.last_k) / self.rate_hz
+        p, v, a, _ = move.profile.sample(t)
+        p, v, a = (np.array(x, dtype=float, copy=True) for x in (p, v, a))
+        after = k >= move.last_k
+        p[after] = move.profile.target
+        v[after] = 0.0
+        a[after] = 0.0
+        return p, v, a
+
+    def _publish(self, index, p, v, a):
+        msg = JointTrajectory()
+        msg.header.stamp = to_stamp(self.stamp_ns(index))
+        msg.joint_names = [self.joint_name]
+        msg.points = [JointTrajectoryPoint(positions=[p], velocities=[v], accelerations=[a])]
+        self.setpoint_pub.publish(msg)
+        self.sent += 1
+
+    # -- goals -------------------------------------------------------------------------------
+
+    def _on_goal(self, msg):
+        self.goals += 1
+        move_id = self.goals
+        target = msg.data
+        try:
+            reason = self._check_goal(target)
+            if reason is None:
+                self._accept(move_id, target)
+                return
+        except AscurveValueError as exc:
+            reason = 'cannot plan: %s' % exc
+        self._reject(move_id, target, reason)
+
+    def _check_goal(self, target):
+        p = self.params.values
+        if not math.isfinite(target):
+            return 'target must be finite, got %r' % target
+        if not p['position_min'] <= target <= p['position_max']:
+            return ('target %r m is outside [position_min, position_max] = [%r, %r] m'
+                    % (target, p['position_min'], p['position_max']))
+        if self.move is not None:
+            left = (self.move.last_index - self.next_index + 1) / self.rate_hz
+            return ('move %d is still running (%.3f s left); preemption is not supported'
+                    % (self.move.move_id, left))
+        if abs(target - self.position) <= SAME_POSITION_M:
+            return 'target %r m equals the current position %r m' % (target, self.position)
+        return None
+
+    def _accept(self, move_id, target):
+        p = self.params.values
+        beta, gamma, tuning_label, tuning = shape_for(p)
+        profile = plan_move(self.position, target, p['vmax'], p['amax'], beta, gamma)
+        beam = Beam(p['natural_frequency_hz'], p['damping_ratio'])
+        predicted = residual(profile, beam)
+        move = Move(move_id, profile, self.next_index, self.rate_hz)
+        start_ns = self.stamp_ns(move.first_index)
+        end_ns = start_ns + int(round(profile.duration * 1e9))
+        values = {
+            'move_id': move_id,
+            'start_position': profile.start,
+            'target_position': profile.target,
+            'profile': p['profile'],
+            'tuning': tuning_label,
+            'beta': profile.beta,
+            'gamma': profile.gamma,
+            'vmax': p['vmax'],
+            'amax': p['amax'],
+            'jerk': profile.jerk_accel,
+            'jerk_decel': profile.jerk_decel,
+            'natural_frequency_hz': p['natural_frequency_hz'],
+            'damping_ratio': p['damping_ratio'],
+            'duration_s': profile.duration,
+            'start_stamp_ns': start_ns,
+            'end_stamp_ns': end_ns,
+            'last_sample_stamp_ns': self.stamp_ns(move.last_index),
+            'samples': move.last_k + 1,
+            'rate_hz': self.rate_hz,
+            'case': profile.case,
+            'peak_velocity': profile.peak_velocity,
+            'fn_tau': p['natural_frequency_hz'] * tau_m(p['vmax'], p['amax']),
+            'predicted_residual': predicted.a_star,
+        }
+        if tuning is not None:
+            values['tuning_k'] = tuning.k
+            values['tuning_m'] = tuning.m
+        self.move = move
+        self.accepted += 1
+        summary = ('move %d: %g -> %g m, %s/%s beta=%.4g gamma=%.4g, %s case, %.4g s, '
+                   'peak v %.4g m/s, predicted a* %.3g at fn %g Hz'
+                   % (move_id, profile.start, profile.target, p['profile'], tuning_label,
+                      profile.beta, profile.gamma, profile.case, profile.duration,
+                      profile.peak_velocity, predicted.a_star, p['natural_frequency_hz']))
+        self.get_logger().info(summary)
+        self.plan_pub.publish(DiagnosticStatus(level=OK, name=self.get_fully_qualified_name(),
+                                               message=summary, hardware_id=self.joint_name,
+                                               values=key_values(values)))
+
+    def _reject(self, move_id, target, reason):
+        self.rejected += 1
+        self.last_reason = reason
+        self.get_logger().warning('goal %d rejected: %s' % (move_id, reason))
+        values = {'move_id': move_id, 'target_position': target,
+                  'start_position': self.position, 'reason': reason}
+        self.plan_pub.publish(DiagnosticStatus(level=ERROR, name=self.get_fully_qualified_name(),
+                                               message='rejected: ' + reason,
+                                               hardware_id=self.joint_name,
+                                               values=key_values(values)))
+
+    # -- parameters and health ---------------------------------------------------------------
+
+    def _on_params(self, names):
+        if 'diagnostics_period_s' in names:
+            self.diagnostics.set_period(self.params['diagnostics_period_s'])
+        if any(n in names for n in ('natural_frequency_hz', 'tuning', 'profile', 'beta', 'gamma',
+                                    'chasm_beta', 'vmax', 'amax')):
+            self.get_logger().info('shape parameters changed: they apply from the next move')
+
+    def _health(self):
+        state = 'moving (move %d)' % self.move.move_id if self.move else 'idle'
+        level = OK
+        message = state
+        if self.rejected and self.last_reason:
+            message += '; last rejection: ' + self.last_reason
+        if self.skipped_idle:
+            level = WARN
+            message += '; the stream lagged by more than %g s' % MAX_IDLE_BACKLOG_S
+        return level, message, {
+            'state': state, 'position': self.position, 'goals': self.goals,
+            'accepted': self.accepted, 'rejected': self.rejected, 'samples_sent': self.sent,
+            'late_ticks': self.late_ticks, 'max_backlog_samples': self.max_backlog,
+            'skipped_idle_samples': self.skipped_idle, 'rate_hz': self.rate_hz}
+
+
+def main(args=None):
+    """Run the profile server."""
+    return run(ProfileServer, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,257 @@
+"""
+vibration_monitor: measures the residual vibration of every move from the tip acceleration.
+
+Topics (relative names):
+
+- in ``tip_accel`` (``sensor_msgs/Imu``, ``linear_acceleration.x``) and ``move_plan``.
+- out ``vibration_report`` (``diagnostic_msgs/DiagnosticStatus``): one per accepted move, OK
+  with ``move_id, settling_time_s, settled_at_s, residual_peak, residual_a_star,
+  fn_estimate_hz, tolerance`` (and more), WARN when the tip did not settle in the window or the
+  move's samples were incomplete (then without numbers).
+- out ``/diagnostics``.
+
+The tip samples are matched to a move by their stamps (the server's sample clock).  A move is
+reported ``observation_window_s`` after its commanded end, or earlier once the tip has stayed
+inside the band for ``settle_hold_s`` after the end (the free vibration of a damped mode only
+decays), or when the next move starts, or when no tip sample has arrived for
+``stream_timeout_s`` (incomplete).
+"""
+
+from collections import deque
+import math
+import time
+
+from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.measure import settling_from_samples
+from ascurve_ros.nodes.common import (DiagnosticsPublisher, key_values, OK, reliable_qos, run,
+                                      to_ns, values_of, WARN)
+from ascurve_ros.params import NodeParameters
+from diagnostic_msgs.msg import DiagnosticStatus
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import Imu
+
+NODE_NAME = 'vibration_monitor'
+#: Tip samples kept per second of ``buffer_s`` (above the 333 Hz stream, for other rates).
+BUFFER_RATE_HZ = 1000
+#: Moves waiting for their samples at most (older ones are reported incomplete).
+MAX_PENDING = 16
+
+
+class PendingMove:
+    """An accepted move waiting for its samples."""
+
+    def __init__(self, plan, values, now):
+        self.plan = plan
+        self.values = values
+        self.move_id = values.get('move_id', '?')
+        self.start_ns = int(values['start_stamp_ns'])
+        self.end_ns = int(values['end_stamp_ns'])
+        self.amax = float(values['amax'])
+        self.last_outside_ns = None
+        self.last_sample_wall = now
+
+
+class VibrationMonitor(Node):
+    """The vibration monitor node (see the module docstring)."""
+
+    NODE_NAME = NODE_NAME
+
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        self.params = NodeParameters(self, NODE_NAME, on_change=self._on_params)
+        p = self.params.values
+        self.buffer = deque(maxlen=int(p['buffer_s'] * BUFFER_RATE_HZ))
+        self.pending = []
+        self.last_stamp = None
+        self.reports = 0
+        self.warnings = 0
+        self.out_of_order = 0
+        self.last_report = ''
+        self.report_pub = self.create_publisher(DiagnosticStatus, 'vibration_report',
+                                                reliable_qos(100))
+        self.tip_sub = self.create_subscription(Imu, 'tip_accel', self._on_tip,
+                                                reliable_qos(1000))
+        self.plan_sub = self.create_subscription(DiagnosticStatus, 'move_plan', self._on_plan,
+                                                 reliable_qos(100))
+        self.watchdog = self.create_timer(0.1, self._check_stream)
+        self.diagnostics = DiagnosticsPublisher(self, p['diagnostics_period_s'], self._health)
+        self.get_logger().info('monitoring tip_accel: tolerance +-%g m/s^2, window %g s after '
+                               'each move, early report after %g s inside the band'
+                               % (p['tolerance'], p['observation_window_s'],
+                                  p['settle_hold_s']))
+
+    # -- inputs ------------------------------------------------------------------------------
+
+    def _on_plan(self, msg):
+        if msg.level != OK:
+            return
+        values = values_of(msg)
+        try:
+            move = PendingMove(msg, values, time.monotonic())
+        except (KeyError, ValueError) as exc:
+            self.get_logger().warning('move_plan without usable stamps ignored: %s' % exc)
+            return
+        for earlier in list(self.pending):
+            if earlier.start_ns < move.start_ns:
+                continue
+            # A restarted server starts a new sample clock; older plans cannot complete.
+            self._finish(earlier, limit_ns=None, incomplete='superseded by a later move_plan '
+                         'with an earlier start stamp')
+        self.pending.append(move)
+        while len(self.pending) > MAX_PENDING:
+            self._finish(self.pending[0], None, 'too many moves pending')
+
+    def _on_tip(self, msg):
+        stamp = to_ns(msg.header.stamp)
+        acc = float(msg.linear_acceleration.x)
+        if self.last_stamp is not None and stamp <= self.last_stamp:
+            self.out_of_order += 1
+            return
+        if not math.isfinite(acc):
+            self.out_of_order += 1
+            return
+        self.last_stamp = stamp
+        now = time.monotonic()
+        p = self.params.values
+        # A new move's samples end the observation of the moves before it.
+        for move in list(self.pending):
+            later = [m for m in self.pending if m.start_ns > move.start_ns]
+            if later and stamp >= later[0].start_ns:
+                self._finish(move, later[0].start_ns)
+        self.buffer.append((stamp, acc))
+        tol = p['tolerance']
+        window_ns = int(p['observation_window_s'] * 1e9)
+        hold_ns = int(p['settle_hold_s'] * 1e9)
+        for move in list(self.pending):
+            if stamp < move.start_ns:
+                continue
+            move.last_sample_wall = now
+            if abs(acc) >= tol:
+                move.last_outside_ns = stamp
+            if stamp >= move.end_ns + window_ns:
+                self._finish(move, move.end_ns + window_ns)
+            elif hold_ns > 0 and stamp >= move.end_ns + hold_ns:
+                quiet_since = max(move.end_ns, move.last_outside_ns or move.start_ns)
+                if stamp - quiet_since >= hold_ns:
+                    self._finish(move, stamp)
+
+    def _check_stream(self):
+        timeout = self.params['stream_timeout_s']
+        now = time.monotonic()
+        for move in list(self.pending):
+            if now - move.last_sample_wall > timeout:
+                self._finish(move, None, 'no tip_accel sample for %.3g s (the servo or the '
+                             'server stopped)' % (now - move.last_sample_wall))
+
+    # -- reports -----------------------------------------------------------------------------
+
+    def _samples(self, move, limit_ns):
+        if not self.buffer:
+            return np.zeros(0, dtype=np.int64), np.zeros(0)
+        stamps = np.fromiter((s for s, _ in self.buffer), dtype=np.int64, count=len(self.buffer))
+        accs = np.fromiter((a for _, a in self.buffer), dtype=float, count=len(self.buffer))
+        keep = stamps >= move.start_ns
+        if limit_ns is not None:
+            keep &= stamps <= limit_ns
+        return stamps[keep], accs[keep]
+
+    def _completeness(self, move, stamps):
+        """Return the reason the samples do not cover the move, or None."""
+        max_gap_ns = self.params['max_sample_gap_s'] * 1e9
+        if stamps.size < 2:
+            return 'no tip samples during the move'
+        if self.buffer[0][0] > move.start_ns:
+            return 'the move is longer than the sample history (buffer_s)'
+        if stamps[0] - move.start_ns > max_gap_ns:
+            return 'first tip sample %.3f s after the move start' % ((stamps[0] - move.start_ns)
+                                                                     * 1e-9)
+        if stamps[-1] < move.end_ns:
+            return 'tip samples stop %.3f s before the commanded end' % (
+                (move.end_ns - stamps[-1]) * 1e-9)
+        gaps = np.diff(stamps)
+        worst = int(np.argmax(gaps))
+        if gaps[worst] > max_gap_ns:
+            return 'gap of %.3f s in the tip samples at %.3f s after the start' % (
+                gaps[worst] * 1e-9, (stamps[worst] - move.start_ns) * 1e-9)
+        return None
+
+    def _finish(self, move, limit_ns, incomplete=None):
+        if move in self.pending:
+            self.pending.remove(move)
+        p = self.params.values
+        stamps, accs = self._samples(move, limit_ns)
+        if incomplete is None:
+            incomplete = self._completeness(move, stamps)
+        values = {'move_id': move.move_id, 'tolerance': p['tolerance'],
+                  'samples': int(stamps.size),
+                  'start_stamp_ns': move.start_ns, 'end_stamp_ns': move.end_ns,
+                  'natural_frequency_hz': move.values.get('natural_frequency_hz', ''),
+                  'predicted_residual': move.values.get('predicted_residual', '')}
+        if incomplete is not None:
+            level = WARN
+            message = 'move %s incomplete: %s' % (move.move_id, incomplete)
+            values.update(complete=False, reason=incomplete)
+        else:
+            t = (stamps - move.start_ns) * 1e-9
+            try:
+                m = settling_from_samples(t, accs, 0.0, (move.end_ns - move.start_ns) * 1e-9,
+                                          p['tolerance'], amax=move.amax)
+            except AscurveValueError as exc:
+                self._finish_report(move, WARN, 'move %s not measurable: %s'
+                                    % (move.move_id, exc), dict(values, complete=False,
+                                                                reason=str(exc)))
+                return
+            observed = (stamps[-1] - move.end_ns) * 1e-9
+            values.update(
+                settling_time_s=m['settling_time_s'], settled_at_s=m['settled_at_s'],
+                residual_peak=m['residual_peak'], residual_a_star=m['residual_a_star'],
+                fn_estimate_hz=m['fn_estimate_hz'], fn_uncertainty_hz=m['fn_uncertainty_hz'],
+                zeta_estimate=m['zeta_estimate'], settled=m['settled'], complete=True,
+                observed_after_end_s=observed, max_gap_s=float(np.max(np.diff(stamps))) * 1e-9)
+            if m['settled']:
+                level = OK
+                message = ('move %s settled %.3f s after its end (%.3f s after its start); '
+                           'residual peak %.3g m/s^2 (a* %.3g), ringing at %.3g Hz'
+                           % (move.move_id, m['settling_time_s'], m['settled_at_s'],
+                              m['residual_peak'], m['residual_a_star'], m['fn_estimate_hz']))
+            else:
+                level = WARN
+                message = ('move %s did not settle within %.3f s after its end (residual peak '
+                           '%.3g m/s^2)' % (move.move_id, observed, m['residual_peak']))
+        self._finish_report(move, level, message, values)
+
+    def _finish_report(self, move, level, message, values):
+        self.reports += 1
+        if level != OK:
+            self.warnings += 1
+            self.get_logger().warning(message)
+        else:
+            self.get_logger().info(message)
+        self.last_report = message
+        self.report_pub.publish(DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
+                                                 message=message,
+                                                 hardware_id=move.plan.hardware_id,
+                                                 values=key_values(values)))
+
+    # -- parameters and health ---------------------------------------------------------------
+
+    def _on_params(self, names):
+        if 'diagnostics_period_s' in names:
+            self.diagnostics.set_period(self.params['diagnostics_period_s'])
+
+    def _health(self):
+        level = OK if self.warnings == 0 else WARN
+        message = self.last_report or 'no move reported yet'
+        return level, message, {'pending_moves': len(self.pending), 'reports': self.reports,
+                                'warnings': self.warnings, 'buffered_samples': len(self.buffer),
+                                'ignored_samples': self.out_of_order}
+
+
+def main(args=None):
+    """Run the vibration monitor."""
+    return run(VibrationMonitor, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
