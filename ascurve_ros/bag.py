@@ -228,6 +228,54 @@ def _read_mcap_file(path):
     return raw
 
 
+def _sqlite_messages(raw, db, label):
+    """Read topics and messages of one sqlite3 file into ``raw``; return the error, if any."""
+    try:
+        conn = sqlite3.connect('file:%s?mode=rw' % db, uri=True)
+    except sqlite3.Error as exc:
+        return exc
+    try:
+        try:
+            topics = {tid: (name, msgtype) for tid, name, msgtype in
+                      conn.execute('SELECT id, name, type FROM topics')}
+        except sqlite3.Error as exc:
+            return exc
+        for name, msgtype in topics.values():
+            raw.types.setdefault(name, msgtype)
+        try:
+            for tid, stamp, data in conn.execute(
+                    'SELECT topic_id, timestamp, data FROM messages ORDER BY id'):
+                if tid in topics:
+                    raw.add(topics[tid][0], topics[tid][1], stamp, data)
+        except sqlite3.Error as exc:
+            raw.complete = False
+            raw.warnings.append('%s is damaged after %d messages (%s): read what came before'
+                                % (label, raw.message_count, exc))
+    finally:
+        conn.close()
+    return None
+
+
+def _repaired_copy(path, workdir):
+    """
+    Copy a cut-off sqlite3 file, trimmed to whole pages and its page count set to match.
+
+    SQLite refuses a file shorter than the page count its header claims; with the count
+    corrected, every page that is still there can be read.
+    """
+    data = bytearray(Path(path).read_bytes())
+    page = struct.unpack('>H', data[16:18])[0]
+    page = 65536 if page == 1 else page
+    if page < 512 or len(data) < page:
+        return None
+    pages = len(data) // page
+    del data[pages * page:]
+    data[28:32] = struct.pack('>I', pages)
+    copy = Path(workdir) / 'repaired.db3'
+    copy.write_bytes(bytes(data))
+    return copy
+
+
 def _read_sqlite_file(path):
     """Read a rosbag2 sqlite3 database row by row, keeping what is readable."""
     raw = RawBag(path, 'sqlite3')
@@ -240,29 +288,19 @@ def _read_sqlite_file(path):
         raise BagError('%s is empty' % path)
     if head != SQLITE_MAGIC:
         raise BagError('%s is not an SQLite database' % path)
-    try:
-        conn = sqlite3.connect('file:%s?mode=rw' % path, uri=True)
-    except sqlite3.Error as exc:
-        raise BagError('cannot open %s: %s' % (path, exc)) from None
-    try:
-        try:
-            topics = {tid: (name, msgtype) for tid, name, msgtype in
-                      conn.execute('SELECT id, name, type FROM topics')}
-        except sqlite3.Error as exc:
-            raise BagError('%s is damaged or not a rosbag2 database: %s' % (path, exc)) from None
-        for name, msgtype in topics.values():
-            raw.types.setdefault(name, msgtype)
-        try:
-            for tid, stamp, data in conn.execute(
-                    'SELECT topic_id, timestamp, data FROM messages ORDER BY id'):
-                if tid in topics:
-                    raw.add(topics[tid][0], topics[tid][1], stamp, data)
-        except sqlite3.Error as exc:
-            raw.complete = False
-            raw.warnings.append('%s is damaged after %d messages (%s): read what came before'
-                                % (path, raw.message_count, exc))
-    finally:
-        conn.close()
+    error = _sqlite_messages(raw, path, path)
+    if error is not None:
+        import tempfile
+        with tempfile.TemporaryDirectory() as workdir:
+            copy = _repaired_copy(path, workdir)
+            raw = RawBag(path, 'sqlite3')
+            if copy is None or _sqlite_messages(raw, copy, path) is not None or \
+                    not raw.types:
+                raise BagError('%s is damaged or not a rosbag2 database: %s'
+                               % (path, error)) from None
+        raw.complete = False
+        raw.warnings.insert(0, '%s is cut off (%s): read the %d messages still in it'
+                            % (path, error, raw.message_count))
     raw.sort()
     return raw
 
@@ -716,7 +754,14 @@ def analyze(data, tolerance=None, window_s=None):
         row.update({k: _plain(v) for k, v in metrics.items()})
         row['samples'] = int(len(t))
         row['observed_s'] = float(t[-1] - row['move_time_s'])
-        if move.get('truncated'):
+        # A settling instant needs a ring period of samples inside the band after it, else
+        # the data merely stopped (recording ended or was cut) while the tip still rang.
+        fn = metrics.get('fn_estimate_hz')
+        if not (isinstance(fn, float) and math.isfinite(fn) and fn > 0):
+            fn = plan_values.get('natural_frequency_hz')
+        period = 1.0 / fn if isinstance(fn, (int, float)) and fn > 0 else 0.1
+        if move.get('truncated') or not row.get('settled', True) or \
+                t[-1] - row.get('settled_at_s', 0.0) < period:
             row['status'] = 'incomplete'
         rows.append(row)
     return rows

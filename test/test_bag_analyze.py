@@ -312,3 +312,23 @@ def test_bad_options(bags):
 def test_bag_error_is_one_line(tmp_path):
     with pytest.raises(BagError, match='no such file'):
         read_bag(Path(tmp_path) / 'nope')
+
+
+def test_cut_off_sqlite_bag_yields_what_it_holds(bags, tmp_path):
+    root, exact, _ = bags
+    bag = tmp_path / 'cut'
+    shutil.copytree(root / 'sqlite3', bag)
+    (bag / 'metadata.yaml').unlink()
+    db = bag / 'sqlite3.db3'
+    full = read_bag(root / 'sqlite3')
+    db.write_bytes(db.read_bytes()[:int(db.stat().st_size * 0.3)])
+    code, out, err = analyze_cli(bag, '--json')
+    assert code == 0 and 'cut off' in err
+    got = read_bag(bag)
+    n = len(got.messages['/tip_accel'])
+    assert 0 < n < len(full.messages['/tip_accel'])
+    assert got.messages['/tip_accel'] == full.messages['/tip_accel'][:n]
+    # The data stops while the first move's tip still rings: not reported as settled.
+    first = json.loads(out)['moves'][0]
+    assert first['start_ns'] + exact[0].settled_at_s * 1e9 > got.messages['/tip_accel'][-1][0]
+    assert first['status'] == 'incomplete'
