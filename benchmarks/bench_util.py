@@ -32,8 +32,8 @@ class PaperSetup:
         Model natural frequency [Hz] and damping ratio.
     tolerance : float
         Settling band on the tip's relative acceleration [m/s^2].
-    dt : float
-        Sampling period of the setpoint stream [s].
+    rate_hz : float
+        Rate of the setpoint stream [Hz] (the server's 333 Hz, a 3 ms period).
 
     """
 
@@ -44,7 +44,20 @@ class PaperSetup:
     fn_model: float = 15.87
     zeta: float = 0.015
     tolerance: float = 0.1
-    dt: float = 0.003
+    rate_hz: float = 333.0
+
+    @property
+    def dt(self):
+        """
+        Sampling period of the setpoint stream, ``1 / rate_hz`` [s].
+
+        Returns
+        -------
+        float
+            The period.
+
+        """
+        return 1.0 / self.rate_hz
 
     @property
     def rigid_limit(self):
@@ -240,6 +253,7 @@ class Progress:
 
         """
         self.done += 1
+        self.total = max(self.total, self.done)
         if self.quiet:
             return
         pct = int(100 * self.done / self.total)

@@ -1,0 +1,436 @@
+"""
+Streaming benchmark: the 333 Hz setpoint loop through DDS with the real nodes as processes.
+
+``profile_server`` and ``servo_sim`` run as child processes in a ROS domain of their own (a
+``DomainLease``, so a concurrent test run never shares it); this process subscribes to
+``setpoint`` and ``tip_accel`` and sends move goals back and forth (0.27 m and back) for the
+whole measurement, once idle and once with both cores loaded by two bounded busy-loop
+processes of its own.  For every ``setpoint`` message it keeps the sample's stamp (its place on
+the sample grid), the middleware's source (publish) and reception timestamps.  Reported:
+
+- samples expected (grid samples between the first and last received), received, missing and
+  duplicated;
+- publish period: time between consecutive publications (the timer's ticks; a late tick
+  publishes several samples at once, so its p99/max show skipped ticks);
+- arrival delay: reception time minus the sample's grid time (how late a setpoint reaches a
+  subscriber), p50/p99/max;
+- ``tip_accel`` messages received from the simulated servo (it answers every setpoint).
+
+Run::
+
+    .venv/bin/python benchmarks/streaming.py [--seconds 20] [--json]
+"""
+
+import argparse
+import json
+import math
+import os
+from pathlib import Path
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+from bench_util import markdown_table, PAPER, percentiles, Progress
+import numpy as np
+
+#: Executables the benchmark starts.
+NODES = ('profile_server', 'servo_sim')
+
+# A busy loop that ends by itself after the given number of seconds.
+_BUSY = 'import time\nend = time.monotonic() + %r\nwhile time.monotonic() < end:\n    pass\n'
+
+
+class StreamingUnavailable(RuntimeError):
+    """The streaming benchmark cannot run here (no rclpy, or the nodes are missing)."""
+
+
+def _check_available():
+    """
+    Raise :class:`StreamingUnavailable` unless rclpy and the node executables are there.
+
+    Returns
+    -------
+    None
+        Nothing; raises when something is missing.
+
+    """
+    try:
+        import rclpy  # noqa: F401
+        from ascurve_ros.nodes import processes
+    except ImportError as exc:
+        raise StreamingUnavailable('rclpy is not importable (%s)' % exc) from None
+    for exe in NODES:
+        try:
+            processes.executable(exe)
+        except FileNotFoundError as exc:
+            raise StreamingUnavailable(str(exc)) from None
+        module = Path(__file__).resolve().parents[1] / 'ascurve_ros' / 'nodes' / (exe + '.py')
+        if not module.exists():
+            raise StreamingUnavailable('node module %s does not exist yet' % module.name)
+
+
+class Load:
+    """
+    Two (or ``n``) busy-loop processes, each ending by itself after ``seconds``.
+
+    Parameters
+    ----------
+    n : int
+        Number of processes (default: the number of cores).
+    seconds : float
+        Upper bound of their life.
+
+    """
+
+    def __init__(self, n=None, seconds=30.0):
+        self.n = (os.cpu_count() or 2) if n is None else int(n)
+        self.seconds = float(seconds)
+        self.procs = []
+
+    def __enter__(self):
+        for _ in range(self.n):
+            self.procs.append(subprocess.Popen([sys.executable, '-c', _BUSY % self.seconds],
+                                               stdin=subprocess.DEVNULL))
+        return self
+
+    def __exit__(self, *exc):
+        for p in self.procs:
+            if p.poll() is None:
+                p.terminate()
+        for p in self.procs:
+            try:
+                p.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=5.0)
+
+
+class _Stream:
+    """Setpoint and tip_accel arrivals, recorded with their middleware timestamps."""
+
+    def __init__(self, probe):
+        from ascurve_ros.nodes.common import reliable_qos, to_ns
+        from sensor_msgs.msg import Imu
+        from trajectory_msgs.msg import JointTrajectory
+        self._to_ns = to_ns
+        self.lock = threading.Lock()
+        self.probe = probe
+        self.rows = []
+        self.tip = 0
+        self.tip_total = 0
+        self.last_stamp = 0
+        self.pending_end = 0
+        self.next_target = None
+        self.recording = False
+        probe.node.create_subscription(JointTrajectory, 'setpoint', self._on_setpoint,
+                                       reliable_qos(10000))
+        probe.node.create_subscription(Imu, 'tip_accel', self._on_tip, reliable_qos(10000))
+
+    def _on_setpoint(self, msg, info):
+        stamp = self._to_ns(msg.header.stamp)
+        with self.probe.cond:
+            self.last_stamp = stamp
+            if self.recording:
+                self.rows.append((stamp, int(info['source_timestamp']),
+                                  int(info['received_timestamp'])))
+            self.probe.cond.notify_all()
+
+    def _on_tip(self, msg):
+        with self.probe.cond:
+            self.tip_total += 1
+            if self.recording:
+                self.tip += 1
+            self.probe.cond.notify_all()
+
+    def start(self):
+        with self.probe.cond:
+            self.rows = []
+            self.tip = 0
+            self.recording = True
+
+    def stop(self):
+        with self.probe.cond:
+            self.recording = False
+            return np.array(self.rows, dtype=np.int64).reshape(-1, 3), self.tip
+
+
+def _measure(probe, stream, goal_pub, plans, seconds, setup, progress):
+    """
+    Record the stream for ``seconds`` while sending goals back and forth.
+
+    Each goal is sent once the previous move's last sample has arrived (the server refuses
+    goals during a move); a move still running when the measurement ends is waited for
+    before the next one starts, outside the recording.
+
+    Parameters
+    ----------
+    probe : Probe
+        The probe (waits).
+    stream : _Stream
+        The recorder.
+    goal_pub : Publisher
+        ``move_goal`` publisher.
+    plans : Recorder
+        ``move_plan`` recorder.
+    seconds : float
+        Length of the measurement.
+    setup : PaperSetup
+        Move distance.
+    progress : Progress
+        Progress reporting (one step per goal).
+
+    Returns
+    -------
+    tuple
+        ``(rows, tip_count, goals, rate_hz)``.
+
+    """
+    from ascurve_ros.nodes.common import values_of
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from std_msgs.msg import Float64
+
+    def wait_sample(stamp, timeout, what):
+        probe.wait_until(lambda: stream.last_stamp >= stamp, timeout=timeout, what=what)
+
+    wait_sample(stream.pending_end, 15.0, 'the end of the previous move')
+    stream.start()
+    end = time.monotonic() + seconds
+    goals = 0
+    rate_hz = None
+    while goals == 0 or time.monotonic() < end:
+        before = len(plans.snapshot())
+        goal_pub.publish(Float64(data=float(stream.next_target)))
+        plans.wait_for_count(before + 1, timeout=10.0)
+        msg = plans.snapshot()[before]
+        if msg.level != DiagnosticStatus.OK:
+            raise RuntimeError('goal %r rejected: %s' % (stream.next_target, msg.message))
+        plan = values_of(msg)
+        goals += 1
+        progress.step('goal %d' % goals)
+        rate_hz = float(plan['rate_hz'])
+        stream.pending_end = int(plan['last_sample_stamp_ns'])
+        stream.next_target = 0.0 if stream.next_target else setup.distance
+        left = end - time.monotonic()
+        if left <= 0:
+            break
+        try:
+            wait_sample(stream.pending_end, min(left, 15.0),
+                        'the last sample of move %s' % plan['move_id'])
+        except AssertionError:
+            if time.monotonic() < end - 0.05:
+                raise
+    rows, tip = stream.stop()
+    return rows, tip, goals, rate_hz
+
+
+def summarise(rows, tip, goals, rate_hz):
+    """
+    Turn recorded arrivals into the table's figures.
+
+    Parameters
+    ----------
+    rows : numpy.ndarray, shape (n, 3)
+        ``(sample stamp, source timestamp, reception timestamp)`` [ns].
+    tip : int
+        ``tip_accel`` messages received.
+    goals : int
+        Goals sent.
+    rate_hz : float
+        Rate of the sample grid [Hz] (the server's ``rate_hz``).
+
+    Returns
+    -------
+    dict
+        ``expected, received, missing, duplicates, period_ms, delay_ms`` (percentile dicts),
+        ``tip_received, goals``.
+
+    """
+    if rows.shape[0] < 2:
+        raise RuntimeError('too few setpoints received (%d) to measure' % rows.shape[0])
+    index = np.round((rows[:, 0] - rows[0, 0]) * rate_hz / 1e9).astype(np.int64)
+    unique = np.unique(index)
+    expected = int(index.max() - index.min() + 1)
+    order = np.argsort(rows[:, 1], kind='stable')
+    period = np.diff(rows[order, 1]) / 1e6
+    delay = (rows[:, 2] - rows[:, 0]) / 1e6
+    return {'expected': expected, 'received': int(rows.shape[0]),
+            'missing': int(expected - unique.size),
+            'duplicates': int(rows.shape[0] - unique.size),
+            'period_ms': percentiles(period), 'delay_ms': percentiles(delay),
+            'tip_received': int(tip), 'goals': int(goals),
+            'span_s': float((rows[:, 0].max() - rows[:, 0].min()) / 1e9)}
+
+
+def run(seconds=20.0, setup=PAPER, quiet=False, log_dir=None, conditions=('idle', 'loaded')):
+    """
+    Run the streaming benchmark.
+
+    Parameters
+    ----------
+    seconds : float
+        Length of each measurement.
+    setup : PaperSetup
+        Plant and move.
+    quiet : bool
+        No progress lines.
+    log_dir : str, optional
+        Where the node logs go (default a temporary directory).
+    conditions : sequence of str
+        ``'idle'`` and/or ``'loaded'``.
+
+    Returns
+    -------
+    dict
+        ``seconds``, ``domain_id``, ``load_processes`` and ``rows`` (one per condition, see
+        :func:`summarise`).
+
+    Raises
+    ------
+    StreamingUnavailable
+        When rclpy or the nodes are missing.
+
+    """
+    _check_available()
+    from ascurve_ros.nodes.probe import Probe
+    from ascurve_ros.nodes.processes import DomainLease, NodeProcess
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from std_msgs.msg import Float64
+
+    if setup.distance <= 0:
+        raise ValueError('the streaming benchmark needs a positive distance')
+    logs = Path(log_dir or tempfile.mkdtemp(prefix='ascurve_streaming_'))
+    lease = DomainLease()
+    nodes = []
+    result = {'seconds': seconds, 'domain_id': lease.domain_id, 'rows': [],
+              'load_processes': os.cpu_count() or 2, 'logs': str(logs)}
+    progress = Progress(len(conditions) * max(math.ceil(seconds / 2.15), 1), 'streaming', quiet)
+    try:
+        for exe in NODES:
+            nodes.append(NodeProcess(exe, lease.domain_id, logs / (exe + '.log')))
+        with Probe(lease.domain_id, name='streaming_benchmark') as probe:
+            stream = _Stream(probe)
+            stream.next_target = setup.distance
+            plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+            goal_pub = probe.publisher(Float64, 'move_goal')
+            try:
+                probe.wait_for_subscribers(goal_pub, timeout=30.0)
+                probe.wait_until(lambda: stream.last_stamp > 0 and stream.tip_total > 0,
+                                 timeout=30.0, what='the first setpoint and tip_accel')
+                # One unrecorded move first: the nodes' start-up and first-goal work (imports,
+                # discovery) are not part of the steady state measured.
+                _measure(probe, stream, goal_pub, plans, 0.0, setup, Progress(1, '', True))
+            except AssertionError as exc:
+                raise RuntimeError('%s\n%s' % (exc, '\n'.join(n.describe() for n in nodes)))
+            for cond in conditions:
+                if cond == 'loaded':
+                    with Load(result['load_processes'], seconds + 10.0):
+                        rows, tip, goals, rate = _measure(probe, stream, goal_pub, plans,
+                                                          seconds, setup, progress)
+                else:
+                    rows, tip, goals, rate = _measure(probe, stream, goal_pub, plans, seconds,
+                                                      setup, progress)
+                row = summarise(rows, tip, goals, rate)
+                row['condition'] = cond
+                # The machine may be shared: the load average shows what else was running.
+                row['loadavg_1min'] = os.getloadavg()[0]
+                result['rows'].append(row)
+    finally:
+        for n in nodes:
+            n.stop()
+        lease.release()
+    return result
+
+
+def describe(result):
+    """
+    Describe the streaming measurement in a sentence.
+
+    Parameters
+    ----------
+    result : dict
+        Output of :func:`run`.
+
+    Returns
+    -------
+    str
+        Text for the document.
+
+    """
+    return ('profile_server and servo_sim ran as processes in ROS domain %d; this process '
+            'subscribed to setpoint and tip_accel and, after one unrecorded warm-up move, sent '
+            '0.27 m moves back and forth for %g s per condition. "Loaded" adds %d busy-loop '
+            'Python processes (one per core). Publish period: time between consecutive '
+            'setpoint publications (source timestamps); arrival delay: reception timestamp '
+            "minus the sample's grid time. \"Idle\" means no load of our own: the 1-minute "
+            'load average at the end of each measurement shows what else the machine was '
+            'running.'
+            % (result['domain_id'], result['seconds'], result['load_processes']))
+
+
+def table(result):
+    """
+    Format the streaming table.
+
+    Parameters
+    ----------
+    result : dict
+        Output of :func:`run`.
+
+    Returns
+    -------
+    str
+        Markdown table.
+
+    """
+    def three(d):
+        return '%.3f / %.3f / %.3f' % (d['p50'], d['p99'], d['max'])
+
+    rows = [[r['condition'], str(r['goals']), str(r['expected']), str(r['received']),
+             str(r['missing']), str(r['duplicates']), three(r['period_ms']),
+             three(r['delay_ms']), str(r['tip_received']), '%.2f' % r['loadavg_1min']]
+            for r in result['rows']]
+    return markdown_table(['condition', 'goals', 'samples expected', 'received', 'missing',
+                           'duplicates', 'publish period p50 / p99 / max [ms]',
+                           'arrival delay p50 / p99 / max [ms]', 'tip_accel received',
+                           'load avg (1 min) at end'], rows)
+
+
+def main(argv=None):
+    """
+    Run the benchmark from the command line.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status (2 when the nodes are not available).
+
+    """
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    ap.add_argument('--seconds', type=float, default=20.0, help='length of each measurement')
+    ap.add_argument('--json', action='store_true', help='print the result as JSON')
+    ap.add_argument('--quiet', action='store_true', help='no progress lines')
+    args = ap.parse_args(argv)
+    try:
+        result = run(seconds=args.seconds, quiet=args.quiet)
+    except StreamingUnavailable as exc:
+        print('streaming benchmark unavailable: %s' % exc, file=sys.stderr)
+        return 2
+    if args.json:
+        json.dump(result, sys.stdout)
+        sys.stdout.write('\n')
+    else:
+        print(describe(result))
+        print()
+        print(table(result))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,128 @@
+"""Smoke runs of the benchmark scripts (a few cases, seconds), so they cannot rot."""
+
+import math
+from pathlib import Path
+import subprocess
+import sys
+
+from ascurve_ros.core.profile import plan_move
+import numpy as np
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / 'benchmarks'
+sys.path.insert(0, str(BENCH))
+
+import bench_util  # noqa: E402, I100
+import planning_cost  # noqa: E402
+import settling  # noqa: E402
+import streaming  # noqa: E402
+
+
+def test_ruckig_adapter_is_exact_and_takes_the_known_time():
+    move = bench_util.RuckigMove(0.0, 0.27, 0.14, 1.4, 28.0)
+    np.testing.assert_allclose(move.trajectory.duration, 2.0786, atol=5e-5)
+    m = move.motion()
+    np.testing.assert_allclose(m.duration, move.trajectory.duration, rtol=1e-12)
+    t = np.linspace(0.0, m.duration, 4001)
+    want = np.array([move.trajectory.at_time(x) for x in t]).reshape(t.size, 3)
+    got = np.stack(m.sample(t)[:3], axis=1)
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    # With these limits Ruckig's time-optimal profile is the symmetric S-curve (beta 0.5).
+    s = plan_move(0.0, 0.27, 0.14, 1.4, 0.5, 1.0)
+    np.testing.assert_allclose(m.sample(t)[0], s.sample(t)[0], atol=1e-12)
+    assert m.peak_jerk == pytest.approx(28.0)
+
+
+@pytest.fixture(scope='module')
+def settling_result():
+    return settling.run(span=0.1, step=0.05, quiet=True)
+
+
+def test_settling_table_structure_and_sanity(settling_result):
+    res = settling_result
+    names = [r['name'] for r in res['rows']]
+    assert names == [p.name for p in settling.PROFILES if p.available()]
+    assert len(names) >= 11
+    errors = np.asarray(res['errors'])
+    np.testing.assert_allclose(errors, [-0.1, -0.05, 0.0, 0.05, 0.1], atol=1e-12)
+    rows = {r['name']: r for r in res['rows']}
+    for r in res['rows']:
+        values = np.asarray(r['settled_at_s'])
+        assert values.shape == errors.shape and np.all(np.isfinite(values))
+        # A move is settled no earlier than the stage arrives, and no move beats rigid limits.
+        assert np.all(values >= r['motion_time_s'] - 1e-12)
+        assert r['motion_time_s'] >= res['rigid_limit_s'] - 1e-9
+        assert r['worst_s'] == max(values) and r['worst_ratio'] >= 1.0 - 1e-9
+        assert r['at']['+0'] == values[2]
+    np.testing.assert_allclose(rows['trapezoid']['motion_time_s'], res['rigid_limit_s'])
+    np.testing.assert_allclose(rows['Ruckig (jerk 28)']['motion_time_s'], 2.0786, atol=5e-5)
+    # The paper's claim: the crater settles much sooner than the S-curve at the nominal fn.
+    assert rows['crater (paper)']['at']['+0'] < 0.8 * rows['S-curve (0.5, 1)']['at']['+0']
+    # A shaper helps its base profile over the band; ZVD is more robust than ZV.
+    for base in ('trapezoid', 'Ruckig'):
+        assert rows['ZVD * ' + base]['worst_s'] < rows[
+            base if base == 'trapezoid' else 'Ruckig (jerk 28)']['worst_s']
+        assert rows['ZVD * ' + base]['worst_s'] <= rows['ZV * ' + base]['worst_s']
+    assert math.isinf(rows['trapezoid']['peak_jerk'])
+    np.testing.assert_allclose(rows['crater (paper)']['peak_jerk'], 28.0, rtol=1e-9)
+    table = settling.table(res)
+    assert table.count('\n') == len(names) + 1 and 'crater (paper)' in table
+
+
+def test_settling_plot_is_written(settling_result, tmp_path):
+    path = settling.plot(settling_result, tmp_path / 'img' / 's.png')
+    assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 10000
+
+
+def test_planning_cost_smoke():
+    res = planning_cost.run(goals=100, quiet=True)
+    assert len(res['rows']) == 5
+    for r in res['rows']:
+        assert r['n'] >= 20
+        assert 0 < r['p50'] <= r['p99'] <= r['max'] < 1e5
+    assert res['ratios']['plan'] > 0 and res['ratios']['sample'] > 0
+    np.testing.assert_allclose(res['ruckig_duration_s'], 2.0786, atol=5e-5)
+    assert res['samples_per_move'] == math.ceil(res['profile_duration_s'] * 333.0) + 1
+    assert 'Ruckig calculate()' in planning_cost.table(res)
+
+
+def test_run_all_regenerates_the_document(tmp_path):
+    out = tmp_path / 'BENCHMARKS.md'
+    proc = subprocess.run([sys.executable, str(BENCH / 'run_all.py'), '--smoke',
+                           '--skip-streaming', '--quiet', '--out', str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    text = out.read_text()
+    for needle in ('## Machine', '- cpu: ', '- numpy: ', '## 1. Settling', '| crater (paper) |',
+                   '## 2. Planning cost', '| Ruckig calculate() |', '## 3. Streaming',
+                   'benchmarks/settling.py', 'benchmarks/planning_cost.py',
+                   '--skip-streaming was given'):
+        assert needle in text, needle
+    assert (tmp_path / 'img' / 'settling_vs_fn_error_smoke.png').exists()
+
+
+def test_streaming_summary_counts_gaps_and_duplicates():
+    rate = 333.0
+    stamps = np.round(np.array([0, 1, 2, 2, 4, 5]) * 1e9 / rate).astype(np.int64) + 10**12
+    source = stamps + np.array([0, 1, 2, 3, 9, 9]) * 10**5
+    received = source + 2 * 10**5
+    res = streaming.summarise(np.stack([stamps, source, received], axis=1), 7, 1, rate)
+    assert (res['expected'], res['received'], res['missing'], res['duplicates']) == (6, 6, 1, 1)
+    delays_ms = [0.2, 0.3, 0.4, 0.5, 1.1, 1.1]
+    np.testing.assert_allclose(res['delay_ms']['p50'], np.median(delays_ms))
+    np.testing.assert_allclose(res['period_ms']['max'], 2 * 1000 / rate + 0.6)
+
+
+@pytest.mark.ros
+def test_streaming_smoke_through_dds():
+    try:
+        res = streaming.run(seconds=2.5, quiet=True, conditions=('idle',))
+    except streaming.StreamingUnavailable as exc:
+        pytest.skip('nodes not available: %s' % exc)
+    (row,) = res['rows']
+    assert row['goals'] >= 1
+    assert row['received'] >= 600 and row['missing'] == 0 and row['duplicates'] == 0
+    assert row['received'] == row['expected']
+    assert 2.0 < row['period_ms']['p50'] < 4.0
+    assert 0 <= row['delay_ms']['p50'] < row['delay_ms']['max'] < 1000
+    assert row['tip_received'] > 0
