@@ -138,6 +138,24 @@ def test_settling_is_the_last_crossing(fn, shape):
     assert st.settling_time_s == pytest.approx(max(0.0, last - move.duration), abs=1e-15)
 
 
+def test_settling_over_a_seeded_sweep_of_moves_and_beams():
+    # Short and long moves, both directions, trapezoids included; zeta, fn and tol random.
+    rng = np.random.default_rng(42)
+    for _ in range(12):
+        beta = 0.0 if rng.random() < 0.2 else rng.uniform(0.05, 1.0)
+        gamma = rng.uniform(0.6, 2.5)
+        d = rng.choice([-1.0, 1.0]) * rng.uniform(0.002, 0.4)
+        move = plan_move(0.1, 0.1 + d, VMAX, AMAX, beta, gamma)
+        beam = Beam(rng.uniform(4.0, 30.0), rng.uniform(0.01, 0.1))
+        tol = rng.uniform(0.02, 0.3)
+        last = settling(move, beam, tol).settled_at_s
+        grid = dense_last_outside(move, beam, tol, t_end=move.duration + 6.0)
+        assert grid <= last <= grid + 1e-5
+        if last > 0.0:
+            t_after = np.linspace(last + 1e-9, last + 4.0, 200001)
+            assert np.all(np.abs(tip_response(move, beam, t_after)[1]) < tol)
+
+
 def test_paper_setup_settling_ordering():
     # Numbers (from the move's start) are in the report; here the ordering the paper claims.
     st = {}
