@@ -1,6 +1,849 @@
-"""Command-line interface ``ascurve`` (placeholder until the core lands)."""
+"""
+The ``ascurve`` command line: tuning, planning and robustness analysis of AS-curve moves.
+
+Every command prints a human-readable summary, or with ``--json`` one JSON document (infinite
+numbers as the strings ``"inf"`` / ``"-inf"``, undefined ones as ``null``).  Bad arguments give
+one line ``ascurve: error: ...`` on stderr and exit code 2.
+
+Commands are listed in :data:`COMMANDS`.  To add one, append a :class:`Command` naming a module
+and two functions in it: ``add(subparser)`` declares the arguments and ``run(args) -> int`` does
+the work.  Commands of other modules are imported only when they are invoked, so a missing
+module costs nothing until then and gives a one-line error (exit code 1) when it is used.
+"""
+
+import argparse
+from collections import namedtuple
+import importlib
+import json
+import math
+import sys
+
+from ascurve_ros.core.errors import AscurveValueError
+
+PROG = 'ascurve'
+
+#: One subcommand: ``module.add(subparser)`` declares its arguments, ``module.run(args)`` runs.
+Command = namedtuple('Command', 'name help module add run')
+
+COMMANDS = [
+    Command('tune', 'tune beta and gamma for a natural frequency (crater, chasm, ...)',
+            __name__, 'add_tune_arguments', 'run_tune'),
+    Command('plan', 'plan a move: segment durations, peaks, distance case',
+            __name__, 'add_plan_arguments', 'run_plan'),
+    Command('residual', 'residual vibration amplitude a* of eq. (12)',
+            __name__, 'add_residual_arguments', 'run_residual'),
+    Command('sensitivity', 'insensitivity band and the sensitivity curve (Fig. 9)',
+            __name__, 'add_sensitivity_arguments', 'run_sensitivity'),
+    Command('map', 'a* contour map over the gamma-beta plane (Fig. 5)',
+            __name__, 'add_map_arguments', 'run_map'),
+    Command('demo', "the paper's experiment with the ROS 2 nodes as processes",
+            'ascurve_ros.demo', 'add_arguments', 'run'),
+    Command('analyze', 'settling and residual vibration of the moves in a recorded bag',
+            'ascurve_ros.bag', 'add_analyze_arguments', 'run_analyze'),
+]
+
+#: Relative tolerance used to name a (beta, gamma) pair a crater or a chasm in tables and plots
+#: (typed values such as gamma = 1.26 meet C2 at fn tau_m = 1.587 only to 0.02 %).
+LABEL_TOL = 1e-3
+
+
+class UsageError(Exception):
+    """Raise for a command-line usage error (reported in one line, exit code 2)."""
+
+
+class UnavailableCommand(Exception):
+    """Raise when a command's module cannot be imported (reported in one line, exit code 1)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser that raises :class:`UsageError` instead of printing usage text."""
+
+    def error(self, message):
+        """
+        Raise the parse error as a :class:`UsageError`.
+
+        Parameters
+        ----------
+        message : str
+            The argparse message.
+
+        """
+        raise UsageError(message)
+
+
+# ---------------------------------------------------------------- output helpers
+
+def jsonable(obj):
+    """
+    Convert a result to plain JSON types (non-finite floats become ``'inf'`` or ``None``).
+
+    Parameters
+    ----------
+    obj : object
+        Dicts, lists, tuples, numpy arrays and scalars, floats, ints, strings, None.
+
+    Returns
+    -------
+    object
+        The same structure with only JSON-representable values.
+
+    """
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if hasattr(obj, 'tolist'):  # numpy arrays and scalars
+        return jsonable(obj.tolist())
+    if isinstance(obj, bool) or obj is None or isinstance(obj, (int, str)):
+        return obj
+    if isinstance(obj, float):
+        if math.isnan(obj):
+            return None
+        if math.isinf(obj):
+            return 'inf' if obj > 0 else '-inf'
+        return obj
+    raise TypeError('cannot convert %r to JSON' % (obj,))
+
+
+def emit(args, data, text):
+    """
+    Print ``data`` as JSON when ``--json`` was given, else the human-readable ``text``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments (``args.json``).
+    data : dict
+        Machine-readable result.
+    text : str
+        Human-readable result.
+
+    """
+    if getattr(args, 'json', False):
+        print(json.dumps(jsonable(data), indent=2, allow_nan=False))
+    else:
+        print(text)
+
+
+def fmt(x):
+    """
+    Format a value for the human-readable output.
+
+    Parameters
+    ----------
+    x : object
+        A number, string, None or bool.
+
+    Returns
+    -------
+    str
+        Floats with 6 significant digits, ``-`` for None or NaN.
+
+    """
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return '-'
+    if isinstance(x, bool):
+        return 'yes' if x else 'no'
+    if isinstance(x, float):
+        return '%.6g' % x
+    return str(x)
+
+
+def key_values(rows):
+    """
+    Format ``(key, value, unit)`` rows as aligned text lines.
+
+    Parameters
+    ----------
+    rows : list of tuple
+        ``(key, value)`` or ``(key, value, unit)``.
+
+    Returns
+    -------
+    str
+        One line per row.
+
+    """
+    width = max(len(r[0]) for r in rows)
+    lines = []
+    for row in rows:
+        unit = (' ' + row[2]) if len(row) > 2 and row[2] else ''
+        lines.append('%-*s  %s%s' % (width, row[0], fmt(row[1]), unit))
+    return '\n'.join(lines)
+
+
+def markdown_table(header, rows):
+    """
+    Format rows as a markdown table (readable as plain text too).
+
+    Parameters
+    ----------
+    header : list of str
+        Column titles.
+    rows : list of list
+        Cells (formatted with :func:`fmt`).
+
+    Returns
+    -------
+    str
+        The table.
+
+    """
+    cells = [[fmt(c) for c in row] for row in rows]
+    widths = [max(len(h), *(len(r[i]) for r in cells)) for i, h in enumerate(header)]
+    lines = ['| ' + ' | '.join(h.ljust(w) for h, w in zip(header, widths)) + ' |',
+             '|' + '|'.join('-' * (w + 2) for w in widths) + '|']
+    lines += ['| ' + ' | '.join(c.ljust(w) for c, w in zip(row, widths)) + ' |'
+              for row in cells]
+    return '\n'.join(lines)
+
+
+def profile_label(beta, gamma, fn_tau, tol=LABEL_TOL):
+    """
+    Name a (beta, gamma) pair: trapezoid / S-curve / AS-curve, and crater / chasm on the model.
+
+    Parameters
+    ----------
+    beta, gamma : float
+        Profile shape.
+    fn_tau : float
+        Model natural frequency times ``tau_m``.
+    tol : float
+        Relative tolerance of the free-vibration conditions.
+
+    Returns
+    -------
+    str
+        E.g. ``'AS-curve crater (k=1, m=2)'``, ``'S-curve'``, ``'trapezoid chasm (m=2)'``.
+
+    """
+    from ascurve_ros.core.tuning import free_vibration_conditions
+    if beta == 0.0 and gamma == 1.0:
+        kind = 'trapezoid'
+    elif gamma == 1.0:
+        kind = 'S-curve'
+    else:
+        kind = 'AS-curve'
+    cond = free_vibration_conditions(beta, gamma, fn_tau, tol=tol)
+    if cond['c1'] and cond['c2']:
+        return '%s crater (k=%d, m=%d)' % (kind, cond['k'], cond['m'])
+    if cond['c1']:
+        return '%s chasm (k=%d)' % (kind, cond['k'])
+    if cond['c2']:
+        return '%s chasm (m=%d)' % (kind, cond['m'])
+    return kind
+
+
+def _add_json(parser):
+    """
+    Add the ``--json`` flag every command has.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+
+    """
+    parser.add_argument('--json', action='store_true', help='print one JSON document')
+
+
+def _add_limits(parser):
+    """
+    Add ``--vmax`` and ``--amax``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+
+    """
+    parser.add_argument('--vmax', type=float, required=True, metavar='V',
+                        help='velocity limit [m/s] (paper: 0.14)')
+    parser.add_argument('--amax', type=float, required=True, metavar='A',
+                        help='acceleration limit [m/s^2] (paper: 1.4)')
+
+
+def _tuning_modes():
+    """
+    Return the names of the registered tuning modes.
+
+    Returns
+    -------
+    list of str
+        Sorted mode names of :data:`ascurve_ros.core.tuning.TUNERS`.
+
+    """
+    from ascurve_ros.core.tuning import TUNERS
+    return sorted(TUNERS)
+
+
+def check_output(path):
+    """
+    Fail early, before any work, when an output file's directory does not exist.
+
+    Parameters
+    ----------
+    path : str
+        The output file.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the directory is missing.
+
+    """
+    import os
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        raise FileNotFoundError('cannot write %s: no directory %s' % (path, directory))
+
+
+# ---------------------------------------------------------------- tune
+
+def add_tune_arguments(parser):
+    """
+    Declare the arguments of ``ascurve tune``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+
+    """
+    parser.add_argument('--fn', type=float, required=True, metavar='HZ',
+                        help='model natural frequency [Hz] (paper: 15.87)')
+    _add_limits(parser)
+    parser.add_argument('--mode', choices=_tuning_modes(), default='crater',
+                        help='tuning mode (default: crater, paper S1-S3)')
+    parser.add_argument('--beta', type=float, metavar='B',
+                        help='smoothness for chasm (default 0.75) and manual tuning')
+    parser.add_argument('--gamma', type=float, metavar='G', help='asymmetry for manual tuning')
+    parser.add_argument('--tol', type=float, default=0.05,
+                        help='a* tolerance of the insensitivity band (default 0.05)')
+    _add_json(parser)
+
+
+def run_tune(args):
+    """
+    Tune beta and gamma and report the free-vibration conditions and eq. (12).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments of ``ascurve tune``.
+
+    Returns
+    -------
+    int
+        Exit code 0.
+
+    """
+    from ascurve_ros.core import analysis, tuning
+    t = tuning.tune(args.mode, args.fn, args.vmax, args.amax, beta=args.beta, gamma=args.gamma)
+    band = analysis.insensitivity(t.beta, t.gamma, t.fn_tau, tol=args.tol)
+    data = dict(t.as_dict(), fn=args.fn, vmax=args.vmax, amax=args.amax,
+                tau_m=tuning.tau_m(args.vmax, args.amax),
+                insensitivity={'width': band.width, 'low': band.low, 'high': band.high,
+                               'tol': band.tol})
+    text = key_values([
+        ('mode', t.mode), ('beta', t.beta), ('gamma', t.gamma),
+        ('k (C1)', t.k), ('m (C2)', t.m), ('tau_m', data['tau_m'], 's'),
+        ('fn tau_m', t.fn_tau), ('a* (eq. 12)', t.a_star),
+        ('insensitivity', band.width, '(a* < %g for ratios %s .. %s)'
+         % (band.tol, fmt(band.low), fmt(band.high))),
+    ])
+    emit(args, data, text)
+    return 0
+
+
+# ---------------------------------------------------------------- plan
+
+def add_plan_arguments(parser):
+    """
+    Declare the arguments of ``ascurve plan``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+
+    """
+    parser.add_argument('--distance', type=float, required=True, metavar='D',
+                        help='signed move distance [m] (paper: 0.27)')
+    parser.add_argument('--start', type=float, default=0.0, metavar='P',
+                        help='start position [m] (default 0)')
+    _add_limits(parser)
+    parser.add_argument('--beta', type=float, metavar='B', help='smoothness in [0, 1]')
+    parser.add_argument('--gamma', type=float, metavar='G', help='asymmetry > 0')
+    parser.add_argument('--fn', type=float, metavar='HZ',
+                        help='model natural frequency [Hz]: tune beta and gamma with --mode')
+    parser.add_argument('--mode', choices=_tuning_modes(),
+                        help='tuning mode with --fn (default: crater)')
+    _add_json(parser)
+
+
+def run_plan(args):
+    """
+    Plan a move and report its segments, peaks and distance case.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments of ``ascurve plan``.
+
+    Returns
+    -------
+    int
+        Exit code 0.
+
+    Raises
+    ------
+    UsageError
+        When neither ``--fn`` nor both ``--beta`` and ``--gamma`` are given.
+
+    """
+    from ascurve_ros.core import tuning
+    from ascurve_ros.core.profile import plan_move
+    t = None
+    if args.fn is not None:
+        t = tuning.tune(args.mode or 'crater', args.fn, args.vmax, args.amax,
+                        beta=args.beta, gamma=args.gamma)
+        beta, gamma = t.beta, t.gamma
+    elif args.mode is not None:
+        raise UsageError('--mode needs --fn')
+    elif args.beta is None or args.gamma is None:
+        raise UsageError('give --beta and --gamma, or --fn (with --mode)')
+    else:
+        beta, gamma = args.beta, args.gamma
+    m = plan_move(args.start, args.start + args.distance, args.vmax, args.amax, beta, gamma)
+    data = m.summary()
+    data['tuning'] = None if t is None else t.as_dict()
+    rows = [('case', m.case), ('beta', m.beta), ('gamma', m.gamma)]
+    if t is not None:
+        rows.append(('tuning', '%s (k=%s, m=%s, fn tau_m=%s)'
+                     % (t.mode, fmt(t.k), fmt(t.m), fmt(t.fn_tau))))
+    rows += [(name, d, 's') for name, d in zip(data['segments'], m.durations)]
+    rows += [('duration', m.duration, 's'), ('peak velocity', m.peak_velocity, 'm/s'),
+             ('peak accel', m.peak_accel, 'm/s^2'), ('peak decel', m.peak_decel, 'm/s^2'),
+             ('jerk accel', m.jerk_accel, 'm/s^3'), ('jerk decel', m.jerk_decel, 'm/s^3')]
+    emit(args, data, key_values(rows))
+    return 0
+
+
+# ---------------------------------------------------------------- residual
+
+def add_residual_arguments(parser):
+    """
+    Declare the arguments of ``ascurve residual``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+
+    """
+    parser.add_argument('--beta', type=float, required=True, metavar='B',
+                        help='smoothness in [0, 1]')
+    parser.add_argument('--gamma', type=float, required=True, metavar='G', help='asymmetry > 0')
+    parser.add_argument('--fn-tau', type=float, required=True, metavar='X',
+                        help='natural frequency times tau_m (paper: 1.587)')
+    _add_json(parser)
+
+
+def run_residual(args):
+    """
+    Report eq. (12) and the free-vibration conditions for one (beta, gamma).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments of ``ascurve residual``.
+
+    Returns
+    -------
+    int
+        Exit code 0.
+
+    """
+    from ascurve_ros.core import tuning
+    a = tuning.a_star(args.beta, args.gamma, args.fn_tau)
+    cond = tuning.free_vibration_conditions(args.beta, args.gamma, args.fn_tau)
+    data = {'beta': args.beta, 'gamma': args.gamma, 'fn_tau': args.fn_tau, 'a_star': a,
+            'c1': cond['c1'], 'c2': cond['c2'], 'k': cond['k'], 'm': cond['m'],
+            'label': profile_label(args.beta, args.gamma, args.fn_tau)}
+    text = key_values([('a* (eq. 12)', a), ('profile', data['label']),
+                       ('beta gamma fn tau_m', args.beta * args.gamma * args.fn_tau,
+                        '(C1: integer k)'),
+                       ('gamma fn tau_m', args.gamma * args.fn_tau, '(C2: integer m)')])
+    emit(args, data, text)
+    return 0
+
+
+# ---------------------------------------------------------------- sensitivity
+
+def add_sensitivity_arguments(parser):
+    """
+    Declare the arguments of ``ascurve sensitivity``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+
+    """
+    parser.add_argument('--beta', type=float, action='append', metavar='B',
+                        help='smoothness; repeat with --gamma to compare several profiles')
+    parser.add_argument('--gamma', type=float, action='append', metavar='G',
+                        help='asymmetry, one per --beta')
+    parser.add_argument('--fn-tau', type=float, required=True, metavar='X',
+                        help='model natural frequency times tau_m (paper: 1.587)')
+    parser.add_argument('--tol', type=float, default=0.05,
+                        help='a* tolerance of the insensitivity band (default 0.05)')
+    parser.add_argument('--range', type=float, nargs=2, default=(0.7, 1.3),
+                        metavar=('LO', 'HI'),
+                        help='frequency-ratio span of the plot (default 0.7 1.3)')
+    parser.add_argument('--png', metavar='FILE', help='write the sensitivity curves (Fig. 9)')
+    _add_json(parser)
+    parser.epilog = ('Without --beta/--gamma: crater and chasm (beta 0.75) tuned for --fn-tau, '
+                     'the S-curve (0.5, 1) and the trapezoid (0, 1).')
+
+
+def reference_profiles(fn_tau):
+    """
+    Return the paper's comparison set for a model ``fn tau_m``.
+
+    Parameters
+    ----------
+    fn_tau : float
+        Model natural frequency times ``tau_m``.
+
+    Returns
+    -------
+    list of tuple
+        ``(beta, gamma)`` of the crater and the chasm (beta 0.75) tuned by S1-S3, the S-curve
+        (0.5, 1) and the trapezoid (0, 1).
+
+    """
+    from ascurve_ros.core import tuning
+    crater = tuning.tune_crater(fn_tau, 1.0, 1.0)  # tau_m = 1: fn is fn_tau
+    chasm = tuning.tune_chasm(fn_tau, 1.0, 1.0, beta=0.75)
+    return [(crater.beta, crater.gamma), (chasm.beta, chasm.gamma), (0.5, 1.0), (0.0, 1.0)]
+
+
+def run_sensitivity(args):
+    """
+    Report the insensitivity band of each profile and optionally plot Fig. 9.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments of ``ascurve sensitivity``.
+
+    Returns
+    -------
+    int
+        Exit code 0.
+
+    Raises
+    ------
+    UsageError
+        When ``--beta`` and ``--gamma`` are not given the same number of times, or the plot
+        range is not increasing.
+
+    """
+    from ascurve_ros.core import analysis, tuning
+    from ascurve_ros.core.errors import check_positive
+    betas, gammas = args.beta or [], args.gamma or []
+    if len(betas) != len(gammas):
+        raise UsageError('give --beta and --gamma the same number of times, got %d and %d'
+                         % (len(betas), len(gammas)))
+    fn_tau = check_positive('fn_tau', args.fn_tau)
+    pairs = list(zip(betas, gammas)) or reference_profiles(fn_tau)
+    lo = check_positive('range low', args.range[0])
+    hi = check_positive('range high', args.range[1])
+    if not lo < hi:
+        raise UsageError('--range must be increasing, got %g %g' % (lo, hi))
+    if args.png:
+        check_output(args.png)
+    rows, results, curves = [], [], []
+    for beta, gamma in pairs:
+        band = analysis.insensitivity(beta, gamma, fn_tau, tol=args.tol)
+        a1 = tuning.a_star(beta, gamma, fn_tau)
+        label = profile_label(beta, gamma, fn_tau)
+        results.append({'label': label, 'beta': beta, 'gamma': gamma, 'a_star': a1,
+                        'insensitivity': band.width, 'low': band.low, 'high': band.high})
+        rows.append([label, beta, gamma, a1, band.width,
+                     '-' if band.width == 0 else '%s .. %s' % (fmt(band.low), fmt(band.high))])
+        if args.png:
+            ratios, curve = analysis.sensitivity_curve(beta, gamma, fn_tau,
+                                                       ratios=_linspace(lo, hi, 1201))
+            curves.append((label, beta, gamma, ratios, curve, band))
+    if args.png:
+        from ascurve_ros import plots
+        fig = plots.sensitivity_figure(
+            [plots.SensitivityCurve('%s: beta %.3g, gamma %.3g' % (lab, b, g), r, c,
+                                    band.low, band.high)
+             for lab, b, g, r, c, band in curves],
+            tol=args.tol, title='Sensitivity of a* to the natural frequency, fn tau_m = %g'
+            % fn_tau)
+        plots.save_figure(fig, args.png)
+    data = {'fn_tau': fn_tau, 'tol': args.tol, 'profiles': results, 'png': args.png}
+    text = ('Insensitivity (width of the frequency-ratio band around 1 with a* < %g), '
+            'fn tau_m = %g\n\n' % (args.tol, fn_tau))
+    text += markdown_table(['profile', 'beta', 'gamma', 'a* at model', 'insensitivity',
+                            'band'], rows)
+    if args.png:
+        text += '\n\nwrote %s' % args.png
+    emit(args, data, text)
+    return 0
+
+
+def _linspace(lo, hi, n):
+    """
+    Return ``n`` evenly spaced values from ``lo`` to ``hi`` (numpy imported on use).
+
+    Parameters
+    ----------
+    lo, hi : float
+        End points.
+    n : int
+        Number of values.
+
+    Returns
+    -------
+    numpy.ndarray
+        The values.
+
+    """
+    import numpy as np
+    return np.linspace(lo, hi, n)
+
+
+# ---------------------------------------------------------------- map
+
+def add_map_arguments(parser):
+    """
+    Declare the arguments of ``ascurve map``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+
+    """
+    parser.add_argument('--fn-tau', type=float, required=True, metavar='X',
+                        help='natural frequency times tau_m (paper: 1.587)')
+    parser.add_argument('--png', metavar='FILE', required=True, help='write the map here')
+    parser.add_argument('--gamma-range', type=float, nargs=2, default=(0.5, 2.5),
+                        metavar=('LO', 'HI'), help='gamma axis (default 0.5 2.5)')
+    parser.add_argument('--beta-range', type=float, nargs=2, default=(0.0, 1.0),
+                        metavar=('LO', 'HI'), help='beta axis (default 0 1)')
+    parser.add_argument('--resolution', type=int, default=401, metavar='N',
+                        help='grid points per axis (default 401)')
+    parser.add_argument('--chasm-beta', type=float, default=0.75, metavar='B',
+                        help='beta of the marked chasm (default 0.75, as in the paper)')
+    _add_json(parser)
+
+
+def run_map(args):
+    """
+    Draw the a* contour map with the crater and chasm of S1-S3 marked.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments of ``ascurve map``.
+
+    Returns
+    -------
+    int
+        Exit code 0.
+
+    Raises
+    ------
+    UsageError
+        For a resolution below 2 or decreasing axis ranges.
+
+    """
+    from ascurve_ros.core.errors import check_positive, check_range
+    fn_tau = check_positive('fn_tau', args.fn_tau)
+    if not 2 <= args.resolution <= 4000:
+        raise UsageError('--resolution must be in [2, 4000], got %d' % args.resolution)
+    g_lo, g_hi = (check_positive('gamma range', g) for g in args.gamma_range)
+    b_lo, b_hi = (check_range('beta range', b, 0.0, 1.0) for b in args.beta_range)
+    if not (g_lo < g_hi and b_lo < b_hi):
+        raise UsageError('--gamma-range and --beta-range must be increasing')
+    check_output(args.png)
+    import numpy as np
+
+    from ascurve_ros import plots
+    from ascurve_ros.core import analysis, tuning
+    betas = np.linspace(b_lo, b_hi, args.resolution)
+    gammas = np.linspace(g_lo, g_hi, args.resolution)
+    grid = analysis.contour_map(fn_tau, betas, gammas)
+    crater = tuning.tune_crater(fn_tau, 1.0, 1.0)  # tau_m = 1: fn is fn_tau
+    chasm = tuning.tune_chasm(fn_tau, 1.0, 1.0, beta=args.chasm_beta)
+    # Every crater in view: gamma = m / fn_tau (C2) and beta = k / m (C1).
+    others = []
+    for m in range(max(1, math.ceil(g_lo * fn_tau)), math.floor(g_hi * fn_tau) + 1):
+        for k in range(1, m + 1):
+            b = k / m
+            if b_lo <= b <= b_hi and not (m == crater.m and k == crater.k):
+                others.append({'beta': b, 'gamma': m / fn_tau, 'k': k, 'm': m})
+    points = [plots.MapPoint('crater (%.3g, %.3g)' % (crater.beta, crater.gamma),
+                             crater.beta, crater.gamma, 'crater'),
+              plots.MapPoint('chasm (%.3g, %.3g)' % (chasm.beta, chasm.gamma),
+                             chasm.beta, chasm.gamma, 'chasm')]
+    points += [plots.MapPoint(None, p['beta'], p['gamma'], 'other') for p in others]
+    fig = plots.contour_map_figure(betas, gammas, grid, fn_tau, points=points,
+                                   title='a* over the gamma-beta plane, fn tau_m = %g' % fn_tau)
+    plots.save_figure(fig, args.png)
+    data = {'fn_tau': fn_tau, 'png': args.png,
+            'beta_range': [b_lo, b_hi], 'gamma_range': [g_lo, g_hi],
+            'resolution': args.resolution,
+            'a_star_min': float(grid.min()), 'a_star_max': float(grid.max()),
+            'crater': crater.as_dict(), 'chasm': chasm.as_dict(), 'other_craters': others}
+    text = key_values([('crater', '(beta %s, gamma %s), a* %s'
+                        % (fmt(crater.beta), fmt(crater.gamma), fmt(crater.a_star))),
+                       ('chasm', '(beta %s, gamma %s), a* %s'
+                        % (fmt(chasm.beta), fmt(chasm.gamma), fmt(chasm.a_star))),
+                       ('other craters', len(others)), ('wrote', args.png)])
+    emit(args, data, text)
+    return 0
+
+
+# ---------------------------------------------------------------- dispatch
+
+def _load(command):
+    """
+    Import a command's module and return its ``(add, run)`` functions.
+
+    Parameters
+    ----------
+    command : Command
+        The table entry.
+
+    Returns
+    -------
+    tuple of callable
+        ``(add, run)``.
+
+    Raises
+    ------
+    UnavailableCommand
+        If the module or one of the functions is missing.
+
+    """
+    try:
+        module = importlib.import_module(command.module)
+        return getattr(module, command.add), getattr(module, command.run)
+    except (ImportError, AttributeError) as exc:
+        raise UnavailableCommand('%s is not available (%s)' % (command.name, exc)) from None
+
+
+def _selected(argv):
+    """
+    Return the command name ``argv`` invokes (its first non-option word), or None.
+
+    Parameters
+    ----------
+    argv : list of str
+        Command-line arguments without the program name.
+
+    Returns
+    -------
+    str or None
+        The first word not starting with ``-``.
+
+    """
+    for word in argv:
+        if not word.startswith('-'):
+            return word
+    return None
+
+
+def build_parser(argv=()):
+    """
+    Build the argument parser; modules of other files load only for the invoked command.
+
+    Parameters
+    ----------
+    argv : sequence of str
+        The arguments that will be parsed (used to find the invoked command).
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser; each subcommand sets ``args.run``.
+
+    Raises
+    ------
+    UnavailableCommand
+        If the invoked command's module cannot be imported.
+
+    """
+    parser = _Parser(prog=PROG, allow_abbrev=False,
+                     description='Vibration-free AS-curve motion profiles for lightly damped '
+                     'systems (tuning, planning, robustness).')
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND')
+    sub.required = True
+    chosen = _selected(list(argv))
+    for command in COMMANDS:
+        p = sub.add_parser(command.name, help=command.help, description=command.help,
+                           allow_abbrev=False)
+        if command.module == __name__ or command.name == chosen:
+            add, run = _load(command)
+            add(p)
+            p.set_defaults(run=run)
+    return parser
 
 
 def main(argv=None):
-    """Run the ``ascurve`` command line."""
-    raise SystemExit('ascurve: not implemented yet')
+    """
+    Run the ``ascurve`` command line.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments without the program name (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit code: 0 on success, 2 for bad arguments, 1 for an unavailable command or a file
+        that cannot be written.
+
+    """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        parser = build_parser(argv)
+        args = parser.parse_args(argv)
+        return int(args.run(args) or 0)
+    except (UsageError, AscurveValueError) as exc:
+        print('%s: error: %s' % (PROG, _one_line(exc)), file=sys.stderr)
+        return 2
+    except (UnavailableCommand, OSError) as exc:
+        print('%s: error: %s' % (PROG, _one_line(exc)), file=sys.stderr)
+        return 1
+
+
+def _one_line(exc):
+    """
+    Return an exception's message on one line.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception.
+
+    Returns
+    -------
+    str
+        Its text with line breaks replaced by spaces.
+
+    """
+    return ' '.join(str(exc).split())
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,234 @@
+"""The ``ascurve`` command line, run as a subprocess: paper numbers, figures, usage errors."""
+
+import json
+import math
+from pathlib import Path
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+SCRIPT = Path(sys.executable).parent / 'ascurve'
+BASE = [str(SCRIPT)] if SCRIPT.exists() else [sys.executable, '-m', 'ascurve_ros.cli']
+PAPER = ['--vmax', '0.14', '--amax', '1.4']
+
+
+def ascurve(*args, env=None, timeout=60):
+    """Run the CLI with ``args`` and return the completed process."""
+    return subprocess.run(BASE + [str(a) for a in args], capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+def ascurve_json(*args):
+    """Run the CLI with ``--json``, check it succeeded, and return the parsed output."""
+    proc = ascurve(*args, '--json')
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ''
+    return json.loads(proc.stdout)
+
+
+def assert_png(path, min_bytes=20000):
+    """Check ``path`` is a PNG with real content (many distinct colours, not blank)."""
+    import matplotlib.image as mpimg
+    data = Path(path).read_bytes()
+    assert data[:8] == b'\x89PNG\r\n\x1a\n'
+    assert len(data) > min_bytes
+    img = mpimg.imread(path)
+    assert img.shape[0] > 400 and img.shape[1] > 600
+    rgb = img[..., :3].reshape(-1, 3)
+    assert rgb.std() > 0.05
+    assert len(np.unique(np.round(rgb, 2), axis=0)) > 50
+
+
+def test_tune_crater_reproduces_paper():
+    # fn tau_m = 15.87 Hz * 0.1 s = 1.587: smallest m >= 1.587 is 2, gamma = 2 / 1.587,
+    # beta = 1 / m.
+    out = ascurve_json('tune', '--fn', 15.87, *PAPER)
+    assert out['mode'] == 'crater'
+    assert out['beta'] == pytest.approx(0.5, abs=1e-12)
+    assert out['gamma'] == pytest.approx(1.26, abs=5e-4)
+    assert out['gamma'] == pytest.approx(2 / 1.587, rel=1e-12)
+    assert (out['k'], out['m']) == (1, 2)
+    assert out['tau_m'] == pytest.approx(0.1, rel=1e-12)
+    assert out['fn_tau'] == pytest.approx(1.587, rel=1e-12)
+    assert out['a_star'] < 1e-12
+    chasm = ascurve_json('tune', '--fn', 15.87, *PAPER, '--mode', 'chasm')
+    assert chasm['beta'] == 0.75 and chasm['m'] == 2 and chasm['k'] is None
+    assert chasm['gamma'] == pytest.approx(out['gamma'], rel=1e-12)
+    ratio = out['insensitivity']['width'] / chasm['insensitivity']['width']
+    assert 2.8 < ratio < 3.3  # "about three times as robust"
+    assert out['insensitivity']['low'] < 1 < out['insensitivity']['high']
+
+
+def test_tune_text_output_names_the_numbers():
+    proc = ascurve('tune', '--fn', 15.87, *PAPER)
+    assert proc.returncode == 0, proc.stderr
+    lines = dict(line.split(None, 1) for line in proc.stdout.splitlines()
+                 if line.startswith(('mode', 'beta', 'gamma')))
+    assert lines == {'mode': 'crater', 'beta': '0.5', 'gamma': '1.26024'}
+
+
+def test_plan_paper_move_with_crater_tuning():
+    out = ascurve_json('plan', '--distance', 0.27, *PAPER, '--fn', 15.87)
+    assert out['case'] == 'long' and out['tuning']['mode'] == 'crater'
+    g = 2 / 1.587
+    d_l = 1.5 * (1 + g) * 0.1 * 0.14 / 2
+    t_v = (0.27 - d_l) / 0.14
+    np.testing.assert_allclose(out['durations'],
+                               [0.05, 0.05, 0.05, t_v, 0.05 * g, 0.05 * g, 0.05 * g],
+                               rtol=1e-12)
+    assert out['duration'] == pytest.approx(0.15 + t_v + 0.15 * g, rel=1e-12)
+    assert out['jerk_accel'] == pytest.approx(28.0, rel=1e-12)
+    assert out['jerk_decel'] == pytest.approx(28.0 / g ** 2, rel=1e-12)
+    assert out['peak_velocity'] == 0.14 and out['peak_decel'] == pytest.approx(1.4 / g)
+
+
+def test_plan_manual_short_negative_trapezoid():
+    out = ascurve_json('plan', '--distance', -0.001, '--start', 0.5, *PAPER,
+                       '--beta', 0, '--gamma', 1)
+    assert out['case'] == 'short_velocity' and out['direction'] == -1
+    assert out['target'] == pytest.approx(0.499, abs=1e-15)
+    assert out['jerk_accel'] == 'inf' and out['tuning'] is None
+    # Triangle: 1 mm = V^2 / amax, so V = sqrt(0.0014) and the move lasts 2 V / amax.
+    assert out['peak_velocity'] == pytest.approx(math.sqrt(0.0014), rel=1e-12)
+    assert out['duration'] == pytest.approx(2 * math.sqrt(0.0014) / 1.4, rel=1e-12)
+
+
+def test_residual_matches_eq_12():
+    b, g, x = 0.75, 1.26, 1.587
+    sines = math.sin(math.pi * b * g * x) * math.sin(math.pi * g * x)
+    expected = 2 / (math.pi * b * g ** 2 * x) * abs(sines)
+    out = ascurve_json('residual', '--beta', b, '--gamma', g, '--fn-tau', x)
+    assert out['a_star'] == pytest.approx(expected, rel=1e-12)
+    assert out['label'] == 'AS-curve chasm (m=2)'
+    s_curve = ascurve_json('residual', '--beta', 0.5, '--gamma', 1, '--fn-tau', x)
+    assert s_curve['label'] == 'S-curve' and s_curve['a_star'] > 0.4
+
+
+def test_sensitivity_table_and_figure(tmp_path):
+    png = tmp_path / 'sens.png'
+    out = ascurve_json('sensitivity', '--fn-tau', 1.587, '--png', png)
+    labels = [p['label'] for p in out['profiles']]
+    assert labels == ['AS-curve crater (k=1, m=2)', 'AS-curve chasm (m=2)', 'S-curve',
+                      'trapezoid']
+    crater, chasm, s_curve, trap = out['profiles']
+    assert crater['beta'] == 0.5 and chasm['beta'] == 0.75
+    assert 2.8 < crater['insensitivity'] / chasm['insensitivity'] < 3.3
+    assert crater['low'] < 1 < crater['high']
+    assert s_curve['insensitivity'] == 0 and trap['insensitivity'] == 0
+    assert s_curve['low'] is None  # empty band: NaN edges become null
+    assert_png(png)
+
+
+def test_sensitivity_text_is_a_markdown_table():
+    proc = ascurve('sensitivity', '--fn-tau', 1.587, '--beta', 0.5, '--gamma', 1.26,
+                   '--beta', 0.75, '--gamma', 1.26)
+    assert proc.returncode == 0, proc.stderr
+    rows = [line for line in proc.stdout.splitlines() if line.startswith('|')]
+    assert rows[0].split('|')[1].strip() == 'profile'
+    assert len(rows) == 4  # header, rule, two profiles
+    assert 'crater (k=1, m=2)' in rows[2] and 'chasm (m=2)' in rows[3]
+
+
+def test_map_writes_figure_and_marks_points(tmp_path):
+    png = tmp_path / 'map.png'
+    out = ascurve_json('map', '--fn-tau', 1.587, '--png', png, '--resolution', 201)
+    assert out['crater']['beta'] == 0.5 and out['crater']['m'] == 2
+    assert out['chasm']['beta'] == 0.75
+    assert out['a_star_min'] < 0.01 < 1.0 < out['a_star_max']
+    # Craters in view for gamma in [0.5, 2.5]: m = 1 (k = 1), m = 3 (k = 1, 2, 3), m = 2
+    # with k = 2 (beta = 1); the marked one is m = 2, k = 1.
+    assert sorted((c['m'], c['k']) for c in out['other_craters']) == [
+        (1, 1), (2, 2), (3, 1), (3, 2), (3, 3)]
+    assert_png(png)
+
+
+def test_help_lists_every_command():
+    proc = ascurve('--help')
+    assert proc.returncode == 0
+    for name in ('tune', 'plan', 'residual', 'sensitivity', 'map', 'demo', 'analyze'):
+        assert name in proc.stdout
+
+
+BAD = [
+    ['tune', '--fn', -1, *PAPER],
+    ['tune', '--fn', 'nan', *PAPER],
+    ['tune', '--fn', 15.87, '--vmax', 0, '--amax', 1.4],
+    ['tune', '--fn', 'fast', *PAPER],
+    ['tune', '--fn', 15.87, *PAPER, '--mode', 'nope'],
+    ['tune', '--fn', 15.87, *PAPER, '--mode', 'manual'],
+    ['tune', *PAPER],
+    ['plan', '--distance', 0.27, *PAPER],
+    ['plan', '--distance', 0.27, *PAPER, '--beta', 1.5, '--gamma', 1],
+    ['plan', '--distance', 0.27, *PAPER, '--beta', 0.5, '--gamma', 0],
+    ['plan', '--distance', 'inf', *PAPER, '--beta', 0.5, '--gamma', 1],
+    ['plan', '--distance', 0.27, *PAPER, '--beta', 0.5, '--gamma', 1, '--mode', 'crater'],
+    ['residual', '--beta', 0.5, '--gamma', -1, '--fn-tau', 1.587],
+    ['sensitivity', '--fn-tau', 1.587, '--beta', 0.5],
+    ['sensitivity', '--fn', 1.587],
+    ['sensitivity', '--fn-tau', 1.587, '--range', 1.2, 0.8],
+    ['map', '--fn-tau', 0, '--png', 'x.png'],
+    ['map', '--fn-tau', 1.587],
+    ['frobnicate'],
+    [],
+]
+
+
+@pytest.mark.parametrize('args', BAD, ids=[' '.join(map(str, a)) or 'empty' for a in BAD])
+def test_bad_arguments_give_one_line_and_exit_2(args, tmp_path):
+    proc = subprocess.run(BASE + [str(a) for a in args], capture_output=True, text=True,
+                          timeout=60, cwd=tmp_path)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert proc.stdout == ''
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith('ascurve: error: ')
+    assert 'Traceback' not in proc.stderr
+    assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_unwritable_png_is_one_line(tmp_path):
+    proc = ascurve('map', '--fn-tau', 1.587, '--resolution', 20, '--png',
+                   tmp_path / 'missing' / 'map.png')
+    assert proc.returncode == 1
+    assert len(proc.stderr.splitlines()) == 1 and 'Traceback' not in proc.stderr
+
+
+def test_command_table_extension_and_missing_module(tmp_path):
+    # A command is a module with an add/run pair listed in COMMANDS; a listed module that is
+    # not installed fails only when invoked, in one line.
+    (tmp_path / 'extra_cmd.py').write_text(textwrap.dedent("""
+        def add(parser):
+            parser.add_argument('--name', required=True)
+
+        def run(args):
+            print('hello ' + args.name)
+            return 3
+    """))
+    script = textwrap.dedent("""
+        import sys
+        from ascurve_ros import cli
+        cli.COMMANDS.append(cli.Command('hello', 'greet', 'extra_cmd', 'add', 'run'))
+        cli.COMMANDS.append(cli.Command('ghost', 'missing', 'no_such_module_xyz', 'a', 'r'))
+        sys.exit(cli.main(sys.argv[1:]))
+    """)
+    env = {'PYTHONPATH': str(tmp_path), 'PATH': '/usr/bin:/bin'}
+
+    def run(*args):
+        return subprocess.run([sys.executable, '-c', script, *args], capture_output=True,
+                              text=True, timeout=60, env=env)
+
+    ok = run('hello', '--name', 'beam')
+    assert (ok.returncode, ok.stdout.strip()) == (3, 'hello beam'), ok.stderr
+    other = run('tune', '--fn', '15.87', *PAPER, '--json')  # unaffected by the broken entry
+    assert other.returncode == 0 and json.loads(other.stdout)['m'] == 2
+    ghost = run('ghost')
+    assert ghost.returncode == 1 and ghost.stdout == ''
+    assert ghost.stderr.splitlines() == [
+        "ascurve: error: ghost is not available (No module named 'no_such_module_xyz')"]
+    usage = run('hello')
+    assert usage.returncode == 2
+    assert usage.stderr.strip() == ('ascurve: error: the following arguments are required: '
+                                    '--name')
