@@ -114,3 +114,15 @@ def test_invalid_input_names_the_value(kwargs, match):
     args.update(kwargs)
     with pytest.raises(AscurveValueError, match=match):
         tune_robust(FN, **args, **PAPER)
+
+
+def test_registered_as_a_tuning_mode():
+    from ascurve_ros.core.tuning import MoveContext, tune, TUNERS
+    assert 'robust' in TUNERS
+    ctx = MoveContext(distance=D, band=0.1, damping_ratio=ZETA, jmax=28.0, tol=TOL)
+    r = tune('robust', FN, context=ctx, **PAPER)
+    direct = tune_robust(FN, distance=D, band=0.1, damping_ratio=ZETA, jmax=28.0, tol=TOL,
+                         **PAPER)
+    assert (r.mode, r.beta, r.gamma) == ('robust', direct.beta, direct.gamma)
+    with pytest.raises(AscurveValueError, match='robust tuning needs the move'):
+        tune('robust', FN, **PAPER)

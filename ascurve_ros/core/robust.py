@@ -36,7 +36,8 @@ import numpy as np
 from .beam import Beam, settling
 from .errors import AscurveValueError, check_positive, check_range
 from .profile import plan_move
-from .tuning import a_star, free_vibration_conditions, tau_m, tune_crater, Tuning
+from .tuning import (a_star, free_vibration_conditions, register_tuner, tau_m, tune_crater,
+                     Tuning)
 
 #: Coarse and fine grid steps of the search in beta and gamma.
 COARSE_STEP = 0.05
@@ -379,3 +380,32 @@ def tune_robust(fn, vmax, amax, distance, band=0.1, damping_ratio=0.0, jmax=None
                         crater_worst_settled_at_s=crater_worst[0],
                         move_duration_s=prof.duration, band=band, fallback=fallback,
                         candidates=len(cache))
+
+
+def _robust_mode(fn, vmax, amax, beta=None, gamma=None, context=None):
+    """
+    Adapt :func:`tune_robust` to the tuner signature of :func:`ascurve_ros.core.tuning.tune`.
+
+    Parameters
+    ----------
+    fn, vmax, amax : float
+        Model natural frequency [Hz] and actuator limits.
+    beta, gamma : None
+        Not used (the search chooses both).
+    context : MoveContext
+        The move (distance), band, damping, jerk limit and tolerance (required).
+
+    Returns
+    -------
+    RobustTuning
+        The chosen shape.
+
+    """
+    if context is None:
+        raise AscurveValueError('robust tuning needs the move (distance, band, damping, '
+                                'jerk limit, tolerance): pass context=MoveContext(...)')
+    return tune_robust(fn, vmax, amax, context.distance, band=context.band,
+                       damping_ratio=context.damping_ratio, jmax=context.jmax, tol=context.tol)
+
+
+register_tuner('robust', _robust_mode)

@@ -343,7 +343,7 @@ def _smallest_m(fn_tau):
     return max(1, int(math.ceil(fn_tau * (1.0 - 1e-12))))
 
 
-def tune_crater(fn, vmax, amax, beta=None, gamma=None):
+def tune_crater(fn, vmax, amax, beta=None, gamma=None, context=None):
     """
     Tune the AS-curve to a crater (both C1 and C2), by the paper's algorithm S1-S3.
 
@@ -358,6 +358,8 @@ def tune_crater(fn, vmax, amax, beta=None, gamma=None):
         Actuator limits [m/s, m/s^2], > 0.
     beta, gamma : None
         Not used (the crater fixes both); accepted for a uniform tuner signature.
+    context : MoveContext or None
+        Not used (the crater depends on the model frequency and limits only).
 
     Returns
     -------
@@ -370,7 +372,7 @@ def tune_crater(fn, vmax, amax, beta=None, gamma=None):
     return _make_tuning('crater', 1.0 / m, m / x, x)
 
 
-def tune_chasm(fn, vmax, amax, beta=0.75, gamma=None):
+def tune_chasm(fn, vmax, amax, beta=0.75, gamma=None, context=None):
     """
     Tune the AS-curve to a chasm: gamma by step S2 (C2), beta as given.
 
@@ -384,6 +386,8 @@ def tune_chasm(fn, vmax, amax, beta=0.75, gamma=None):
         Smoothness in [0, 1]; ``None`` means the paper's 0.75.
     gamma : None
         Not used (S2 fixes it).
+    context : MoveContext or None
+        Not used.
 
     Returns
     -------
@@ -397,7 +401,7 @@ def tune_chasm(fn, vmax, amax, beta=0.75, gamma=None):
     return _make_tuning('chasm', b, m / x, x)
 
 
-def tune_manual(fn, vmax, amax, beta=None, gamma=None):
+def tune_manual(fn, vmax, amax, beta=None, gamma=None, context=None):
     """
     Use the given beta and gamma, reporting which conditions they meet on the model.
 
@@ -411,6 +415,8 @@ def tune_manual(fn, vmax, amax, beta=None, gamma=None):
         Smoothness in [0, 1] (required).
     gamma : float
         Asymmetry, > 0 (required).
+    context : MoveContext or None
+        Not used.
 
     Returns
     -------
@@ -427,7 +433,35 @@ def tune_manual(fn, vmax, amax, beta=None, gamma=None):
     return _make_tuning('manual', b, g, x)
 
 
-#: Registry of tuning modes: name -> ``f(fn, vmax, amax, beta=None, gamma=None) -> Tuning``.
+@dataclass(frozen=True)
+class MoveContext:
+    """
+    What a move-aware tuning mode needs besides the model frequency and the limits.
+
+    Attributes
+    ----------
+    distance : float
+        Length of the move [m] (its sign does not matter).
+    band : float
+        Relative half-width of the uncertainty band of the model frequency (0.1 = +-10 %).
+    damping_ratio : float
+        Model damping ratio.
+    jmax : float or None
+        Jerk limit [m/s^3], or None for none.
+    tol : float
+        Settling tolerance on the tip acceleration [m/s^2].
+
+    """
+
+    distance: float
+    band: float = 0.1
+    damping_ratio: float = 0.0
+    jmax: Optional[float] = None
+    tol: float = 0.1
+
+
+#: Registry of tuning modes: name ->
+#: ``f(fn, vmax, amax, beta=None, gamma=None, context=None) -> Tuning``.
 TUNERS: Dict[str, Callable[..., Tuning]] = {
     'crater': tune_crater,
     'chasm': tune_chasm,
@@ -444,7 +478,7 @@ def register_tuner(name, func):
     name : str
         Mode name, as passed to :func:`tune`.
     func : callable
-        ``func(fn, vmax, amax, beta=None, gamma=None) -> Tuning``.
+        ``func(fn, vmax, amax, beta=None, gamma=None, context=None) -> Tuning``.
 
     Raises
     ------
@@ -461,7 +495,7 @@ def register_tuner(name, func):
     TUNERS[name] = func
 
 
-def tune(mode, fn, vmax, amax, beta=None, gamma=None):
+def tune(mode, fn, vmax, amax, beta=None, gamma=None, context=None):
     """
     Tune a move for the model frequency ``fn`` with the named mode.
 
@@ -475,6 +509,8 @@ def tune(mode, fn, vmax, amax, beta=None, gamma=None):
         Actuator limits [m/s, m/s^2], > 0.
     beta, gamma : float or None
         Mode-specific: ``chasm`` takes ``beta``; ``manual`` needs both.
+    context : MoveContext or None
+        The move and its uncertainty, for move-aware modes (``robust`` needs it).
 
     Returns
     -------
@@ -492,4 +528,4 @@ def tune(mode, fn, vmax, amax, beta=None, gamma=None):
     except (KeyError, TypeError):
         raise AscurveValueError('tuning mode must be one of %s, got %r'
                                 % (', '.join(sorted(TUNERS)), mode)) from None
-    return tuner(fn, vmax, amax, beta=beta, gamma=gamma)
+    return tuner(fn, vmax, amax, beta=beta, gamma=gamma, context=context)
