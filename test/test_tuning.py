@@ -130,7 +130,7 @@ def test_tune_dispatches_modes():
 
 
 def test_a_new_mode_can_be_registered():
-    def slow(fn, vmax, amax, beta=None, gamma=None):
+    def slow(fn, vmax, amax, beta=None, gamma=None, context=None):
         return Tuning(1.0, 2.0, 'slow_test', None, None, fn * vmax / amax, 0.0)
 
     tuning.register_tuner('slow_test', slow)
