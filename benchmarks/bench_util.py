@@ -32,6 +32,8 @@ class PaperSetup:
         Model natural frequency [Hz] and damping ratio.
     tolerance : float
         Settling band on the tip's relative acceleration [m/s^2].
+    band : float
+        Relative uncertainty of fn for the worst case (and the robust tuning), +-10 %.
     rate_hz : float
         Rate of the setpoint stream [Hz] (the server's 333 Hz, a 3 ms period).
 
@@ -44,12 +46,13 @@ class PaperSetup:
     fn_model: float = 15.87
     zeta: float = 0.015
     tolerance: float = 0.1
+    band: float = 0.1
     rate_hz: float = 333.0
 
     @property
     def dt(self):
         """
-        Sampling period of the setpoint stream, ``1 / rate_hz`` [s].
+        Return the sampling period of the setpoint stream, ``1 / rate_hz`` [s].
 
         Returns
         -------
@@ -74,6 +77,43 @@ class PaperSetup:
 
 
 PAPER = PaperSetup()
+
+
+def robust_tuner():
+    """
+    Return the core's robust tuner, or None while it is not there.
+
+    Returns
+    -------
+    callable or None
+        ``core.robust.tune_robust``.
+
+    """
+    try:
+        from ascurve_ros.core.robust import tune_robust
+    except ImportError:
+        return None
+    return tune_robust
+
+
+def tune_robust_for(setup):
+    """
+    Tune robustly for the setup's move, band, damping, jerk limit and tolerance.
+
+    Parameters
+    ----------
+    setup : PaperSetup
+        Plant and move.
+
+    Returns
+    -------
+    Tuning
+        The robust tuning (``beta``, ``gamma``).
+
+    """
+    return robust_tuner()(setup.fn_model, setup.vmax, setup.amax, setup.distance,
+                          band=setup.band, damping_ratio=setup.zeta, jmax=setup.jmax,
+                          tol=setup.tolerance)
 
 
 def ruckig_module():
@@ -203,7 +243,8 @@ def machine():
     Returns
     -------
     dict
-        ``cpu, cores, os, python, numpy, scipy, ruckig``.
+        ``cpu, cores, os, python, numpy, scipy, ruckig`` and the load average (the machine
+        may be shared, which shows in the timings).
 
     """
     import scipy
@@ -215,6 +256,7 @@ def machine():
         'numpy': np.__version__,
         'scipy': scipy.__version__,
         'ruckig': ruckig_version(),
+        'load average (1/5/15 min) at the start': '%.2f / %.2f / %.2f' % os.getloadavg(),
     }
 
 

@@ -17,7 +17,8 @@ import time
 
 from ascurve_ros.core import tuning
 from ascurve_ros.core.profile import plan_move
-from bench_util import markdown_table, PAPER, percentiles, Progress, RuckigMove
+from bench_util import (markdown_table, PAPER, percentiles, Progress, robust_tuner, RuckigMove,
+                        tune_robust_for)
 import numpy as np
 
 
@@ -52,7 +53,8 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False):
     setup : PaperSetup
         Plant and move.
     goals : int
-        Number of timed goals (and of timed samples per sampling row).
+        Number of timed goals (and of timed samples per sampling row); the robust tuning,
+        when the core has it, is timed on ``max(goals // 250, 5)`` goals.
     mode : str
         Tuning mode timed for our planner.
     quiet : bool
@@ -109,6 +111,14 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False):
         row('Ruckig Trajectory.at_time(t), scalar', 'per sample', at_us),
         row('ascurve MoveProfile.sample(grid), vectorised', 'per sample', vector_us),
     ]
+    if robust_tuner() is not None:
+        # The robust search is a grid search per goal (milliseconds): fewer repetitions.
+        def robust_and_plan():
+            t = tune_robust_for(setup)
+            return plan_move(0.0, d, vmax, amax, t.beta, t.gamma)
+        robust_us = [_timed(robust_and_plan) for _ in range(max(goals // 250, 5))]
+        rows.append(row('ascurve tune_robust(band %g) + plan_move' % setup.band, 'per goal',
+                        robust_us))
     med = {r['name']: r['p50'] for r in rows}
     ratios = {
         'plan': med[rows[0]['name']] / med[rows[1]['name']],

@@ -171,6 +171,7 @@ def main(argv=None):
     settings = dict(SMOKE if args.smoke else FULL)
     out = Path(args.out)
     img = out.parent / 'img' / ('settling_vs_fn_error%s.png' % ('_smoke' if args.smoke else ''))
+    info = machine()
     t0 = time.monotonic()
     sres = settling.run(span=settings['span'], step=settings['step'], quiet=args.quiet)
     settling.plot(sres, img)
@@ -183,14 +184,14 @@ def main(argv=None):
             stres = streaming.run(seconds=settings['stream_seconds'], quiet=args.quiet)
         except streaming.StreamingUnavailable as exc:
             settings['streaming_skipped'] = str(exc)
-    text = build_document(sres, pres, stres, machine(), settings,
+    text = build_document(sres, pres, stres, info, settings,
                           str(img.relative_to(out.parent)), time.monotonic() - t0, args.smoke)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text + '\n')
     if args.json:
         Path(args.json).write_text(json.dumps(
             {'settling': sres, 'planning': pres, 'streaming': stres, 'settings': settings,
-             'machine': machine()}, default=str))
+             'machine': info}, default=str))
     print('wrote %s and %s' % (out, img))
     return 0
 

@@ -16,6 +16,7 @@ motion).  Run::
 """
 
 import argparse
+import dataclasses
 from dataclasses import dataclass
 import json
 import math
@@ -26,7 +27,8 @@ from ascurve_ros.core import beam as beam_model
 from ascurve_ros.core import tuning
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.shapers import make_shaper, SegmentedMotion, shape
-from bench_util import markdown_table, PAPER, Progress, ROOT, RuckigMove
+from bench_util import (markdown_table, PAPER, Progress, robust_tuner, ROOT, RuckigMove,
+                        tune_robust_for)
 import numpy as np
 
 PLOT = ROOT / 'docs' / 'img' / 'settling_vs_fn_error.png'
@@ -133,17 +135,23 @@ def _shaped(shaper_name, base):
     return build
 
 
-def _robust_available():
+def _robust(setup):
     """
-    Tell whether the core offers the robust tuning mode.
+    Tune robustly over the setup's band (with its jerk limit, damping, tolerance) and plan.
+
+    Parameters
+    ----------
+    setup : PaperSetup
+        The plant and move.
 
     Returns
     -------
-    bool
-        ``'robust'`` is a registered tuner.
+    MoveProfile
+        The planned move.
 
     """
-    return 'robust' in tuning.TUNERS
+    t = tune_robust_for(setup)
+    return _plan(setup, t.beta, t.gamma)
 
 
 @dataclass(frozen=True)
@@ -183,7 +191,7 @@ PROFILES = [
     ProfileEntry('EI * Ruckig', _shaped('ei', _ruckig)),
     ProfileEntry('crater (paper)', _tuned('crater')),
     ProfileEntry('chasm (paper, beta 0.75)', _tuned('chasm', beta=0.75)),
-    ProfileEntry('robust', _tuned('robust'), _robust_available),
+    ProfileEntry('robust (+-10 %, jerk <= 28)', _robust, lambda: robust_tuner() is not None),
 ]
 
 
@@ -257,7 +265,7 @@ def error_grid(span=0.2, step=0.001, marks=(-0.1, 0.0, 0.1)):
     return np.unique(np.round(np.concatenate([grid, marks]), 12))
 
 
-def run(setup=PAPER, span=0.2, step=0.001, band=0.1, profiles=None, quiet=False):
+def run(setup=PAPER, span=0.2, step=0.001, band=None, profiles=None, quiet=False):
     """
     Run the settling sweep.
 
@@ -267,8 +275,8 @@ def run(setup=PAPER, span=0.2, step=0.001, band=0.1, profiles=None, quiet=False)
         Plant and move.
     span, step : float
         Sweep of the relative fn error.
-    band : float
-        Uncertainty band for the worst case (``+-band``).
+    band : float, optional
+        Uncertainty band for the worst case (``+-band``), default ``setup.band``.
     profiles : sequence of ProfileEntry, optional
         Default :data:`PROFILES` (those available).
     quiet : bool
@@ -283,6 +291,8 @@ def run(setup=PAPER, span=0.2, step=0.001, band=0.1, profiles=None, quiet=False)
         ``worst_ratio`` (worst over the rigid-body limit).
 
     """
+    band = setup.band if band is None else band
+    setup = dataclasses.replace(setup, band=band)
     entries = [p for p in (PROFILES if profiles is None else profiles) if p.available()]
     errors = error_grid(span, step, (-band, 0.0, band))
     progress = Progress(len(entries) * errors.size, 'settling', quiet)
@@ -294,8 +304,7 @@ def run(setup=PAPER, span=0.2, step=0.001, band=0.1, profiles=None, quiet=False)
             values.append(settled_at(motion, setup.fn_model * (1.0 + e), setup))
             progress.step(entry.name)
         values = np.asarray(values)
-        in_band = np.abs(errors) <= band + 1e-12
-        worst = float(values[in_band].max())
+        worst, worst_error = worst_case(motion, setup, errors, values, band, step)
         at = {}
         for mark in (-band, 0.0, band):
             at['%+g' % mark] = float(values[np.argmin(np.abs(errors - mark))])
@@ -308,10 +317,57 @@ def run(setup=PAPER, span=0.2, step=0.001, band=0.1, profiles=None, quiet=False)
             'settled_at_s': values.tolist(),
             'at': at,
             'worst_s': worst,
+            'worst_error': worst_error,
             'worst_ratio': worst / setup.rigid_limit,
         })
-    return {'setup': setup.__dict__, 'rigid_limit_s': setup.rigid_limit,
-            'errors': errors.tolist(), 'band': band, 'step': step, 'rows': rows}
+    return {'setup': dataclasses.asdict(setup), 'rigid_limit_s': setup.rigid_limit,
+            'errors': errors.tolist(), 'band': band, 'step': step,
+            'refine': REFINE, 'rows': rows}
+
+
+#: Candidates refined around, and subdivisions of a grid step, for the worst case.
+REFINE = (3, 20)
+
+
+def worst_case(motion, setup, errors, values, band, step):
+    """
+    Return the worst settling instant over the band, refined around the grid's worst points.
+
+    The settling instant jumps with fn (by half periods of the ringing), so the grid's
+    maximum is refined on a finer grid (``REFINE[1]`` subdivisions of a step) within one step
+    of the ``REFINE[0]`` largest grid values.
+
+    Parameters
+    ----------
+    motion : MoveProfile or SegmentedMotion
+        The motion.
+    setup : PaperSetup
+        Plant.
+    errors, values : numpy.ndarray
+        The sweep grid and its settling instants.
+    band : float
+        Half-width of the band.
+    step : float
+        Grid step.
+
+    Returns
+    -------
+    tuple of float
+        ``(worst instant [s], relative fn error where it occurs)``.
+
+    """
+    in_band = np.abs(errors) <= band + 1e-12
+    e_band, v_band = errors[in_band], values[in_band]
+    best_i = int(np.argmax(v_band))
+    worst, where = float(v_band[best_i]), float(e_band[best_i])
+    count, sub = REFINE
+    for i in np.argsort(v_band)[::-1][:count]:
+        fine = e_band[i] + np.linspace(-step, step, 2 * sub + 1)
+        for e in fine[np.abs(fine) <= band + 1e-12]:
+            v = settled_at(motion, setup.fn_model * (1.0 + e), setup)
+            if v > worst:
+                worst, where = v, float(e)
+    return worst, where
 
 
 def _jerk_text(j):
@@ -386,21 +442,30 @@ def plot(result, path=PLOT):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     err = 100.0 * np.asarray(result['errors'])
-    fig, ax = plt.subplots(figsize=(10, 6))
-    styles = ['-', '--', '-.', ':']
-    for i, r in enumerate(result['rows']):
-        ax.plot(err, r['settled_at_s'], styles[(i // 10) % len(styles)], lw=1.3,
-                label=r['name'])
+    fig, axes = plt.subplots(1, 2, figsize=(14, 6.5), sharex=True)
+    colors = plt.get_cmap('tab20').colors
     b = 100.0 * result['band']
-    ax.axvspan(-b, b, color='0.92', zorder=0)
-    ax.axhline(result['rigid_limit_s'], color='k', lw=0.8, ls=':')
-    ax.set_xlabel('true fn error relative to the model [%]')
-    ax.set_ylabel('settling instant from the move start [s]')
     s = result['setup']
-    ax.set_title('%.2f m move, model fn %.2f Hz, zeta %.3f, tolerance %.2f m/s$^2$'
-                 % (s['distance'], s['fn_model'], s['zeta'], s['tolerance']))
-    ax.legend(fontsize=8, ncol=2)
-    ax.grid(alpha=0.3)
+    rigid = result['rigid_limit_s']
+    for ax in axes:
+        for i, r in enumerate(result['rows']):
+            # Ruckig-based lines dashed: at these limits Ruckig's move is the S-curve's.
+            style = '--' if 'Ruckig' in r['name'] else '-'
+            ax.plot(err, r['settled_at_s'], style, color=colors[(2 * i) % 20 + (i >= 10)],
+                    lw=2.2 if r['name'].startswith(('crater', 'robust')) else 1.3,
+                    label=r['name'])
+        ax.axvspan(-b, b, color='0.93', zorder=0)
+        ax.axhline(rigid, color='k', lw=0.8, ls=':', label='rigid-body limit')
+        ax.set_xlabel('true fn error relative to the model [%]')
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel('settling instant from the move start [s]')
+    axes[0].set_title('all profiles')
+    axes[1].set_ylim(rigid - 0.03, rigid + 0.6)
+    axes[1].set_title('zoom near the rigid-body limit')
+    axes[1].legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0))
+    fig.suptitle('%.2f m move, model fn %.2f Hz, zeta %.3f, tolerance %.2f m/s$^2$ '
+                 '(band +-%g %% shaded)'
+                 % (s['distance'], s['fn_model'], s['zeta'], s['tolerance'], b))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -425,7 +490,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument('--span', type=float, default=0.2, help='largest relative fn error')
     ap.add_argument('--step', type=float, default=0.001, help='fn error grid step')
-    ap.add_argument('--band', type=float, default=0.1, help='uncertainty band of the worst case')
+    ap.add_argument('--band', type=float, default=None,
+                    help='uncertainty band of the worst case (default 0.1)')
     ap.add_argument('--plot', default=str(PLOT), help='image file ("" for none)')
     ap.add_argument('--json', action='store_true', help='print the result as JSON')
     ap.add_argument('--quiet', action='store_true', help='no progress lines')

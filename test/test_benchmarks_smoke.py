@@ -52,7 +52,11 @@ def test_settling_table_structure_and_sanity(settling_result):
         # A move is settled no earlier than the stage arrives, and no move beats rigid limits.
         assert np.all(values >= r['motion_time_s'] - 1e-12)
         assert r['motion_time_s'] >= res['rigid_limit_s'] - 1e-9
-        assert r['worst_s'] == max(values) and r['worst_ratio'] >= 1.0 - 1e-9
+        # The worst case is the grid's maximum refined between grid points, inside the band.
+        assert r['worst_s'] >= max(values) and r['worst_ratio'] >= 1.0 - 1e-9
+        assert abs(r['worst_error']) <= res['band'] + 1e-12
+        assert settling.settled_at(settling.PROFILES[names.index(r['name'])].build(
+            bench_util.PAPER), 15.87 * (1 + r['worst_error']), bench_util.PAPER) == r['worst_s']
         assert r['at']['+0'] == values[2]
     np.testing.assert_allclose(rows['trapezoid']['motion_time_s'], res['rigid_limit_s'])
     np.testing.assert_allclose(rows['Ruckig (jerk 28)']['motion_time_s'], 2.0786, atol=5e-5)
@@ -76,10 +80,15 @@ def test_settling_plot_is_written(settling_result, tmp_path):
 
 def test_planning_cost_smoke():
     res = planning_cost.run(goals=100, quiet=True)
-    assert len(res['rows']) == 5
+    names = [r['name'] for r in res['rows']]
+    assert names[:5] == ["ascurve tune('crater') + plan_move", 'Ruckig calculate()',
+                         'ascurve MoveProfile.sample(t), scalar',
+                         'Ruckig Trajectory.at_time(t), scalar',
+                         'ascurve MoveProfile.sample(grid), vectorised']
+    assert len(names) == 5 + (bench_util.robust_tuner() is not None)
     for r in res['rows']:
-        assert r['n'] >= 20
-        assert 0 < r['p50'] <= r['p99'] <= r['max'] < 1e5
+        assert r['n'] >= 5
+        assert 0 < r['p50'] <= r['p99'] <= r['max'] < 1e6  # below a second per call
     assert res['ratios']['plan'] > 0 and res['ratios']['sample'] > 0
     np.testing.assert_allclose(res['ruckig_duration_s'], 2.0786, atol=5e-5)
     assert res['samples_per_move'] == math.ceil(res['profile_duration_s'] * 333.0) + 1
