@@ -165,6 +165,15 @@ def test_extreme_but_representable_limits():
         for beta in (0.0, 1e-9, 0.5, 1.0):
             m = plan_move(0.0, d, vmax, amax, beta, 1.26)
             assert_valid(m)
+    # Subnormal beta * tau_m: the jerk segments cannot be resolved, so the move is a trapezoid.
+    for args in [(0.0, 1619883477.4, 31609.37, 3.614e-06, 5e-324, 0.09295),
+                 (611.01447871, 611.01447875, 1.8078e-4, 1.518e-10, 5e-324, 1.9833),
+                 (0.0, -1.0, 1.0, 1.0, 5e-324, 1.0)]:
+        m = plan_move(*args)
+        assert math.isinf(m.jerk_accel) and np.all(m.durations[[0, 2, 4, 6]] == 0.0)
+        assert_valid(m)
+    with pytest.raises(AscurveValueError, match='not representable'):
+        plan_move(0.0, 1.0, 1.0, 1e10, 0.5, 1e-300)
     with pytest.raises(AscurveValueError, match='vmax / amax'):
         plan_move(0.0, 1.0, 1e300, 1e-300, 0.5, 1.0)
     with pytest.raises(AscurveValueError, match='too large'):

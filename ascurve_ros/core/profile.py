@@ -23,6 +23,7 @@ and ``'zero'`` for an empty move (``start == target``).
 
 from dataclasses import dataclass
 import math
+import sys
 
 from ascurve_ros.core.errors import AscurveValueError, check_finite, check_positive, check_range
 import numpy as np
@@ -337,6 +338,12 @@ def plan_move(start, target, vmax, amax, beta, gamma):
         If an input is invalid (the message names it, its value and the limit), or if the
         limits are so extreme that the move's times or distances are not representable.
 
+    Notes
+    -----
+    Durations are clamped to >= 0 against rounding, and a ``beta`` so small that its jerk
+    segments are not resolvable in floating point (subnormal ``beta * tau_m``) is planned as
+    the trapezoid (``jerk_accel = inf``) while ``MoveProfile.beta`` keeps the value given.
+
     """
     start = check_finite('start', start)
     target = check_finite('target', target)
@@ -358,9 +365,11 @@ def plan_move(start, target, vmax, amax, beta, gamma):
     direction = -1 if distance < 0.0 else 1
     d = abs(distance)
     jerk_limit = amax / (beta * tau) if beta * tau > 0.0 else math.inf
-    # A beta so small that the jerk overflows (subnormal beta * tau_m) plans as the trapezoid:
-    # its jerk segments would last less than any representable time step.
-    b = beta if math.isfinite(jerk_limit) else 0.0
+    # A beta so small that a jerk segment would be subnormal (no longer a full-precision
+    # float) or a jerk would overflow plans as the trapezoid: such a jerk segment lasts less
+    # than any time step a float can resolve next to the others.
+    normal = beta * tau * min(1.0, gamma) >= sys.float_info.min
+    b = beta if normal and math.isfinite(jerk_limit / gamma / gamma) else 0.0
     jerk_limit = jerk_limit if b > 0.0 else math.inf
 
     if d == 0.0:
@@ -414,7 +423,7 @@ def plan_move(start, target, vmax, amax, beta, gamma):
     peak_dec = peak_a / gamma
     a0 = np.array([0.0, peak_a, peak_a, 0.0, 0.0, -peak_dec, -peak_dec])
     jerk = np.array([jerk_limit, 0.0, -jerk_limit, 0.0,
-                     -jerk_limit / gamma ** 2, 0.0, jerk_limit / gamma ** 2])
+                     -jerk_limit / gamma / gamma, 0.0, jerk_limit / gamma / gamma])
     jerk[durations == 0.0] = 0.0
     # Velocity and displacement at the segment starts, from the closed form of each phase (the
     # phases are point-symmetric about their midpoints), so the move lands on its target.
@@ -431,6 +440,10 @@ def plan_move(start, target, vmax, amax, beta, gamma):
     x6 = x4 + peak_v * t_dec / 2.0 - peak_dec * tj2 * tj2 / 6.0
     disp = np.array([0.0, x1, x2, x3, x4, x5, x6])
     p0 = start + s * disp
+    if not all(np.isfinite(x).all() for x in (p0, v0, a0, jerk)) or not math.isfinite(peak_dec):
+        raise AscurveValueError(
+            'the move is not representable in floating point for vmax %r, amax %r, beta %r, '
+            'gamma %r, distance %r' % (vmax, amax, beta, gamma, distance))
 
     return MoveProfile(
         start=start, target=target, distance=distance, direction=direction, vmax=vmax,
@@ -438,4 +451,4 @@ def plan_move(start, target, vmax, amax, beta, gamma):
         t0=_readonly(t0), duration=duration, p0=_readonly(p0), v0=_readonly(s * v0),
         a0=_readonly(s * a0), jerk=_readonly(s * jerk), peak_velocity=float(peak_v),
         peak_accel=float(peak_a), peak_decel=float(peak_dec), jerk_accel=float(jerk_limit),
-        jerk_decel=float(jerk_limit / gamma ** 2))
+        jerk_decel=float(jerk_limit / gamma / gamma))
