@@ -1077,6 +1077,46 @@ class RecorderHandle:
                 return False
         return True
 
+    def counts(self):
+        """
+        Return the message counts of the last progress (or closing) line.
+
+        Returns
+        -------
+        dict
+            Topic -> messages written so far (empty before the first progress line).
+
+        """
+        with self._cond:
+            lines = list(self.lines)
+        for line in reversed(lines):
+            if line.startswith(('bag_recorder: recorded ', 'bag_recorder: closed ')):
+                return _parse_counts(line)
+        return {}
+
+    def wait_for_count(self, topic, count, timeout=10.0):
+        """
+        Wait until the recorder reports at least ``count`` messages written on ``topic``.
+
+        Parameters
+        ----------
+        topic : str
+            Fully resolved name.
+        count : int
+            Messages.
+        timeout : float
+            Seconds (progress lines come once a second).
+
+        Returns
+        -------
+        bool
+            True when reached in time.
+
+        """
+        return self.wait_for_line(
+            lambda ln: ln.startswith(('bag_recorder: recorded ', 'bag_recorder: closed '))
+            and _parse_counts(ln).get(topic, 0) >= count, timeout) is not None
+
     def running(self):
         """Return True while the recorder runs."""
         return self.process.poll() is None
@@ -1117,14 +1157,26 @@ class RecorderHandle:
         self.stop()
 
 
+def _parse_counts(line):
+    """Parse ``... N messages (/a n, /b m)`` into ``{'/a': n, '/b': m}``."""
+    inner = line[line.find('(') + 1:line.rfind(')')]
+    out = {}
+    for part in inner.split(', '):
+        name, _, num = part.rpartition(' ')
+        if name and num.isdigit():
+            out[name] = int(num)
+    return out
+
+
 def start_recorder(out_dir, storage='mcap', topics=None, env=None, log_path=None,
                    ros_args=None):
     """
     Start ``bag_recorder`` as a child process recording into ``out_dir``.
 
     ``ascurve demo --bag DIR`` calls this with the demo's environment (its ``ROS_DOMAIN_ID``)
-    before starting the nodes, waits with :meth:`RecorderHandle.wait_subscribed` where it
-    matters, and calls :meth:`RecorderHandle.stop` at the end, which closes the bag.
+    before starting the nodes, waits with :meth:`RecorderHandle.wait_subscribed` before the
+    first goal (so the plans are recorded), with :meth:`RecorderHandle.wait_for_count` for the
+    last report, and calls :meth:`RecorderHandle.stop` at the end, which closes the bag.
 
     Parameters
     ----------
@@ -1158,7 +1210,7 @@ def start_recorder(out_dir, storage='mcap', topics=None, env=None, log_path=None
     if storage not in ('mcap', 'sqlite3'):
         raise ValueError("storage must be 'mcap' or 'sqlite3', got %r" % (storage,))
     argv = [sys.executable, '-m', 'ascurve_ros.nodes.bag_recorder', '-o', str(out_dir),
-            '-s', storage] + list(topics or [])
+            '-s', storage, '--progress'] + list(topics or [])
     if ros_args:
         argv += ['--ros-args'] + list(ros_args)
     child_env = dict(os.environ if env is None else env)

@@ -12,6 +12,7 @@ Status lines on stdout (one per event, flushed) let scripts and tests wait for t
 
     bag_recorder: recording to DIR (mcap)
     bag_recorder: subscribed /tip_accel [sensor_msgs/msg/Imu]
+    bag_recorder: recorded 1200 messages (/setpoint 600, /tip_accel 600)   (with --progress)
     bag_recorder: topic /move_goal never appeared
     bag_recorder: closed DIR: 1234 messages (/setpoint 600, /tip_accel 600, ...)
 """
@@ -82,6 +83,9 @@ def parse_args(argv):
                              'an existing path is refused')
     parser.add_argument('-s', '--storage', choices=sorted(STORAGES), default='mcap',
                         help='storage format (default: mcap)')
+    parser.add_argument('--progress', action='store_true',
+                        help='print the message counts after every flush (once a second) '
+                             'when they changed')
     parser.add_argument('topics', nargs='*', metavar='TOPIC',
                         help='topics to record, resolved in the node namespace (default: %s)'
                              % ' '.join(DEFAULT_TOPICS))
@@ -234,12 +238,16 @@ class BagRecorder(Node):
         Opened writer; the node adds connections and writes, the caller closes it.
     topics : list of str
         Topic names (relative ones are resolved in the node's namespace).
+    progress : bool
+        Print the counts after each flush that changed them.
 
     """
 
-    def __init__(self, writer, topics):
+    def __init__(self, writer, topics, progress=False):
         super().__init__('bag_recorder')
         self._writer = writer
+        self._progress = progress
+        self._reported = None
         self._typestore = get_typestore(Stores.ROS2_JAZZY)
         self._wanted = []
         for topic in topics:
@@ -331,6 +339,28 @@ class BagRecorder(Node):
                 storage.conn.commit()
         except Exception as exc:  # never let a best-effort flush stop the recording
             self.get_logger().warning('flush failed: %s' % exc)
+        if self._progress and self._counts != self._reported:
+            self._reported = dict(self._counts)
+            say('recorded %s' % format_counts(self._reported))
+
+
+def format_counts(counts):
+    """
+    Format message counts as ``N messages (/a n, /b m)``.
+
+    Parameters
+    ----------
+    counts : dict
+        Topic -> messages written.
+
+    Returns
+    -------
+    str
+        The summary.
+
+    """
+    return '%d messages (%s)' % (sum(counts.values()),
+                                 ', '.join('%s %d' % kv for kv in counts.items()) or 'no topic')
 
 
 def main(args=None):
@@ -351,7 +381,7 @@ def main(args=None):
         writer.open()
         opened = True
         say('recording to %s (%s)' % (out, opts.storage))
-        node = BagRecorder(writer, opts.topics)
+        node = BagRecorder(writer, opts.topics, progress=opts.progress)
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -365,9 +395,7 @@ def main(args=None):
             writer.close()
             for name, reason in missing.items():
                 say('topic %s %s' % (name, reason))
-            say('closed %s: %d messages (%s)' % (
-                out, sum(counts.values()),
-                ', '.join('%s %d' % kv for kv in counts.items()) or 'no topic'))
+            say('closed %s: %s' % (out, format_counts(counts)))
     return 0
 
 
