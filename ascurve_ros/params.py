@@ -398,7 +398,7 @@ class NodeParameters:
             try:
                 param = node.declare_parameter(p.name, p.default, descriptor(p))
             except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
-                raise InvalidParameters('%s: %s' % (p.name, exc)) from None
+                raise InvalidParameters(str(exc)) from None
             self.values[p.name] = param.value
         errors = validate(table, self.values)
         if errors:

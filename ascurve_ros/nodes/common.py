@@ -18,7 +18,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 OK = DiagnosticStatus.OK
@@ -195,16 +195,25 @@ def run(node_class, args=None):
         return 2
     node = None
     try:
+        # The executor exists before the node, so a signal at any point after rclpy.init only
+        # shuts the context down; spin (or the node's constructor) then ends, and we exit 0.
+        executor = SingleThreadedExecutor()
         node = node_class()
-        rclpy.spin(node)
+        executor.add_node(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as exc:
         if node is not None:
             raise
+        if not rclpy.ok():
+            return 0
         name = getattr(node_class, 'NODE_NAME', node_class.__name__)
         print('error: %s cannot start: %s' % (name, exc), file=sys.stderr)
         return 2
+    except Exception:  # noqa: B902 - rcl raises RCLError when a signal shut the context down
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()

@@ -261,7 +261,8 @@ class NodeProcess:
 
     def log(self):
         """Return the captured output so far as text."""
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         try:
             return self.log_path.read_text(errors='replace')
         except OSError:

@@ -1,0 +1,95 @@
+"""
+Bad goals and bad parameter sets against a running profile_server (a real process over DDS).
+
+Each bad goal gets an ERROR ``move_plan`` naming its reason and the node keeps running; a good
+goal is accepted afterwards.  Invalid parameter sets (out of range, unknown choice, broken
+cross-check, read-only) are refused with the reason and change nothing.
+"""
+
+import math
+import re
+
+from ascurve_ros.nodes.common import values_of
+from diagnostic_msgs.msg import DiagnosticStatus
+import pytest
+from std_msgs.msg import Float64
+
+
+def plans_for(probe, recs, goal, targets, timeout=5.0):
+    before = len(recs.messages)
+    for x in targets:
+        goal.publish(Float64(data=x))
+    return recs.wait_for_count(before + len(targets), timeout)[before:]
+
+
+@pytest.mark.ros
+def test_bad_goals_are_rejected_with_reason_then_a_good_one_runs(launch, probe):
+    server = launch('profile_server')
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    goal = probe.publisher(Float64, 'move_goal')
+    probe.wait_for_subscribers(goal, timeout=20)
+    probe.wait_for_publishers(plans, timeout=20)
+    bad = [
+        (math.nan, r'target must be finite, got nan'),
+        (math.inf, r'target must be finite, got inf'),
+        (-math.inf, r'target must be finite, got -inf'),
+        (0.6, r'target 0.6 m is outside \[position_min, position_max\] = \[0.0, 0.5\] m'),
+        (-0.01, r'target -0.01 m is outside'),
+        (0.0, r'target 0.0 m equals the current position 0.0 m'),
+    ]
+    got = plans_for(probe, plans, goal, [x for x, _ in bad])
+    assert len(got) == len(bad)
+    for (x, reason), plan in zip(bad, got):
+        assert plan.level == DiagnosticStatus.ERROR, (x, plan.message)
+        assert pytest.approx(float(values_of(plan)['target_position']), nan_ok=True) == x
+        assert re.search(reason, values_of(plan)['reason']), (x, values_of(plan)['reason'])
+        assert plan.message.startswith('rejected: ')
+    assert server.running(), server.describe()
+
+    ok, busy = plans_for(probe, plans, goal, [0.27, 0.1])
+    assert ok.level == DiagnosticStatus.OK, ok.message
+    v = values_of(ok)
+    assert v['move_id'] == str(len(bad) + 1) and float(v['target_position']) == 0.27
+    for key in ('start_position', 'profile', 'tuning', 'beta', 'gamma', 'vmax', 'amax', 'jerk',
+                'natural_frequency_hz', 'damping_ratio', 'duration_s', 'start_stamp_ns',
+                'end_stamp_ns', 'predicted_residual'):
+        assert key in v, key
+    assert busy.level == DiagnosticStatus.ERROR
+    assert 'move %s is still running' % v['move_id'] in values_of(busy)['reason']
+    assert 'preemption is not supported' in values_of(busy)['reason']
+    assert server.running(), server.describe()
+    assert server.stop() == 0, server.describe()
+    assert 'Traceback' not in server.log()
+
+
+@pytest.mark.ros
+def test_invalid_parameter_sets_are_refused(launch, probe):
+    launch('profile_server')
+    launch('vibration_monitor')
+    probe.wait_for_node('profile_server', timeout=20)
+    probe.wait_for_node('vibration_monitor', timeout=20)
+    refused = [
+        ('profile_server', {'vmax': -1.0}, 'vmax'),
+        ('profile_server', {'beta': 1.5}, 'beta'),
+        ('profile_server', {'tuning': 'best'}, 'tuning must be one of crater, chasm, manual'),
+        ('profile_server', {'profile': 'sine'}, 'profile must be one of'),
+        ('profile_server', {'position_min': 0.6}, 'position_min must be < position_max'),
+        ('profile_server', {'rate_hz': 100.0}, 'read-only'),
+        ('profile_server', {'vmax': 'fast'}, 'Wrong parameter type'),
+        ('vibration_monitor', {'settle_hold_s': 5.0},
+         'settle_hold_s must be <= observation_window_s'),
+    ]
+    for node, values, reason in refused:
+        res = probe.set_parameters(node, values)
+        assert len(res) == 1 and not res[0].successful, (node, values)
+        assert reason in res[0].reason, (values, res[0].reason)
+    now = probe.get_parameters('profile_server', ['vmax', 'beta', 'tuning', 'position_min',
+                                                  'rate_hz'])
+    assert now == {'vmax': 0.14, 'beta': 0.5, 'tuning': 'crater', 'position_min': 0.0,
+                   'rate_hz': 333.0}
+    assert probe.get_parameters('vibration_monitor', ['settle_hold_s']) == {'settle_hold_s': 1.0}
+    res = probe.set_parameters('profile_server', {'natural_frequency_hz': 14.28,
+                                                  'tuning': 'chasm'})
+    assert all(r.successful for r in res), [r.reason for r in res]
+    assert probe.get_parameters('profile_server', ['natural_frequency_hz', 'tuning']) == {
+        'natural_frequency_hz': 14.28, 'tuning': 'chasm'}

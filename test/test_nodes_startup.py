@@ -1,0 +1,79 @@
+"""
+Starting and stopping the node executables: parameter files, bad start-up values, signals.
+
+- ``--params-file`` with each file in ``config/`` sets every value it lists (read back over the
+  ``get_parameters`` service; both files at once, in two namespaces of one domain).
+- A node started with an invalid value (range, type, cross-check) or an unreadable parameter
+  file prints one ``error:`` line saying why and exits non-zero.
+- SIGTERM ends a node cleanly: exit code 0 and no traceback.
+"""
+
+from pathlib import Path
+import signal
+
+from ascurve_ros import params
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = sorted((ROOT / 'config').glob('*.yaml'))
+NODES = ('profile_server', 'servo_sim', 'vibration_monitor')
+
+
+def file_values(path, node):
+    data = yaml.safe_load(path.read_text())
+    return data['/**/%s' % node]['ros__parameters']
+
+
+@pytest.mark.ros
+def test_params_files_set_every_value_they_list(launch, probe):
+    assert [c.name for c in CONFIGS] == ['paper_setup.yaml', 'paper_setup_fn_error.yaml']
+    for i, cfg in enumerate(CONFIGS):
+        for node in NODES:
+            launch(node, params_file=cfg, extra=['-r', '__ns:=/cfg%d' % i])
+    for i, cfg in enumerate(CONFIGS):
+        for node in NODES:
+            want = file_values(cfg, node)
+            assert set(want) <= {p.name for p in params.specs(node)}, (cfg.name, node)
+            got = probe.get_parameters('/cfg%d/%s' % (i, node), list(want), timeout=20)
+            assert got == want, (cfg.name, node)
+    assert file_values(CONFIGS[1], 'servo_sim')['natural_frequency_hz'] == 14.28
+    assert file_values(CONFIGS[1], 'profile_server')['natural_frequency_hz'] == 15.87
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('node,text,why', [
+    ('profile_server', 'vmax: -1.0', 'vmax'),
+    ('profile_server', 'vmax: 1', 'vmax'),
+    ('profile_server', 'position_min: 0.7', 'position_min must be < position_max'),
+    ('servo_sim', 'tracking: magic', 'tracking must be one of ideal, servo'),
+    ('vibration_monitor', 'settle_hold_s: 9.0', 'settle_hold_s must be <= observation_window'),
+])
+def test_invalid_start_values_exit_with_one_line(launch, tmp_path, node, text, why):
+    cfg = tmp_path / 'bad.yaml'
+    cfg.write_text('/**/%s:\n  ros__parameters:\n    %s\n' % (node, text))
+    proc = launch(node, params_file=cfg)
+    code = proc.proc.wait(timeout=20)
+    out = proc.log()
+    assert code == 2, out
+    lines = [ln for ln in out.splitlines() if ln.strip()]
+    errors = [ln for ln in lines if ln.startswith('error: ')]
+    assert len(errors) == 1 and why in errors[0], out
+    assert 'Traceback' not in out
+
+
+@pytest.mark.ros
+def test_missing_params_file_exits_non_zero(launch, tmp_path):
+    proc = launch('servo_sim', params_file=tmp_path / 'missing.yaml')
+    assert proc.proc.wait(timeout=20) != 0
+    out = proc.log()
+    assert 'error: cannot start' in out and 'Traceback' not in out, out
+
+
+@pytest.mark.ros
+def test_sigterm_is_a_clean_exit(launch, probe):
+    proc = launch('servo_sim')
+    probe.wait_for_node('servo_sim', timeout=20)
+    proc.proc.send_signal(signal.SIGTERM)
+    assert proc.proc.wait(timeout=10) == 0, proc.log()
+    assert 'Traceback' not in proc.log()

@@ -1,0 +1,115 @@
+"""
+Three node processes: a goal's setpoint stream is complete, the monitor agrees with the core.
+
+One run of the paper's setup (``config/paper_setup.yaml``): a crater move 0 -> 0.27 m, then the
+server is switched to the S-curve (0.5, 1) by a parameter and moves back.  Checked:
+
+- the recorded setpoint stream has no gap or repeat anywhere (idle or moving): consecutive
+  stamps are one grid period apart;
+- each move's samples are indices 0..K of its plan, each exactly once, equal to the core's
+  profile sampled at ``k / rate_hz``, the last one the target at rest;
+- the monitor's settling figures equal ``core.beam.settling`` of the same move within
+  ``SETTLING_TOL_S`` (the servo samples at 3 ms and holds the base acceleration linear between
+  samples, the core is exact; a crossing of the band edge moves by a fraction of a sample).
+"""
+
+from pathlib import Path
+
+from ascurve_ros.core.beam import Beam, settling
+from ascurve_ros.core.profile import plan_move
+from ascurve_ros.nodes.common import to_ns, values_of
+from diagnostic_msgs.msg import DiagnosticStatus
+import numpy as np
+import pytest
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory
+
+
+CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'paper_setup.yaml'
+NODES = ('profile_server', 'servo_sim', 'vibration_monitor')
+RATE_HZ = 333.0
+#: Agreement of the monitor (sampled, 3 ms) with the exact core prediction [s].
+SETTLING_TOL_S = 0.006
+BEAM = Beam(15.87, 0.015)
+
+
+def start_stack(launch, probe):
+    nodes = [launch(n, params_file=CONFIG) for n in NODES]
+    recs = {
+        'plan': probe.subscribe(DiagnosticStatus, 'move_plan'),
+        'report': probe.subscribe(DiagnosticStatus, 'vibration_report'),
+        'setpoint': probe.subscribe(JointTrajectory, 'setpoint'),
+        'tip': probe.subscribe(Imu, 'tip_accel'),
+    }
+    goal = probe.publisher(Float64, 'move_goal')
+    probe.wait_for_subscribers(goal, timeout=20)
+    # The monitor must hear move_plan and tip_accel before the first move (probe + monitor).
+    g = probe.node
+    probe.wait_until(lambda: g.count_subscribers('tip_accel') >= 2
+                     and g.count_subscribers('move_plan') >= 2
+                     and g.count_publishers('vibration_report') >= 1, 20,
+                     'the monitor to match its topics')
+    recs['tip'].wait_for_count(10, timeout=10)
+    return nodes, recs, goal
+
+
+def move(probe, recs, goal, target, move_id):
+    goal.publish(Float64(data=target))
+    plan = recs['plan'].wait_for(lambda m: values_of(m).get('move_id') == str(move_id), 5)
+    assert plan.level == DiagnosticStatus.OK, plan.message
+    report = recs['report'].wait_for(lambda m: values_of(m).get('move_id') == str(move_id), 15)
+    return values_of(plan), report
+
+
+def check_samples(plan, setpoints):
+    start = int(plan['start_stamp_ns'])
+    last = int(plan['last_sample_stamp_ns'])
+    stamps = np.array([to_ns(m.header.stamp) for m in setpoints])
+    inside = (stamps >= start) & (stamps <= last)
+    k = np.rint((stamps[inside] - start) * RATE_HZ / 1e9).astype(int)
+    n = int(plan['samples'])
+    np.testing.assert_array_equal(k, np.arange(n), err_msg='move samples missing or repeated')
+    profile = plan_move(float(plan['start_position']), float(plan['target_position']),
+                        float(plan['vmax']), float(plan['amax']), float(plan['beta']),
+                        float(plan['gamma']))
+    pts = [m.points[0] for m in np.asarray(setpoints, dtype=object)[inside]]
+    got = np.array([[p.positions[0], p.velocities[0], p.accelerations[0]] for p in pts])
+    p, v, a, _ = profile.sample(np.minimum(k / RATE_HZ, profile.duration))
+    np.testing.assert_allclose(got[:-1], np.column_stack([p, v, a])[:-1], rtol=0, atol=1e-12)
+    assert tuple(got[-1]) == (profile.target, 0.0, 0.0)
+    return profile
+
+
+@pytest.mark.ros
+def test_stream_complete_and_monitor_matches_core(launch, probe):
+    nodes, recs, goal = start_stack(launch, probe)
+    plan1, rep1 = move(probe, recs, goal, 0.27, 1)
+    res = probe.set_parameters('profile_server', {'profile': 'scurve', 'beta': 0.5})
+    assert all(r.successful for r in res), [r.reason for r in res]
+    plan2, rep2 = move(probe, recs, goal, 0.0, 2)
+    assert (plan1['tuning'], float(plan1['beta']), round(float(plan1['gamma']), 2)) == (
+        'crater', 0.5, 1.26)
+    assert (plan2['profile'], float(plan2['beta']), float(plan2['gamma'])) == (
+        'scurve', 0.5, 1.0)
+
+    setpoints = recs['setpoint'].snapshot()
+    stamps = np.array([to_ns(m.header.stamp) for m in setpoints])
+    steps = np.rint(np.diff(stamps) * RATE_HZ / 1e9).astype(int)
+    assert steps.size > 1500 and np.all(steps == 1), 'stream gaps/repeats at %s' % (
+        np.flatnonzero(steps != 1)[:10])
+
+    for plan, rep in ((plan1, rep1), (plan2, rep2)):
+        profile = check_samples(plan, setpoints)
+        assert rep.level == DiagnosticStatus.OK, rep.message
+        r = values_of(rep)
+        want = settling(profile, BEAM, 0.1)
+        assert abs(float(r['settled_at_s']) - want.settled_at_s) <= SETTLING_TOL_S, (r, want)
+        assert abs(float(r['settling_time_s']) - want.settling_time_s) <= SETTLING_TOL_S, (
+            r, want)
+        assert abs(float(r['fn_estimate_hz']) - 15.87) < 0.05
+        assert float(r['tolerance']) == 0.1
+    # The S-curve rings longer than the crater after the same distance (paper Table III).
+    assert float(values_of(rep2)['settling_time_s']) > float(values_of(rep1)['settling_time_s'])
+    for n in nodes:
+        assert n.running(), n.describe()
