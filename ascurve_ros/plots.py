@@ -149,7 +149,8 @@ def contour_map_figure(betas, gammas, a_star, fn_tau, points: Sequence[MapPoint]
                          rasterized=True)
     cs = ax.contour(gammas, betas, z, levels=sorted(levels), colors='#4fc3f7',
                     linewidths=0.6, alpha=0.8)
-    ax.clabel(cs, fontsize=7, fmt='%g')
+    labelled = [lv for lv in cs.levels if lv in (0.05, 0.2, 0.8)] or list(cs.levels)
+    ax.clabel(cs, levels=labelled, fontsize=7, fmt='%g')
     fig.colorbar(mesh, ax=ax, label='a* (residual amplitude / Amax)')
     g_lo, g_hi = gammas.min(), gammas.max()
     b_lo, b_hi = betas.min(), betas.max()
