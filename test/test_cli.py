@@ -176,17 +176,49 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize('args', BAD, ids=[' '.join(map(str, a)) or 'empty' for a in BAD])
-def test_bad_arguments_give_one_line_and_exit_2(args, tmp_path):
-    proc = subprocess.run(BASE + [str(a) for a in args], capture_output=True, text=True,
-                          timeout=60, cwd=tmp_path)
+def check_one_line_exit_2(proc):
+    """Check a usage error: exit 2, nothing on stdout, one ``ascurve: error:`` line."""
     assert proc.returncode == 2, (proc.stdout, proc.stderr)
     assert proc.stdout == ''
     lines = proc.stderr.splitlines()
     assert len(lines) == 1, proc.stderr
     assert lines[0].startswith('ascurve: error: ')
     assert 'Traceback' not in proc.stderr
+
+
+@pytest.mark.parametrize('args', [BAD[0], BAD[3], BAD[7], BAD[-2]],
+                         ids=['value', 'argparse', 'usage', 'command'])
+def test_bad_arguments_give_one_line_and_exit_2(args, tmp_path):
+    proc = subprocess.run(BASE + [str(a) for a in args], capture_output=True, text=True,
+                          timeout=60, cwd=tmp_path)
+    check_one_line_exit_2(proc)
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_every_bad_argument_list_in_one_process(tmp_path):
+    # The whole list, each through cli.main() in a fresh child process, one run per list
+    # entry; the child reports exit code and stderr of each, or the traceback if one escaped.
+    script = textwrap.dedent("""
+        import contextlib, io, json, sys, traceback
+        from ascurve_ros import cli
+        results = []
+        for argv in json.loads(sys.argv[1]):
+            out, err = io.StringIO(), io.StringIO()
+            try:
+                with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+                    rc = cli.main(argv)
+            except BaseException:
+                rc, err = -1, io.StringIO(traceback.format_exc())
+            results.append([rc, out.getvalue(), err.getvalue()])
+        print(json.dumps(results))
+    """)
+    argvs = [[str(a) for a in args] for args in BAD]
+    proc = subprocess.run([sys.executable, '-c', script, json.dumps(argvs)],
+                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    for argv, (rc, out, err) in zip(argvs, json.loads(proc.stdout)):
+        check_one_line_exit_2(subprocess.CompletedProcess(argv, rc, out, err))
+    assert not list(tmp_path.iterdir())
 
 
 def test_unwritable_png_is_one_line(tmp_path):
