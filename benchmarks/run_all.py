@@ -195,6 +195,10 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
            _headline(sres), '',
            settling.table(sres), '',
            _notes(sres, pres), '',
+           'The shapers, designed for the model fn %.2f Hz and damping %.3f (residual and '
+           'band widths from `core.shapers`; the published undamped 5 %% widths are 0.064, '
+           '0.287 and 0.399):' % (PAPER.fn_model, PAPER.zeta), '',
+           settling.shaper_table(), '',
            '![settling instant against fn error](%s)' % plot_rel, '',
            'Command: `.venv/bin/python benchmarks/settling.py --span %g --step %g`'
            % (settings['span'], settings['step']), '',

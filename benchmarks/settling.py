@@ -26,7 +26,8 @@ from typing import Callable
 from ascurve_ros.core import beam as beam_model
 from ascurve_ros.core import tuning
 from ascurve_ros.core.profile import plan_move
-from ascurve_ros.core.shapers import make_shaper, SegmentedMotion, shape
+from ascurve_ros.core.shapers import (make_shaper, SegmentedMotion, shape,
+                                      shaper_insensitivity, shaper_vibration)
 from bench_util import (markdown_table, PAPER, Progress, robust_tuner, ROOT, RuckigMove,
                         tune_robust_for)
 import numpy as np
@@ -368,6 +369,39 @@ def worst_case(motion, setup, errors, values, band, step):
             if v > worst:
                 worst, where = v, float(e)
     return worst, where
+
+
+def shaper_table(setup=PAPER, tol=0.05):
+    """
+    Tabulate the shapers used: impulses, added time and insensitivity (computed here).
+
+    Parameters
+    ----------
+    setup : PaperSetup
+        Model fn and damping the shapers are designed for.
+    tol : float
+        Vibration tolerance of the insensitivity band.
+
+    Returns
+    -------
+    str
+        Markdown table.
+
+    """
+    rows = []
+    for name in ('zv', 'zvd', 'ei'):
+        s = make_shaper(name, setup.fn_model, setup.zeta)
+        undamped = shaper_insensitivity(make_shaper(name, setup.fn_model, 0.0), tol)
+        damped = shaper_insensitivity(s, tol)
+        rows.append([name.upper(), ', '.join('%.4f' % a for a in s.amplitudes),
+                     ', '.join('%.2f' % (1e3 * t) for t in s.times), '%.2f' % (1e3 * s.duration),
+                     '%.4f' % shaper_vibration(s, setup.fn_model), '%.3f' % undamped.width,
+                     '%.3f' % damped.width])
+    pct = '%g %%' % (100 * tol)
+    return markdown_table(
+        ['shaper', 'amplitudes', 'impulse times [ms]', 'added time [ms]',
+         'residual at the design fn', '%s width, undamped' % pct,
+         '%s width, zeta %g' % (pct, setup.zeta)], rows)
 
 
 def _jerk_text(j):

@@ -105,7 +105,7 @@ def test_run_all_regenerates_the_document(tmp_path):
     for needle in ('## Machine', '- cpu: ', '- numpy: ', '## 1. Settling', '| crater (paper) |',
                    '## 2. Planning cost', '| Ruckig calculate() |', '## 3. Streaming',
                    'benchmarks/settling.py', 'benchmarks/planning_cost.py',
-                   '--skip-streaming was given'):
+                   '--skip-streaming was given', '| ZVD | ', 'width, undamped'):
         assert needle in text, needle
     assert (tmp_path / 'img' / 'settling_vs_fn_error_smoke.png').exists()
 

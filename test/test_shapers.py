@@ -73,6 +73,14 @@ def test_undamped_insensitivity_widths(name):
     np.testing.assert_allclose(1 - ins.low, ins.high - 1, atol=1e-9)
 
 
+@pytest.mark.parametrize('zeta', [0.015, 0.05, 0.1])
+def test_damped_ei_stays_within_its_tolerance_with_a_wider_band(zeta):
+    s = ei(FN, zeta)
+    assert shaper_vibration(s, FN) <= 0.05
+    ins = shaper_insensitivity(s, tol=0.05)
+    assert ins.low < 0.81 and ins.high > 1.19 and ins.width > WIDTHS['ei'][1]
+
+
 def test_insensitivity_is_zero_when_the_design_point_is_outside():
     assert shaper_insensitivity(zv(FN), tol=0.01).width > 0
     ins = shaper_insensitivity(ei(FN, tolerance=0.1), tol=0.05)
