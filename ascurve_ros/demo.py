@@ -1,0 +1,459 @@
+"""
+``ascurve demo``: the paper's experiment (Section VI) with the three nodes as ROS 2 processes.
+
+The demo takes a ROS domain of its own, starts ``profile_server``, ``servo_sim`` and
+``vibration_monitor`` with ``config/paper_setup.yaml``, and runs the paper's cases S-curve
+(0.5, 1), crater (0.5, 1.26) and chasm (0.75, 1.26), each with the beam's true natural frequency
+at 15.87 Hz (the model) and at 14.28 Hz (the 10 % modelling error), switching the server's
+profile and the servo's frequency through their parameter services.  Each case is one 0.27 m
+move (alternately out and back).  It prints the monitor's settling times beside the core's exact
+prediction (``core.beam.settling``) and the paper's reported percentages, writes
+``demo.json``, ``demo_table.txt`` and a Fig. 13-like ``demo_traces.png`` into ``--out``, and
+exits 0; on any failure it names it, shows the end of the node logs and exits 1.
+"""
+
+import json
+import math
+from pathlib import Path
+import sys
+import time
+
+from ascurve_ros.core.beam import Beam, settling, tip_response
+from ascurve_ros.core.profile import plan_move
+from ascurve_ros.nodes.processes import DomainLease, node_env, NodeProcess
+import numpy as np
+
+NODES = ('profile_server', 'servo_sim', 'vibration_monitor')
+DISTANCE = 0.27
+TRUE_FN = (15.87, 14.28)
+DAMPING = 0.015
+TOLERANCE = 0.1
+#: (key, label, profile_server parameters) of the paper's cases.
+CASES = (
+    ('scurve', 'S-curve (0.5, 1)', {'profile': 'scurve', 'beta': 0.5}),
+    ('crater', 'crater (0.5, 1.26)', {'profile': 'ascurve', 'tuning': 'crater'}),
+    ('chasm', 'chasm (0.75, 1.26)', {'profile': 'ascurve', 'tuning': 'chasm',
+                                     'chasm_beta': 0.75}),
+)
+#: The paper's reported changes of settling time [%] (Section VI, measured on hardware).
+PAPER = {
+    'crater_vs_scurve': -28.7,
+    'crater_fn_error': 22.01,
+    'chasm_fn_error': 43.44,
+}
+STARTUP_TIMEOUT_S = 30.0
+MOVE_TIMEOUT_S = 20.0
+
+
+class DemoError(RuntimeError):
+    """The demo could not complete (the message says what failed)."""
+
+
+def add_arguments(parser):
+    """
+    Declare the options of ``ascurve demo``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+
+    """
+    parser.add_argument('--out', default='out/demo', metavar='DIR',
+                        help='directory for demo.json, demo_table.txt, demo_traces.png and '
+                             'the node logs (default: %(default)s)')
+    parser.add_argument('--bag', default=None, metavar='DIR',
+                        help='also record the topics to a rosbag2 bag in DIR')
+    parser.add_argument('--cases', default=','.join(c[0] for c in CASES), metavar='LIST',
+                        help='comma-separated subset of %s (default: all)'
+                             % ', '.join(c[0] for c in CASES))
+    parser.add_argument('--json', action='store_true',
+                        help='print the results as one JSON document instead of the table')
+
+
+def find_config(name='paper_setup.yaml'):
+    """
+    Locate a parameter file of the package (source tree, then install share directories).
+
+    Parameters
+    ----------
+    name : str
+        File name under ``config/``.
+
+    Returns
+    -------
+    pathlib.Path or None
+        The file, or None when not found.
+
+    """
+    here = Path(__file__).resolve().parent
+    candidates = [here.parent / 'config' / name,
+                  Path(sys.prefix) / 'share' / 'ascurve_ros' / 'config' / name]
+    for c in candidates:
+        if c.is_file():
+            return c
+    return None
+
+
+class _Progress:
+    def __init__(self, quiet):
+        self.quiet = quiet
+        self.t0 = time.monotonic()
+
+    def __call__(self, text):
+        stream = sys.stderr if self.quiet else sys.stdout
+        print('[%5.1f s] %s' % (time.monotonic() - self.t0, text), file=stream, flush=True)
+
+
+def _start_bag(path, domain_id, logs):
+    try:
+        from ascurve_ros import bag
+    except ImportError as exc:
+        raise DemoError('--bag needs ascurve_ros.bag: %s' % exc) from None
+    start = getattr(bag, 'start_recorder', None)
+    if start is None:
+        raise DemoError('--bag: ascurve_ros.bag has no start_recorder()')
+    return start(path, env=node_env(domain_id), log_path=logs / 'bag_recorder.log')
+
+
+def _percent(new, old):
+    return 100.0 * (new - old) / old if old else math.nan
+
+
+class _Session:
+    """The running nodes, the probe and what was recorded."""
+
+    def __init__(self, domain_id, logs, progress):
+        from ascurve_ros.nodes.probe import Probe
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from sensor_msgs.msg import Imu
+        from std_msgs.msg import Float64
+        from trajectory_msgs.msg import JointTrajectory
+        self.Float64 = Float64
+        self.OK = DiagnosticStatus.OK
+        self.progress = progress
+        cfg = find_config()
+        self.nodes = []
+        for exe in NODES:
+            self.nodes.append(NodeProcess(exe, domain_id, logs / ('%s.log' % exe),
+                                          params_file=cfg))
+        self.probe = Probe(domain_id, 'ascurve_demo')
+        p = self.probe
+        self.plans = p.subscribe(DiagnosticStatus, 'move_plan')
+        self.reports = p.subscribe(DiagnosticStatus, 'vibration_report')
+        self.setpoints = p.subscribe(JointTrajectory, 'setpoint')
+        self.tips = p.subscribe(Imu, 'tip_accel')
+        self.goal = p.publisher(Float64, 'move_goal')
+
+    def wait_ready(self, recorder=None):
+        p, g = self.probe, self.probe.node
+        self.check_alive()
+        p.wait_until(lambda: (self.goal.get_subscription_count() >= 1
+                              and g.count_subscribers('tip_accel') >= 2
+                              and g.count_subscribers('move_plan') >= 2
+                              and g.count_publishers('vibration_report') >= 1
+                              and len(self.tips.messages) >= 10) or not self.alive(),
+                     STARTUP_TIMEOUT_S, 'the three nodes to connect')
+        self.check_alive()
+        if recorder is not None and hasattr(recorder, 'wait_subscribed'):
+            topics = ['/move_plan', '/setpoint', '/tip_accel', '/vibration_report']
+            if not recorder.wait_subscribed(topics, timeout=STARTUP_TIMEOUT_S):
+                raise DemoError('the bag recorder did not subscribe to %s' % ', '.join(topics))
+
+    def alive(self):
+        return all(n.running() for n in self.nodes)
+
+    def check_alive(self):
+        for n in self.nodes:
+            if not n.running():
+                raise DemoError('%s exited with code %s' % (n.exe, n.proc.returncode))
+
+    def set_params(self, node, values):
+        for r, (k, v) in zip(self.probe.set_parameters(node, values), values.items()):
+            if not r.successful:
+                raise DemoError('%s refused %s=%r: %s' % (node, k, v, r.reason))
+
+    def move(self, target):
+        from ascurve_ros.nodes.common import values_of
+        before = len(self.plans.messages)
+        self.goal.publish(self.Float64(data=target))
+        plan = self.plans.wait_for_count(before + 1, 5.0)[before]
+        pv = values_of(plan)
+        if plan.level != self.OK:
+            raise DemoError('goal %g m rejected: %s' % (target, plan.message))
+        mid = pv['move_id']
+
+        def mine(m):
+            return values_of(m).get('move_id') == mid
+
+        report = self.reports.wait_for(
+            lambda m: mine(m) or not self.alive(), MOVE_TIMEOUT_S,
+            'the vibration report of move %s' % mid)
+        self.check_alive()
+        return pv, report
+
+    def traces(self, pv, until_ns):
+        from ascurve_ros.nodes.common import to_ns
+        start = int(pv['start_stamp_ns'])
+        sp = [(to_ns(m.header.stamp), m.points[0].accelerations[0])
+              for m in self.setpoints.snapshot()]
+        tip = [(to_ns(m.header.stamp), m.linear_acceleration.x) for m in self.tips.snapshot()]
+        out = []
+        for series in (sp, tip):
+            a = np.array(series, dtype=float).reshape(-1, 2)
+            keep = (a[:, 0] >= start) & (a[:, 0] <= until_ns)
+            out.append(((a[keep, 0] - start) * 1e-9, a[keep, 1]))
+        return out
+
+    def close(self):
+        codes = {}
+        if getattr(self, 'probe', None) is not None:
+            self.probe.close()
+        for n in self.nodes:
+            codes[n.exe] = n.stop()
+        return codes
+
+
+def _measure(session, progress, cases=CASES, true_fns=TRUE_FN):
+    from ascurve_ros.nodes.common import values_of
+    results = []
+    target = DISTANCE
+    total = len(cases) * len(true_fns)
+    for fn in true_fns:
+        session.set_params('servo_sim', {'natural_frequency_hz': fn})
+        for key, label, server_params in cases:
+            session.set_params('profile_server', server_params)
+            pv, report = session.move(target)
+            rv = values_of(report)
+            profile = plan_move(float(pv['start_position']), float(pv['target_position']),
+                                float(pv['vmax']), float(pv['amax']), float(pv['beta']),
+                                float(pv['gamma']))
+            core = settling(profile, Beam(fn, DAMPING), TOLERANCE)
+            if rv.get('complete') != 'True':
+                raise DemoError('move %s (%s, true fn %g Hz) incomplete: %s'
+                                % (pv['move_id'], label, fn, report.message))
+            if rv.get('settled') != 'True':
+                raise DemoError("move %s (%s, true fn %g Hz) did not settle in the monitor's "
+                                'window: %s' % (pv['move_id'], label, fn, report.message))
+            row = {
+                'case': key, 'label': label, 'true_fn_hz': fn,
+                'model_fn_hz': float(pv['natural_frequency_hz']),
+                'move_id': int(pv['move_id']),
+                'start_position': profile.start, 'target_position': profile.target,
+                'beta': profile.beta, 'gamma': profile.gamma, 'duration_s': profile.duration,
+                'settling_time_s': float(rv['settling_time_s']),
+                'settled_at_s': float(rv['settled_at_s']),
+                'core_settling_time_s': core.settling_time_s,
+                'core_settled_at_s': core.settled_at_s,
+                'residual_peak': float(rv['residual_peak']),
+                'residual_a_star': float(rv['residual_a_star']),
+                'fn_estimate_hz': float(rv['fn_estimate_hz']),
+                'predicted_residual_model': float(pv['predicted_residual']),
+                'start_stamp_ns': int(pv['start_stamp_ns']),
+            }
+            note = _borderline_note(profile, fn, core, row)
+            if note:
+                row['note'] = note
+            results.append(row)
+            progress('[%d/%d] %-19s true fn %5.2f Hz: %.2f -> %.2f m, settled %.3f s after '
+                     'the end (core %.3f), %.3f s after the start (core %.3f)'
+                     % (len(results), total, label, fn, profile.start, profile.target,
+                        row['settling_time_s'], core.settling_time_s, row['settled_at_s'],
+                        core.settled_at_s))
+            row['_until_ns'] = (int(pv['start_stamp_ns'])
+                                + int((float(rv['settled_at_s']) + 1.0) * 1e9))
+            target = 0.0 if target == DISTANCE else DISTANCE
+    return results
+
+
+def _borderline_note(profile, fn, core, row, limit_s=0.01):
+    """Explain a measured settling instant far from the core's: a barely-crossing peak."""
+    diff = row['settled_at_s'] - core.settled_at_s
+    if abs(diff) <= limit_s or core.settled_at_s <= 0.0:
+        return None
+    period = 1.0 / fn
+    t = np.linspace(max(0.0, core.settled_at_s - 0.25 * period), core.settled_at_s, 400)
+    _, tip = tip_response(profile, Beam(fn, DAMPING), t)
+    peak = float(np.max(np.abs(tip)))
+    over = 100.0 * (peak / TOLERANCE - 1.0)
+    text = ("%s at %g Hz is %+.0f ms from the core: the core's last excursion beyond the band "
+            'peaks at %.4f m/s^2 (%.1f %% over the tolerance)' % (row['label'], fn, 1e3 * diff,
+                                                                 peak, over))
+    if over < 2.0:
+        text += (', which the 3 ms samples catch or miss depending on their phase (half a '
+                 'period of the ringing is %.0f ms)' % (500.0 * period))
+    return text
+
+
+def _comparisons(results):
+    by = {(r['case'], r['true_fn_hz']): r for r in results}
+    fn0, fn1 = TRUE_FN
+    out = []
+
+    def add(key, text, new, old):
+        if new is None or old is None:
+            return
+        out.append({'key': key, 'text': text, 'paper_percent': PAPER[key],
+                    'demo_percent': _percent(new['settled_at_s'], old['settled_at_s']),
+                    'core_percent': _percent(new['core_settled_at_s'],
+                                             old['core_settled_at_s'])})
+
+    add('crater_vs_scurve', 'crater vs S-curve (true fn %g Hz)' % fn0,
+        by.get(('crater', fn0)), by.get(('scurve', fn0)))
+    add('crater_fn_error', 'crater with the 10 %% error (%g vs %g Hz)' % (fn1, fn0),
+        by.get(('crater', fn1)), by.get(('crater', fn0)))
+    add('chasm_fn_error', 'chasm with the 10 %% error (%g vs %g Hz)' % (fn1, fn0),
+        by.get(('chasm', fn1)), by.get(('chasm', fn0)))
+    return out
+
+
+def format_table(results, comparisons):
+    """
+    Render the settling-time table and the comparison with the paper.
+
+    Parameters
+    ----------
+    results : list of dict
+        One row per run (from the demo).
+    comparisons : list of dict
+        The percentage changes (demo, core, paper).
+
+    Returns
+    -------
+    str
+        Plain-text table.
+
+    """
+    lines = [
+        'Settling of the tip acceleration into +-%g m/s^2 after a %g m move (Vmax 0.14 m/s, '
+        'Amax 1.4 m/s^2, model fn %g Hz, zeta %g):' % (TOLERANCE, DISTANCE, TRUE_FN[0], DAMPING),
+        '',
+        '%-20s %7s %7s | %-16s | %-16s | %8s %8s' % (
+            'case (beta, gamma)', 'true fn', 'move', 'after end [s]', 'from start [s]',
+            'residual', 'ringing'),
+        '%-20s %7s %7s | %7s %8s | %7s %8s | %8s %8s' % (
+            '', '[Hz]', '[s]', 'demo', 'core', 'demo', 'core', '[m/s^2]', '[Hz]'),
+        '-' * 99,
+    ]
+    for r in results:
+        lines.append('%-20s %7.2f %7.3f | %7.3f %8.3f | %7.3f %8.3f | %8.3f %8.2f'
+                     % (r['label'], r['true_fn_hz'], r['duration_s'], r['settling_time_s'],
+                        r['core_settling_time_s'], r['settled_at_s'], r['core_settled_at_s'],
+                        r['residual_peak'], r['fn_estimate_hz']))
+    lines += ['', "Change of the settling time counted from the move's start:",
+              '%-48s %9s %9s %9s' % ('', 'demo', 'core', 'paper')]
+    for c in comparisons:
+        lines.append('%-48s %+8.1f%% %+8.1f%% %+8.2f%%' % (c['text'], c['demo_percent'],
+                                                           c['core_percent'],
+                                                           c['paper_percent']))
+    lines.append('(paper: measured on hardware with friction and belt effects; demo: the '
+                 'simulated stage and beam over DDS; core: exact continuous-time prediction)')
+    notes = [r['note'] for r in results if r.get('note')]
+    if notes:
+        lines += [''] + ['Note: ' + n for n in notes]
+    return '\n'.join(lines) + '\n'
+
+
+def _figure(session, results, path):
+    from ascurve_ros.trace_plots import save_traces, Trace
+    traces = []
+    for r in results:
+        pv = {'start_stamp_ns': r['start_stamp_ns']}
+        (tb, ab), (tt, at) = session.traces(pv, r['_until_ns'])
+        sign = 1.0 if r['target_position'] > r['start_position'] else -1.0
+        traces.append(Trace(case=r['label'], run='true fn %g Hz' % r['true_fn_hz'],
+                            t_base=tb, base_acc=sign * ab, t_tip=tt, tip_acc=sign * at,
+                            duration=r['duration_s'], settled_at=r['settled_at_s'],
+                            tolerance=TOLERANCE))
+    t_max = max(r['settled_at_s'] for r in results) + 0.8
+    return save_traces(traces, path, title='ascurve demo: base acceleration and tip vibration '
+                       'per case, 0.27 m moves (those back to 0 drawn mirrored)', t_max=t_max)
+
+
+def run(args):
+    """
+    Run the demo (see the module docstring).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``out``, ``bag``, ``cases`` and ``json`` from :func:`add_arguments`.
+
+    Returns
+    -------
+    int
+        0 on success, 1 on failure (with the reason on stderr), 2 for an unknown case, 130 on
+        Ctrl-C.
+
+    """
+    progress = _Progress(getattr(args, 'json', False))
+    keys = [k.strip() for k in getattr(args, 'cases', '').split(',') if k.strip()] or \
+        [c[0] for c in CASES]
+    known = {c[0]: c for c in CASES}
+    unknown = [k for k in keys if k not in known]
+    if unknown:
+        print('ascurve demo: error: unknown case(s) %s; choose from %s'
+              % (', '.join(unknown), ', '.join(known)), file=sys.stderr)
+        return 2
+    cases = [known[k] for k in keys]
+    out = Path(args.out)
+    logs = out / 'logs'
+    logs.mkdir(parents=True, exist_ok=True)
+    lease = DomainLease()
+    session = recorder = None
+    codes = {}
+    try:
+        progress('starting %s in ROS domain %d (logs in %s)'
+                 % (', '.join(NODES), lease.domain_id, logs))
+        if getattr(args, 'bag', None):
+            recorder = _start_bag(args.bag, lease.domain_id, logs)
+            progress('recording the topics to %s' % args.bag)
+        session = _Session(lease.domain_id, logs, progress)
+        session.wait_ready(recorder)
+        progress('nodes connected; running %d case(s) x %d true frequencies'
+                 % (len(cases), len(TRUE_FN)))
+        results = _measure(session, progress, cases)
+        comparisons = _comparisons(results)
+        table = format_table(results, comparisons)
+        (out / 'demo_table.txt').write_text(table)
+        png = _figure(session, results, out / 'demo_traces.png')
+        for r in results:
+            r.pop('_until_ns', None)
+        doc = {'results': results, 'comparisons': comparisons, 'tolerance': TOLERANCE,
+               'distance_m': DISTANCE, 'figure': str(png)}
+        codes = session.close()
+        session = None
+        if recorder is not None:
+            recorder.stop()
+            recorder = None
+        bad = {k: c for k, c in codes.items() if c != 0}
+        if bad:
+            raise DemoError('nodes did not exit cleanly: %s' % bad)
+        doc['wall_time_s'] = round(time.monotonic() - progress.t0, 2)
+        (out / 'demo.json').write_text(json.dumps(doc, indent=2) + '\n')
+        if getattr(args, 'json', False):
+            print(json.dumps(doc, indent=2))
+        else:
+            print()
+            print(table, end='')
+            print('\nwrote %s, %s and %s (%.1f s)' % (out / 'demo_table.txt', out / 'demo.json',
+                                                      png, doc['wall_time_s']))
+        return 0
+    except KeyboardInterrupt:
+        print('ascurve demo: interrupted', file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: B902 - any failure ends the demo with its reason
+        from ascurve_ros.nodes.probe import WaitTimeout
+        if not isinstance(exc, (DemoError, WaitTimeout, OSError)):
+            raise
+        print('ascurve demo: error: %s' % exc, file=sys.stderr)
+        if session is not None:
+            for n in session.nodes:
+                print(n.describe(tail=1500), file=sys.stderr)
+        return 1
+    finally:
+        if session is not None:
+            session.close()
+        if recorder is not None:
+            recorder.stop()
+        lease.release()
