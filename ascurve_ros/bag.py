@@ -957,15 +957,19 @@ def run_analyze(args, out=None, err=None):
     rows = analyze(data, tolerance=args.tolerance, window_s=args.window)
     for warning in data.warnings:
         print('ascurve analyze: warning: %s' % warning, file=err)
-    if args.csv:
-        with open(args.csv, 'w', newline='') as f:
-            write_csv(rows, f)
-    if args.png:
-        from ascurve_ros.bag_plots import plot_moves
-        written = plot_moves(data, rows, args.png)
-        if not args.json:
-            for p in written:
-                print('wrote %s' % p, file=err)
+    try:
+        if args.png:
+            from ascurve_ros.bag_plots import plot_moves
+            written = plot_moves(data, rows, args.png)
+            if not args.json:
+                for p in written:
+                    print('wrote %s' % p, file=err)
+        if args.csv:
+            with open(args.csv, 'w', newline='') as f:
+                write_csv(rows, f)
+    except OSError as exc:
+        print('ascurve analyze: cannot write %s: %s' % (exc.filename, exc.strerror), file=err)
+        return 2
     if args.json:
         json.dump(summary(data, rows, args.bag), out, indent=2, default=_plain)
         out.write('\n')

@@ -80,9 +80,19 @@ def plot_move(data, row, path, lead_s=0.1):
     title = 'move %s' % row.get('move_id')
     if row.get('profile') is not None:
         title += ': %s' % row['profile']
+        if row.get('tuning') not in (None, '', 'none'):
+            title += '/%s' % row['tuning']
     if row.get('beta') is not None and row.get('gamma') is not None:
         title += ' (beta %.3g, gamma %.3g)' % (float(row['beta']), float(row['gamma']))
-    ax_base.set_title(title)
+    notes = []
+    if isinstance(row.get('natural_frequency_hz'), (int, float)):
+        notes.append('model fn %.4g Hz' % row['natural_frequency_hz'])
+    fn = row.get('fn_estimate_hz')
+    if isinstance(fn, float) and np.isfinite(fn):
+        notes.append('ringing at %.4g Hz' % fn)
+    if notes:
+        title += '\n' + ', '.join(notes)
+    ax_base.set_title(title, fontsize=10)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)

@@ -46,17 +46,26 @@ FLUSH_PERIOD_S = 1.0
 PREFIX = 'bag_recorder: '
 
 
-def say(text):
+def say(text, closing=False):
     """
     Print one status line on stdout, flushed at once.
+
+    While recording, a closed stdout (the parent that reads it is gone) raises, which ends
+    the spin and closes the bag; once closing, it is ignored.
 
     Parameters
     ----------
     text : str
         The line, without the ``bag_recorder:`` prefix.
+    closing : bool
+        True for the lines printed after the bag is closed.
 
     """
-    print(PREFIX + text, flush=True)
+    try:
+        print(PREFIX + text, flush=True)
+    except (BrokenPipeError, ValueError):
+        if not closing:
+            raise
 
 
 def parse_args(argv):
@@ -377,6 +386,7 @@ def main(args=None):
     rclpy.init(args=['bag_recorder'] + argv)
     node = None
     opened = False
+    code = 0
     try:
         writer.open()
         opened = True
@@ -385,6 +395,10 @@ def main(args=None):
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except BrokenPipeError:
+        # Whoever read our status lines is gone: close the bag and leave quietly.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = 1
     finally:
         counts = node.counts if node is not None else {}
         missing = node.missing if node is not None else {}
@@ -394,9 +408,9 @@ def main(args=None):
         if opened:
             writer.close()
             for name, reason in missing.items():
-                say('topic %s %s' % (name, reason))
-            say('closed %s: %s' % (out, format_counts(counts)))
-    return 0
+                say('topic %s %s' % (name, reason), closing=True)
+            say('closed %s: %s' % (out, format_counts(counts)), closing=True)
+    return code
 
 
 if __name__ == '__main__':
