@@ -277,8 +277,8 @@ def _borderline_note(profile, fn, core, row, limit_s=0.01):
     peak = float(np.max(np.abs(tip)))
     over = 100.0 * (peak / TOLERANCE - 1.0)
     text = ("%s at %g Hz is %+.0f ms from the core: the core's last excursion beyond the band "
-            'peaks at %.4f m/s^2 (%.1f %% over the tolerance)' % (row['label'], fn, 1e3 * diff,
-                                                                 peak, over))
+            'peaks at %.4f m/s^2 (%.1f %% over the tolerance)'
+            % (row['label'], fn, 1e3 * diff, peak, over))
     if over < 2.0:
         text += (', which the 3 ms samples catch or miss depending on their phase (half a '
                  'period of the ringing is %.0f ms)' % (500.0 * period))
