@@ -14,7 +14,9 @@ the sample grid), the middleware's source (publish) and reception timestamps.  R
   publishes several samples at once, so its p99/max show skipped ticks);
 - arrival delay: reception time minus the sample's grid time (how late a setpoint reaches a
   subscriber), p50/p99/max;
-- ``tip_accel`` messages received from the simulated servo (it answers every setpoint).
+- ``tip_accel`` messages from the simulated servo for the recorded samples (it answers every
+  setpoint with the tip acceleration stamped with the setpoint's time), and how many
+  recorded samples got no answer.
 
 Run::
 
@@ -118,8 +120,9 @@ class _Stream:
         self.lock = threading.Lock()
         self.probe = probe
         self.rows = []
-        self.tip = 0
+        self.tip_stamps = []
         self.tip_total = 0
+        self.tip_last = 0
         self.last_stamp = 0
         self.pending_end = 0
         self.next_target = None
@@ -138,22 +141,47 @@ class _Stream:
             self.probe.cond.notify_all()
 
     def _on_tip(self, msg):
+        stamp = self._to_ns(msg.header.stamp)
         with self.probe.cond:
             self.tip_total += 1
-            if self.recording:
-                self.tip += 1
+            self.tip_last = max(self.tip_last, stamp)
+            # Kept whether recording or not: the servo's answer to the last recorded
+            # setpoints may arrive after the recording stops.
+            self.tip_stamps.append(stamp)
             self.probe.cond.notify_all()
 
     def start(self):
         with self.probe.cond:
             self.rows = []
-            self.tip = 0
+            self.tip_stamps = []
             self.recording = True
 
     def stop(self):
+        """
+        Stop recording and wait (bounded) for the servo's answers to the recorded samples.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``rows`` (n, 3) and the ``tip_accel`` stamps in the recorded setpoint range.
+
+        """
         with self.probe.cond:
             self.recording = False
-            return np.array(self.rows, dtype=np.int64).reshape(-1, 3), self.tip
+            rows = np.array(self.rows, dtype=np.int64).reshape(-1, 3)
+        if rows.shape[0]:
+            first, last = int(rows[:, 0].min()), int(rows[:, 0].max())
+            try:
+                self.probe.wait_until(lambda: self.tip_last >= last, timeout=5.0,
+                                      what='tip_accel for the last recorded setpoint')
+            except AssertionError:
+                pass  # counted as missing below
+            with self.probe.cond:
+                tips = np.array(self.tip_stamps, dtype=np.int64)
+            tips = tips[(tips >= first) & (tips <= last)]
+        else:
+            tips = np.zeros(0, dtype=np.int64)
+        return rows, tips
 
 
 def _measure(probe, stream, goal_pub, plans, seconds, setup, progress):
@@ -233,8 +261,8 @@ def summarise(rows, tip, goals, rate_hz):
     ----------
     rows : numpy.ndarray, shape (n, 3)
         ``(sample stamp, source timestamp, reception timestamp)`` [ns].
-    tip : int
-        ``tip_accel`` messages received.
+    tip : numpy.ndarray
+        Stamps of the ``tip_accel`` messages received for the recorded samples.
     goals : int
         Goals sent.
     rate_hz : float
@@ -244,7 +272,7 @@ def summarise(rows, tip, goals, rate_hz):
     -------
     dict
         ``expected, received, missing, duplicates, period_ms, delay_ms`` (percentile dicts),
-        ``tip_received, goals``.
+        ``tip_received`` (distinct samples the servo answered), ``tip_missing``, ``goals``.
 
     """
     if rows.shape[0] < 2:
@@ -259,7 +287,9 @@ def summarise(rows, tip, goals, rate_hz):
             'missing': int(expected - unique.size),
             'duplicates': int(rows.shape[0] - unique.size),
             'period_ms': percentiles(period), 'delay_ms': percentiles(delay),
-            'tip_received': int(tip), 'goals': int(goals),
+            'tip_received': int(np.unique(tip).size),
+            'tip_missing': int(unique.size - np.intersect1d(tip, rows[:, 0]).size),
+            'goals': int(goals),
             'span_s': float((rows[:, 0].max() - rows[:, 0].min()) / 1e9)}
 
 
@@ -389,11 +419,12 @@ def table(result):
 
     rows = [[r['condition'], str(r['goals']), str(r['expected']), str(r['received']),
              str(r['missing']), str(r['duplicates']), three(r['period_ms']),
-             three(r['delay_ms']), str(r['tip_received']), '%.2f' % r['loadavg_1min']]
+             three(r['delay_ms']), '%d (%d missing)' % (r['tip_received'], r['tip_missing']),
+             '%.2f' % r['loadavg_1min']]
             for r in result['rows']]
     return markdown_table(['condition', 'goals', 'samples expected', 'received', 'missing',
                            'duplicates', 'publish period p50 / p99 / max [ms]',
-                           'arrival delay p50 / p99 / max [ms]', 'tip_accel received',
+                           'arrival delay p50 / p99 / max [ms]', 'tip_accel answers',
                            'load avg (1 min) at end'], rows)
 
 

@@ -115,8 +115,10 @@ def test_streaming_summary_counts_gaps_and_duplicates():
     stamps = np.round(np.array([0, 1, 2, 2, 4, 5]) * 1e9 / rate).astype(np.int64) + 10**12
     source = stamps + np.array([0, 1, 2, 3, 9, 9]) * 10**5
     received = source + 2 * 10**5
-    res = streaming.summarise(np.stack([stamps, source, received], axis=1), 7, 1, rate)
+    tips = stamps[[0, 1, 4, 4]]
+    res = streaming.summarise(np.stack([stamps, source, received], axis=1), tips, 1, rate)
     assert (res['expected'], res['received'], res['missing'], res['duplicates']) == (6, 6, 1, 1)
+    assert (res['tip_received'], res['tip_missing']) == (3, 2)
     delays_ms = [0.2, 0.3, 0.4, 0.5, 1.1, 1.1]
     np.testing.assert_allclose(res['delay_ms']['p50'], np.median(delays_ms))
     np.testing.assert_allclose(res['period_ms']['max'], 2 * 1000 / rate + 0.6)
@@ -134,4 +136,5 @@ def test_streaming_smoke_through_dds():
     assert row['received'] == row['expected']
     assert 2.0 < row['period_ms']['p50'] < 4.0
     assert 0 <= row['delay_ms']['p50'] < row['delay_ms']['max'] < 1000
-    assert row['tip_received'] > 0
+    # The simulated servo answers every setpoint with a tip sample of the same stamp.
+    assert row['tip_received'] == row['received'] and row['tip_missing'] == 0
