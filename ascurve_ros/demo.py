@@ -155,10 +155,15 @@ class _Session:
                               and len(self.tips.messages) >= 10) or not self.alive(),
                      STARTUP_TIMEOUT_S, 'the three nodes to connect')
         self.check_alive()
-        if recorder is not None and hasattr(recorder, 'wait_subscribed'):
+        if recorder is not None:
             topics = ['/move_plan', '/setpoint', '/tip_accel', '/vibration_report']
-            if not recorder.wait_subscribed(topics, timeout=STARTUP_TIMEOUT_S):
+            if hasattr(recorder, 'wait_subscribed') and not recorder.wait_subscribed(
+                    topics, timeout=STARTUP_TIMEOUT_S):
                 raise DemoError('the bag recorder did not subscribe to %s' % ', '.join(topics))
+            # One more subscriber on each topic than without the recorder, seen in the graph.
+            want = {'move_plan': 3, 'setpoint': 3, 'tip_accel': 3, 'vibration_report': 2}
+            p.wait_until(lambda: all(g.count_subscribers(t) >= n for t, n in want.items()),
+                         STARTUP_TIMEOUT_S, 'the bag recorder to appear on the topics')
 
     def alive(self):
         return all(n.running() for n in self.nodes)
