@@ -16,7 +16,9 @@ from collections import namedtuple
 import importlib
 import json
 import math
+import re
 import sys
+import warnings
 
 from ascurve_ros.core.errors import AscurveValueError
 
@@ -42,6 +44,9 @@ COMMANDS = [
             'ascurve_ros.bag', 'add_analyze_arguments', 'run_analyze'),
 ]
 
+#: Most C1 curves or C2 lines ``ascurve map`` draws; denser ones would fill the picture.
+MAX_CONDITION_LINES = 60
+
 #: Relative tolerance used to name a (beta, gamma) pair a crater or a chasm in tables and plots
 #: (typed values such as gamma = 1.26 meet C2 at fn tau_m = 1.587 only to 0.02 %).
 LABEL_TOL = 1e-3
@@ -56,7 +61,19 @@ class UnavailableCommand(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    """An argument parser that raises :class:`UsageError` instead of printing usage text."""
+    """
+    An argument parser that raises :class:`UsageError` instead of printing usage text.
+
+    Negative numbers in any float notation (``-1e-3``, ``-.5``, ``-inf``) are taken as values,
+    not as options (argparse alone recognises only ``-1`` and ``-0.5``).
+    """
+
+    _NEGATIVE_NUMBER = re.compile(r'^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$',
+                                  re.IGNORECASE)
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = self._NEGATIVE_NUMBER
 
     def error(self, message):
         """
@@ -683,31 +700,36 @@ def run_map(args):
     grid = analysis.contour_map(fn_tau, betas, gammas)
     crater = tuning.tune_crater(fn_tau, 1.0, 1.0)  # tau_m = 1: fn is fn_tau
     chasm = tuning.tune_chasm(fn_tau, 1.0, 1.0, beta=args.chasm_beta)
-    # Every crater in view: gamma = m / fn_tau (C2) and beta = k / m (C1).
+    # Every crater in view: gamma = m / fn_tau (C2) and beta = k / m (C1), unless the
+    # conditions are so dense that they would fill the picture (then neither is drawn).
+    m_range = range(max(1, math.ceil(g_lo * fn_tau)), math.floor(g_hi * fn_tau) + 1)
+    dense = len(m_range) > MAX_CONDITION_LINES or b_hi * g_hi * fn_tau > MAX_CONDITION_LINES
     others = []
-    for m in range(max(1, math.ceil(g_lo * fn_tau)), math.floor(g_hi * fn_tau) + 1):
-        for k in range(1, m + 1):
-            b = k / m
-            if b_lo <= b <= b_hi and not (m == crater.m and k == crater.k):
-                others.append({'beta': b, 'gamma': m / fn_tau, 'k': k, 'm': m})
+    for m in ([] if dense else m_range):
+        for k in range(max(1, math.ceil(b_lo * m)), math.floor(b_hi * m) + 1):
+            if not (m == crater.m and k == crater.k):
+                others.append({'beta': k / m, 'gamma': m / fn_tau, 'k': k, 'm': m})
     points = [plots.MapPoint('crater (%.3g, %.3g)' % (crater.beta, crater.gamma),
                              crater.beta, crater.gamma, 'crater'),
               plots.MapPoint('chasm (%.3g, %.3g)' % (chasm.beta, chasm.gamma),
                              chasm.beta, chasm.gamma, 'chasm')]
     points += [plots.MapPoint(None, p['beta'], p['gamma'], 'other') for p in others]
     fig = plots.contour_map_figure(betas, gammas, grid, fn_tau, points=points,
+                                   conditions=not dense,
                                    title='a* over the gamma-beta plane, fn tau_m = %g' % fn_tau)
     plots.save_figure(fig, args.png)
     data = {'fn_tau': fn_tau, 'png': args.png,
             'beta_range': [b_lo, b_hi], 'gamma_range': [g_lo, g_hi],
             'resolution': args.resolution,
             'a_star_min': float(grid.min()), 'a_star_max': float(grid.max()),
-            'crater': crater.as_dict(), 'chasm': chasm.as_dict(), 'other_craters': others}
+            'crater': crater.as_dict(), 'chasm': chasm.as_dict(),
+            'conditions_drawn': not dense, 'other_craters': None if dense else others}
     text = key_values([('crater', '(beta %s, gamma %s), a* %s'
                         % (fmt(crater.beta), fmt(crater.gamma), fmt(crater.a_star))),
                        ('chasm', '(beta %s, gamma %s), a* %s'
                         % (fmt(chasm.beta), fmt(chasm.gamma), fmt(chasm.a_star))),
-                       ('other craters', len(others)), ('wrote', args.png)])
+                       ('other craters', 'too dense to mark' if dense else len(others)),
+                       ('wrote', args.png)])
     emit(args, data, text)
     return 0
 
@@ -810,17 +832,25 @@ def main(argv=None):
     Returns
     -------
     int
-        Exit code: 0 on success, 2 for bad arguments, 1 for an unavailable command or a file
-        that cannot be written.
+        Exit code: 0 on success, 2 for bad arguments (including values so extreme that the
+        arithmetic overflows), 1 for an unavailable command or a file that cannot be written.
 
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        parser = build_parser(argv)
-        args = parser.parse_args(argv)
-        return int(args.run(args) or 0)
+        with warnings.catch_warnings():
+            # A floating-point overflow or invalid value means the arguments are outside what
+            # the numbers can represent: report it instead of printing inf or NaN results.
+            warnings.simplefilter('error', RuntimeWarning)
+            parser = build_parser(argv)
+            args = parser.parse_args(argv)
+            return int(args.run(args) or 0)
     except (UsageError, AscurveValueError) as exc:
         print('%s: error: %s' % (PROG, _one_line(exc)), file=sys.stderr)
+        return 2
+    except (OverflowError, RuntimeWarning) as exc:
+        print('%s: error: arguments out of the representable range (%s)'
+              % (PROG, _one_line(exc)), file=sys.stderr)
         return 2
     except (UnavailableCommand, OSError) as exc:
         print('%s: error: %s' % (PROG, _one_line(exc)), file=sys.stderr)

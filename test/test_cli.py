@@ -86,7 +86,7 @@ def test_plan_paper_move_with_crater_tuning():
 
 
 def test_plan_manual_short_negative_trapezoid():
-    out = ascurve_json('plan', '--distance', -0.001, '--start', 0.5, *PAPER,
+    out = ascurve_json('plan', '--distance', '-1e-3', '--start', 0.5, *PAPER,
                        '--beta', 0, '--gamma', 1)
     assert out['case'] == 'short_velocity' and out['direction'] == -1
     assert out['target'] == pytest.approx(0.499, abs=1e-15)
@@ -143,6 +143,11 @@ def test_map_writes_figure_and_marks_points(tmp_path):
     assert sorted((c['m'], c['k']) for c in out['other_craters']) == [
         (1, 1), (2, 2), (3, 1), (3, 2), (3, 3)]
     assert_png(png)
+    # Conditions too dense to draw (millions of C1 curves): the map is drawn without them.
+    dense = ascurve_json('map', '--fn-tau', 1e6, '--png', tmp_path / 'dense.png',
+                         '--resolution', 20)
+    assert dense['conditions_drawn'] is False and dense['other_craters'] is None
+    assert dense['crater']['m'] == 1000000
 
 
 def test_help_lists_every_command():
@@ -171,6 +176,8 @@ BAD = [
     ['sensitivity', '--fn-tau', 1.587, '--range', 1.2, 0.8],
     ['map', '--fn-tau', 0, '--png', 'x.png'],
     ['map', '--fn-tau', 1.587],
+    ['tune', '--fn', 1e308, '--vmax', 1e10, '--amax', 1e-10],  # fn tau_m overflows
+    ['residual', '--beta', 0.5, '--gamma', 1e300, '--fn-tau', 1e300],
     ['frobnicate'],
     [],
 ]
