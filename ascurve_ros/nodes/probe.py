@@ -38,6 +38,8 @@ class Recorder:
         The received messages.
     arrivals : list of float
         ``time.monotonic()`` of each arrival.
+    arrivals_ns : list of int
+        ``time.time_ns()`` of each arrival (the clock of ROS stamps, for latency).
 
     """
 
@@ -46,12 +48,14 @@ class Recorder:
         self.topic = topic
         self.messages = []
         self.arrivals = []
+        self.arrivals_ns = []
         self.subscription = None
 
     def _callback(self, msg):
         with self._probe.cond:
             self.messages.append(msg)
             self.arrivals.append(time.monotonic())
+            self.arrivals_ns.append(time.time_ns())
             self._probe.cond.notify_all()
 
     def snapshot(self):
@@ -64,6 +68,7 @@ class Recorder:
         with self._probe.cond:
             self.messages.clear()
             self.arrivals.clear()
+            self.arrivals_ns.clear()
 
     def wait_for_count(self, count, timeout):
         """
