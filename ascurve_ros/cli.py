@@ -331,12 +331,25 @@ def add_tune_arguments(parser):
                         help='model natural frequency [Hz] (paper: 15.87)')
     _add_limits(parser)
     parser.add_argument('--mode', choices=_tuning_modes(), default='crater',
-                        help='tuning mode (default: crater, paper S1-S3)')
+                        help='tuning mode (default: crater, paper S1-S3; robust: minimise the '
+                        'worst settling instant over the frequency band, needs --distance)')
     parser.add_argument('--beta', type=float, metavar='B',
                         help='smoothness for chasm (default 0.75) and manual tuning')
     parser.add_argument('--gamma', type=float, metavar='G', help='asymmetry for manual tuning')
-    parser.add_argument('--tol', type=float, default=0.05,
+    parser.add_argument('--a-star-tol', type=float, default=0.05, metavar='X',
                         help='a* tolerance of the insensitivity band (default 0.05)')
+    move = parser.add_argument_group(
+        'the move (needed by --mode robust; with any mode, adds the exact worst-case settling '
+        'instant over the band)')
+    move.add_argument('--distance', type=float, metavar='D', help='length of the move [m]')
+    move.add_argument('--band', type=float, default=0.1, metavar='B',
+                      help='relative half-width of the uncertainty of fn (default 0.1 = +-10 %%)')
+    move.add_argument('--zeta', type=float, default=0.015, metavar='Z',
+                      help='damping ratio of the beam (default 0.015)')
+    move.add_argument('--jmax', type=float, metavar='J',
+                      help='jerk limit [m/s^3] (default: none)')
+    move.add_argument('--tol', type=float, default=0.1, metavar='T',
+                      help='settling tolerance on the tip acceleration [m/s^2] (default 0.1)')
     _add_json(parser)
 
 
@@ -355,21 +368,46 @@ def run_tune(args):
         Exit code 0.
 
     """
-    from ascurve_ros.core import analysis, tuning
-    t = tuning.tune(args.mode, args.fn, args.vmax, args.amax, beta=args.beta, gamma=args.gamma)
-    band = analysis.insensitivity(t.beta, t.gamma, t.fn_tau, tol=args.tol)
+    import time
+
+    from ascurve_ros.core import analysis, robust, tuning
+    from ascurve_ros.core.profile import plan_move
+    context = None
+    if args.distance is not None:
+        context = tuning.MoveContext(distance=args.distance, band=args.band,
+                                     damping_ratio=args.zeta, jmax=args.jmax, tol=args.tol)
+    elif args.mode == 'robust':
+        raise AscurveValueError('--mode robust needs --distance (the length of the move)')
+    started = time.perf_counter()
+    t = tuning.tune(args.mode, args.fn, args.vmax, args.amax, beta=args.beta, gamma=args.gamma,
+                    context=context)
+    elapsed = time.perf_counter() - started
+    band = analysis.insensitivity(t.beta, t.gamma, t.fn_tau, tol=args.a_star_tol)
     data = dict(t.as_dict(), fn=args.fn, vmax=args.vmax, amax=args.amax,
-                tau_m=tuning.tau_m(args.vmax, args.amax),
+                tau_m=tuning.tau_m(args.vmax, args.amax), tune_time_s=elapsed,
                 insensitivity={'width': band.width, 'low': band.low, 'high': band.high,
                                'tol': band.tol})
-    text = key_values([
+    rows = [
         ('mode', t.mode), ('beta', t.beta), ('gamma', t.gamma),
         ('k (C1)', t.k), ('m (C2)', t.m), ('tau_m', data['tau_m'], 's'),
         ('fn tau_m', t.fn_tau), ('a* (eq. 12)', t.a_star),
         ('insensitivity', band.width, '(a* < %g for ratios %s .. %s)'
          % (band.tol, fmt(band.low), fmt(band.high))),
-    ])
-    emit(args, data, text)
+    ]
+    if context is not None:
+        prof = plan_move(0.0, args.distance, args.vmax, args.amax, t.beta, t.gamma)
+        worst, worst_f = robust.worst_case(prof, args.fn, args.band, args.zeta, args.tol)
+        data.update(distance=args.distance, band=args.band, zeta=args.zeta, jmax=args.jmax,
+                    tol=args.tol, move_duration_s=prof.duration, worst_settled_at_s=worst,
+                    worst_frequency_hz=worst_f)
+        rows += [('move duration', prof.duration, 's'),
+                 ('worst settled at', worst, 's from the start, over fn x (1 +- %g), at %s Hz'
+                  % (args.band, fmt(worst_f)))]
+        if t.mode == 'robust':
+            rows += [('crater worst', t.crater_worst_settled_at_s, 's (same move and band)'),
+                     ('fallback', t.fallback or 'none'),
+                     ('tuning time', elapsed * 1e3, 'ms (%d candidates)' % t.candidates)]
+    emit(args, data, key_values(rows))
     return 0
 
 

@@ -62,6 +62,19 @@ def test_tune_crater_reproduces_paper():
     assert out['insensitivity']['low'] < 1 < out['insensitivity']['high']
 
 
+def test_tune_robust_meets_the_target_and_reports_the_crater_beside_it():
+    # The command line: paper plant, jerk <= 28, fn uncertain by +-10 %.
+    out = ascurve_json('tune', '--mode', 'robust', '--fn', 15.87, '--band', 0.1, *PAPER,
+                       '--distance', 0.27, '--zeta', 0.015, '--jmax', 28, '--tol', 0.1)
+    assert out['mode'] == 'robust' and out['fallback'] is None
+    assert out['gamma'] >= 1.0 and 1.4 / (out['beta'] * 0.1) <= 28.0 + 1e-9
+    assert out['worst_settled_at_s'] <= 2.11
+    assert out['crater_worst_settled_at_s'] == pytest.approx(2.549, abs=0.005)
+    # Any mode given the move reports its exact worst case over the band.
+    crater = ascurve_json('tune', '--fn', 15.87, *PAPER, '--distance', 0.27, '--jmax', 28)
+    assert crater['worst_settled_at_s'] == pytest.approx(out['crater_worst_settled_at_s'])
+
+
 def test_tune_text_output_names_the_numbers():
     proc = ascurve('tune', '--fn', 15.87, *PAPER)
     assert proc.returncode == 0, proc.stderr
@@ -165,6 +178,9 @@ BAD = [
     ['tune', '--fn', 15.87, *PAPER, '--mode', 'nope'],
     ['tune', '--fn', 15.87, *PAPER, '--mode', 'manual'],
     ['tune', *PAPER],
+    ['tune', '--fn', 15.87, *PAPER, '--mode', 'robust'],  # robust needs the move's distance
+    ['tune', '--fn', 15.87, *PAPER, '--mode', 'robust', '--distance', 0.27, '--jmax', 5],
+    ['tune', '--fn', 15.87, *PAPER, '--mode', 'robust', '--distance', 0.27, '--band', 0.9],
     ['plan', '--distance', 0.27, *PAPER],
     ['plan', '--distance', 0.27, *PAPER, '--beta', 1.5, '--gamma', 1],
     ['plan', '--distance', 0.27, *PAPER, '--beta', 0.5, '--gamma', 0],
