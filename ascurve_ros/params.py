@@ -112,13 +112,22 @@ PARAMETERS: Dict[str, List[Param]] = {
               choices=('ascurve', 'scurve', 'trapezoid')),
         Param('tuning', 'string', 'crater',
               'How an ascurve is tuned to the model: crater (double zero on the pole, paper '
-              'S1-S3), chasm (gamma by S2, beta = chasm_beta), manual (beta, gamma as given); '
-              'applies from the next move.', choices=tuple(TUNERS)),
+              'S1-S3), chasm (gamma by S2, beta = chasm_beta), manual (beta, gamma as given), '
+              'robust (least worst-case settling over frequency_band, per move); applies from '
+              'the next move.', choices=tuple(TUNERS)),
         Param('beta', 'double', 0.5,
               'Smoothness for manual tuning and for the scurve profile [-].', (0.0, 1.0)),
         Param('gamma', 'double', 1.0, 'Asymmetry for manual tuning [-].', (0.05, 20.0)),
         Param('chasm_beta', 'double', 0.75, 'Smoothness used by chasm tuning [-].',
               (0.0, 1.0)),
+        Param('frequency_band', 'double', 0.1,
+              'Relative half-width of the model frequency uncertainty robust tuning covers '
+              '(0.1 = +-10 %) [-].', (0.0, 0.5)),
+        Param('jerk_max', 'double', 0.0,
+              'Jerk limit robust tuning respects (0 = none) [m/s^3].', (0.0, 1e9)),
+        Param('settling_tolerance', 'double', 0.1,
+              'Band on the tip acceleration whose worst-case settling robust tuning minimises '
+              '[m/s^2].', (1e-9, 1e6)),
         Param('rate_hz', 'double', 333.0,
               'Setpoint rate (the paper samples at 3 ms) [Hz].', (1.0, 10000.0), read_only=True),
         Param('joint_name', 'string', 'stage',

@@ -13,6 +13,9 @@
     beta: 0.5
     gamma: 1.0
     chasm_beta: 0.75
+    frequency_band: 0.1
+    jerk_max: 0.0
+    settling_tolerance: 0.1
     rate_hz: 333.0
     joint_name: stage
     position_min: 0.0

@@ -46,17 +46,21 @@ def test_bad_goals_are_rejected_with_reason_then_a_good_one_runs(launch, probe):
         assert plan.message.startswith('rejected: ')
     assert server.running(), server.describe()
 
-    ok, busy = plans_for(probe, plans, goal, [0.27, 0.1])
+    # The second goal comes while the first is being planned or running: rejected.  Its answer
+    # may come first (a plan is published by the tick that places it on the sample grid).
+    answers = {values_of(m)['move_id']: m for m in plans_for(probe, plans, goal, [0.27, 0.1])}
+    ok, busy = answers[str(len(bad) + 1)], answers[str(len(bad) + 2)]
     assert ok.level == DiagnosticStatus.OK, ok.message
     v = values_of(ok)
-    assert v['move_id'] == str(len(bad) + 1) and float(v['target_position']) == 0.27
+    assert float(v['target_position']) == 0.27
     for key in ('start_position', 'profile', 'tuning', 'beta', 'gamma', 'vmax', 'amax', 'jerk',
                 'natural_frequency_hz', 'damping_ratio', 'duration_s', 'start_stamp_ns',
                 'end_stamp_ns', 'predicted_residual'):
         assert key in v, key
     assert busy.level == DiagnosticStatus.ERROR
-    assert 'move %s is still running' % v['move_id'] in values_of(busy)['reason']
-    assert 'preemption is not supported' in values_of(busy)['reason']
+    assert re.fullmatch(r'(move %s is still running \(\d\.\d+ s left\)|goal %s is still being '
+                        r'planned); preemption is not supported' % (v['move_id'], v['move_id']),
+                        values_of(busy)['reason']), values_of(busy)['reason']
     assert server.running(), server.describe()
     assert server.stop() == 0, server.describe()
     assert 'Traceback' not in server.log()

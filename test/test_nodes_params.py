@@ -67,3 +67,27 @@ def test_descriptor_carries_range_and_read_only():
     d = params.descriptor(p['rate_hz'])
     assert d.read_only and d.floating_point_range[0].from_value == 1.0
     assert params.descriptor(p['tuning']).additional_constraints.startswith('one of: crater')
+
+
+@pytest.mark.parametrize('changes,want', [
+    ({}, (0.5, 1.26, 'crater')),
+    ({'tuning': 'chasm'}, (0.75, 1.26, 'chasm')),
+    ({'tuning': 'chasm', 'chasm_beta': 0.6}, (0.6, 1.26, 'chasm')),
+    ({'tuning': 'manual', 'beta': 0.3, 'gamma': 1.7}, (0.3, 1.7, 'manual')),
+    ({'profile': 'scurve', 'beta': 0.4}, (0.4, 1.0, 'none')),
+    ({'profile': 'trapezoid'}, (0.0, 1.0, 'none')),
+])
+def test_server_shape_from_parameters(changes, want):
+    from ascurve_ros.nodes.profile_server import shape_for
+    beta, gamma, label, _ = shape_for(dict(params.defaults('profile_server'), **changes), 0.27)
+    assert (beta, round(gamma, 2), label) == want
+
+
+def test_server_robust_tuning_uses_the_move_and_band():
+    from ascurve_ros.core.tuning import MoveContext, tune
+    from ascurve_ros.nodes.profile_server import shape_for
+    values = dict(params.defaults('profile_server'), tuning='robust', frequency_band=0.05)
+    beta, gamma, label, t = shape_for(values, -0.27)
+    want = tune('robust', 15.87, 0.14, 1.4, context=MoveContext(
+        distance=0.27, band=0.05, damping_ratio=0.015, jmax=None, tol=0.1))
+    assert label == 'robust' and (beta, gamma) == (want.beta, want.gamma)

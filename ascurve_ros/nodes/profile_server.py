@@ -16,12 +16,13 @@ stretches the profile.  A move starts on the next unsent sample; its ``k``-th sa
 profile at ``k / rate_hz``, the last one the target at rest.
 """
 
+from concurrent.futures import ThreadPoolExecutor
 import math
 
 from ascurve_ros.core.beam import Beam, residual
 from ascurve_ros.core.errors import AscurveValueError
 from ascurve_ros.core.profile import plan_move
-from ascurve_ros.core.tuning import tau_m, tune
+from ascurve_ros.core.tuning import MoveContext, tau_m, tune
 from ascurve_ros.nodes.common import (DiagnosticsPublisher, ERROR, key_values, OK,
                                       reliable_qos, run, to_stamp, WARN)
 from ascurve_ros.params import NodeParameters
@@ -39,7 +40,7 @@ MAX_IDLE_BACKLOG_S = 1.0
 SAME_POSITION_M = 1e-9
 
 
-def shape_for(values):
+def shape_for(values, distance):
     """
     Return ``(beta, gamma, tuning_label, Tuning or None)`` for the node's parameters.
 
@@ -47,6 +48,8 @@ def shape_for(values):
     ----------
     values : dict
         Current parameter values of the server.
+    distance : float
+        Length of the move [m] (move-aware tunings such as ``robust`` use it).
 
     Returns
     -------
@@ -61,9 +64,35 @@ def shape_for(values):
         return values['beta'], 1.0, 'none', None
     mode = values['tuning']
     beta = values['chasm_beta'] if mode == 'chasm' else values['beta']
+    context = MoveContext(distance=abs(distance), band=values['frequency_band'],
+                          damping_ratio=values['damping_ratio'],
+                          jmax=values['jerk_max'] or None, tol=values['settling_tolerance'])
     t = tune(mode, values['natural_frequency_hz'], values['vmax'], values['amax'],
-             beta=beta, gamma=values['gamma'])
+             beta=beta, gamma=values['gamma'], context=context)
     return t.beta, t.gamma, mode, t
+
+
+def plan_goal(values, start, target):
+    """
+    Plan a move with the server's parameters (pure; runs on the planner thread).
+
+    Parameters
+    ----------
+    values : dict
+        Parameter values of the server (a snapshot).
+    start, target : float
+        Start and target positions [m].
+
+    Returns
+    -------
+    tuple
+        ``(MoveProfile, tuning_label, Tuning or None, Residual on the model beam)``.
+
+    """
+    beta, gamma, label, tuning = shape_for(values, target - start)
+    profile = plan_move(start, target, values['vmax'], values['amax'], beta, gamma)
+    predicted = residual(profile, Beam(values['natural_frequency_hz'], values['damping_ratio']))
+    return profile, label, tuning, predicted
 
 
 class Move:
@@ -92,6 +121,8 @@ class ProfileServer(Node):
         self.t0_ns = self.get_clock().now().nanoseconds
         self.next_index = 0
         self.move = None
+        self.planning = None
+        self.planner = ThreadPoolExecutor(max_workers=1, thread_name_prefix='planner')
         self.goals = 0
         self.accepted = 0
         self.rejected = 0
@@ -120,6 +151,8 @@ class ProfileServer(Node):
         return self.t0_ns + int(round(index * 1e9 / self.rate_hz))
 
     def _tick(self):
+        if self.planning is not None and self.planning[3].done():
+            self._planned()
         now = self.get_clock().now().nanoseconds
         due = int(math.floor((now - self.t0_ns) * self.rate_hz / 1e9))
         count = due - self.next_index + 1
@@ -173,14 +206,28 @@ class ProfileServer(Node):
         self.goals += 1
         move_id = self.goals
         target = msg.data
+        reason = self._check_goal(target)
+        if reason is not None:
+            self._reject(move_id, target, reason)
+            return
+        # Plan off the executor thread (robust tuning searches for a while), so the stream
+        # keeps its pace; the tick that sees the plan ready places it on the grid.
+        values = dict(self.params.values)
+        future = self.planner.submit(plan_goal, values, self.position, target)
+        self.planning = (move_id, target, values, future)
+
+    def _planned(self):
+        move_id, target, values, future = self.planning
+        self.planning = None
         try:
-            reason = self._check_goal(target)
-            if reason is None:
-                self._accept(move_id, target)
-                return
+            profile, label, tuning, predicted = future.result()
         except AscurveValueError as exc:
-            reason = 'cannot plan: %s' % exc
-        self._reject(move_id, target, reason)
+            self._reject(move_id, target, 'cannot plan: %s' % exc)
+            return
+        except Exception as exc:  # noqa: B902 - a planning bug must not stop the stream
+            self._reject(move_id, target, 'planning failed: %r' % (exc,))
+            return
+        self._accept(move_id, values, profile, label, tuning, predicted)
 
     def _check_goal(self, target):
         p = self.params.values
@@ -189,6 +236,9 @@ class ProfileServer(Node):
         if not p['position_min'] <= target <= p['position_max']:
             return ('target %r m is outside [position_min, position_max] = [%r, %r] m'
                     % (target, p['position_min'], p['position_max']))
+        if self.planning is not None:
+            return ('goal %d is still being planned; preemption is not supported'
+                    % self.planning[0])
         if self.move is not None:
             left = (self.move.last_index - self.next_index + 1) / self.rate_hz
             return ('move %d is still running (%.3f s left); preemption is not supported'
@@ -197,13 +247,12 @@ class ProfileServer(Node):
             return 'target %r m equals the current position %r m' % (target, self.position)
         return None
 
-    def _accept(self, move_id, target):
-        p = self.params.values
-        beta, gamma, tuning_label, tuning = shape_for(p)
-        profile = plan_move(self.position, target, p['vmax'], p['amax'], beta, gamma)
-        beam = Beam(p['natural_frequency_hz'], p['damping_ratio'])
-        predicted = residual(profile, beam)
-        move = Move(move_id, profile, self.next_index, self.rate_hz)
+    def _accept(self, move_id, p, profile, tuning_label, tuning, predicted):
+        # Start on the grid sample of the moment the plan is ready; the samples sent while it
+        # was planned held the start position.
+        now_index = int(math.floor((self.get_clock().now().nanoseconds - self.t0_ns)
+                                   * self.rate_hz / 1e9))
+        move = Move(move_id, profile, max(self.next_index, now_index), self.rate_hz)
         start_ns = self.stamp_ns(move.first_index)
         end_ns = start_ns + int(round(profile.duration * 1e9))
         values = {
@@ -263,7 +312,8 @@ class ProfileServer(Node):
         if 'diagnostics_period_s' in names:
             self.diagnostics.set_period(self.params['diagnostics_period_s'])
         if any(n in names for n in ('natural_frequency_hz', 'tuning', 'profile', 'beta', 'gamma',
-                                    'chasm_beta', 'vmax', 'amax')):
+                                    'chasm_beta', 'vmax', 'amax', 'frequency_band', 'jerk_max',
+                                    'settling_tolerance')):
             self.get_logger().info('shape parameters changed: they apply from the next move')
 
     def _health(self):
@@ -280,6 +330,11 @@ class ProfileServer(Node):
             'accepted': self.accepted, 'rejected': self.rejected, 'samples_sent': self.sent,
             'late_ticks': self.late_ticks, 'max_backlog_samples': self.max_backlog,
             'skipped_idle_samples': self.skipped_idle, 'rate_hz': self.rate_hz}
+
+    def destroy_node(self):
+        """Stop the planner thread, then destroy the node."""
+        self.planner.shutdown(wait=False, cancel_futures=True)
+        return super().destroy_node()
 
 
 def main(args=None):
