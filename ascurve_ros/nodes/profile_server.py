@@ -28,6 +28,7 @@ from ascurve_ros.nodes.common import (DiagnosticsPublisher, ERROR, key_values, O
 from ascurve_ros.params import NodeParameters
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -114,6 +115,7 @@ class ProfileServer(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
         self.params = NodeParameters(self, NODE_NAME, on_change=self._on_params)
+        self.add_on_set_parameters_callback(self._check_limits)
         p = self.params.values
         self.rate_hz = p['rate_hz']
         self.joint_name = p['joint_name']
@@ -187,6 +189,10 @@ class ProfileServer(Node):
         p, v, a, _ = move.profile.sample(t)
         p, v, a = (np.array(x, dtype=float, copy=True) for x in (p, v, a))
         after = k >= move.last_k
+        # The profile is monotone, but its evaluation may round a few ulps past the target; the
+        # span [start, target] is inside the travel limits, so hold every sample within it.
+        lo, hi = sorted((move.profile.start, move.profile.target))
+        np.clip(p, lo, hi, out=p)
         p[after] = move.profile.target
         v[after] = 0.0
         a[after] = 0.0
@@ -307,6 +313,29 @@ class ProfileServer(Node):
                                                values=key_values(values)))
 
     # -- parameters and health ---------------------------------------------------------------
+
+    def _check_limits(self, params):
+        """Refuse travel limits that would leave the stage or a move outside them."""
+        proposed = {p.name: p.value for p in params}
+        if not {'position_min', 'position_max'} & set(proposed):
+            return SetParametersResult(successful=True)
+        lo = proposed.get('position_min', self.params['position_min'])
+        hi = proposed.get('position_max', self.params['position_max'])
+        if not (isinstance(lo, float) and isinstance(hi, float) and lo < hi):
+            # Not a valid pair at all: the parameter table refuses it with its own reason.
+            return SetParametersResult(successful=True)
+        keep = [('the current position', self.position)]
+        if self.move is not None:
+            keep.append(('the target of move %d' % self.move.move_id, self.move.profile.target))
+        if self.planning is not None:
+            keep.append(('the target of goal %d' % self.planning[0], self.planning[1]))
+        for what, x in keep:
+            if not lo <= x <= hi:
+                reason = ('travel limits [%r, %r] m would leave %s %r m outside them'
+                          % (lo, hi, what, x))
+                self.get_logger().warning('refused parameter change: ' + reason)
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
 
     def _on_params(self, names):
         if 'diagnostics_period_s' in names:
