@@ -23,6 +23,9 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
+#: A service request without an answer after this long is sent again [s].
+CALL_RETRY_S = 2.0
+
 
 class WaitTimeout(AssertionError):
     """A bounded wait ended before its condition held."""
@@ -302,16 +305,29 @@ class Probe:
 
         """
         client = self.node.create_client(srv_type, service)
+        deadline = time.monotonic() + timeout
         try:
             self.wait_until(client.service_is_ready, timeout, 'service %s' % service)
-            future = client.call_async(request)
+            # A request sent right after discovery can be lost (the server's response writer
+            # may not match our reader yet): repeat it, the services used here are idempotent.
+            while True:
+                future = client.call_async(request)
 
-            def done(_):
-                with self.cond:
-                    self.cond.notify_all()
+                def done(_):
+                    with self.cond:
+                        self.cond.notify_all()
 
-            future.add_done_callback(done)
-            self.wait_until(future.done, timeout, 'response of %s' % service)
+                future.add_done_callback(done)
+                left = deadline - time.monotonic()
+                try:
+                    self.wait_until(future.done, min(CALL_RETRY_S, max(left, 0.0)),
+                                    'response of %s' % service)
+                    break
+                except WaitTimeout:
+                    client.remove_pending_request(future)
+                    if time.monotonic() >= deadline:
+                        raise WaitTimeout('timed out after %.1f s waiting for the response of '
+                                          '%s' % (timeout, service)) from None
             if future.exception() is not None:
                 raise future.exception()
             return future.result()

@@ -5,7 +5,8 @@ Used by ``ascurve demo`` and by the process tests (``test/ros_harness.py``).  No
 
 - :class:`DomainLease` takes a ``ROS_DOMAIN_ID`` no other cooperating process on this machine
   holds: an exclusive ``fcntl.flock`` on ``/tmp/ascurve_ros_domains/<id>.lock``, held until
-  :meth:`DomainLease.release` (or the process dies, when the kernel drops the lock).
+  :meth:`DomainLease.release` (or the process dies, when the kernel drops the lock).  A domain
+  released recently is reused only when no rested one is free.
 - :func:`node_env` is the environment for a child process in that domain.
 - :class:`NodeProcess` starts an executable (``<venv>/bin/<exe> --ros-args ...``) with its
   output captured to a log file, and stops it with SIGINT, then SIGTERM, then SIGKILL, each with
@@ -24,6 +25,8 @@ import time
 LOCK_DIR = Path('/tmp/ascurve_ros_domains')
 DOMAIN_RANGE_ENV = 'ASCURVE_ROS_DOMAINS'
 DEFAULT_DOMAINS = (1, 100)
+#: A domain released less than this ago is taken only when no other is free [s].
+REST_S = 30.0
 
 
 def _domain_range():
@@ -77,16 +80,30 @@ class DomainLease:
         self._fd = None
         self.domain_id = None
         while self._fd is None:
-            for domain in ids:
-                fd = self._try_lock(domain)
-                if fd is not None:
-                    self._fd, self.domain_id = fd, domain
+            # First choice: a domain nobody used for REST_S (participants of killed processes
+            # linger in DDS discovery for a while); then any free one.
+            for fresh in (True, False):
+                for domain in ids:
+                    if fresh and not self._rested(domain):
+                        continue
+                    fd = self._try_lock(domain)
+                    if fd is not None:
+                        self._fd, self.domain_id = fd, domain
+                        break
+                if self._fd is not None:
                     break
             else:
                 if time.monotonic() > deadline:
                     raise RuntimeError('no free ROS domain in %d..%d after %.0f s (locks in %s)'
                                        % (first, last, timeout, LOCK_DIR))
                 time.sleep(0.2)  # polling for a lock to free up, not synchronisation
+
+    @staticmethod
+    def _rested(domain):
+        try:
+            return time.time() - (LOCK_DIR / ('%d.lock' % domain)).stat().st_mtime > REST_S
+        except OSError:
+            return True
 
     @staticmethod
     def _try_lock(domain):
@@ -107,6 +124,7 @@ class DomainLease:
     def release(self):
         """Give the domain back (idempotent)."""
         if self._fd is not None:
+            os.utime(self._fd)  # marks the release time (see REST_S)
             fcntl.flock(self._fd, fcntl.LOCK_UN)
             os.close(self._fd)
             self._fd = None

@@ -1,0 +1,68 @@
+"""The process-test harness itself: domain leases, node processes, the probe."""
+
+import subprocess
+import sys
+
+import pytest
+from ros_harness import DomainLease, NodeProcess, WaitTimeout
+from std_msgs.msg import Float64
+
+
+def test_leases_are_exclusive_and_rest_after_release():
+    a = DomainLease()
+    b = DomainLease()
+    try:
+        assert a.domain_id != b.domain_id
+        released = a.domain_id
+        a.release()
+        c = DomainLease()
+        try:
+            assert c.domain_id not in (released, b.domain_id)
+        finally:
+            c.release()
+    finally:
+        a.release()
+        b.release()
+
+
+def test_leases_are_exclusive_across_processes(monkeypatch):
+    held = DomainLease()
+    try:
+        monkeypatch.setenv('ASCURVE_ROS_DOMAINS', '%d-%d' % (held.domain_id, held.domain_id))
+        code = ('from ascurve_ros.nodes.processes import DomainLease\n'
+                'try:\n    DomainLease(timeout=0.5)\nexcept RuntimeError as e:\n'
+                '    print(e)\n    raise SystemExit(3)\n')
+        done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                              timeout=30)
+        assert done.returncode == 3, done.stdout + done.stderr
+        assert 'no free ROS domain in %d..%d' % (held.domain_id, held.domain_id) in done.stdout
+    finally:
+        held.release()
+
+
+def test_bad_domain_range_is_named(monkeypatch):
+    monkeypatch.setenv('ASCURVE_ROS_DOMAINS', '5-300')
+    with pytest.raises(ValueError, match='ASCURVE_ROS_DOMAINS must be "lo-hi" within 0..232'):
+        DomainLease()
+
+
+@pytest.mark.ros
+def test_probe_round_trip_and_bounded_wait(probe):
+    rec = probe.subscribe(Float64, 'harness_check')
+    pub = probe.publisher(Float64, 'harness_check')
+    probe.wait_for_subscribers(pub, timeout=10)
+    pub.publish(Float64(data=1.5))
+    assert rec.wait_for_count(1, 5)[0].data == 1.5
+    with pytest.raises(WaitTimeout, match='timed out after 0.2 s waiting for 2 message'):
+        rec.wait_for_count(2, 0.2)
+
+
+@pytest.mark.ros
+def test_node_process_stops_and_keeps_its_log(ros_domain, tmp_path):
+    node = NodeProcess('servo_sim', ros_domain.domain_id, tmp_path / 'servo.log')
+    from ros_harness import Probe
+    with Probe(ros_domain.domain_id) as p:
+        p.wait_for_node('servo_sim', timeout=20)
+    assert node.stop() == 0
+    assert 'simulating stage' in node.log()
+    assert 'servo_sim (exited 0)' in node.describe()
