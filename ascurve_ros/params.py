@@ -128,6 +128,16 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('settling_tolerance', 'double', 0.1,
               'Band on the tip acceleration whose worst-case settling robust tuning minimises '
               '[m/s^2].', (1e-9, 1e6)),
+        Param('adapt_frequency', 'bool', False,
+              "Take the vibration monitor's fit of each move's ringing as the model "
+              'natural_frequency_hz of the next move (fits of moves that stayed inside the '
+              'tolerance, incomplete moves and poor fits are not used).'),
+        Param('adapt_max_step', 'double', 0.2,
+              'Largest relative change of the model frequency from one report [-].',
+              (0.001, 1.0)),
+        Param('adapt_max_uncertainty', 'double', 0.005,
+              'Largest relative 1-sigma uncertainty of a frequency fit that is used [-].',
+              (1e-6, 1.0)),
         Param('rate_hz', 'double', 333.0,
               'Setpoint rate (the paper samples at 3 ms) [Hz].', (1.0, 10000.0), read_only=True),
         Param('joint_name', 'string', 'stage',

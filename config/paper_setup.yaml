@@ -16,6 +16,9 @@
     frequency_band: 0.1
     jerk_max: 0.0
     settling_tolerance: 0.1
+    adapt_frequency: false
+    adapt_max_step: 0.2
+    adapt_max_uncertainty: 0.005
     rate_hz: 333.0
     joint_name: stage
     position_min: 0.0

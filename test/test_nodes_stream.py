@@ -37,8 +37,9 @@ BEAM = Beam(15.87, 0.015)
 MAX_LAG_S = 0.25
 
 
-def start_stack(launch, probe):
-    nodes = [launch(n, params_file=CONFIG) for n in NODES]
+def start_stack(launch, probe, params=None):
+    params = params or {}
+    nodes = [launch(n, params_file=CONFIG, params=params.get(n)) for n in NODES]
     recs = {
         'plan': probe.subscribe(DiagnosticStatus, 'move_plan'),
         'report': probe.subscribe(DiagnosticStatus, 'vibration_report'),

@@ -9,6 +9,8 @@ Topics (relative names):
 - out ``move_plan`` (``diagnostic_msgs/DiagnosticStatus``): one per goal, OK with the plan or
   ERROR with the reason.
 - out ``/diagnostics``.
+- in ``vibration_report`` (``diagnostic_msgs/DiagnosticStatus``): with ``adapt_frequency`` the
+  monitor's fit of a move's ringing becomes the model frequency of the next move.
 
 Sample grid: sample ``n`` has the time ``t0 + n / rate_hz``.  Each timer tick sends every sample
 whose time has come and that has not been sent, in order, so a late tick neither drops nor
@@ -19,17 +21,19 @@ profile at ``k / rate_hz``, the last one the target at rest.
 from concurrent.futures import ThreadPoolExecutor
 import math
 
+from ascurve_ros.core.adapt import adapt_frequency
 from ascurve_ros.core.beam import Beam, residual
 from ascurve_ros.core.errors import AscurveValueError
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.tuning import MoveContext, tau_m, tune
 from ascurve_ros.nodes.common import (DiagnosticsPublisher, ERROR, key_values, OK,
-                                      reliable_qos, run, to_stamp, WARN)
+                                      reliable_qos, run, to_stamp, values_of, WARN)
 from ascurve_ros.params import NodeParameters
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -127,6 +131,7 @@ class ProfileServer(Node):
         self.planner = ThreadPoolExecutor(max_workers=1, thread_name_prefix='planner')
         self.goals = 0
         self.accepted = 0
+        self.accepted_id = None
         self.rejected = 0
         self.sent = 0
         self.late_ticks = 0
@@ -137,6 +142,9 @@ class ProfileServer(Node):
         self.plan_pub = self.create_publisher(DiagnosticStatus, 'move_plan', reliable_qos(100))
         self.goal_sub = self.create_subscription(Float64, 'move_goal', self._on_goal,
                                                  reliable_qos(100))
+        self.report_sub = self.create_subscription(DiagnosticStatus, 'vibration_report',
+                                                   self._on_report, reliable_qos(100))
+        self.adaptations = 0
         self.timer = self.create_timer(1.0 / self.rate_hz, self._tick)
         self.diagnostics = DiagnosticsPublisher(self, p['diagnostics_period_s'], self._health,
                                                 self.joint_name)
@@ -291,6 +299,7 @@ class ProfileServer(Node):
             values['tuning_m'] = tuning.m
         self.move = move
         self.accepted += 1
+        self.accepted_id = move_id
         summary = ('move %d: %g -> %g m, %s/%s beta=%.4g gamma=%.4g, %s case, %.4g s, '
                    'peak v %.4g m/s, predicted a* %.3g at fn %g Hz'
                    % (move_id, profile.start, profile.target, p['profile'], tuning_label,
@@ -311,6 +320,31 @@ class ProfileServer(Node):
                                                message='rejected: ' + reason,
                                                hardware_id=self.joint_name,
                                                values=key_values(values)))
+
+    def _on_report(self, msg):
+        """With ``adapt_frequency``, retune the model from the last move's fitted ringing."""
+        p = self.params.values
+        if not p['adapt_frequency']:
+            return
+        report = values_of(msg)
+        if report.get('move_id') != str(self.accepted_id):
+            return  # not the report of this server's last move (or a repeated one)
+        self.accepted_id = None
+        decision = adapt_frequency(p['natural_frequency_hz'], report, p['adapt_max_step'],
+                                   p['adapt_max_uncertainty'])
+        if decision.new_fn_hz is None:
+            self.get_logger().info('move %s: model fn kept at %g Hz: %s'
+                                   % (report['move_id'], p['natural_frequency_hz'],
+                                      decision.reason))
+            return
+        result = self.set_parameters([Parameter('natural_frequency_hz',
+                                                value=float(decision.new_fn_hz))])[0]
+        if result.successful:
+            self.adaptations += 1
+            self.get_logger().info('move %s: adapted %s' % (report['move_id'], decision.reason))
+        else:
+            self.get_logger().warning('move %s: adaptation to %g Hz refused: %s'
+                                      % (report['move_id'], decision.new_fn_hz, result.reason))
 
     # -- parameters and health ---------------------------------------------------------------
 
@@ -358,7 +392,8 @@ class ProfileServer(Node):
             'state': state, 'position': self.position, 'goals': self.goals,
             'accepted': self.accepted, 'rejected': self.rejected, 'samples_sent': self.sent,
             'late_ticks': self.late_ticks, 'max_backlog_samples': self.max_backlog,
-            'skipped_idle_samples': self.skipped_idle, 'rate_hz': self.rate_hz}
+            'skipped_idle_samples': self.skipped_idle, 'rate_hz': self.rate_hz,
+            'model_fn_hz': self.params['natural_frequency_hz'], 'adaptations': self.adaptations}
 
     def destroy_node(self):
         """Stop the planner thread, then destroy the node."""
