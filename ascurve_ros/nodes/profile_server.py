@@ -34,6 +34,7 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -41,6 +42,9 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 NODE_NAME = 'profile_server'
 #: Idle samples are skipped (not sent late) when the stream lags by more than this [s].
 MAX_IDLE_BACKLOG_S = 1.0
+#: Goals are kept until taken (keep-all): a burst of goals is answered one by one, none is
+#: dropped by a full subscription history (a keep-last depth of 100 lost all but ~115 of 600).
+GOAL_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 #: A goal closer than this to the current position counts as equal to it [m].
 SAME_POSITION_M = 1e-9
 
@@ -140,8 +144,7 @@ class ProfileServer(Node):
         self.last_reason = ''
         self.setpoint_pub = self.create_publisher(JointTrajectory, 'setpoint', reliable_qos(1000))
         self.plan_pub = self.create_publisher(DiagnosticStatus, 'move_plan', reliable_qos(100))
-        self.goal_sub = self.create_subscription(Float64, 'move_goal', self._on_goal,
-                                                 reliable_qos(100))
+        self.goal_sub = self.create_subscription(Float64, 'move_goal', self._on_goal, GOAL_QOS)
         self.report_sub = self.create_subscription(DiagnosticStatus, 'vibration_report',
                                                    self._on_report, reliable_qos(100))
         self.adaptations = 0

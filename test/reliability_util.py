@@ -1,0 +1,303 @@
+"""
+Helpers of the reliability tests: sizes, the three-node stack, a bounded load, /proc readings.
+
+- :func:`size` picks the short (CI) or the full (``-m slow``) size of a load or soak test;
+  full sizes can be overridden by environment variables (``ASCURVE_LOAD_S``,
+  ``ASCURVE_SOAK_MOVES``).
+- :func:`start_stack` starts ``profile_server``, ``servo_sim`` and ``vibration_monitor`` with
+  the paper's parameter file and waits until every topic between them and the probe matches.
+- :class:`Load` saturates the cores with busy-loop processes that end by themselves.
+- :func:`proc_status` reads ``/proc/<pid>/status`` (``VmRSS``, ``Threads``), :func:`open_fds`.
+- :func:`figures` prints measured figures on one line (``-rP`` shows them) and, when
+  ``$ASCURVE_RELIABILITY_REPORT`` names a file, appends them to it as a JSON line.
+"""
+
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+import time
+
+from ascurve_ros.nodes.common import to_ns, values_of
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import numpy as np
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / 'config' / 'paper_setup.yaml'
+NODES = ('profile_server', 'servo_sim', 'vibration_monitor')
+RATE_HZ = 333.0
+
+#: (short, full, environment variable overriding the full size) of each sized test.
+SIZES = {
+    'load_s': (4.0, 30.0, 'ASCURVE_LOAD_S'),
+    'soak_moves': (20, 200, 'ASCURVE_SOAK_MOVES'),
+}
+
+
+def size(name, full):
+    """
+    Return the short or full size of a sized test.
+
+    Parameters
+    ----------
+    name : str
+        Key of :data:`SIZES`.
+    full : bool
+        True for the slow (full) variant.
+
+    Returns
+    -------
+    float or int
+        The size, of the type of the table entry.
+
+    """
+    short, long_, env = SIZES[name]
+    if not full:
+        return short
+    return type(long_)(float(os.environ.get(env, long_)))
+
+
+def start_stack(launch, probe, params=None, servo_params=None, monitor_params=None):
+    """
+    Start the three nodes with the paper's setup and wait until all topics match.
+
+    Parameters
+    ----------
+    launch : callable
+        The ``launch`` fixture.
+    probe : Probe
+        The ``probe`` fixture.
+    params, servo_params, monitor_params : dict, optional
+        Overrides for profile_server, servo_sim and vibration_monitor.
+
+    Returns
+    -------
+    nodes : dict
+        Executable name to :class:`NodeProcess`.
+    recs : dict
+        Recorders ``plan``, ``report``, ``setpoint``, ``tip``, ``diag``.
+    goal : Publisher
+        The ``move_goal`` publisher.
+
+    """
+    extra = {'profile_server': params, 'servo_sim': servo_params,
+             'vibration_monitor': monitor_params}
+    nodes = {n: launch(n, params_file=CONFIG, params=extra[n]) for n in NODES}
+    recs = {
+        'plan': probe.subscribe(DiagnosticStatus, 'move_plan'),
+        'report': probe.subscribe(DiagnosticStatus, 'vibration_report'),
+        'setpoint': probe.subscribe(JointTrajectory, 'setpoint', depth=100000),
+        'tip': probe.subscribe(Imu, 'tip_accel', depth=100000),
+        'diag': probe.subscribe(DiagnosticArray, '/diagnostics'),
+    }
+    goal = probe.publisher(Float64, 'move_goal', depth=1000)
+    wait_matched(probe, goal)
+    return nodes, recs, goal
+
+
+def wait_matched(probe, goal, timeout=30.0):
+    """
+    Wait until the stack's topics are matched (server, servo, monitor and probe).
+
+    Parameters
+    ----------
+    probe : Probe
+        The probe.
+    goal : Publisher
+        The probe's ``move_goal`` publisher.
+    timeout : float
+        Seconds.
+
+    """
+    g = probe.node
+    probe.wait_for_subscribers(goal, timeout=timeout)
+    probe.wait_until(lambda: g.count_subscribers('tip_accel') >= 2
+                     and g.count_subscribers('move_plan') >= 2
+                     and g.count_subscribers('setpoint') >= 2
+                     and g.count_publishers('vibration_report') >= 1
+                     and g.count_publishers('tip_accel') >= 1, timeout,
+                     lambda: 'the stack to match its topics (tip subs %d, plan subs %d, '
+                     'setpoint subs %d, report pubs %d)'
+                     % (g.count_subscribers('tip_accel'), g.count_subscribers('move_plan'),
+                        g.count_subscribers('setpoint'), g.count_publishers('vibration_report')))
+
+
+def by_id(recorder, move_id, timeout):
+    """
+    Wait for the message of ``recorder`` whose ``move_id`` is ``move_id``.
+
+    Parameters
+    ----------
+    recorder : Recorder
+        ``plan`` or ``report`` recorder.
+    move_id : int
+        The move.
+    timeout : float
+        Seconds.
+
+    Returns
+    -------
+    DiagnosticStatus
+        The first such message.
+
+    """
+    return recorder.wait_for(lambda m: values_of(m).get('move_id') == str(move_id), timeout,
+                             'move_id %s on %s' % (move_id, recorder.topic))
+
+
+def move_samples(plan, setpoints):
+    """
+    Return the grid indices (from the move's start) of the setpoints inside a move, in order.
+
+    Parameters
+    ----------
+    plan : dict
+        Key/values of an OK ``move_plan``.
+    setpoints : list of JointTrajectory
+        Recorded setpoints in arrival order.
+
+    Returns
+    -------
+    numpy.ndarray of int
+        ``k`` of every setpoint stamped within the move, in arrival order.
+
+    """
+    start = int(plan['start_stamp_ns'])
+    last = int(plan['last_sample_stamp_ns'])
+    stamps = np.array([to_ns(m.header.stamp) for m in setpoints], dtype=np.int64)
+    inside = (stamps >= start) & (stamps <= last)
+    return np.rint((stamps[inside] - start) * RATE_HZ / 1e9).astype(int)
+
+
+class Load:
+    """
+    Busy-loop processes (one per core by default) that end by themselves after ``seconds``.
+
+    Parameters
+    ----------
+    seconds : float
+        Lifetime of each process [s]; they are also killed when the context exits.
+    processes : int, optional
+        Number of processes (default: the number of cores).
+
+    """
+
+    _BUSY = ('import time\nend = time.monotonic() + %r\n'
+             'while time.monotonic() < end:\n    pass\n')
+
+    def __init__(self, seconds, processes=None):
+        self.seconds = float(seconds)
+        self.n = processes or os.cpu_count() or 2
+        self.procs = []
+
+    def __enter__(self):
+        code = self._BUSY % self.seconds
+        self.procs = [subprocess.Popen([sys.executable, '-c', code]) for _ in range(self.n)]
+        self.started = time.monotonic()
+        return self
+
+    def running(self):
+        """Return True while every load process is still running."""
+        return all(p.poll() is None for p in self.procs)
+
+    def cpu_seconds(self):
+        """Return the CPU time the load processes have used so far [s]."""
+        tick = os.sysconf('SC_CLK_TCK')
+        total = 0.0
+        for p in self.procs:
+            try:
+                fields = Path('/proc/%d/stat' % p.pid).read_text().rsplit(')', 1)[1].split()
+            except OSError:
+                continue
+            total += (int(fields[11]) + int(fields[12])) / tick
+        return total
+
+    def __exit__(self, *exc):
+        for p in self.procs:
+            if p.poll() is None:
+                p.kill()
+            p.wait(timeout=10)
+
+
+def proc_status(pid):
+    """
+    Return ``/proc/<pid>/status`` as a dict of strings.
+
+    Parameters
+    ----------
+    pid : int
+        Process id.
+
+    Returns
+    -------
+    dict
+        Field name to its text (``VmRSS`` is e.g. ``'61234 kB'``).
+
+    """
+    out = {}
+    for line in Path('/proc/%d/status' % pid).read_text().splitlines():
+        key, _, value = line.partition(':')
+        out[key] = value.strip()
+    return out
+
+
+def rss_kb(pid):
+    """Return the resident set size of a process [kB]."""
+    return int(proc_status(pid)['VmRSS'].split()[0])
+
+
+def open_fds(pid):
+    """Return the number of open file descriptors of a process."""
+    return len(os.listdir('/proc/%d/fd' % pid))
+
+
+def sched_policy(pid):
+    """Return the scheduling policy number of a process (0 OTHER, 1 FIFO, 2 RR)."""
+    fields = Path('/proc/%d/stat' % pid).read_text().rsplit(')', 1)[1].split()
+    return int(fields[38])
+
+
+def percentiles_ms(values_s):
+    """
+    Return p50, p99 and max of a series of durations in milliseconds.
+
+    Parameters
+    ----------
+    values_s : array_like
+        Durations [s].
+
+    Returns
+    -------
+    dict
+        ``p50_ms``, ``p99_ms``, ``max_ms`` rounded to 0.001 ms.
+
+    """
+    x = np.asarray(values_s, dtype=float) * 1e3
+    return {'p50_ms': round(float(np.percentile(x, 50)), 3),
+            'p99_ms': round(float(np.percentile(x, 99)), 3),
+            'max_ms': round(float(np.max(x)), 3)}
+
+
+def figures(test, **values):
+    """
+    Print measured figures on one line and append them to ``$ASCURVE_RELIABILITY_REPORT``.
+
+    Parameters
+    ----------
+    test : str
+        Name of the measurement.
+    **values
+        The figures (JSON-serialisable).
+
+    """
+    record = dict(test=test, loadavg=[round(x, 2) for x in os.getloadavg()], **values)
+    line = json.dumps(record, sort_keys=True)
+    print('reliability: ' + line)
+    path = os.environ.get('ASCURVE_RELIABILITY_REPORT')
+    if path:
+        with open(path, 'a') as f:
+            f.write(line + '\n')
