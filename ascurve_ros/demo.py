@@ -67,6 +67,9 @@ def add_arguments(parser):
     parser.add_argument('--cases', default=','.join(c[0] for c in CASES), metavar='LIST',
                         help='comma-separated subset of %s (default: all)'
                              % ', '.join(c[0] for c in CASES))
+    parser.add_argument('--no-beyond', dest='beyond', action='store_false',
+                        help='skip the runs beyond the paper (robust tuning, frequency '
+                             'adaptation)')
     parser.add_argument('--json', action='store_true',
                         help='print the results as one JSON document instead of the table')
 
@@ -271,6 +274,71 @@ def _measure(session, progress, cases=CASES, true_fns=TRUE_FN):
     return results
 
 
+def _beyond_the_paper(session, progress, target):
+    """
+    Run the two additions to the paper on the beam with the 10 % error (true fn 14.28 Hz).
+
+    ``tuning: robust`` (+-10 % band, jerk <= 28 m/s^3), then crater moves with
+    ``adapt_frequency``: the first rings, the server takes the monitor's fit, the second settles.
+
+    Returns
+    -------
+    list of dict
+        One row per move.
+
+    """
+    from ascurve_ros.nodes.common import values_of
+    rows = []
+    fn_true = TRUE_FN[-1]
+    session.set_params('servo_sim', {'natural_frequency_hz': fn_true})
+    runs = (('robust (+-10 %, jerk <= 28)',
+             {'profile': 'ascurve', 'tuning': 'robust', 'frequency_band': 0.1,
+              'jerk_max': 28.0, 'natural_frequency_hz': TRUE_FN[0]}),
+            ('crater, adapting: move 1', {'tuning': 'crater', 'adapt_frequency': True}),
+            ('crater, adapting: move 2', {}))
+    for label, params in runs:
+        if params:
+            session.set_params('profile_server', params)
+        pv, report = session.move(target)
+        rv = values_of(report)
+        rows.append({'label': label, 'true_fn_hz': fn_true,
+                     'model_fn_hz': float(pv['natural_frequency_hz']),
+                     'beta': float(pv['beta']), 'gamma': float(pv['gamma']),
+                     'duration_s': float(pv['duration_s']),
+                     'settling_time_s': float(rv['settling_time_s']),
+                     'settled_at_s': float(rv['settled_at_s']),
+                     'fn_estimate_hz': float(rv['fn_estimate_hz'])})
+        progress('[+] %-27s model fn %5.2f Hz, true %5.2f Hz: settled %.3f s after the end'
+                 % (label, rows[-1]['model_fn_hz'], fn_true, rows[-1]['settling_time_s']))
+        target = 0.0 if target == DISTANCE else DISTANCE
+        if label.endswith('move 1'):
+            # The server adopts the fit when the report arrives: wait for it (bounded).
+            session.probe.wait_until(
+                lambda: session.probe.get_parameters('profile_server', ['natural_frequency_hz'])[
+                    'natural_frequency_hz'] != TRUE_FN[0], 10.0,
+                'the profile server to adopt the fitted frequency')
+    session.set_params('profile_server', {'adapt_frequency': False})
+    return rows
+
+
+def format_beyond(rows):
+    """Render the rows of :func:`_beyond_the_paper` as a text table."""
+    head = 'Beyond the paper, on the beam with the 10 %% error (true fn %g Hz):' % TRUE_FN[-1]
+    lines = ['', head,
+             '', '%-28s %9s %14s %7s %11s %11s %9s'
+             % ('run', 'model fn', '(beta, gamma)', 'move', 'after end', 'from start',
+                'fit fn'),
+             '%-28s %9s %14s %7s %11s %11s %9s'
+             % ('', '[Hz]', '', '[s]', '[s]', '[s]', '[Hz]'),
+             '-' * 95]
+    for r in rows:
+        lines.append('%-28s %9.3f %14s %7.3f %11.3f %11.3f %9.3f'
+                     % (r['label'], r['model_fn_hz'], '(%.3g, %.3g)' % (r['beta'], r['gamma']),
+                        r['duration_s'], r['settling_time_s'], r['settled_at_s'],
+                        r['fn_estimate_hz']))
+    return '\n'.join(lines) + '\n'
+
+
 def _borderline_note(profile, fn, core, row, limit_s=0.01):
     """Explain a measured settling instant far from the core's: a barely-crossing peak."""
     diff = row['settled_at_s'] - core.settled_at_s
@@ -420,11 +488,17 @@ def run(args):
         results = _measure(session, progress, cases)
         comparisons = _comparisons(results)
         table = format_table(results, comparisons)
+        beyond = []
+        if getattr(args, 'beyond', True):
+            last = results[-1]['target_position'] if results else 0.0
+            beyond = _beyond_the_paper(session, progress, 0.0 if last == DISTANCE else DISTANCE)
+            table += format_beyond(beyond)
         (out / 'demo_table.txt').write_text(table)
         png = _figure(session, results, out / 'demo_traces.png')
         for r in results:
             r.pop('_until_ns', None)
-        doc = {'results': results, 'comparisons': comparisons, 'tolerance': TOLERANCE,
+        doc = {'results': results, 'comparisons': comparisons, 'beyond_the_paper': beyond,
+               'tolerance': TOLERANCE,
                'distance_m': DISTANCE, 'figure': str(png)}
         codes = session.close()
         session = None

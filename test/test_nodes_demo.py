@@ -39,7 +39,15 @@ def test_demo_runs_the_paper_cases(tmp_path):
         assert abs(c['demo_percent'] - c['core_percent']) < 1.0, c
     assert comps['crater_vs_scurve']['paper_percent'] == -28.7
     assert comps['crater_vs_scurve']['demo_percent'] < -20.0
+    # Beyond the paper, on the 14.28 Hz beam: robust tuning settles at the end of the move;
+    # with adapt_frequency the first crater move rings, the second is tuned to the fit.
+    robust, ring, adapted = doc['beyond_the_paper']
+    assert robust['model_fn_hz'] == 15.87 and robust['settling_time_s'] < 0.01, robust
+    assert ring['model_fn_hz'] == 15.87 and ring['settling_time_s'] > 0.3, ring
+    assert abs(adapted['model_fn_hz'] - 14.28) / 14.28 < 0.01, adapted
+    assert adapted['settling_time_s'] < 0.01, adapted
     table = (out / 'demo_table.txt').read_text()
+    assert 'Beyond the paper' in table
     assert 'crater (0.5, 1.26)' in table and 'paper' in table and '+22.01%' in table
     png = out / 'demo_traces.png'
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 20000
