@@ -16,7 +16,6 @@ setup(
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
         ('share/' + PACKAGE + '/launch', glob('launch/*.launch.xml')),
     ],
-    package_data={PACKAGE: ['config/*.yaml']},
     install_requires=['setuptools', 'numpy', 'scipy', 'matplotlib', 'rosbags'],
     extras_require={
         'test': ['pytest', 'hypothesis'],
