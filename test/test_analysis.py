@@ -116,7 +116,7 @@ def test_contour_map_shape_values_and_zeros():
 @pytest.mark.parametrize('call, message', [
     (lambda: insensitivity(0.5, 1.26, X, tol=0.0), r'tol must be finite and > 0, got 0\.0'),
     (lambda: insensitivity(1.2, 1.26, X), r'beta must be in \[0, 1\], got 1\.2'),
-    (lambda: insensitivity(0.5, 1.26, -1.0), r'fn_tau must be finite and > 0, got -1\.0'),
+    (lambda: insensitivity(0.5, 1.26, -1.0), r'fn_tau must be in \[0.001, 1000\], got -1\.0'),
     (lambda: sensitivity_curve(0.5, 1.26, X, ratios=[1.0, -0.5]),
      r'ratios must be finite and > 0, got -0\.5'),
     (lambda: contour_map(X, [0.5, math.nan], [1.0]), r'betas must be in \[0, 1\], got nan'),
@@ -125,3 +125,9 @@ def test_contour_map_shape_values_and_zeros():
 def test_invalid_input(call, message):
     with pytest.raises(AscurveValueError, match=message):
         call()
+
+
+@pytest.mark.parametrize('fn_tau', [1e-300, 1e-4, 1e4, 1e300])
+def test_insensitivity_outside_the_searchable_range_is_an_error_not_a_hang(fn_tau):
+    with pytest.raises(AscurveValueError, match=r'fn_tau must be in \[0.001, 1000\]'):
+        insensitivity(0.5, 1.26, fn_tau)

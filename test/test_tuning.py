@@ -188,3 +188,10 @@ def test_array_error_names_the_first_bad_element():
         a_star(0.5, [1.0, -2.0, 0.0], 1.0)
     with pytest.raises(ValueError):  # AscurveValueError is a ValueError
         tune('manual', FN, VMAX, AMAX, beta=2.0, gamma=1.0)
+
+
+def test_overflowing_fn_tau_is_an_input_error():
+    with pytest.raises(AscurveValueError, match='fn \\* tau_m must be finite'):
+        tune('crater', 1e308, 1e10, 1e-10)
+    # C1/C2 of values too large to round to an integer are simply not met.
+    assert free_vibration_conditions(0.5, 1e300, 1e300)['m'] is None

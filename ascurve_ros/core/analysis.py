@@ -75,6 +75,11 @@ class Insensitivity:
     tol: float = 0.05
 
 
+#: fn tau_m over which the insensitivity band is searched (a stage's 1-1000 Hz mode times a
+#: tau_m of 1 ms to 1 s); outside it the grid walk would need too many points.
+FN_TAU_RANGE = (1e-3, 1e3)
+
+
 def _edge(f, start, step, stop, chunk=2048):
     """
     Find where ``f`` first becomes >= 0 walking from ``start`` (f < 0) towards ``stop``.
@@ -146,7 +151,7 @@ def insensitivity(beta, gamma, fn_tau, tol=0.05):
     """
     b = check_range('beta', beta, 0.0, 1.0)
     g = check_positive('gamma', gamma)
-    x = check_positive('fn_tau', fn_tau)
+    x = check_range('fn_tau', fn_tau, *FN_TAU_RANGE)
     tol = check_positive('tol', tol)
     nan = float('nan')
 

@@ -176,6 +176,8 @@ def _near_integer(x, tol):
         The integer, or ``None``.
 
     """
+    if not math.isfinite(x):
+        return None
     n = int(round(x))
     if n >= 1 and abs(x - n) <= tol * max(1.0, abs(x)):
         return n
@@ -322,7 +324,11 @@ def _fn_tau(fn, vmax, amax):
         ``fn * vmax / amax``.
 
     """
-    return check_positive('fn', fn) * tau_m(vmax, amax)
+    x = check_positive('fn', fn) * tau_m(vmax, amax)
+    if not math.isfinite(x) or x == 0.0:
+        raise AscurveValueError('fn * tau_m must be finite and > 0, got %r (fn=%r, vmax=%r, '
+                                'amax=%r)' % (x, fn, vmax, amax))
+    return x
 
 
 def _smallest_m(fn_tau):
