@@ -16,6 +16,7 @@ from collections import namedtuple
 import importlib
 import json
 import math
+import os
 import re
 import sys
 import warnings
@@ -882,7 +883,9 @@ def main(argv=None):
             warnings.simplefilter('error', RuntimeWarning)
             parser = build_parser(argv)
             args = parser.parse_args(argv)
-            return int(args.run(args) or 0)
+            code = int(args.run(args) or 0)
+            sys.stdout.flush()  # a closed pipe shows here, inside the handlers below
+            return code
     except (UsageError, AscurveValueError) as exc:
         print('%s: error: %s' % (PROG, _one_line(exc)), file=sys.stderr)
         return 2
@@ -890,6 +893,12 @@ def main(argv=None):
         print('%s: error: arguments out of the representable range (%s)'
               % (PROG, _one_line(exc)), file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader of our output went away (``ascurve analyze BAG | head``): stop quietly,
+        # and point stdout at /dev/null so the interpreter's final flush does not fail again.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
     except (UnavailableCommand, OSError) as exc:
         print('%s: error: %s' % (PROG, _one_line(exc)), file=sys.stderr)
         return 1

@@ -287,3 +287,14 @@ def test_command_table_extension_and_missing_module(tmp_path):
     assert usage.returncode == 2
     assert usage.stderr.strip() == ('ascurve: error: the following arguments are required: '
                                     '--name')
+
+
+def test_closed_pipe_is_not_an_error_message():
+    # `ascurve ... | head -0`: the reader is gone before the command writes anything.
+    proc = subprocess.Popen(BASE + ['sensitivity', '--fn-tau', '1.587'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=60)
+    proc.stderr.close()
+    assert 'Traceback' not in err and 'Broken pipe' not in err, err
