@@ -301,3 +301,48 @@ def figures(test, **values):
     if path:
         with open(path, 'a') as f:
             f.write(line + '\n')
+
+
+def endpoint_gids(probe, topics):
+    """
+    Return the GIDs of the subscriptions on ``topics`` the probe's graph knows now.
+
+    Parameters
+    ----------
+    probe : Probe
+        The probe.
+    topics : iterable of str
+        Topic names (relative names resolve as the probe's).
+
+    Returns
+    -------
+    dict
+        Topic to a set of GIDs (bytes).
+
+    """
+    g = probe.node
+    return {t: {bytes(i.endpoint_gid) for i in g.get_subscriptions_info_by_topic(
+        g.resolve_topic_name(t))} for t in topics}
+
+
+def wait_new_subscriptions(probe, before, timeout=30.0):
+    """
+    Wait until every topic of ``before`` has a subscription that was not there before.
+
+    A killed node's endpoints stay in the graph until its lease expires (20 s), so a restarted
+    node is recognised by endpoints the graph did not have before the kill.
+
+    Parameters
+    ----------
+    probe : Probe
+        The probe.
+    before : dict
+        From :func:`endpoint_gids`, taken before the kill.
+    timeout : float
+        Seconds.
+
+    """
+    def new():
+        now = endpoint_gids(probe, before)
+        return all(now[t] - before[t] for t in before)
+    probe.wait_until(new, timeout, lambda: 'new subscriptions on %s' % ', '.join(before))

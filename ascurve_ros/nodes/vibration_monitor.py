@@ -65,6 +65,7 @@ class VibrationMonitor(Node):
         self.pending = []
         self.last_stamp = None
         self.reports = 0
+        self.plans_received = 0
         self.warnings = 0
         self.out_of_order = 0
         self.last_report = ''
@@ -84,6 +85,7 @@ class VibrationMonitor(Node):
     # -- inputs ------------------------------------------------------------------------------
 
     def _on_plan(self, msg):
+        self.plans_received += 1
         if msg.level != OK:
             return
         values = values_of(msg)
@@ -245,7 +247,12 @@ class VibrationMonitor(Node):
         message = self.last_report or 'no move reported yet'
         return level, message, {'pending_moves': len(self.pending), 'reports': self.reports,
                                 'warnings': self.warnings, 'buffered_samples': len(self.buffer),
-                                'ignored_samples': self.out_of_order}
+                                'ignored_samples': self.out_of_order,
+                                # A monitor (re)started after the server misses the plans sent
+                                # before it matched: these show that it hears both streams.
+                                'plans_received': self.plans_received,
+                                'plan_publishers': self.plan_sub.get_publisher_count(),
+                                'tip_publishers': self.tip_sub.get_publisher_count()}
 
 
 def main(args=None):
