@@ -15,6 +15,7 @@ Helpers of the reliability tests: sizes, the three-node stack, a bounded load, /
 import json
 import os
 from pathlib import Path
+import shutil
 import subprocess
 import sys
 import time
@@ -177,6 +178,8 @@ class Load:
     """
     Busy-loop processes (one per core by default) that end by themselves after ``seconds``.
 
+    They run under ``SCHED_OTHER`` even when started from a process under ``SCHED_FIFO``.
+
     Parameters
     ----------
     seconds : float
@@ -196,7 +199,10 @@ class Load:
 
     def __enter__(self):
         code = self._BUSY % self.seconds
-        self.procs = [subprocess.Popen([sys.executable, '-c', code]) for _ in range(self.n)]
+        # Always at normal priority, even when this process runs under SCHED_FIFO.
+        prefix = ['chrt', '-o', '0'] if shutil.which('chrt') else []
+        self.procs = [subprocess.Popen(prefix + [sys.executable, '-c', code])
+                      for _ in range(self.n)]
         self.started = time.monotonic()
         return self
 
