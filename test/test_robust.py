@@ -126,3 +126,11 @@ def test_registered_as_a_tuning_mode():
     assert (r.mode, r.beta, r.gamma) == ('robust', direct.beta, direct.gamma)
     with pytest.raises(AscurveValueError, match='robust tuning needs the move'):
         tune('robust', FN, **PAPER)
+
+
+def test_jerk_limit_is_held_exactly_at_the_edge_of_the_search():
+    # jmax = 14.1 puts beta_min = 1.4 / (14.1 * 0.1) = 0.99290780141... between grid points;
+    # the chosen beta must not be rounded below it.
+    r = tune_robust(FN, distance=D, band=0.1, damping_ratio=ZETA, jmax=14.1, tol=TOL, **PAPER)
+    prof = plan_move(0.0, D, beta=r.beta, gamma=r.gamma, **PAPER)
+    assert prof.jerk_accel <= 14.1 and prof.jerk_decel <= 14.1

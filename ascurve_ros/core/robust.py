@@ -329,9 +329,11 @@ def tune_robust(fn, vmax, amax, distance, band=0.1, damping_ratio=0.0, jmax=None
     cache = {}
 
     def score(beta, gamma):
+        # Rounded only to recognise a pair met twice; the move is planned with the exact values
+        # (rounding beta_min down would break the jerk limit).
         key = (round(float(beta), 9), round(float(gamma), 9))
         if key not in cache:
-            prof = plan_move(0.0, d, vmax, amax, key[0], key[1])
+            prof = plan_move(0.0, d, vmax, amax, float(beta), float(gamma))
             bound = envelope_settled_at(prof, search_f, zeta, tol)
             cache[key] = (float(bound.max()), _lower_bound(bound, search_f, prof.duration), prof)
         return cache[key][0]
@@ -362,8 +364,8 @@ def tune_robust(fn, vmax, amax, distance, band=0.1, damping_ratio=0.0, jmax=None
             best, best_value = key, value
     crater_prof = plan_move(0.0, d, vmax, amax, crater.beta, crater.gamma)
     crater_worst = worst_case(crater_prof, fn, band, zeta, tol)
-    beta, gamma = best
     prof = cache[best][2]
+    beta, gamma = prof.beta, prof.gamma
     worst, worst_f = worst_case(prof, fn, band, zeta, tol)
     fallback = None
     if crater_ok and worst >= crater_worst[0]:
