@@ -107,3 +107,20 @@ def test_no_samples_after_the_end():
 def test_invalid_input(args, message):
     with pytest.raises(AscurveValueError, match=message):
         settling_from_samples(*args)
+
+
+def test_a_record_cut_while_still_ringing_is_not_settled():
+    # A lightly damped S-curve rings for seconds after its end; cutting the record at any phase
+    # of the ringing (here 22 cuts over one period, some next to a zero crossing with the last
+    # sample inside the band) must never report it settled.
+    from ascurve_ros.core.beam import Beam, settling, tip_response
+    from ascurve_ros.core.profile import plan_move
+    prof = plan_move(0.0, 0.27, 0.14, 1.4, 0.5, 1.0)
+    beam = Beam(15.87, 0.005)
+    assert settling(prof, beam, 0.1).settled_at_s > 6.0
+    dt = 1 / 333.0
+    for window in np.linspace(3.0, 3.063, 22):
+        t = np.arange(0.0, prof.duration + window, dt)
+        _, tip = tip_response(prof, beam, t)
+        m = settling_from_samples(t, tip, 0.0, prof.duration, 0.1, amax=1.4)
+        assert not m['settled'], (window, m['settled_at_s'])

@@ -201,9 +201,10 @@ def settling_from_samples(t, tip_acc, t_start, t_end, tol, amax=None):
         ``settling_time_s`` (after ``t_end``, 0 if inside the band from then on),
         ``settled_at_s`` (after ``t_start``), ``residual_peak`` (max ``|tip_acc|`` after
         ``t_end``, 0 without samples there), ``residual_a_star`` (``nan`` without ``amax``),
-        ``settled`` (False when the last sample is still outside the band; the times are then
-        lower bounds), ``fn_estimate_hz``, ``fn_uncertainty_hz``, ``zeta_estimate`` (from the
-        ring after ``t_end``, ``nan`` when it cannot be fitted), ``tolerance``.
+        ``settled`` (False when the samples end outside the band, or less than one period of
+        the fitted ringing after its last exit from it; the times are then lower bounds),
+        ``fn_estimate_hz``, ``fn_uncertainty_hz``, ``zeta_estimate`` (from the ring after
+        ``t_end``, ``nan`` when it cannot be fitted), ``tolerance``.
 
     """
     t, y = _as_signal(t, tip_acc)
@@ -234,6 +235,10 @@ def settling_from_samples(t, tip_acc, t_start, t_end, tol, amax=None):
     peak = float(np.max(np.abs(y[after]))) if np.any(after) else 0.0
     fit = estimate_ring(t[after], y[after]) if np.count_nonzero(after) >= MIN_FIT_SAMPLES \
         else _NO_FIT
+    if settled and outside.size and math.isfinite(fit.fn_hz) and fit.fn_hz > 0.0:
+        # A ring above the band leaves it every half period: only a full period inside the
+        # band after the last exit shows it settled, not a record cut near a zero crossing.
+        settled = bool(tw[-1] - last >= 1.0 / fit.fn_hz)
     return {
         'settling_time_s': max(0.0, last - t_end),
         'settled_at_s': last - t_start,
