@@ -186,6 +186,35 @@ def test_killed_recorder_leaves_a_bag_analysis_can_read(tmp_path, ros_domain):
     assert 0 < got <= N
 
 
+@pytest.mark.ros
+def test_a_topic_with_only_subscribers_waits_for_its_publisher(tmp_path, ros_domain, probe):
+    # servo_sim's subscription makes `setpoint` visible before profile_server publishes it;
+    # the recorder must not subscribe then (it would pick best effort), but once the reliable
+    # publisher is there, and with the publisher's QoS.
+    from rclpy.qos import ReliabilityPolicy
+    from std_msgs.msg import Float64
+    from trajectory_msgs.msg import JointTrajectory
+    probe.subscribe(JointTrajectory, 'setpoint')
+    marker = probe.publisher(Float64, 'marker')
+    rec = start_recorder(tmp_path / 'bag', 'mcap', ['setpoint', 'marker'], env=ros_domain.env,
+                         log_path=tmp_path / 'recorder.log')
+    try:
+        # The discovery pass that found `marker` saw `setpoint` (subscriber only) too.
+        assert rec.wait_subscribed(['/marker'], timeout=20.0), rec.lines
+        assert not any('subscribed /setpoint' in line for line in rec.lines), rec.lines
+        probe.publisher(JointTrajectory, 'setpoint')
+        assert rec.wait_subscribed(['/setpoint'], timeout=20.0), rec.lines
+        node = probe.node
+        probe.wait_until(lambda: len(node.get_subscriptions_info_by_topic('/setpoint')) >= 2,
+                         10, "the recorder's setpoint subscription")
+        theirs = [i for i in node.get_subscriptions_info_by_topic('/setpoint')
+                  if i.node_name != node.get_name()]
+        assert [i.qos_profile.reliability for i in theirs] == [ReliabilityPolicy.RELIABLE]
+        del marker
+    finally:
+        assert rec.stop(signal.SIGINT, timeout=10.0) == 0
+
+
 def test_existing_output_is_refused(tmp_path):
     out = tmp_path / 'bag'
     out.mkdir()

@@ -287,12 +287,16 @@ class BagRecorder(Node):
         return out
 
     def _discover(self):
-        """Subscribe to every wanted topic whose type has appeared on the graph."""
+        """Subscribe to every wanted topic once a publisher of it has appeared on the graph."""
         if len(self._subs) == len(self._wanted):
             return
         graph = dict(self.get_topic_names_and_types())
         for name in self._wanted:
             if name in self._subs or name not in graph or name in self._failed:
+                continue
+            # A topic can show up through its subscribers alone; subscribing then would fix
+            # the QoS without knowing the publishers' (a reliable stream recorded best effort).
+            if not self.get_publishers_info_by_topic(name):
                 continue
             types = graph[name]
             msgtype = types[0]
