@@ -194,26 +194,30 @@ PARAMETERS: Dict[str, List[Param]] = {
 }
 
 
-def _limits(values):
+def _limits(values, changed=None):
     lo, hi = values.get('position_min'), values.get('position_max')
     errors = []
     if lo is not None and hi is not None and not lo < hi:
         errors.append('position_min must be < position_max, got %r >= %r' % (lo, hi))
-    x0 = values.get('initial_position')
+    # initial_position only matters at start-up (it is read-only): once the stage has moved,
+    # narrowing the limits around where it is now must not be refused because of it (the
+    # server checks the current position and any target against new limits itself).
+    x0 = values.get('initial_position') if changed is None else None
     if x0 is not None and lo is not None and hi is not None and not lo <= x0 <= hi:
         errors.append('initial_position must be in [position_min, position_max] = [%r, %r], '
                       'got %r' % (lo, hi, x0))
     return errors
 
 
-def _hold_within_window(values):
+def _hold_within_window(values, changed=None):
     hold, window = values.get('settle_hold_s'), values.get('observation_window_s')
     if hold is not None and window is not None and hold > window:
         return ['settle_hold_s must be <= observation_window_s, got %r > %r' % (hold, window)]
     return []
 
 
-#: Checks across parameters of one node: ``f(values) -> list of error messages``.
+#: Checks across parameters of one node: ``f(values, changed) -> list of error messages``
+#: (``changed``: the names being set, None when all are checked at start-up).
 CROSS_CHECKS: Dict[str, List[Callable[[dict], List[str]]]] = {
     'profile_server': [_limits],
     'servo_sim': [],
@@ -292,7 +296,7 @@ def validate(node, values, changed=None):
             errors.append(msg)
     if not errors:
         for check in CROSS_CHECKS.get(node, []):
-            errors.extend(check(values))
+            errors.extend(check(values, changed))
     return errors
 
 
