@@ -130,6 +130,31 @@ def reliable_qos(depth=10000):
                       durability=DurabilityPolicy.VOLATILE)
 
 
+def plan_qos(depth=100):
+    """
+    Return the QoS of ``move_plan``: reliable, keep-last, transient local.
+
+    A plan is published once per goal; with transient-local durability a subscriber that
+    matches late (a monitor started just after the server, or restarted during a move) still
+    gets the recent plans, instead of missing a move without a word.  Subscribers that ask for
+    volatile durability (``ros2 topic echo``) are compatible and simply get no history.
+
+    Parameters
+    ----------
+    depth : int
+        History depth (also what a late joiner receives at most).
+
+    Returns
+    -------
+    rclpy.qos.QoSProfile
+        The profile.
+
+    """
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
 class DiagnosticsPublisher:
     """
     Publish a node's status on ``/diagnostics`` (``DiagnosticArray``) every period.

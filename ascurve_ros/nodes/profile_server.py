@@ -26,7 +26,7 @@ from ascurve_ros.core.beam import Beam, residual
 from ascurve_ros.core.errors import AscurveValueError
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.tuning import MoveContext, tau_m, tune
-from ascurve_ros.nodes.common import (DiagnosticsPublisher, ERROR, key_values, OK,
+from ascurve_ros.nodes.common import (DiagnosticsPublisher, ERROR, key_values, OK, plan_qos,
                                       reliable_qos, run, to_stamp, values_of, WARN)
 from ascurve_ros.params import NodeParameters
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -143,7 +143,7 @@ class ProfileServer(Node):
         self.skipped_idle = 0
         self.last_reason = ''
         self.setpoint_pub = self.create_publisher(JointTrajectory, 'setpoint', reliable_qos(1000))
-        self.plan_pub = self.create_publisher(DiagnosticStatus, 'move_plan', reliable_qos(100))
+        self.plan_pub = self.create_publisher(DiagnosticStatus, 'move_plan', plan_qos())
         self.goal_sub = self.create_subscription(Float64, 'move_goal', self._on_goal, GOAL_QOS)
         self.report_sub = self.create_subscription(DiagnosticStatus, 'vibration_report',
                                                    self._on_report, reliable_qos(100))

@@ -23,8 +23,8 @@ import time
 
 from ascurve_ros.core.errors import AscurveValueError
 from ascurve_ros.core.measure import settling_from_samples
-from ascurve_ros.nodes.common import (DiagnosticsPublisher, key_values, OK, reliable_qos, run,
-                                      to_ns, values_of, WARN)
+from ascurve_ros.nodes.common import (DiagnosticsPublisher, key_values, OK, plan_qos,
+                                      reliable_qos, run, to_ns, values_of, WARN)
 from ascurve_ros.params import NodeParameters
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
@@ -73,8 +73,12 @@ class VibrationMonitor(Node):
                                                 reliable_qos(100))
         self.tip_sub = self.create_subscription(Imu, 'tip_accel', self._on_tip,
                                                 reliable_qos(1000))
+        # Transient local: plans published before this node matched still arrive; those whose
+        # observation ended before it started are history and skipped (see _on_plan).
+        self.start_ns = self.get_clock().now().nanoseconds
+        self.history_skipped = 0
         self.plan_sub = self.create_subscription(DiagnosticStatus, 'move_plan', self._on_plan,
-                                                 reliable_qos(100))
+                                                 plan_qos())
         self.watchdog = self.create_timer(0.1, self._check_stream)
         self.diagnostics = DiagnosticsPublisher(self, p['diagnostics_period_s'], self._health)
         self.get_logger().info('monitoring tip_accel: tolerance +-%g m/s^2, window %g s after '
@@ -93,6 +97,10 @@ class VibrationMonitor(Node):
             move = PendingMove(msg, values, time.monotonic())
         except (KeyError, ValueError) as exc:
             self.get_logger().warning('move_plan without usable stamps ignored: %s' % exc)
+            return
+        window_ns = int(self.params['observation_window_s'] * 1e9)
+        if move.end_ns + window_ns < self.start_ns:
+            self.history_skipped += 1
             return
         for earlier in list(self.pending):
             if earlier.start_ns < move.start_ns:
@@ -248,9 +256,10 @@ class VibrationMonitor(Node):
         return level, message, {'pending_moves': len(self.pending), 'reports': self.reports,
                                 'warnings': self.warnings, 'buffered_samples': len(self.buffer),
                                 'ignored_samples': self.out_of_order,
-                                # A monitor (re)started after the server misses the plans sent
-                                # before it matched: these show that it hears both streams.
+                                # Whether it hears both streams; a (re)started monitor gets
+                                # recent plans from the server's history and skips the old.
                                 'plans_received': self.plans_received,
+                                'history_plans_skipped': self.history_skipped,
                                 'plan_publishers': self.plan_sub.get_publisher_count(),
                                 'tip_publishers': self.tip_sub.get_publisher_count()}
 

@@ -1,0 +1,48 @@
+"""
+A monitor that matches ``move_plan`` late still learns of the moves (transient-local plans).
+
+The monitor is started while a move is running: it must report that move (incomplete, since
+it has not seen its start) instead of saying nothing, skip a plan whose observation ended
+before it started, and report the next move normally.
+"""
+
+from pathlib import Path
+
+from ascurve_ros.nodes.common import values_of
+from diagnostic_msgs.msg import DiagnosticStatus
+import pytest
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Float64
+
+CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'paper_setup.yaml'
+
+
+@pytest.mark.ros
+def test_monitor_started_late_reports_the_running_move_and_skips_history(launch, probe):
+    launch('profile_server', params_file=CONFIG)
+    launch('servo_sim', params_file=CONFIG)
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    reports = probe.subscribe(DiagnosticStatus, 'vibration_report')
+    tips = probe.subscribe(Imu, 'tip_accel')
+    goal = probe.publisher(Float64, 'move_goal')
+    probe.wait_for_subscribers(goal, timeout=20)
+    tips.wait_for_count(10, timeout=20)
+    # Move 1 runs and its observation window (3 s) ends with no monitor at all.
+    goal.publish(Float64(data=0.05))
+    plan1 = plans.wait_for(lambda m: values_of(m).get('move_id') == '1', 10)
+    end1 = int(values_of(plan1)['end_stamp_ns'])
+    tips.wait_for(lambda m: m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                  > end1 + 3.2e9, 20)
+    # Move 2 starts; the monitor comes up during it.
+    goal.publish(Float64(data=0.27))
+    plans.wait_for(lambda m: values_of(m).get('move_id') == '2', 10)
+    monitor = launch('vibration_monitor', params_file=CONFIG)
+    rep2 = reports.wait_for(lambda m: values_of(m).get('move_id') == '2', 20)
+    assert rep2.level == DiagnosticStatus.WARN, rep2.message
+    assert values_of(rep2)['complete'] == 'False', values_of(rep2)
+    # Move 3 is seen from its start and reported normally; move 1 never was (history).
+    goal.publish(Float64(data=0.0))
+    rep3 = reports.wait_for(lambda m: values_of(m).get('move_id') == '3', 20)
+    assert rep3.level == DiagnosticStatus.OK, rep3.message
+    assert not [m for m in reports.snapshot() if values_of(m).get('move_id') == '1']
+    assert monitor.running(), monitor.describe()
