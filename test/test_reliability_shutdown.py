@@ -1,0 +1,104 @@
+"""
+Promise: a signal ends each node cleanly; a node that cannot start says why and exits non-zero.
+
+- Two full stacks run in one domain, in namespaces ``/int`` and ``/term``, each in the middle of
+  a move (streaming, simulating, monitoring).  Every node of ``/int`` gets SIGINT, every node of
+  ``/term`` SIGTERM, all at once: each exits with code 0 within a bounded time and its output
+  has no traceback.
+- Each node is started with bad start-up input, all concurrently: a parameter file that is not
+  valid YAML, one with a value of the wrong type, one with a list for a number, one with a
+  value out of range, a missing file, a ``-p`` override of the wrong type, an unknown
+  ``--ros-args`` option.  Each exits with code 2, without a traceback, printing exactly one
+  ``error:`` line that names the cause.
+"""
+
+import signal
+import subprocess
+import time
+
+from ascurve_ros.nodes.processes import executable
+from diagnostic_msgs.msg import DiagnosticStatus
+import pytest
+from reliability_util import CONFIG, NODES
+from std_msgs.msg import Float64
+
+#: Seconds a signalled node may take to exit.
+EXIT_WITHIN_S = 5.0
+
+
+@pytest.mark.ros
+def test_sigint_and_sigterm_end_every_node_cleanly_mid_move(launch, probe):
+    groups = {'int': signal.SIGINT, 'term': signal.SIGTERM}
+    nodes = {g: [launch(n, params_file=CONFIG, extra=['-r', '__ns:=/%s' % g]) for n in NODES]
+             for g in groups}
+    for g in groups:
+        plans = probe.subscribe(DiagnosticStatus, '/%s/move_plan' % g)
+        goal = probe.publisher(Float64, '/%s/move_goal' % g)
+        probe.wait_for_subscribers(goal, timeout=20)
+        probe.wait_until(lambda: probe.node.count_subscribers('/%s/setpoint' % g) >= 1
+                         and probe.node.count_subscribers('/%s/tip_accel' % g) >= 1, 20,
+                         'the /%s stack to match' % g)
+        goal.publish(Float64(data=0.27))
+        assert plans.wait_for_count(1, 10)[0].level == DiagnosticStatus.OK
+    for g, sig in groups.items():
+        for node in nodes[g]:
+            node.proc.send_signal(sig)
+    deadline = time.monotonic() + EXIT_WITHIN_S
+    for g in groups:
+        for node in nodes[g]:
+            try:
+                code = node.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                code = 'still running after %.0f s' % EXIT_WITHIN_S
+            out = node.log()
+            assert code == 0, '%s /%s: exit %s\n%s' % (node.exe, g, code, out[-2000:])
+            assert 'Traceback' not in out, out
+
+
+BAD_FILES = {
+    'not_yaml': '/**/{node}:\n  ros__parameters:\n    {name}: [0.1\n',
+    'wrong_type': '/**/{node}:\n  ros__parameters:\n    {name}: fast\n',
+    'list': '/**/{node}:\n  ros__parameters:\n    {name}: [1.0, 2.0]\n',
+    'range': '/**/{node}:\n  ros__parameters:\n    {name}: -5.0\n',
+}
+#: A double parameter of each node, and what names the cause in the error line.
+TARGET = {'profile_server': 'vmax', 'servo_sim': 'damping_ratio',
+          'vibration_monitor': 'tolerance'}
+
+
+@pytest.mark.ros
+def test_bad_start_input_says_why_in_one_line(ros_domain, tmp_path):
+    cases = []
+    for node, name in TARGET.items():
+        for kind, text in BAD_FILES.items():
+            path = tmp_path / ('%s-%s.yaml' % (node, kind))
+            path.write_text(text.format(node=node, name=name))
+            why = 'params file' if kind == 'not_yaml' else name
+            cases.append((node, kind, ['--params-file', str(path)], why))
+        cases.append((node, 'missing', ['--params-file', str(tmp_path / 'nope.yaml')],
+                      'nope.yaml'))
+        cases.append((node, 'p_type', ['-p', '%s:=fast' % name], name))
+        cases.append((node, 'bad_option', ['--bogus'], '--bogus'))
+    procs = []
+    for node, kind, args, why in cases:
+        log = open(tmp_path / ('%s-%s.log' % (node, kind)), 'w+b')
+        proc = subprocess.Popen([executable(node), '--ros-args'] + args, env=ros_domain.env,
+                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        procs.append((node, kind, why, proc, log))
+    failures = []
+    for node, kind, why, proc, log in procs:
+        try:
+            code = proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            code = 'still running'
+        log.seek(0)
+        out = log.read().decode(errors='replace')
+        log.close()
+        errors = [ln for ln in out.splitlines() if ln.startswith('error: ')]
+        others = [ln for ln in out.splitlines() if ln.strip() and not ln.startswith('error: ')]
+        ok = (code == 2 and len(errors) == 1 and why in errors[0] and 'Traceback' not in out
+              and all(ln.startswith('[ERROR] [rcl]') for ln in others))
+        if not ok:
+            failures.append('%s %s: exit %s\n%s' % (node, kind, code, out))
+    assert not failures, '\n\n'.join(failures)
