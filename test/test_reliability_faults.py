@@ -250,7 +250,12 @@ def test_monitor_killed_and_restarted(launch, probe):
     wait_quiet(probe, recs, to_ns(recs['setpoint'].messages[-1].header.stamp))
     plan2 = send(recs, goal, 0.0)
     assert_normal(by_id(recs['report'], plan2['move_id'], timeout=20), plan2)
-    assert [values_of(m)['move_id'] for m in recs['report'].snapshot()] == [plan2['move_id']]
+    # The move cut by the kill is not reported with numbers (a restarted monitor that still
+    # receives its plan reports it incomplete: it never saw its start).
+    for m in recs['report'].snapshot():
+        if values_of(m)['move_id'] != plan2['move_id']:
+            assert values_of(m)['move_id'] == plan1['move_id'], m.message
+            assert_incomplete(m)
     every_sample_once(plan1, recs)
     gap_free(recs['setpoint'])
     tips = np.array([to_ns(m.header.stamp) for m in recs['tip'].snapshot()])
