@@ -248,6 +248,8 @@ def main(argv=None):
     t0 = time.monotonic()
     sres = settling.run(span=settings['span'], step=settings['step'], quiet=args.quiet)
     settling.plot(sres, img)
+    settling.plot_focus(sres, img.with_name(img.name.replace('settling_vs_fn_error',
+                                                             'robust_crater_zvd')))
     pres = planning_cost.run(goals=settings['goals'], quiet=args.quiet)
     stres = None
     if args.skip_streaming:

@@ -506,6 +506,60 @@ def plot(result, path=PLOT):
     return path
 
 
+#: The profiles of the focused plot (issue: crater, robust and ZVD), by name prefix.
+FOCUS = ('crater', 'robust', 'ZVD * Ruckig', 'ZVD * trapezoid')
+
+
+def plot_focus(result, path, names=FOCUS):
+    """
+    Plot the settling instant against the fn error for a few profiles only.
+
+    Parameters
+    ----------
+    result : dict
+        Output of :func:`run`.
+    path : pathlib.Path or str
+        Image file to write.
+    names : tuple of str
+        Name prefixes of the profiles to draw, in legend order.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    err = 100.0 * np.asarray(result['errors'])
+    b = 100.0 * result['band']
+    fig, ax = plt.subplots(figsize=(9, 5))
+    styles = {'crater': ('C0', '-'), 'robust': ('C3', '-'), 'ZVD * Ruckig': ('C2', '--'),
+              'ZVD * trapezoid': ('C7', ':')}
+    for prefix in names:
+        for r in result['rows']:
+            if r['name'].startswith(prefix):
+                color, ls = styles.get(prefix, (None, '-'))
+                ax.plot(err, r['settled_at_s'], ls, color=color, lw=2.0, label=r['name'])
+    ax.axvspan(-b, b, color='0.93', zorder=0, label='+-%g %% band' % b)
+    ax.axhline(result['rigid_limit_s'], color='k', lw=0.8, ls=':', label='rigid-body limit')
+    ax.set_ylim(result['rigid_limit_s'] - 0.03, result['rigid_limit_s'] + 0.8)
+    ax.set_xlabel('true fn error relative to the model [%]')
+    ax.set_ylabel('settling instant from the move start [s]')
+    ax.set_title('Settling instant against frequency error (0.27 m, exact damped beam)')
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=9, loc='upper center')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def main(argv=None):
     """
     Run the benchmark from the command line.
