@@ -9,9 +9,10 @@ Promise: moves back to back for a long time are all reported, and no node grows.
   diagnostics period of all three nodes and the servo's setpoint timeout are changed (these
   recreate timers).  Resident memory (``VmRSS``), threads and open file descriptors of each
   node are read from ``/proc`` after a warm-up (the monitor's tip history, ``buffer_s`` = 1 s
-  here, is full by then) and at the end: RSS may grow by at most ``RSS_GROWTH_KB``, threads
-  not at all; the graph's publishers and subscriptions of each node are the same before and
-  after.
+  here, is full by then), half-way and at the end: RSS may grow by at most ``RSS_GROWTH_KB``
+  after the warm-up and, in a long soak, by ``SECOND_HALF_KB`` over the second half; threads
+  and file descriptors not at all; the graph's publishers and subscriptions of each node are
+  the same before and after.
 - In-process: each node class is built in this process and its change-sensitive parameters are
   set back and forth many times; its timers, subscriptions, publishers, services and clients
   stay the same in number.
@@ -28,8 +29,14 @@ from reliability_util import (figures, NODES, open_fds, proc_status, rss_kb, siz
                               start_stack)
 from std_msgs.msg import Float64
 
-#: Allowed growth of a node's resident memory after the warm-up [kB].
-RSS_GROWTH_KB = 1024
+#: Allowed growth of a node's resident memory from the warm-up to the end [kB].  The monitor
+#: steps up once by up to ~3.3 MB within the first minute (middleware pools growing to the
+#: largest backlog seen), so this bound only catches gross leaks in the short CI run.
+RSS_GROWTH_KB = 8192
+#: Allowed growth over the second half of a soak of at least ``LONG_SOAK`` moves [kB]
+#: (measured: <= 100 kB; a leak of one small tuple per tip sample adds ~1.5 MB here).
+SECOND_HALF_KB = 512
+LONG_SOAK = 100
 #: The monitor's tip history (``buffer_s``, read-only) is kept short so that it is full after
 #: the warm-up: with the default 60 s it fills for 180 s at 333 Hz (about 185 B a sample).
 MONITOR = {'buffer_s': 1.0}
@@ -71,6 +78,8 @@ def test_soak_every_move_reported_memory_flat(launch, probe, full):
                 trace[name].append(fp['rss_kb'])
         if i == warmup:
             start_fp = footprint(nodes)
+        if i == n_moves // 2:
+            half_fp = footprint(nodes)
         if i and i % RETIME_EVERY == 0:
             period = 0.5 if (i // RETIME_EVERY) % 2 else 1.0
             for name in NODES:
@@ -101,17 +110,21 @@ def test_soak_every_move_reported_memory_flat(launch, probe, full):
         settled += v['settled'] == 'True'
     end_fp = footprint(nodes)
     assert graph(probe) == before_graph, 'publishers/subscriptions changed'
-    growth = {}
+    growth = {n: end_fp[n]['rss_kb'] - start_fp[n]['rss_kb'] for n in NODES}
+    second = {n: end_fp[n]['rss_kb'] - half_fp[n]['rss_kb'] for n in NODES}
+    figures('soak', moves=n_moves, reported=len(got), settled=settled, retimed=retimed,
+            rss_growth_kb=growth, rss_second_half_growth_kb=second, footprint_start=start_fp,
+            footprint_end=end_fp, rss_trace_kb=trace)
     for name in NODES:
         a, b = start_fp[name], end_fp[name]
-        growth[name] = b['rss_kb'] - a['rss_kb']
         assert growth[name] <= RSS_GROWTH_KB, '%s grew by %d kB (bound %d kB)' % (
             name, growth[name], RSS_GROWTH_KB)
+        if n_moves >= LONG_SOAK:
+            assert second[name] <= SECOND_HALF_KB, (
+                '%s grew by %d kB over the second half (bound %d kB)'
+                % (name, second[name], SECOND_HALF_KB))
         assert b['threads'] == a['threads'], (name, a, b)
         assert b['fds'] <= a['fds'], (name, a, b)
-    figures('soak', moves=n_moves, reported=len(got), settled=settled, retimed=retimed,
-            rss_growth_kb=growth, footprint_start=start_fp, footprint_end=end_fp,
-            rss_trace_kb=trace)
     for node in nodes.values():
         assert node.running(), node.describe()
 
