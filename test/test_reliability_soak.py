@@ -8,11 +8,11 @@ Promise: moves back to back for a long time are all reported, and no node grows.
   numbers when the next move cut it while the beam still rang.  Every few moves the
   diagnostics period of all three nodes and the servo's setpoint timeout are changed (these
   recreate timers).  Resident memory (``VmRSS``), threads and open file descriptors of each
-  node are read from ``/proc`` after a warm-up (the monitor's tip history, ``buffer_s`` = 1 s
-  here, is full by then), half-way and at the end: RSS may grow by at most ``RSS_GROWTH_KB``
-  after the warm-up and, in a long soak, by ``SECOND_HALF_KB`` over the second half; threads
-  and file descriptors not at all; the graph's publishers and subscriptions of each node are
-  the same before and after.
+  node are read from ``/proc`` every tenth of the moves, after a warm-up (the monitor's tip
+  history, ``buffer_s`` = 1 s here, is full by then) and at the end: RSS may grow by at most
+  ``RSS_GROWTH_KB`` after the warm-up and, in a long soak, by ``SECOND_HALF_KB`` over the
+  second half; threads and file descriptors not at all; the graph's publishers and
+  subscriptions of each node are the same before and after.
 - In-process: each node class is built in this process and its change-sensitive parameters are
   set back and forth many times; its timers, subscriptions, publishers, services and clients
   stay the same in number.
@@ -34,7 +34,7 @@ from std_msgs.msg import Float64
 #: largest backlog seen), so this bound only catches gross leaks in the short CI run.
 RSS_GROWTH_KB = 8192
 #: Allowed growth over the second half of a soak of at least ``LONG_SOAK`` moves [kB]
-#: (measured: <= 100 kB; a leak of one small tuple per tip sample adds ~1.5 MB here).
+#: (measured: <= 80 kB; a leak of one small tuple per tip sample adds ~1.2 MB here).
 SECOND_HALF_KB = 512
 LONG_SOAK = 100
 #: The monitor's tip history (``buffer_s``, read-only) is kept short so that it is full after
@@ -78,8 +78,6 @@ def test_soak_every_move_reported_memory_flat(launch, probe, full):
                 trace[name].append(fp['rss_kb'])
         if i == warmup:
             start_fp = footprint(nodes)
-        if i == n_moves // 2:
-            half_fp = footprint(nodes)
         if i and i % RETIME_EVERY == 0:
             period = 0.5 if (i // RETIME_EVERY) % 2 else 1.0
             for name in NODES:
@@ -111,7 +109,8 @@ def test_soak_every_move_reported_memory_flat(launch, probe, full):
     end_fp = footprint(nodes)
     assert graph(probe) == before_graph, 'publishers/subscriptions changed'
     growth = {n: end_fp[n]['rss_kb'] - start_fp[n]['rss_kb'] for n in NODES}
-    second = {n: end_fp[n]['rss_kb'] - half_fp[n]['rss_kb'] for n in NODES}
+    # Over the second half of the moves (readings taken between moves, every tenth of them).
+    second = {n: trace[n][-1] - trace[n][len(trace[n]) // 2] for n in NODES}
     figures('soak', moves=n_moves, reported=len(got), settled=settled, retimed=retimed,
             rss_growth_kb=growth, rss_second_half_growth_kb=second, footprint_start=start_fp,
             footprint_end=end_fp, rss_trace_kb=trace)
