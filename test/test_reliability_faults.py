@@ -32,8 +32,10 @@ from ros_harness import WaitTimeout
 from std_msgs.msg import Float64
 
 BEAM = Beam(15.87, 0.015)
-#: Monitor against the exact core prediction [s] (as in test_nodes_stream).
-SETTLING_TOL_S = 0.006
+#: Monitor against the exact core prediction from rest [s]: one ring period plus a sample.
+#: The move starts with up to QUIET m/s^2 of ringing left from the one before, which can move
+#: the last exit from the +-0.1 band by a half period (seen: 30 ms).
+SETTLING_TOL_S = 1.0 / 15.87 + 1.0 / 333.0
 #: Tip acceleration below which the beam counts as at rest before a clean move [m/s^2].
 QUIET = 0.02
 

@@ -43,7 +43,10 @@ from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
 BEAM = Beam(15.87, 0.015)
-SETTLING_TOL_S = 0.006
+#: Monitor against the exact core prediction from rest [s]: one ring period plus a sample.
+#: The move starts with up to QUIET m/s^2 of ringing left from the one before, which can move
+#: the last exit from the +-0.1 band by a half period (seen: 30 ms).
+SETTLING_TOL_S = 1.0 / 15.87 + 1.0 / 333.0
 QUIET = 0.02
 #: Wall time one out-and-back pair takes here (for planning the loaded phase) [s].
 PAIR_S = 8.0
