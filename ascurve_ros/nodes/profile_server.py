@@ -32,6 +32,7 @@ from ascurve_ros.params import NodeParameters
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -128,7 +129,11 @@ class ProfileServer(Node):
         self.rate_hz = p['rate_hz']
         self.joint_name = p['joint_name']
         self.position = p['initial_position']
+        # The grid is paced by the steady clock (a step of the system clock must neither
+        # freeze nor rush the stream); stamps are ROS time: t0 plus the grid offset.
         self.t0_ns = self.get_clock().now().nanoseconds
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.t0_steady_ns = self.steady.now().nanoseconds
         self.next_index = 0
         self.move = None
         self.planning = None
@@ -148,7 +153,7 @@ class ProfileServer(Node):
         self.report_sub = self.create_subscription(DiagnosticStatus, 'vibration_report',
                                                    self._on_report, reliable_qos(100))
         self.adaptations = 0
-        self.timer = self.create_timer(1.0 / self.rate_hz, self._tick)
+        self.timer = self.create_timer(1.0 / self.rate_hz, self._tick, clock=self.steady)
         self.diagnostics = DiagnosticsPublisher(self, p['diagnostics_period_s'], self._health,
                                                 self.joint_name)
         self.get_logger().info(
@@ -163,11 +168,15 @@ class ProfileServer(Node):
         """Return the time of grid sample ``index`` [ns]."""
         return self.t0_ns + int(round(index * 1e9 / self.rate_hz))
 
+    def due_index(self):
+        """Return the last grid sample whose time has come (by the steady clock)."""
+        return int(math.floor((self.steady.now().nanoseconds - self.t0_steady_ns)
+                              * self.rate_hz / 1e9))
+
     def _tick(self):
         if self.planning is not None and self.planning[3].done():
             self._planned()
-        now = self.get_clock().now().nanoseconds
-        due = int(math.floor((now - self.t0_ns) * self.rate_hz / 1e9))
+        due = self.due_index()
         count = due - self.next_index + 1
         if count <= 0:
             return
@@ -267,9 +276,7 @@ class ProfileServer(Node):
     def _accept(self, move_id, p, profile, tuning_label, tuning, predicted):
         # Start on the grid sample of the moment the plan is ready; the samples sent while it
         # was planned held the start position.
-        now_index = int(math.floor((self.get_clock().now().nanoseconds - self.t0_ns)
-                                   * self.rate_hz / 1e9))
-        move = Move(move_id, profile, max(self.next_index, now_index), self.rate_hz)
+        move = Move(move_id, profile, max(self.next_index, self.due_index()), self.rate_hz)
         start_ns = self.stamp_ns(move.first_index)
         end_ns = start_ns + int(round(profile.duration * 1e9))
         values = {

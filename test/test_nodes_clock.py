@@ -1,0 +1,39 @@
+"""The setpoint grid is paced by the steady clock: a system clock step cannot stall it."""
+
+from ascurve_ros.nodes.profile_server import ProfileServer
+import pytest
+
+
+class FakeClock:
+    """A clock whose ``now()`` is set by the test."""
+
+    def __init__(self, ns):
+        self.ns = ns
+
+    def now(self):
+        from rclpy.time import Time
+        return Time(nanoseconds=self.ns)
+
+
+@pytest.mark.ros
+def test_backward_system_clock_step_neither_stalls_nor_rushes_the_stream(ros_domain):
+    import rclpy
+    rclpy.init(domain_id=ros_domain.domain_id)
+    try:
+        server = ProfileServer()
+        steady = FakeClock(0)
+        server.steady, server.t0_steady_ns, server.next_index = steady, 0, 0
+        sent0 = server.sent
+        steady.ns = 500_000_000            # half a second of steady time: samples 0..166 due
+        server._tick()
+        assert server.sent - sent0 == 167
+        # The system (ROS) clock steps back by 100 s: the grid keeps its pace.
+        system = FakeClock(server.t0_ns - 100_000_000_000)
+        server.get_clock = lambda: system
+        steady.ns = 1_000_000_000
+        server._tick()
+        assert server.sent - sent0 == 334
+        assert server.stamp_ns(333) == server.t0_ns + 1_000_000_000
+        server.destroy_node()
+    finally:
+        rclpy.try_shutdown()
