@@ -351,3 +351,14 @@ def test_small_beta_converges_to_trapezoid():
         assert ev <= AMAX * 1.26 * shift * 1.01
         assert ep <= VMAX * shift * 1.01
     assert errs[2][1] < errs[0][1] / 50  # converges (linearly in beta)
+
+
+def test_positions_never_round_past_the_ends_of_the_move():
+    # Found by the travel-limit property test: 0 -> 1 m at vmax 10, amax 1e-3 evaluates a few
+    # 1e-16 m past the target near the end unless clamped to the move's span.
+    for start, target, vmax, amax in ((0.0, 1.0, 10.0, 1e-3), (1.0, 0.0, 10.0, 1e-3),
+                                      (0.3, 0.7, 0.14, 1.4)):
+        prof = plan_move(start, target, vmax, amax, 0.5, 1.26)
+        t = np.linspace(0.0, prof.duration, 200001)
+        p = prof.sample(t)[0]
+        assert p.min() >= min(start, target) and p.max() <= max(start, target)

@@ -198,8 +198,9 @@ class MoveProfile:
         Returns
         -------
         p, v, a, j : float or numpy.ndarray
-            Position [m], velocity [m/s], acceleration [m/s^2] and jerk [m/s^3]; scalars for a
-            scalar ``t``, arrays of ``t``'s shape otherwise.
+            Position [m] (always within ``[start, target]``), velocity [m/s], acceleration
+            [m/s^2] and jerk [m/s^3]; scalars for a scalar ``t``, arrays of ``t``'s shape
+            otherwise.
 
         Raises
         ------
@@ -230,7 +231,10 @@ class MoveProfile:
             jk = self.jerk[k]
             ak = self.a0[k]
             vk = self.v0[k]
-            p[inside] = self.p0[k] + dt * (vk + dt * (ak / 2.0 + dt * jk / 6.0))
+            # The move is monotone within [start, target]; the polynomial may round a few ulps
+            # past its ends, which would put a stage on a travel limit just beyond it.
+            lo, hi = min(self.start, self.target), max(self.start, self.target)
+            p[inside] = np.clip(self.p0[k] + dt * (vk + dt * (ak / 2.0 + dt * jk / 6.0)), lo, hi)
             v[inside] = vk + dt * (ak + dt * jk / 2.0)
             a[inside] = ak + dt * jk
             j[inside] = jk
