@@ -84,10 +84,11 @@ def test_server_samples_never_leave_the_limits(args):
 
 
 def test_known_rounding_overshoot_is_held_inside():
-    # The exact evaluation of this move ends 4e-17 m past the target: the server must not.
+    # The polynomial of this move evaluates 4e-17 m past the target near its end; the core
+    # holds its samples within [start, target], and so the server's stream.
     profile = plan_move(-0.29, 0.08, 0.23, 0.6, 0.25, 1.26)
     t = np.arange(int(math.ceil(profile.duration * RATE_HZ))) / RATE_HZ
-    assert profile.sample(t)[0].max() > 0.08  # the premise: the core's evaluation rounds over
+    assert profile.sample(t)[0].max() <= 0.08
     move, p = server_samples(profile, np.arange(int(profile.duration * RATE_HZ) + 2))
     assert p.max() <= 0.08 and p.min() >= -0.29
 

@@ -209,10 +209,7 @@ class ProfileServer(Node):
         p, v, a, _ = move.profile.sample(t)
         p, v, a = (np.array(x, dtype=float, copy=True) for x in (p, v, a))
         after = k >= move.last_k
-        # The profile is monotone, but its evaluation may round a few ulps past the target; the
-        # span [start, target] is inside the travel limits, so hold every sample within it.
-        lo, hi = sorted((move.profile.start, move.profile.target))
-        np.clip(p, lo, hi, out=p)
+        # (sample() keeps p within [start, target], a span inside the travel limits.)
         p[after] = move.profile.target
         v[after] = 0.0
         a[after] = 0.0
