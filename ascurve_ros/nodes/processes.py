@@ -66,6 +66,9 @@ class DomainLease:
     """
 
     def __init__(self, timeout=30.0):
+        # Set first: __del__ releases, and a bad domain range raises before the loop below.
+        self._fd = None
+        self.domain_id = None
         LOCK_DIR.mkdir(mode=0o777, exist_ok=True)
         try:
             os.chmod(LOCK_DIR, 0o1777)
@@ -77,8 +80,6 @@ class DomainLease:
         shift = os.getpid() % len(ids)
         ids = ids[shift:] + ids[:shift]
         deadline = time.monotonic() + timeout
-        self._fd = None
-        self.domain_id = None
         while self._fd is None:
             # First choice: a domain nobody used for REST_S (participants of killed processes
             # linger in DDS discovery for a while); then any free one.
