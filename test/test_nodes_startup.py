@@ -63,6 +63,20 @@ def test_invalid_start_values_exit_with_one_line(launch, tmp_path, node, text, w
 
 
 @pytest.mark.ros
+@pytest.mark.parametrize('text', ['just text\n', 'vmax: 0.2\n', 'profile_server:\n  vmax: 0.2\n'])
+def test_yaml_that_is_not_a_parameter_file_is_refused(launch, tmp_path, text):
+    # rcl would skip such a file and start on the defaults, silently.
+    cfg = tmp_path / 'notparams.yaml'
+    cfg.write_text(text)
+    proc = launch('profile_server', params_file=cfg)
+    assert proc.proc.wait(timeout=20) == 2
+    out = proc.log()
+    errors = [ln for ln in out.splitlines() if ln.startswith('error: ')]
+    assert len(errors) == 1 and 'is not a ROS 2 parameter file' in errors[0], out
+    assert 'Traceback' not in out
+
+
+@pytest.mark.ros
 def test_missing_params_file_exits_non_zero(launch, tmp_path):
     proc = launch('servo_sim', params_file=tmp_path / 'missing.yaml')
     assert proc.proc.wait(timeout=20) != 0

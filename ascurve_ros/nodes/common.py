@@ -196,6 +196,42 @@ class DiagnosticsPublisher:
         self.pub.publish(msg)
 
 
+def params_file_problems(args):
+    """
+    Return what is wrong with the ``--params-file`` files of a command line, that rcl ignores.
+
+    rcl reports a missing file or one that is not YAML, but silently skips a YAML file that is
+    not a parameter file (no ``<node>: {ros__parameters: ...}`` mapping), so a node would start
+    with its defaults while the user believes the file applied.
+
+    Parameters
+    ----------
+    args : list of str
+        The command line.
+
+    Returns
+    -------
+    list of str
+        One message per such file (empty when all are parameter files or cannot be read, which
+        rcl reports itself).
+
+    """
+    import yaml
+    problems = []
+    files = [args[i + 1] for i, a in enumerate(args[:-1]) if a == '--params-file']
+    for path in files:
+        try:
+            with open(path) as f:
+                doc = yaml.safe_load(f)
+        except (OSError, yaml.YAMLError):
+            continue
+        sections = doc.values() if isinstance(doc, dict) else []
+        if not any(isinstance(v, dict) and 'ros__parameters' in v for v in sections):
+            problems.append('params file %s is not a ROS 2 parameter file (expected '
+                            '"<node name>:" mapping to "ros__parameters:")' % path)
+    return problems
+
+
 def run(node_class, args=None):
     """
     Run a node class the Jazzy way; the ``main()`` of every node.
@@ -213,6 +249,10 @@ def run(node_class, args=None):
         0 after a normal or signalled shutdown, 2 when the node could not start.
 
     """
+    problems = params_file_problems(list(sys.argv if args is None else args))
+    if problems:
+        print('error: cannot start: %s' % problems[0], file=sys.stderr)
+        return 2
     try:
         rclpy.init(args=args)
     except Exception as exc:  # noqa: B902 - rcl reports bad arguments with several types
