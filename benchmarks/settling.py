@@ -24,7 +24,7 @@ import sys
 from typing import Callable
 
 from ascurve_ros.core import beam as beam_model
-from ascurve_ros.core import tuning
+from ascurve_ros.core import robust, tuning
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.shapers import (make_shaper, SegmentedMotion, shape,
                                       shaper_insensitivity, shaper_vibration)
@@ -237,9 +237,8 @@ def settled_at(motion, fn_true, setup):
         time ``|tip| >= tol`` [s].
 
     """
-    b = beam_model.Beam(fn_true, setup.zeta)
-    s = beam_model.settling(motion, b, setup.tolerance)
-    return float(motion.duration) + float(s.settling_time_s)
+    return float(robust.settled_at(motion, beam_model.Beam(fn_true, setup.zeta),
+                                   setup.tolerance))
 
 
 def error_grid(span=0.2, step=0.001, marks=(-0.1, 0.0, 0.1)):
