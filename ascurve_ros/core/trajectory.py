@@ -1,0 +1,154 @@
+"""
+A planned move as the few points of a trajectory that ros2_control's JTC follows exactly.
+
+joint_trajectory_controller (JTC) joins consecutive points that carry positions, velocities
+and accelerations by the quintic polynomial that matches both end points' values.  A quintic
+that matches the ends of a cubic piece is that cubic, so a move made of constant-jerk segments
+is reproduced exactly by one point per segment boundary.  Three details make it work on JTC:
+
+- ``time_from_start`` is whole nanoseconds: each boundary is rounded to the nanosecond and its
+  state is the segment's exact state at the rounded time (evaluated within the segment), so a
+  rounding error costs about ``velocity x 0.5 ns`` of position.
+- Zero-length segments (``beta = 0``) are not points: JTC refuses equal times.  Where the
+  acceleration steps (trapezoid), one point cannot carry both sides of the step, so the step
+  is two points :data:`STEP_GAP_NS` apart: the segment before it at its end, the segment after
+  it ``STEP_GAP_NS`` in.
+- The last point is the target at rest (JTC's default refuses a non-zero last velocity).
+
+:func:`trajectory_points` works on any move made of constant-jerk segments, a
+:class:`~ascurve_ros.core.profile.MoveProfile` or a move cut short by a stop.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+#: Two points this far apart [ns] carry the two sides of a step in acceleration; the position
+#: between them departs from the step's by at most ``|step| x (1 us)^2 / 8``, about 2e-13 m.
+STEP_GAP_NS = 1000
+#: A jump in acceleration larger than this fraction of the move's largest acceleration is a
+#: step; smaller ones are the rounding of a continuous profile.
+STEP_RTOL = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectoryPoints:
+    """
+    The points of a move's trajectory, in the units of ``trajectory_msgs/JointTrajectoryPoint``.
+
+    Attributes
+    ----------
+    time_from_start_ns : numpy.ndarray of int
+        Strictly increasing times from the move's start [ns]; the first is 0.
+    positions, velocities, accelerations : numpy.ndarray
+        The move's state at those times [m, m/s, m/s^2]; the last point is the move's end at
+        rest.
+
+    """
+
+    time_from_start_ns: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+
+    def __len__(self):
+        """Return the number of points."""
+        return len(self.time_from_start_ns)
+
+
+def _segment_state(move, k, t):
+    """Return ``(p, v, a)`` of segment ``k``'s polynomial at move time ``t`` (any ``t``)."""
+    s = t - float(move.t0[k])
+    j, a, v = float(move.jerk[k]), float(move.a0[k]), float(move.v0[k])
+    p = float(move.p0[k]) + s * (v + s * (a / 2.0 + s * j / 6.0))
+    return p, v + s * (a + s * j / 2.0), a + s * j
+
+
+def trajectory_points(move):
+    """
+    Return the points from which JTC's spline interpolation reproduces ``move``.
+
+    Parameters
+    ----------
+    move : MoveProfile
+        A move of constant-jerk segments: ``t0, durations, p0, v0, a0, jerk`` per segment,
+        ``duration``, ``start`` and ``target`` (its end position).
+
+    Returns
+    -------
+    TrajectoryPoints
+        One point at each boundary between segments of non-zero length (two across a step in
+        acceleration), from the start at rest at time 0 to the end at rest; strictly increasing
+        times.  An empty move gives the one point at its start.
+
+    Examples
+    --------
+    >>> from ascurve_ros.core.profile import plan_move
+    >>> pts = trajectory_points(plan_move(0.0, 0.27, 0.14, 1.4, 0.5, 1.26))
+    >>> len(pts), int(pts.time_from_start_ns[-1]), float(pts.positions[-1])
+    (8, 2098071429, 0.27)
+
+    """
+    rest_start = (float(move.start), 0.0, 0.0)
+    rest_end = (float(move.target), 0.0, 0.0)
+    duration = float(move.duration)
+    if duration <= 0.0:
+        return _points([(0, rest_start)])
+    gap = STEP_GAP_NS * 1e-9
+    # Pieces shorter than the gap are bridged (the points around them are at most a few
+    # microseconds apart); the rests before and after the move are pieces without an end.
+    pieces = [k for k in range(len(move.durations)) if move.durations[k] >= gap]
+    scale = max(float(np.max(np.abs(move.a0))), 1e-300)
+
+    def at(k, t_ns, rest):
+        # State of piece k at a point's time, or the rest before / after the move.
+        return rest if k is None else _segment_state(move, k, t_ns * 1e-9)
+
+    def length(k):
+        return math.inf if k is None else float(move.durations[k])
+
+    raw = []
+    for before, after in zip([None] + pieces, pieces + [None]):
+        end = 0.0 if before is None else float(move.t0[before] + move.durations[before])
+        begin = duration if after is None else float(move.t0[after])
+        left = at(before, end * 1e9, rest_start)
+        right = at(after, begin * 1e9, rest_end)
+        tau, tau_next = int(round(end * 1e9)), int(round(begin * 1e9))
+        if abs(left[2] - right[2]) <= STEP_RTOL * scale and tau_next - tau < STEP_GAP_NS:
+            # Continuous: the longer piece's state at the rounded time (within a gap of its
+            # end), so the interpolation error of the rounding stays on the shorter piece.
+            if length(before) >= length(after):
+                raw.append((tau, at(before, tau, rest_start)))
+            else:
+                raw.append((tau, at(after, tau, rest_end)))
+            continue
+        # A step (or bridged pieces): the piece before at its end, the piece after from a gap
+        # later (it is at least a gap long).
+        raw.append((tau, at(before, tau, rest_start)))
+        tau_next = max(tau_next, tau + STEP_GAP_NS)
+        raw.append((tau_next, at(after, tau_next, rest_end)))
+    return _points(_strictly_increasing(raw))
+
+
+def _strictly_increasing(raw):
+    """Drop points whose time does not exceed the one before (pieces shorter than a gap)."""
+    kept = [raw[0]]
+    for tau, state in raw[1:-1]:
+        if tau > kept[-1][0]:
+            kept.append((tau, state))
+    tau, state = raw[-1]
+    while len(kept) > 1 and kept[-1][0] >= tau:
+        kept.pop()
+    kept.append((max(tau, kept[-1][0] + 1), state))
+    return kept
+
+
+def _points(pairs):
+    """Return :class:`TrajectoryPoints` of ``(time_ns, (p, v, a))`` pairs."""
+    times = np.array([t for t, _ in pairs], dtype=np.int64)
+    states = np.array([s for _, s in pairs], dtype=float).reshape(-1, 3)
+    arrays = [times] + [np.ascontiguousarray(states[:, i]) for i in range(3)]
+    for arr in arrays:
+        arr.setflags(write=False)
+    return TrajectoryPoints(*arrays)
