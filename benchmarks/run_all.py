@@ -18,6 +18,7 @@ import time
 
 from ascurve_ros.core.profile import plan_move
 from bench_util import machine, PAPER, ROOT, RuckigMove
+import cpu_load
 import numpy as np
 import planning_cost
 import settling
@@ -26,8 +27,8 @@ import streaming
 DOC = ROOT / 'docs' / 'BENCHMARKS.md'
 
 #: Settings of a full run and of a smoke run (the tests use the smoke one).
-FULL = {'span': 0.2, 'step': 0.001, 'goals': 5000, 'stream_seconds': 20.0}
-SMOKE = {'span': 0.1, 'step': 0.05, 'goals': 200, 'stream_seconds': 2.0}
+FULL = {'span': 0.2, 'step': 0.001, 'goals': 5000, 'stream_seconds': 20.0, 'cpu_seconds': 20.0}
+SMOKE = {'span': 0.1, 'step': 0.05, 'goals': 200, 'stream_seconds': 2.0, 'cpu_seconds': 3.0}
 
 
 def _machine_table(info):
@@ -155,7 +156,7 @@ def _notes(sres, pres):
     return '\n'.join(notes)
 
 
-def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke):
+def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke, cres=None):
     """
     Assemble the benchmark document.
 
@@ -166,6 +167,8 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
     stres : dict or None
         Result of the streaming run, or None when it was skipped (with the reason in
         ``settings['streaming_skipped']``).
+    cres : dict or None
+        Result of the CPU run, or None when it was skipped (``settings['cpu_skipped']``).
     info : dict
         Machine description.
     settings : dict
@@ -216,6 +219,15 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
         out += [streaming.describe(stres), '', streaming.table(stres), '',
                 'Command: `.venv/bin/python benchmarks/streaming.py --seconds %g`'
                 % settings['stream_seconds'], '']
+    out += ['## 4. CPU per node, against a bare rclpy chain', '']
+    if cres is None:
+        out += ['Not measured in this run: %s.' % settings.get('cpu_skipped', 'skipped'), '']
+    else:
+        out += [cpu_load.describe(cres), '', cpu_load.table(cres), '']
+        if 'profile' in cres:
+            out += [cpu_load.describe_profile(cres), '', cpu_load.profile_table(cres), '']
+        out += ['Command: `.venv/bin/python benchmarks/cpu_load.py --seconds %g%s`'
+                % (settings['cpu_seconds'], ' --profile' if 'profile' in cres else ''), '']
     return '\n'.join(out)
 
 
@@ -237,7 +249,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument('--smoke', action='store_true', help='a few cases only (seconds)')
     ap.add_argument('--out', default=str(DOC), help='markdown file to write')
-    ap.add_argument('--skip-streaming', action='store_true', help='no DDS streaming part')
+    ap.add_argument('--skip-streaming', action='store_true',
+                    help='no DDS parts (streaming, CPU)')
     ap.add_argument('--json', default='', help='also write the raw results to this file')
     ap.add_argument('--quiet', action='store_true', help='no progress lines')
     args = ap.parse_args(argv)
@@ -259,13 +272,24 @@ def main(argv=None):
             stres = streaming.run(seconds=settings['stream_seconds'], quiet=args.quiet)
         except streaming.StreamingUnavailable as exc:
             settings['streaming_skipped'] = str(exc)
+    cres = None
+    if args.skip_streaming:
+        settings['cpu_skipped'] = '--skip-streaming was given'
+    else:
+        try:
+            cres = cpu_load.run(seconds=settings['cpu_seconds'], do_profile=not args.smoke,
+                                quiet=args.quiet)
+        except cpu_load.CpuUnavailable as exc:
+            settings['cpu_skipped'] = str(exc)
     text = build_document(sres, pres, stres, info, settings,
-                          str(img.relative_to(out.parent)), time.monotonic() - t0, args.smoke)
+                          str(img.relative_to(out.parent)), time.monotonic() - t0, args.smoke,
+                          cres)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text + '\n')
     if args.json:
         Path(args.json).write_text(json.dumps(
-            {'settling': sres, 'planning': pres, 'streaming': stres, 'settings': settings,
+            {'settling': sres, 'planning': pres, 'streaming': stres, 'cpu': cres,
+             'settings': settings,
              'machine': info}, default=str))
     print('wrote %s and %s' % (out, img))
     return 0

@@ -13,6 +13,7 @@ BENCH = Path(__file__).resolve().parents[1] / 'benchmarks'
 sys.path.insert(0, str(BENCH))
 
 import bench_util  # noqa: E402, I100
+import cpu_load  # noqa: E402
 import planning_cost  # noqa: E402
 import settling  # noqa: E402
 import streaming  # noqa: E402
@@ -105,7 +106,8 @@ def test_run_all_regenerates_the_document(tmp_path):
     for needle in ('## Machine', '- cpu: ', '- numpy: ', '## 1. Settling', '| crater (paper) |',
                    '## 2. Planning cost', '| Ruckig calculate() |', '## 3. Streaming',
                    'benchmarks/settling.py', 'benchmarks/planning_cost.py',
-                   '--skip-streaming was given', '| ZVD | ', 'width, undamped'):
+                   '--skip-streaming was given', '| ZVD | ', 'width, undamped',
+                   '## 4. CPU per node'):
         assert needle in text, needle
     assert (tmp_path / 'img' / 'settling_vs_fn_error_smoke.png').exists()
 
@@ -138,3 +140,37 @@ def test_streaming_smoke_through_dds():
     assert 0 <= row['delay_ms']['p50'] < row['delay_ms']['max'] < 1000
     # The simulated servo answers every setpoint with a tip sample of the same stamp.
     assert row['tip_received'] == row['received'] and row['tip_missing'] == 0
+
+
+def test_cpu_seconds_and_wakeups_read_this_process():
+    import os
+    import time
+    pid = os.getpid()
+    before, woken = cpu_load.cpu_seconds(pid), cpu_load.wakeups(pid)
+    end = time.process_time() + 0.2
+    while time.process_time() < end:
+        pass
+    time.sleep(0.01)
+    assert 0.1 < cpu_load.cpu_seconds(pid) - before < 5.0
+    assert cpu_load.wakeups(pid) > woken  # the sleep was a voluntary switch
+
+
+def test_cpu_profile_categories_take_the_innermost_known_frame():
+    wait = ('rclpy/executors.py', 697)
+    spin = 'spin (rclpy/executors.py:300)'
+    stack = [spin, 'Executor._wait_for_ready_callbacks (/v/rclpy/executors.py:697)']
+    assert cpu_load._category(stack, wait) == 'rcl_wait'
+    stack = [spin, 'ServoSim._on_setpoint (/x/ascurve_ros/nodes/servo_sim.py:10)',
+             'BeamPlant.step (/x/ascurve_ros/core/plant.py:211)']
+    assert cpu_load._category(stack, wait) == 'plant step'
+    stack = [spin, 'ServoSim._publish (/x/ascurve_ros/nodes/servo_sim.py:20)',
+             'Publisher.publish (/v/rclpy/publisher.py:70)']
+    assert cpu_load._category(stack, wait) == 'publish'
+    stack = [spin, 'Executor._take_subscription (/v/rclpy/executors.py:396)']
+    assert cpu_load._category(stack, wait) == 'take message'
+    stack = [spin, 'ServoSim._publish (/x/ascurve_ros/nodes/servo_sim.py:20)',
+             'Imu.__init__ (/v/sensor_msgs/msg/_imu.py:130)']
+    assert cpu_load._category(stack, wait) == 'node callback'
+    assert cpu_load._category([spin], wait) == 'executor (wait set, dispatch)'
+    assert cpu_load._category(['_worker (concurrent/futures/thread.py:81)'], wait) == 'other'
+    assert cpu_load._wait_line()[0] == 'rclpy/executors.py'
