@@ -95,3 +95,9 @@ def test_launch_file_names_existing_executables_and_files():
             assert (ROOT / m.group(1)).is_file(), f
         for p in root.findall('.//param'):
             assert p.get('from') == '$(var params_file)'
+
+
+def test_package_xml_declares_what_the_launch_file_needs():
+    # rosdep installs exec_depends: `ros2 launch` itself, the XML front end, <node>.
+    deps = {e.text for e in ET.parse(ROOT / 'package.xml').getroot().findall('exec_depend')}
+    assert {'ros2launch', 'launch_xml', 'launch_ros'} <= deps
