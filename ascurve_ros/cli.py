@@ -21,7 +21,7 @@ import re
 import sys
 import warnings
 
-from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.validation import AscurveValueError
 
 PROG = 'ascurve'
 
@@ -396,7 +396,7 @@ def run_tune(args):
          % (band.tol, fmt(band.low), fmt(band.high))),
     ]
     if context is not None:
-        prof = plan_move(0.0, args.distance, args.vmax, args.amax, t.beta, t.gamma)
+        prof = plan_move(0.0, args.distance, vmax=args.vmax, amax=args.amax, beta=t.beta, gamma=t.gamma)
         worst, worst_f = robust.worst_case(prof, args.fn, args.band, args.zeta, args.tol)
         data.update(distance=args.distance, band=args.band, zeta=args.zeta, jmax=args.jmax,
                     tol=args.tol, move_duration_s=prof.duration, worst_settled_at_s=worst,
@@ -471,7 +471,7 @@ def run_plan(args):
         raise UsageError('give --beta and --gamma, or --fn (with --mode)')
     else:
         beta, gamma = args.beta, args.gamma
-    m = plan_move(args.start, args.start + args.distance, args.vmax, args.amax, beta, gamma)
+    m = plan_move(args.start, args.start + args.distance, vmax=args.vmax, amax=args.amax, beta=beta, gamma=gamma)
     data = m.summary()
     data['tuning'] = None if t is None else t.as_dict()
     rows = [('case', m.case), ('beta', m.beta), ('gamma', m.gamma)]
@@ -608,7 +608,7 @@ def run_sensitivity(args):
 
     """
     from ascurve_ros.core import analysis, tuning
-    from ascurve_ros.core.errors import check_positive
+    from ascurve_ros.core.validation import check_positive
     betas, gammas = args.beta or [], args.gamma or []
     if len(betas) != len(gammas):
         raise UsageError('give --beta and --gamma the same number of times, got %d and %d'
@@ -721,7 +721,7 @@ def run_map(args):
         For a resolution below 2 or decreasing axis ranges.
 
     """
-    from ascurve_ros.core.errors import check_positive, check_range
+    from ascurve_ros.core.validation import check_positive, check_range
     fn_tau = check_positive('fn_tau', args.fn_tau)
     if not 2 <= args.resolution <= 4000:
         raise UsageError('--resolution must be in [2, 4000], got %d' % args.resolution)

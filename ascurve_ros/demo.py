@@ -234,8 +234,8 @@ def _measure(session, progress, cases=CASES, true_fns=TRUE_FN):
             pv, report = session.move(target)
             rv = values_of(report)
             profile = plan_move(float(pv['start_position']), float(pv['target_position']),
-                                float(pv['vmax']), float(pv['amax']), float(pv['beta']),
-                                float(pv['gamma']))
+                                vmax=float(pv['vmax']), amax=float(pv['amax']), beta=float(pv['beta']),
+                                gamma=float(pv['gamma']))
             core = settling(profile, Beam(fn, DAMPING), TOLERANCE)
             if rv.get('complete') != 'True':
                 raise DemoError('move %s (%s, true fn %g Hz) incomplete: %s'

@@ -13,10 +13,10 @@ parameters, append a function to :data:`CROSS_CHECKS`.  Nothing here needs rclpy
 """
 
 from dataclasses import dataclass
-import math
 from typing import Callable, Dict, List, Optional, Tuple
 
 from ascurve_ros.core.tuning import TUNERS
+from ascurve_ros.core.validation import AscurveValueError, check_finite, check_range, DAMPING_MAX
 
 #: ROS parameter types used here (names as in ``rcl_interfaces/msg/ParameterType``).
 TYPES = ('double', 'integer', 'string', 'bool')
@@ -72,8 +72,12 @@ class Param:
         if self.kind == 'double':
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 return '%s must be a double, got %r' % (self.name, value)
-            if not math.isfinite(value):
-                return '%s must be finite, got %r' % (self.name, value)
+            try:
+                check_finite(self.name, value)
+                if self.bounds is not None:
+                    check_range(self.name, value, *self.bounds)
+            except AscurveValueError as exc:
+                return str(exc)
         elif self.kind == 'integer':
             if isinstance(value, bool) or not isinstance(value, int):
                 return '%s must be an integer, got %r' % (self.name, value)
@@ -82,7 +86,8 @@ class Param:
                 return '%s must be a string, got %r' % (self.name, value)
         elif self.kind == 'bool' and not isinstance(value, bool):
             return '%s must be a bool, got %r' % (self.name, value)
-        if self.bounds is not None and not self.bounds[0] <= value <= self.bounds[1]:
+        if self.kind != 'double' and self.bounds is not None and \
+                not self.bounds[0] <= value <= self.bounds[1]:
             lo, hi = self.bounds
             return '%s must be in [%g, %g], got %r' % (self.name, lo, hi, value)
         if self.choices is not None and value not in self.choices:
@@ -105,7 +110,8 @@ PARAMETERS: Dict[str, List[Param]] = {
               'Model natural frequency of the beam the profile is tuned to [Hz]; a new value '
               'retunes the next move.', (0.01, 1000.0)),
         Param('damping_ratio', 'double', 0.015,
-              'Model damping ratio of the beam (for the predicted residual) [-].', (0.0, 0.99)),
+              'Model damping ratio of the beam (for the predicted residual) [-].',
+              (0.0, DAMPING_MAX)),
         Param('profile', 'string', 'ascurve',
               'Profile family: ascurve (beta, gamma from tuning), scurve (gamma = 1, beta from '
               'beta), trapezoid (beta = 0, gamma = 1).',
@@ -156,7 +162,7 @@ PARAMETERS: Dict[str, List[Param]] = {
               "True natural frequency of the simulated beam (14.28 emulates the paper's "
               '10 % modelling error) [Hz].', (0.01, 1000.0)),
         Param('damping_ratio', 'double', 0.015, 'True damping ratio of the simulated beam [-].',
-              (0.0, 0.99)),
+              (0.0, DAMPING_MAX)),
         Param('tracking', 'string', 'ideal',
               'Stage model: ideal (the stage follows the setpoint exactly) or servo (a '
               'second-order position loop of servo_bandwidth_hz and servo_damping).',

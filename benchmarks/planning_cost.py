@@ -71,7 +71,7 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False):
 
     def tune_and_plan():
         t = tuning.tune(mode, fn, vmax, amax)
-        return plan_move(0.0, d, vmax, amax, t.beta, t.gamma)
+        return plan_move(0.0, d, vmax=vmax, amax=amax, beta=t.beta, gamma=t.gamma)
 
     rk = RuckigMove(0.0, d, vmax, amax, setup.jmax)
     profile = tune_and_plan()
@@ -115,7 +115,7 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False):
         # The robust search is a grid search per goal (milliseconds): fewer repetitions.
         def robust_and_plan():
             t = tune_robust_for(setup)
-            return plan_move(0.0, d, vmax, amax, t.beta, t.gamma)
+            return plan_move(0.0, d, vmax=vmax, amax=amax, beta=t.beta, gamma=t.gamma)
         robust_us = [_timed(robust_and_plan) for _ in range(max(goals // 250, 5))]
         rows.append(row('ascurve tune_robust(band %g) + plan_move' % setup.band, 'per goal',
                         robust_us))

@@ -139,7 +139,7 @@ def _notes(sres, pres):
 
     """
     rk = RuckigMove(0.0, PAPER.distance, PAPER.vmax, PAPER.amax, PAPER.jmax).motion()
-    sc = plan_move(0.0, PAPER.distance, PAPER.vmax, PAPER.amax, 0.5, 1.0)
+    sc = plan_move(0.0, PAPER.distance, vmax=PAPER.vmax, amax=PAPER.amax, beta=0.5, gamma=1.0)
     t = np.linspace(0.0, max(rk.duration, sc.duration), 20001)
     dp = float(np.max(np.abs(rk.sample(t)[0] - sc.sample(t)[0])))
     notes = ["- At these limits Ruckig's time-optimal trajectory is the S-curve (0.5, 1): "

@@ -52,7 +52,7 @@ def _plan(setup, beta, gamma):
         The planned move.
 
     """
-    return plan_move(0.0, setup.distance, setup.vmax, setup.amax, beta, gamma)
+    return plan_move(0.0, setup.distance, vmax=setup.vmax, amax=setup.amax, beta=beta, gamma=gamma)
 
 
 def _tuned(mode, **kwargs):

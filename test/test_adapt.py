@@ -2,7 +2,7 @@
 
 from ascurve_ros.core.adapt import adapt_frequency
 from ascurve_ros.core.beam import Beam, tip_response
-from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.measure import settling_from_samples
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.tuning import tune_crater
@@ -53,7 +53,7 @@ def test_one_crater_move_on_the_wrong_beam_identifies_it_and_the_next_settles():
 
     def run(fn_model):
         c = tune_crater(fn_model, vmax, amax)
-        prof = plan_move(0.0, 0.27, vmax, amax, c.beta, c.gamma)
+        prof = plan_move(0.0, 0.27, vmax=vmax, amax=amax, beta=c.beta, gamma=c.gamma)
         t = np.arange(0.0, prof.duration + 3.0, dt)
         _, tip = tip_response(prof, true, t)
         return settling_from_samples(t, tip, 0.0, prof.duration, tol, amax=amax)

@@ -3,7 +3,7 @@
 import math
 
 from ascurve_ros.core.analysis import contour_map, insensitivity, sensitivity_curve
-from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.tuning import a_star, tune_chasm, tune_crater
 from hypothesis import given, settings
 from hypothesis import strategies as st

@@ -55,7 +55,7 @@ def synthetic_run():
     profiles, starts = [], []
     t = LEAD_S
     for start, target, beta, gamma in MOVES:
-        prof = plan_move(start, target, VMAX, AMAX, beta, gamma)
+        prof = plan_move(start, target, vmax=VMAX, amax=AMAX, beta=beta, gamma=gamma)
         k0 = int(round(t / 3e-3))
         profiles.append(prof)
         starts.append(k0)

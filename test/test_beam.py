@@ -3,7 +3,7 @@
 import math
 
 from ascurve_ros.core.beam import Beam, residual, settling, tip_response
-from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.tuning import a_star
 import numpy as np
@@ -15,7 +15,7 @@ SCURVE, CRATER, CHASM = (0.5, 1.0), (0.5, 1.26), (0.75, 1.26)
 
 
 def paper_move(beta, gamma):
-    return plan_move(0.0, D, VMAX, AMAX, beta, gamma)
+    return plan_move(0.0, D, vmax=VMAX, amax=AMAX, beta=beta, gamma=gamma)
 
 
 def test_matches_an_independent_ode_solution():
@@ -49,7 +49,7 @@ def test_eq12_equals_the_exact_deceleration_residual_on_an_undamped_beam():
     worst = 0.0
     for _ in range(200):
         beta, gamma, fn = rng.uniform(0.02, 1.0), rng.uniform(0.5, 3.0), rng.uniform(1.0, 40.0)
-        move = plan_move(0.0, 1.0, VMAX, AMAX, beta, gamma)
+        move = plan_move(0.0, 1.0, vmax=VMAX, amax=AMAX, beta=beta, gamma=gamma)
         assert move.case == 'long'
         got = residual(move, Beam(fn, 0.0), phase='deceleration').a_star
         worst = max(worst, abs(got - a_star(beta, gamma, fn * VMAX / AMAX)))
@@ -66,7 +66,7 @@ def test_eq12_equals_the_whole_move_residual_for_tiny_damping_and_long_cruise():
         beta, gamma, fn = rng.uniform(0.05, 1.0), rng.uniform(0.5, 3.0), rng.uniform(1.0, 40.0)
         t_v = 25.0 / (zeta * 2 * math.pi * fn)
         d = (1 + beta) * (1 + gamma) * (VMAX / AMAX) * VMAX / 2 + VMAX * t_v
-        move = plan_move(0.0, d, VMAX, AMAX, beta, gamma)
+        move = plan_move(0.0, d, vmax=VMAX, amax=AMAX, beta=beta, gamma=gamma)
         expected = a_star(beta, gamma, fn * VMAX / AMAX)
         got = residual(move, Beam(fn, zeta)).a_star
         assert got == pytest.approx(expected, rel=1e-4, abs=1e-6)
@@ -74,7 +74,7 @@ def test_eq12_equals_the_whole_move_residual_for_tiny_damping_and_long_cruise():
 
 def test_trapezoid_steps_and_limit():
     # beta = 0: acceleration steps (per-segment a0); the tip jumps by minus each step.
-    move = plan_move(0.0, D, VMAX, AMAX, 0.0, 1.0)
+    move = plan_move(0.0, D, vmax=VMAX, amax=AMAX, beta=0.0, gamma=1.0)
     beam = Beam(15.87, ZETA)
     x = 15.87 * VMAX / AMAX
     dec = residual(move, Beam(15.87, 0.0), phase='deceleration')
@@ -86,7 +86,7 @@ def test_trapezoid_steps_and_limit():
     assert b0 == pytest.approx(AMAX) and b1 == pytest.approx(0.0, abs=1e-12)
     assert tip1 - tip0 == pytest.approx(AMAX, abs=1e-6)
     # and a nearly-trapezoidal S-curve approaches it
-    near = residual(plan_move(0.0, D, VMAX, AMAX, 1e-6, 1.0), Beam(15.87, 0.0), 'deceleration')
+    near = residual(plan_move(0.0, D, vmax=VMAX, amax=AMAX, beta=1e-6, gamma=1.0), Beam(15.87, 0.0), 'deceleration')
     assert near.a_star == pytest.approx(dec.a_star, rel=1e-5)
 
 
@@ -110,8 +110,11 @@ def test_phases_superpose_and_residual_is_the_free_ring():
 def test_direction_and_start_do_not_change_the_shape():
     beam = Beam(15.87, ZETA)
     t = np.linspace(0.0, 3.0, 301)
-    _, fwd = tip_response(plan_move(0.0, D, VMAX, AMAX, *CRATER), beam, t)
-    _, back = tip_response(plan_move(1.0, 1.0 - D, VMAX, AMAX, *CRATER), beam, t)
+    beta, gamma = CRATER
+    _, fwd = tip_response(plan_move(0.0, D, vmax=VMAX, amax=AMAX, beta=beta, gamma=gamma),
+                          beam, t)
+    _, back = tip_response(plan_move(1.0, 1.0 - D, vmax=VMAX, amax=AMAX, beta=beta,
+                                     gamma=gamma), beam, t)
     np.testing.assert_allclose(back, -fwd, atol=1e-12)
 
 
@@ -145,7 +148,7 @@ def test_settling_over_a_seeded_sweep_of_moves_and_beams():
         beta = 0.0 if rng.random() < 0.2 else rng.uniform(0.05, 1.0)
         gamma = rng.uniform(0.6, 2.5)
         d = rng.choice([-1.0, 1.0]) * rng.uniform(0.002, 0.4)
-        move = plan_move(0.1, 0.1 + d, VMAX, AMAX, beta, gamma)
+        move = plan_move(0.1, 0.1 + d, vmax=VMAX, amax=AMAX, beta=beta, gamma=gamma)
         beam = Beam(rng.uniform(4.0, 30.0), rng.uniform(0.01, 0.1))
         tol = rng.uniform(0.02, 0.3)
         last = settling(move, beam, tol).settled_at_s
@@ -177,7 +180,7 @@ def test_undamped_never_settles_and_tiny_ring_settles_at_once():
 
 
 def test_zero_move_has_no_response():
-    move = plan_move(0.2, 0.2, VMAX, AMAX, *CRATER)
+    move = plan_move(0.2, 0.2, vmax=VMAX, amax=AMAX, beta=CRATER[0], gamma=CRATER[1])
     beam = Beam(15.87, ZETA)
     assert residual(move, beam).amplitude == 0.0
     assert settling(move, beam, TOL).settled_at_s == 0.0
@@ -189,8 +192,9 @@ def test_zero_move_has_no_response():
     (-3.0, 0.0, r'natural_frequency_hz must be finite and > 0, got -3\.0'),
     (math.nan, 0.0, r'natural_frequency_hz must be finite and > 0, got nan'),
     (math.inf, 0.0, r'natural_frequency_hz must be finite and > 0, got inf'),
-    (15.0, 1.0, r'damping_ratio must be in \[0, 1\), got 1\.0'),
-    (15.0, -0.01, r'damping_ratio must be in \[0, 1\), got -0\.01'),
+    (15.0, 1.0, r'damping_ratio must be in \[0, 0\.99\], got 1\.0'),
+    (15.0, 0.995, r'damping_ratio must be in \[0, 0\.99\], got 0\.995'),
+    (15.0, -0.01, r'damping_ratio must be in \[0, 0\.99\], got -0\.01'),
     (15.0, math.nan, r'damping_ratio must be finite, got nan'),
 ])
 def test_invalid_beam(fn, zeta, message):

@@ -29,7 +29,7 @@ def test_ruckig_adapter_is_exact_and_takes_the_known_time():
     got = np.stack(m.sample(t)[:3], axis=1)
     np.testing.assert_allclose(got, want, atol=1e-12)
     # With these limits Ruckig's time-optimal profile is the symmetric S-curve (beta 0.5).
-    s = plan_move(0.0, 0.27, 0.14, 1.4, 0.5, 1.0)
+    s = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.0)
     np.testing.assert_allclose(m.sample(t)[0], s.sample(t)[0], atol=1e-12)
     assert m.peak_jerk == pytest.approx(28.0)
 

@@ -3,7 +3,7 @@
 import math
 
 from ascurve_ros.core.beam import Beam, settling, tip_response
-from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.measure import estimate_ring, settling_from_samples
 from ascurve_ros.core.profile import plan_move
 import numpy as np
@@ -54,7 +54,7 @@ def test_ring_fit_needs_a_signal():
 
 
 def simulated_move(shape, fn, seconds_after=3.0, t_start=100.0):
-    move = plan_move(0.0, 0.27, 0.14, 1.4, *shape)
+    move = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=shape[0], gamma=shape[1])
     t = np.arange(int((move.duration + seconds_after) / DT)) * DT
     tip = tip_response(move, Beam(fn, ZETA), t)[1]
     return move, t + t_start, tip, t_start
@@ -115,7 +115,7 @@ def test_a_record_cut_while_still_ringing_is_not_settled():
     # sample inside the band) must never report it settled.
     from ascurve_ros.core.beam import Beam, settling, tip_response
     from ascurve_ros.core.profile import plan_move
-    prof = plan_move(0.0, 0.27, 0.14, 1.4, 0.5, 1.0)
+    prof = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.0)
     beam = Beam(15.87, 0.005)
     assert settling(prof, beam, 0.1).settled_at_s > 6.0
     dt = 1 / 333.0

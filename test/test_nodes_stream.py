@@ -76,8 +76,8 @@ def check_samples(plan, setpoints):
     n = int(plan['samples'])
     np.testing.assert_array_equal(k, np.arange(n), err_msg='move samples missing or repeated')
     profile = plan_move(float(plan['start_position']), float(plan['target_position']),
-                        float(plan['vmax']), float(plan['amax']), float(plan['beta']),
-                        float(plan['gamma']))
+                        vmax=float(plan['vmax']), amax=float(plan['amax']), beta=float(plan['beta']),
+                        gamma=float(plan['gamma']))
     pts = [m.points[0] for m in np.asarray(setpoints, dtype=object)[inside]]
     got = np.array([[p.positions[0], p.velocities[0], p.accelerations[0]] for p in pts])
     p, v, a, _ = profile.sample(np.minimum(k / RATE_HZ, profile.duration))

@@ -3,7 +3,7 @@
 import math
 
 from ascurve_ros.core.beam import Beam, tip_response
-from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.plant import BeamPlant, StageModel
 from ascurve_ros.core.profile import plan_move
 import numpy as np
@@ -17,7 +17,7 @@ def aligned_move():
     """Return a move whose every segment boundary falls on the 3 ms grid."""
     vmax, amax, beta, gamma = 0.084, 1.4, 0.5, 1.5  # tau_m = 60 ms: 30 ms and 45 ms segments
     d_l = (1 + beta) * (1 + gamma) * (vmax / amax) * vmax / 2
-    move = plan_move(0.0, d_l + vmax * 0.3, vmax, amax, beta, gamma)  # 300 ms cruise
+    move = plan_move(0.0, d_l + vmax * 0.3, vmax=vmax, amax=amax, beta=beta, gamma=gamma)  # 300 ms cruise
     ends = np.concatenate((move.t0, [move.duration])) / DT
     assert np.allclose(ends, np.round(ends), atol=1e-9)
     return move
@@ -49,7 +49,7 @@ def test_paper_moves_at_3ms(shape, bound):
     # chord, a tip-acceleration error of ~wn * jerk_change * dt^2 / 4. Measured max error
     # 5.03e-3 m/s^2 (S-curve) and 3.02e-3 m/s^2 (crater) at fn = 14.28 Hz, against the
     # 0.1 m/s^2 tolerance of the experiment; before the first kink the match is exact.
-    move = plan_move(0.0, 0.27, 0.14, 1.4, *shape)
+    move = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=shape[0], gamma=shape[1])
     t, (_, _, acc, _) = sampled(move)
     tip, _ = run_beam(14.28, acc)
     exact = tip_response(move, Beam(14.28, ZETA), t)[1]
@@ -146,8 +146,8 @@ def test_servo_gap_uses_one_cached_step():
 @pytest.mark.parametrize('make, message', [
     (lambda: BeamPlant(0.0, ZETA, DT), r'fn must be finite and > 0, got 0\.0'),
     (lambda: BeamPlant(math.nan, ZETA, DT), r'fn must be finite and > 0, got nan'),
-    (lambda: BeamPlant(15.0, 1.0, DT), r'zeta must be in \[0, 1\), got 1\.0'),
-    (lambda: BeamPlant(15.0, -0.5, DT), r'zeta must be in \[0, 1\), got -0\.5'),
+    (lambda: BeamPlant(15.0, 1.0, DT), r'zeta must be in \[0, 0\.99\], got 1\.0'),
+    (lambda: BeamPlant(15.0, -0.5, DT), r'zeta must be in \[0, 0\.99\], got -0\.5'),
     (lambda: BeamPlant(15.0, ZETA, 0.0), r'dt must be finite and > 0, got 0\.0'),
     (lambda: BeamPlant(15.0, ZETA, math.inf), r'dt must be finite and > 0, got inf'),
     (lambda: BeamPlant(15.0, ZETA, DT).step(math.nan), 'base_acc_next must be finite'),

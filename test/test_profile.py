@@ -2,7 +2,7 @@
 
 import math
 
-from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.profile import (acceleration_threshold, long_distance_threshold,
                                       plan_move)
 from hypothesis import given, settings
@@ -12,6 +12,7 @@ import pytest
 
 VMAX, AMAX = 0.14, 1.4  # the paper's Table II
 RTOL = 1e-9  # relative tolerance for quantities that are exact up to float rounding
+LIMITS = ('vmax', 'amax', 'beta', 'gamma')  # plan_move's keyword-only arguments
 
 
 def dense_times(m, n=1500):
@@ -25,7 +26,7 @@ def dense_times(m, n=1500):
 
 def test_paper_crater_move_long_case():
     # Crater (0.5, 1.26) on the paper's 0.27 m move at 0.14 m/s, 1.4 m/s^2: tau_m = 0.1 s.
-    m = plan_move(0.0, 0.27, VMAX, AMAX, 0.5, 1.26)
+    m = plan_move(0.0, 0.27, vmax=VMAX, amax=AMAX, beta=0.5, gamma=1.26)
     tau = 0.1
     d_l = 1.5 * 2.26 * tau * VMAX / 2  # 0.023730 m, eq. (3)
     assert m.case == 'long'
@@ -51,14 +52,14 @@ def test_paper_crater_move_long_case():
 
 def test_paper_scurve_equals_ruckig_duration():
     # S-curve (0.5, 1): jerk 28 m/s^3; the time-optimal jerk-limited move is 2.0786 s.
-    m = plan_move(0.0, 0.27, VMAX, AMAX, 0.5, 1.0)
+    m = plan_move(0.0, 0.27, vmax=VMAX, amax=AMAX, beta=0.5, gamma=1.0)
     np.testing.assert_allclose(m.durations[:3], [0.05, 0.05, 0.05], rtol=1e-12)
     assert m.duration == pytest.approx(0.3 + (0.27 - 0.021) / VMAX, rel=1e-12)
     assert m.duration == pytest.approx(2.0786, abs=5e-5)
 
 
 def test_trapezoid_has_acceleration_steps():
-    m = plan_move(0.0, 0.27, VMAX, AMAX, 0.0, 1.0)
+    m = plan_move(0.0, 0.27, vmax=VMAX, amax=AMAX, beta=0.0, gamma=1.0)
     t_v = (0.27 - 0.014) / VMAX
     np.testing.assert_allclose(m.durations, [0, 0.1, 0, t_v, 0, 0.1, 0], rtol=1e-12, atol=0)
     np.testing.assert_allclose(m.a0, [0, 1.4, 1.4, 0, 0, -1.4, -1.4], rtol=1e-12)
@@ -73,7 +74,7 @@ def test_short_velocity_case_by_hand():
     # S-curve (0.5, 1): d_a = 0.007 m, d_l = 0.021 m.  At 0.014 m the peak velocity solves
     # V^2 / 1.4 + 0.05 V = 0.014.
     assert acceleration_threshold(VMAX, AMAX, 0.5, 1.0) == pytest.approx(0.007, rel=1e-12)
-    m = plan_move(0.0, 0.014, VMAX, AMAX, 0.5, 1.0)
+    m = plan_move(0.0, 0.014, vmax=VMAX, amax=AMAX, beta=0.5, gamma=1.0)
     v_peak = 0.7 * (-0.05 + math.sqrt(0.0025 + 0.04))
     assert m.case == 'short_velocity'
     assert m.peak_velocity == pytest.approx(v_peak, rel=1e-12)
@@ -84,7 +85,7 @@ def test_short_velocity_case_by_hand():
 
 def test_short_acceleration_case_by_hand():
     # 1 mm with S-curve (0.5, 1): A = (d J^2 / 2)^(1/3) with J = 28, no constant segment.
-    m = plan_move(0.0, 0.001, VMAX, AMAX, 0.5, 1.0)
+    m = plan_move(0.0, 0.001, vmax=VMAX, amax=AMAX, beta=0.5, gamma=1.0)
     a_peak = (0.001 * 28.0 ** 2 / 2.0) ** (1.0 / 3.0)
     assert m.case == 'short_acceleration'
     assert m.peak_accel == pytest.approx(a_peak, rel=1e-12)
@@ -95,8 +96,8 @@ def test_short_acceleration_case_by_hand():
 
 
 def test_negative_move_from_any_start_mirrors_positive():
-    up = plan_move(0.0, 0.27, VMAX, AMAX, 0.5, 1.26)
-    down = plan_move(1.5, 1.5 - 0.27, VMAX, AMAX, 0.5, 1.26)
+    up = plan_move(0.0, 0.27, vmax=VMAX, amax=AMAX, beta=0.5, gamma=1.26)
+    down = plan_move(1.5, 1.5 - 0.27, vmax=VMAX, amax=AMAX, beta=0.5, gamma=1.26)
     assert down.direction == -1 and down.distance == pytest.approx(-0.27)
     np.testing.assert_allclose(down.durations, up.durations, rtol=1e-12)
     t = dense_times(up)
@@ -109,14 +110,14 @@ def test_negative_move_from_any_start_mirrors_positive():
 
 
 def test_zero_move():
-    m = plan_move(0.3, 0.3, VMAX, AMAX, 0.5, 1.26)
+    m = plan_move(0.3, 0.3, vmax=VMAX, amax=AMAX, beta=0.5, gamma=1.26)
     assert m.case == 'zero' and m.duration == 0.0 and np.all(m.durations == 0)
     assert m.sample(0.0) == (0.3, 0.0, 0.0, 0.0)
     assert m.sample(-1.0) == (0.3, 0.0, 0.0, 0.0)
 
 
 def test_sample_scalar_and_vector_agree_and_clamp_outside():
-    m = plan_move(-0.2, 0.5, VMAX, AMAX, 0.3, 1.7)
+    m = plan_move(-0.2, 0.5, vmax=VMAX, amax=AMAX, beta=0.3, gamma=1.7)
     out = m.sample(0.4)
     assert all(isinstance(x, float) for x in out)
     p, v, a, j = m.sample(np.array([[-1.0, 0.4], [m.duration, np.inf]]))
@@ -129,7 +130,7 @@ def test_sample_scalar_and_vector_agree_and_clamp_outside():
 
 
 def test_profile_arrays_are_read_only():
-    m = plan_move(0.0, 0.27, VMAX, AMAX, 0.5, 1.26)
+    m = plan_move(0.0, 0.27, vmax=VMAX, amax=AMAX, beta=0.5, gamma=1.26)
     with pytest.raises(ValueError):
         m.durations[0] = 1.0
 
@@ -137,14 +138,14 @@ def test_profile_arrays_are_read_only():
 def test_exact_case_boundaries():
     for beta, gamma in [(0.5, 1.26), (0.75, 1.26), (1.0, 1.0), (0.2, 0.6), (0.0, 2.0)]:
         d_l = long_distance_threshold(VMAX, AMAX, beta, gamma)
-        m = plan_move(0.0, d_l, VMAX, AMAX, beta, gamma)
+        m = plan_move(0.0, d_l, vmax=VMAX, amax=AMAX, beta=beta, gamma=gamma)
         assert m.case == 'long' and m.durations[3] == 0.0
-        below = plan_move(0.0, d_l * (1 - 1e-12), VMAX, AMAX, beta, gamma)
+        below = plan_move(0.0, d_l * (1 - 1e-12), vmax=VMAX, amax=AMAX, beta=beta, gamma=gamma)
         np.testing.assert_allclose(below.durations, m.durations, rtol=1e-9, atol=1e-14)
         d_a = acceleration_threshold(VMAX, AMAX, beta, gamma)
         if d_a > 0:
-            at = plan_move(0.0, d_a, VMAX, AMAX, beta, gamma)
-            under = plan_move(0.0, d_a * (1 - 1e-12), VMAX, AMAX, beta, gamma)
+            at = plan_move(0.0, d_a, vmax=VMAX, amax=AMAX, beta=beta, gamma=gamma)
+            under = plan_move(0.0, d_a * (1 - 1e-12), vmax=VMAX, amax=AMAX, beta=beta, gamma=gamma)
             assert under.case == 'short_acceleration'
             assert at.peak_accel == AMAX
             assert at.durations[1] == pytest.approx(0.0, abs=1e-12)
@@ -153,7 +154,7 @@ def test_exact_case_boundaries():
 
 
 def test_beta_one_has_no_constant_acceleration():
-    m = plan_move(0.0, 0.27, VMAX, AMAX, 1.0, 1.26)
+    m = plan_move(0.0, 0.27, vmax=VMAX, amax=AMAX, beta=1.0, gamma=1.26)
     assert m.case == 'long'
     assert m.durations[1] == 0.0 and m.durations[5] == 0.0
     np.testing.assert_allclose(m.durations[[0, 2]], 0.1, rtol=1e-12)
@@ -163,24 +164,30 @@ def test_extreme_but_representable_limits():
     for vmax, amax, d in [(1e-6, 1e6, 1e-9), (1e4, 1e-4, 1e3), (1e3, 1e3, 1e-12),
                           (1.0, 1.0, 1e-280), (0.14, 1.4, 1e6)]:
         for beta in (0.0, 1e-9, 0.5, 1.0):
-            m = plan_move(0.0, d, vmax, amax, beta, 1.26)
+            m = plan_move(0.0, d, vmax=vmax, amax=amax, beta=beta, gamma=1.26)
             assert_valid(m)
     # Subnormal beta * tau_m: the jerk segments cannot be resolved, so the move is a trapezoid.
     for args in [(0.0, 1619883477.4, 31609.37, 3.614e-06, 5e-324, 0.09295),
                  (611.01447871, 611.01447875, 1.8078e-4, 1.518e-10, 5e-324, 1.9833),
                  (0.0, -1.0, 1.0, 1.0, 5e-324, 1.0)]:
-        m = plan_move(*args)
+        m = plan_move(*args[:2], **dict(zip(LIMITS, args[2:])))
         assert math.isinf(m.jerk_accel) and np.all(m.durations[[0, 2, 4, 6]] == 0.0)
         assert_valid(m)
     with pytest.raises(AscurveValueError, match='not representable'):
-        plan_move(0.0, 1.0, 1.0, 1e10, 0.5, 1e-300)
+        plan_move(0.0, 1.0, vmax=1.0, amax=1e10, beta=0.5, gamma=1e-300)
     with pytest.raises(AscurveValueError, match='vmax / amax'):
-        plan_move(0.0, 1.0, 1e300, 1e-300, 0.5, 1.0)
+        plan_move(0.0, 1.0, vmax=1e300, amax=1e-300, beta=0.5, gamma=1.0)
     with pytest.raises(AscurveValueError, match='too large'):
-        plan_move(0.0, 1e308, 1e-10, 1.0, 0.5, 1.0)
+        plan_move(0.0, 1e308, vmax=1e-10, amax=1.0, beta=0.5, gamma=1.0)
 
 
 # ---------------------------------------------------------------- invalid input
+
+def test_limits_and_shape_are_keyword_only():
+    # A swapped beta/gamma must not pass silently: only start and target are positional.
+    with pytest.raises(TypeError, match='positional argument'):
+        plan_move(0.0, 0.27, VMAX, AMAX, 0.5, 1.26)
+
 
 NAN, INF = float('nan'), float('inf')
 GOOD = {'start': 0.0, 'target': 0.27, 'vmax': VMAX, 'amax': AMAX, 'beta': 0.5,
@@ -307,7 +314,7 @@ def moves(draw):
 @settings(derandomize=True, max_examples=500, deadline=None)
 @given(moves())
 def test_random_moves_hold_every_invariant(args):
-    assert_valid(plan_move(*args))
+    assert_valid(plan_move(*args[:2], **dict(zip(LIMITS, args[2:]))))
 
 
 @settings(derandomize=True, max_examples=100, deadline=None)
@@ -317,7 +324,7 @@ def test_scurve_is_symmetric_and_time_optimal(vmax, amax, beta, d):
     # gamma = 1: the decel phase mirrors the accel phase, and the move takes as long as the
     # time-optimal jerk-limited move Ruckig computes with the same jerk.
     ruckig = pytest.importorskip('ruckig')
-    m = plan_move(0.0, d, vmax, amax, beta, 1.0)
+    m = plan_move(0.0, d, vmax=vmax, amax=amax, beta=beta, gamma=1.0)
     np.testing.assert_allclose(m.durations[4:], m.durations[2::-1], rtol=1e-12)
     assert m.peak_decel == m.peak_accel and m.jerk_decel == m.jerk_accel
     t = np.linspace(0.0, m.duration, 301)
@@ -335,12 +342,12 @@ def test_scurve_is_symmetric_and_time_optimal(vmax, amax, beta, d):
 
 
 def test_small_beta_converges_to_trapezoid():
-    trap = plan_move(0.0, 0.27, VMAX, AMAX, 0.0, 1.26)
+    trap = plan_move(0.0, 0.27, vmax=VMAX, amax=AMAX, beta=0.0, gamma=1.26)
     t = np.linspace(0.0, trap.duration + 0.01, 4001)
     pt, vt, _, _ = trap.sample(t)
     errs = []
     for beta in (1e-2, 1e-3, 1e-4):
-        m = plan_move(0.0, 0.27, VMAX, AMAX, beta, 1.26)
+        m = plan_move(0.0, 0.27, vmax=VMAX, amax=AMAX, beta=beta, gamma=1.26)
         p, v, _, _ = m.sample(t)
         errs.append((np.max(np.abs(p - pt)), np.max(np.abs(v - vt)), m.duration))
     for (ep, ev, dur), beta in zip(errs, (1e-2, 1e-3, 1e-4)):
@@ -358,7 +365,7 @@ def test_positions_never_round_past_the_ends_of_the_move():
     # 1e-16 m past the target near the end unless clamped to the move's span.
     for start, target, vmax, amax in ((0.0, 1.0, 10.0, 1e-3), (1.0, 0.0, 10.0, 1e-3),
                                       (0.3, 0.7, 0.14, 1.4)):
-        prof = plan_move(start, target, vmax, amax, 0.5, 1.26)
+        prof = plan_move(start, target, vmax=vmax, amax=amax, beta=0.5, gamma=1.26)
         t = np.linspace(0.0, prof.duration, 200001)
         p = prof.sample(t)[0]
         assert p.min() >= min(start, target) and p.max() <= max(start, target)

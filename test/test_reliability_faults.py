@@ -96,8 +96,8 @@ def assert_incomplete(report):
 
 def plan_of(plan):
     return plan_move(float(plan['start_position']), float(plan['target_position']),
-                     float(plan['vmax']), float(plan['amax']), float(plan['beta']),
-                     float(plan['gamma']))
+                     vmax=float(plan['vmax']), amax=float(plan['amax']), beta=float(plan['beta']),
+                     gamma=float(plan['gamma']))
 
 
 def assert_normal(report, plan):

@@ -16,7 +16,7 @@ import math
 import re
 from types import SimpleNamespace
 
-from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.nodes.common import to_ns, values_of
 from ascurve_ros.nodes.profile_server import Move, ProfileServer
@@ -64,7 +64,7 @@ def server_samples(profile, indices):
 def test_server_samples_never_leave_the_limits(args):
     lo, hi, start, target, vmax, amax, beta, gamma = args
     try:
-        profile = plan_move(start, target, vmax, amax, beta, gamma)
+        profile = plan_move(start, target, vmax=vmax, amax=amax, beta=beta, gamma=gamma)
     except AscurveValueError:
         return  # unrepresentable moves are rejected by the server (ERROR move_plan)
     last_k = int(math.ceil(profile.duration * RATE_HZ - 1e-9))
@@ -86,7 +86,7 @@ def test_server_samples_never_leave_the_limits(args):
 def test_known_rounding_overshoot_is_held_inside():
     # The polynomial of this move evaluates 4e-17 m past the target near its end; the core
     # holds its samples within [start, target], and so the server's stream.
-    profile = plan_move(-0.29, 0.08, 0.23, 0.6, 0.25, 1.26)
+    profile = plan_move(-0.29, 0.08, vmax=0.23, amax=0.6, beta=0.25, gamma=1.26)
     t = np.arange(int(math.ceil(profile.duration * RATE_HZ))) / RATE_HZ
     assert profile.sample(t)[0].max() <= 0.08
     move, p = server_samples(profile, np.arange(int(profile.duration * RATE_HZ) + 2))

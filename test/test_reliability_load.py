@@ -153,8 +153,8 @@ def check_moves(run):
         r = values_of(report)
         assert report.level == DiagnosticStatus.OK and r['complete'] == 'True', report.message
         profile = plan_move(float(plan['start_position']), float(plan['target_position']),
-                            float(plan['vmax']), float(plan['amax']), float(plan['beta']),
-                            float(plan['gamma']))
+                            vmax=float(plan['vmax']), amax=float(plan['amax']), beta=float(plan['beta']),
+                            gamma=float(plan['gamma']))
         want = settling(profile, BEAM, 0.1)
         assert abs(float(r['settled_at_s']) - want.settled_at_s) <= SETTLING_TOL_S, (phase, r)
     return err

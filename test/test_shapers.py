@@ -3,7 +3,7 @@
 import math
 
 from ascurve_ros.core.beam import Beam, residual, tip_response
-from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.shapers import (ei, make_shaper, SegmentedMotion, shape,
                                       shaper_insensitivity, shaper_vibration, zv, zvd)
@@ -101,7 +101,7 @@ def test_bad_inputs_name_the_value():
 
 
 def _base(beta, gamma=1.0, distance=0.27):
-    return plan_move(0.0, distance, 0.14, 1.4, beta, gamma)
+    return plan_move(0.0, distance, vmax=0.14, amax=1.4, beta=beta, gamma=gamma)
 
 
 @settings(max_examples=40, deadline=None, derandomize=True)
@@ -109,7 +109,7 @@ def _base(beta, gamma=1.0, distance=0.27):
        distance=st.floats(-0.4, 0.4).filter(lambda d: abs(d) > 1e-4),
        name=st.sampled_from(['zv', 'zvd', 'ei']), zeta=st.sampled_from([0.0, 0.015, 0.1]))
 def test_shaped_motion_is_the_sum_of_delayed_copies(beta, gamma, distance, name, zeta):
-    base = plan_move(0.1, 0.1 + distance, 0.14, 1.4, beta, gamma)
+    base = plan_move(0.1, 0.1 + distance, vmax=0.14, amax=1.4, beta=beta, gamma=gamma)
     s = make_shaper(name, FN, zeta)
     m = shape(base, s)
     np.testing.assert_allclose(m.duration, base.duration + s.duration, rtol=1e-12)

@@ -3,7 +3,7 @@
 import math
 
 from ascurve_ros.core import tuning
-from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.tuning import (a_star, free_vibration_conditions, tau_m, tune,
                                      tune_chasm, tune_crater, Tuning)
 from hypothesis import given, settings

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import math
 from typing import Optional
 
-from .errors import check_positive, check_range
+from .validation import check_positive, check_range
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,8 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from .errors import check_positive, check_range
-from .tuning import a_star, a_star_unchecked, check_array
+from .tuning import a_star, a_star_unchecked
+from .validation import check_array, check_positive, check_range
 
 #: Default ratios of the sensitivity curve (the span of the paper's Fig. 9 and more).
 DEFAULT_RATIOS = np.linspace(0.5, 1.5, 1001)

@@ -17,39 +17,11 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from .errors import AscurveValueError, check_finite, check_positive
+from .validation import AscurveValueError, check_damping, check_finite, check_positive
 
 #: Phases of the move whose base acceleration drives the beam (superposition: the responses
 #: of ``'acceleration'`` and ``'deceleration'`` add up to ``'both'``).
 PHASES = ('both', 'acceleration', 'deceleration')
-
-
-def check_damping(name, zeta):
-    """
-    Validate a damping ratio of a lightly damped mode: finite and in [0, 1).
-
-    Parameters
-    ----------
-    name : str
-        Parameter name used in the error message.
-    zeta : float
-        Damping ratio.
-
-    Returns
-    -------
-    float
-        ``float(zeta)``.
-
-    Raises
-    ------
-    AscurveValueError
-        If it is not finite or outside [0, 1).
-
-    """
-    z = check_finite(name, zeta)
-    if not 0.0 <= z < 1.0:
-        raise AscurveValueError('%s must be in [0, 1), got %r' % (name, z))
-    return z
 
 
 @dataclass(frozen=True)
@@ -62,7 +34,7 @@ class Beam:
     natural_frequency_hz : float
         Undamped natural frequency ``fn`` [Hz], > 0.
     damping_ratio : float
-        Damping ratio ``zeta`` in [0, 1).
+        Damping ratio ``zeta`` in [0, 0.99].
 
     """
 

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from scipy.optimize import curve_fit
 
-from .errors import AscurveValueError, check_finite, check_positive
+from .validation import AscurveValueError, check_finite, check_positive
 
 #: Fewest samples after the end of a move for a frequency fit.
 MIN_FIT_SAMPLES = 16

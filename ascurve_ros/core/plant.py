@@ -21,8 +21,7 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
-from .beam import check_damping
-from .errors import AscurveValueError, check_positive
+from .validation import AscurveValueError, check_damping, check_positive
 
 #: Step lengths are cached by their value rounded to this many seconds (1 ns).
 _DT_QUANTUM = 1e-9
@@ -105,7 +104,7 @@ class BeamPlant:
     fn : float
         Natural frequency [Hz], > 0.
     zeta : float
-        Damping ratio in [0, 1).
+        Damping ratio in [0, 0.99].
     dt : float
         Default sample time [s], > 0 (the setpoint period).
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import math
 import sys
 
-from ascurve_ros.core.errors import AscurveValueError, check_finite, check_positive, check_range
+from ascurve_ros.core.validation import AscurveValueError, check_finite, check_positive, check_range
 import numpy as np
 
 CASES = ('long', 'short_velocity', 'short_acceleration', 'zero')
@@ -309,7 +309,7 @@ def _json_float(x):
     return 'inf' if math.isinf(x) else float(x)
 
 
-def plan_move(start, target, vmax, amax, beta, gamma):
+def plan_move(start, target, *, vmax, amax, beta, gamma):
     """
     Plan a move from ``start`` to ``target`` as an AS-curve.
 

@@ -34,7 +34,7 @@ from typing import Optional
 import numpy as np
 
 from .beam import Beam, settling
-from .errors import AscurveValueError, check_positive, check_range
+from .validation import AscurveValueError, check_damping, check_positive, check_range
 from .profile import plan_move
 from .tuning import (a_star, free_vibration_conditions, register_tuner, tau_m, tune_crater,
                      Tuning)
@@ -314,7 +314,7 @@ def tune_robust(fn, vmax, amax, distance, band=0.1, damping_ratio=0.0, jmax=None
     if d == 0.0:
         raise AscurveValueError('distance must be non-zero, got %r' % (distance,))
     band = check_range('band', band, 0.0, 0.5)
-    zeta = check_range('damping_ratio', damping_ratio, 0.0, 0.999999)
+    zeta = check_damping('damping_ratio', damping_ratio)
     tol = check_positive('tol', tol)
     beta_min = 0.0
     if jmax is not None:
@@ -333,7 +333,7 @@ def tune_robust(fn, vmax, amax, distance, band=0.1, damping_ratio=0.0, jmax=None
         # (rounding beta_min down would break the jerk limit).
         key = (round(float(beta), 9), round(float(gamma), 9))
         if key not in cache:
-            prof = plan_move(0.0, d, vmax, amax, float(beta), float(gamma))
+            prof = plan_move(0.0, d, vmax=vmax, amax=amax, beta=float(beta), gamma=float(gamma))
             bound = envelope_settled_at(prof, search_f, zeta, tol)
             cache[key] = (float(bound.max()), _lower_bound(bound, search_f, prof.duration), prof)
         return cache[key][0]
@@ -362,7 +362,7 @@ def tune_robust(fn, vmax, amax, distance, band=0.1, damping_ratio=0.0, jmax=None
         value = (worst_case(prof, fn, band, zeta, tol, n=N_BAND_SEARCH)[0], prof.duration)
         if value < best_value:
             best, best_value = key, value
-    crater_prof = plan_move(0.0, d, vmax, amax, crater.beta, crater.gamma)
+    crater_prof = plan_move(0.0, d, vmax=vmax, amax=amax, beta=crater.beta, gamma=crater.gamma)
     crater_worst = worst_case(crater_prof, fn, band, zeta, tol)
     prof = cache[best][2]
     beta, gamma = prof.beta, prof.gamma

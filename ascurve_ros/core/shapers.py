@@ -28,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import brentq
 
-from .errors import AscurveValueError, check_positive, check_range
+from .validation import AscurveValueError, check_damping, check_positive, check_range
 
 # Breakpoints of a shaped motion closer than this are merged [s].
 _TIME_EPS = 1e-12
@@ -83,7 +83,7 @@ def _damped_constants(frequency_hz, damping_ratio):
     frequency_hz : float
         Design natural frequency [Hz], > 0.
     damping_ratio : float
-        Design damping ratio in [0, 1).
+        Design damping ratio in [0, 0.99].
 
     Returns
     -------
@@ -92,7 +92,7 @@ def _damped_constants(frequency_hz, damping_ratio):
 
     """
     f = check_positive('frequency_hz', frequency_hz)
-    z = check_range('damping_ratio', damping_ratio, 0.0, 0.99)
+    z = check_damping('damping_ratio', damping_ratio)
     root = math.sqrt(1.0 - z * z)
     return math.exp(-z * math.pi / root), 1.0 / (f * root)
 
@@ -249,8 +249,8 @@ def shaper_vibration(shaper, frequency_hz, damping_ratio=None):
         ``V`` in [0, 1] (a float for a scalar frequency).
 
     """
-    z = shaper.damping_ratio if damping_ratio is None else check_range(
-        'damping_ratio', damping_ratio, 0.0, 0.99)
+    z = shaper.damping_ratio if damping_ratio is None else check_damping(
+        'damping_ratio', damping_ratio)
     f = np.asarray(frequency_hz, dtype=float)
     if not np.all(np.isfinite(f) & (f > 0)):
         raise AscurveValueError('frequency_hz must be finite and > 0, got %r' % (frequency_hz,))

@@ -17,7 +17,7 @@ from typing import Callable, Dict, Optional
 
 import numpy as np
 
-from .errors import AscurveValueError, check_positive, check_range
+from .validation import AscurveValueError, check_array, check_positive, check_range
 
 
 def tau_m(vmax, amax):
@@ -38,75 +38,6 @@ def tau_m(vmax, amax):
 
     """
     return check_positive('vmax', vmax) / check_positive('amax', amax)
-
-
-def check_array(name, x, lo=None, hi=None, lo_open=False, hi_open=False):
-    """
-    Validate every element of an array against a finite interval and return it as float.
-
-    Parameters
-    ----------
-    name : str
-        Parameter name used in the error message.
-    x : array_like
-        Values to check.
-    lo, hi : float or None
-        Bounds of the interval (``None``: unbounded on that side).
-    lo_open, hi_open : bool
-        Whether the bound itself is excluded.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``x`` as a float array (0-d for a scalar).
-
-    Raises
-    ------
-    AscurveValueError
-        Naming the first offending value and the interval it broke.
-
-    """
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise AscurveValueError('%s must be a real number or array, got %r' % (name, x)) \
-            from None
-    bad = ~np.isfinite(arr)
-    if lo is not None:
-        bad |= (arr <= lo) if lo_open else (arr < lo)
-    if hi is not None:
-        bad |= (arr >= hi) if hi_open else (arr > hi)
-    if np.any(bad):
-        value = float(arr[bad].flat[0])
-        raise AscurveValueError('%s must be %s, got %r' % (
-            name, _describe(lo, hi, lo_open, hi_open), value))
-    return arr
-
-
-def _describe(lo, hi, lo_open, hi_open):
-    """
-    Describe an interval for an error message.
-
-    Parameters
-    ----------
-    lo, hi : float or None
-        Bounds (``None``: unbounded).
-    lo_open, hi_open : bool
-        Whether each bound is excluded.
-
-    Returns
-    -------
-    str
-        E.g. ``'finite and > 0'`` or ``'in [0, 1)'``.
-
-    """
-    if lo is None and hi is None:
-        return 'finite'
-    if hi is None:
-        return 'finite and %s %g' % ('>' if lo_open else '>=', lo)
-    if lo is None:
-        return 'finite and %s %g' % ('<' if hi_open else '<=', hi)
-    return 'in %s%g, %g%s' % ('(' if lo_open else '[', lo, hi, ')' if hi_open else ']')
 
 
 def a_star(beta, gamma, fn_tau):

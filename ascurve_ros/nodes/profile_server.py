@@ -23,7 +23,7 @@ import math
 
 from ascurve_ros.core.adapt import adapt_frequency
 from ascurve_ros.core.beam import Beam, residual
-from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.tuning import MoveContext, tau_m, tune
 from ascurve_ros.nodes.common import (DiagnosticsPublisher, ERROR, key_values, OK, plan_qos,
@@ -100,7 +100,7 @@ def plan_goal(values, start, target):
 
     """
     beta, gamma, label, tuning = shape_for(values, target - start)
-    profile = plan_move(start, target, values['vmax'], values['amax'], beta, gamma)
+    profile = plan_move(start, target, vmax=values['vmax'], amax=values['amax'], beta=beta, gamma=gamma)
     predicted = residual(profile, Beam(values['natural_frequency_hz'], values['damping_ratio']))
     return profile, label, tuning, predicted
 

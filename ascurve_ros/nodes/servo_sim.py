@@ -20,7 +20,7 @@ once per gap.
 import math
 import time
 
-from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.plant import BeamPlant, StageModel
 from ascurve_ros.nodes.common import (DiagnosticsPublisher, OK, reliable_qos, run, to_ns,
                                       WARN)

@@ -21,7 +21,7 @@ from collections import deque
 import math
 import time
 
-from ascurve_ros.core.errors import AscurveValueError
+from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.measure import settling_from_samples
 from ascurve_ros.nodes.common import (DiagnosticsPublisher, key_values, OK, plan_qos,
                                       reliable_qos, run, to_ns, values_of, WARN)
