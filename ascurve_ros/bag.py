@@ -14,33 +14,27 @@ Pure Python on ``rosbags`` and numpy (no rclpy): it runs where no ROS 2 is insta
   raw ``tip_accel`` samples with :func:`ascurve_ros.core.measure.settling_from_samples` and puts
   the monitor's ``vibration_report`` beside them.
 - :func:`add_analyze_arguments` / :func:`run_analyze` are the ``ascurve analyze`` command.
-- :func:`start_recorder` runs ``bag_recorder`` as a child process (used by
-  ``ascurve demo --bag DIR``) and returns a :class:`RecorderHandle`.
 """
 
 import csv
 import json
 import math
-import os
 from pathlib import Path
-import signal
 import sqlite3
 import struct
-import subprocess
 import sys
-import threading
-import time
 
+from ascurve_ros.core.measure import observe_move
+from ascurve_ros.messages import (DIAGNOSTICS, JOINT_STATES, LOOP_TOPICS, MOVE_PLAN, MovePlan,
+                                  REPORT_METRICS, SETPOINT, TIP_ACCEL, to_ns, TOPIC_TYPES,
+                                  VIBRATION_REPORT)
 import numpy as np
 
-LOOP_TOPICS = ('setpoint', 'tip_accel', 'joint_states', 'move_plan', 'vibration_report',
-               'diagnostics')
 DEFAULT_TOLERANCE = 0.1
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 SQLITE_MAGIC = b'SQLite format 3\x00'
 # Metrics compared between the bag analysis and the monitor's report.
-REPORT_KEYS = ('settling_time_s', 'settled_at_s', 'residual_peak', 'residual_a_star',
-               'fn_estimate_hz')
+REPORT_KEYS = REPORT_METRICS
 
 
 class BagError(Exception):
@@ -411,10 +405,6 @@ def _find_topic(raw, base):
     return None
 
 
-def _stamp_ns(header):
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
-
-
 def _first(seq, default=math.nan):
     return float(seq[0]) if len(seq) else default
 
@@ -545,43 +535,39 @@ def load_loop(path):
         raise BagError('%s holds no messages' % path)
     data = LoopData(raw)
     store = _decoder()
-    expected = {'setpoint': 'trajectory_msgs/msg/JointTrajectory',
-                'tip_accel': 'sensor_msgs/msg/Imu',
-                'joint_states': 'sensor_msgs/msg/JointState',
-                'move_plan': 'diagnostic_msgs/msg/DiagnosticStatus',
-                'vibration_report': 'diagnostic_msgs/msg/DiagnosticStatus',
-                'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray'}
-    for base in LOOP_TOPICS:
+    for name in LOOP_TOPICS:
+        base = name.lstrip('/')
         topic = _find_topic(raw, base)
-        if topic is not None and raw.types[topic] != expected[base]:
+        if topic is not None and raw.types[topic] != TOPIC_TYPES[name]:
             data.warnings.append('%s has type %s, expected %s: ignored'
-                                 % (topic, raw.types[topic], expected[base]))
+                                 % (topic, raw.types[topic], TOPIC_TYPES[name]))
             topic = None
         data.topics[base] = topic
-    if data.topics['setpoint']:
-        rows = _decode_all(store, raw, data.topics['setpoint'], data.warnings)
+    if data.topics[SETPOINT]:
+        rows = _decode_all(store, raw, data.topics[SETPOINT], data.warnings)
         pts = [(r, m, m.points[0] if len(m.points) else None) for r, m in rows]
         pts = [(r, m, p) for r, m, p in pts if p is not None]
         data.setpoint = Series(
-            [_stamp_ns(m.header) for _, m, _ in pts], [r for r, _, _ in pts],
+            [to_ns(m.header.stamp) for _, m, _ in pts], [r for r, _, _ in pts],
             position=[_first(p.positions) for _, _, p in pts],
             velocity=[_first(p.velocities) for _, _, p in pts],
             acceleration=[_first(p.accelerations) for _, _, p in pts])
-    if data.topics['tip_accel']:
-        rows = _decode_all(store, raw, data.topics['tip_accel'], data.warnings)
-        data.tip_accel = Series([_stamp_ns(m.header) for _, m in rows], [r for r, _ in rows],
+    if data.topics[TIP_ACCEL]:
+        rows = _decode_all(store, raw, data.topics[TIP_ACCEL], data.warnings)
+        data.tip_accel = Series([to_ns(m.header.stamp) for _, m in rows], [r for r, _ in rows],
                                 x=[m.linear_acceleration.x for _, m in rows])
-    if data.topics['joint_states']:
-        rows = _decode_all(store, raw, data.topics['joint_states'], data.warnings)
-        data.joint_states = Series([_stamp_ns(m.header) for _, m in rows], [r for r, _ in rows],
+    if data.topics[JOINT_STATES]:
+        rows = _decode_all(store, raw, data.topics[JOINT_STATES], data.warnings)
+        data.joint_states = Series([to_ns(m.header.stamp) for _, m in rows], [r for r, _ in rows],
                                    position=[_first(m.position) for _, m in rows],
                                    velocity=[_first(m.velocity) for _, m in rows])
-    for base in ('move_plan', 'vibration_report'):
+    for base in (MOVE_PLAN, VIBRATION_REPORT):
         if data.topics[base]:
             rows = _decode_all(store, raw, data.topics[base], data.warnings)
             setattr(data, base, [_status_dict(m, r) for r, m in rows])
-    if data.topics['diagnostics']:
-        data.diagnostics_count = len(raw.messages.get(data.topics['diagnostics'], ()))
+    diagnostics = data.topics[DIAGNOSTICS.lstrip('/')]
+    if diagnostics:
+        data.diagnostics_count = len(raw.messages.get(diagnostics, ()))
     return data
 
 
@@ -589,11 +575,12 @@ def load_loop(path):
 
 
 def _plan_window(plan):
-    values = plan['values']
+    """Return the ``(start_ns, end_ns)`` of an accepted plan, None when it has no usable one."""
     try:
-        return int(values['start_stamp_ns']), int(values['end_stamp_ns'])
-    except (KeyError, TypeError, ValueError):
+        parsed = MovePlan.from_values(plan['values'])
+    except ValueError:
         return None
+    return parsed.start_stamp_ns, parsed.end_stamp_ns
 
 
 def _moves_from_setpoints(sp, tol=1e-12):
@@ -677,8 +664,9 @@ def analyze(data, tolerance=None, window_s=None):
     Recompute every move's settling metrics from the raw tip acceleration.
 
     Each accepted move is observed from its start to the next move's start (or the end of the
-    recorded ``tip_accel``), cut to ``window_s`` after its end when given; the metrics come
-    from :func:`ascurve_ros.core.measure.settling_from_samples` on the samples' own stamps.
+    recorded ``tip_accel``), cut to ``window_s`` after its end when given, with the monitor's
+    observation logic, :func:`ascurve_ros.core.measure.observe_move`, on the samples' own
+    stamps.
 
     Parameters
     ----------
@@ -696,7 +684,6 @@ def analyze(data, tolerance=None, window_s=None):
         values under ``monitor`` (empty when no report was recorded for it).
 
     """
-    from ascurve_ros.core.measure import settling_from_samples
     moves = find_moves(data)
     reports = _reports_by_id(data)
     tip = data.tip_accel
@@ -738,30 +725,20 @@ def analyze(data, tolerance=None, window_s=None):
             row['status'] = 'no tip_accel'
             rows.append(row)
             continue
-        sel = tip.stamp_ns >= start
-        if stop is not None:
-            sel &= tip.stamp_ns < stop
-        t = (tip.stamp_ns[sel] - start) / 1e9
-        x = tip['x'][sel]
-        if len(t) < 2 or t[-1] < row['move_time_s']:
-            row['status'] = 'incomplete'
-            row['samples'] = int(len(t))
-            rows.append(row)
-            continue
         amax = plan_values.get('amax')
         amax = float(amax) if isinstance(amax, (int, float)) and amax > 0 else None
-        metrics = settling_from_samples(t, x, 0.0, row['move_time_s'], tol, amax=amax)
-        row.update({k: _plain(v) for k, v in metrics.items()})
-        row['samples'] = int(len(t))
-        row['observed_s'] = float(t[-1] - row['move_time_s'])
-        # A settling instant needs a ring period of samples inside the band after it, else
-        # the data merely stopped (recording ended or was cut) while the tip still rang.
-        fn = metrics.get('fn_estimate_hz')
-        if not (isinstance(fn, float) and math.isfinite(fn) and fn > 0):
-            fn = plan_values.get('natural_frequency_hz')
-        period = 1.0 / fn if isinstance(fn, (int, float)) and fn > 0 else 0.1
-        if move.get('truncated') or not row.get('settled', True) or \
-                t[-1] - row.get('settled_at_s', 0.0) < period:
+        fn = plan_values.get('natural_frequency_hz')
+        seen = observe_move(tip.stamp_ns, tip['x'], start, end, tol, stop_ns=stop, amax=amax,
+                            model_fn_hz=fn if isinstance(fn, (int, float)) else None)
+        row['samples'] = seen.samples
+        if not seen.complete:
+            row['status'] = 'incomplete'
+            rows.append(row)
+            continue
+        row.update({k: _plain(v) for k, v in seen.metrics.items()})
+        row['samples'] = seen.samples
+        row['observed_s'] = seen.observed_after_end_s
+        if move.get('truncated') or not row['settled']:
             row['status'] = 'incomplete'
         rows.append(row)
     return rows
@@ -991,237 +968,6 @@ def run_analyze(args, out=None, err=None):
     return 0
 
 
-# ----------------------------------------------------------------------------- recording
-
-
-class RecorderHandle:
-    """
-    A running ``bag_recorder`` child process.
-
-    Attributes
-    ----------
-    out_dir : pathlib.Path
-        The bag being written.
-    process : subprocess.Popen
-        The child.
-    lines : list of str
-        Its stdout so far (status lines ``bag_recorder: ...``).
-
-    """
-
-    def __init__(self, argv, out_dir, env, log_path=None):
-        self.out_dir = Path(out_dir)
-        self.lines = []
-        self._cond = threading.Condition()
-        self._log = open(log_path, 'w') if log_path else None
-        self.process = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                        stderr=self._log or subprocess.DEVNULL, env=env,
-                                        text=True, bufsize=1, start_new_session=True)
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self):
-        for line in self.process.stdout:
-            with self._cond:
-                self.lines.append(line.rstrip('\n'))
-                self._cond.notify_all()
-        with self._cond:
-            self._cond.notify_all()
-
-    def wait_for_line(self, predicate, timeout):
-        """
-        Wait until a status line satisfies ``predicate``.
-
-        Parameters
-        ----------
-        predicate : callable
-            ``predicate(line) -> bool``.
-        timeout : float
-            Seconds.
-
-        Returns
-        -------
-        str or None
-            The first matching line, None on timeout or when the recorder exited.
-
-        """
-        deadline = time.monotonic() + timeout
-        with self._cond:
-            while True:
-                for line in self.lines:
-                    if predicate(line):
-                        return line
-                left = deadline - time.monotonic()
-                if left <= 0 or (self.process.poll() is not None and not self._reader.is_alive()):
-                    return None
-                self._cond.wait(min(left, 0.5))
-
-    def wait_subscribed(self, topics, timeout=10.0):
-        """
-        Wait until the recorder has subscribed to every one of ``topics``.
-
-        Parameters
-        ----------
-        topics : iterable of str
-            Fully resolved names (``'/tip_accel'``).
-        timeout : float
-            Seconds for all of them.
-
-        Returns
-        -------
-        bool
-            True when all were subscribed in time.
-
-        """
-        deadline = time.monotonic() + timeout
-        for topic in topics:
-            if self.wait_for_line(lambda ln, t=topic: ln.startswith(
-                    'bag_recorder: subscribed %s ' % t), max(0.0, deadline - time.monotonic())) \
-                    is None:
-                return False
-        return True
-
-    def counts(self):
-        """
-        Return the message counts of the last progress (or closing) line.
-
-        Returns
-        -------
-        dict
-            Topic -> messages written so far (empty before the first progress line).
-
-        """
-        with self._cond:
-            lines = list(self.lines)
-        for line in reversed(lines):
-            if line.startswith(('bag_recorder: recorded ', 'bag_recorder: closed ')):
-                return _parse_counts(line)
-        return {}
-
-    def wait_for_count(self, topic, count, timeout=10.0):
-        """
-        Wait until the recorder reports at least ``count`` messages written on ``topic``.
-
-        Parameters
-        ----------
-        topic : str
-            Fully resolved name.
-        count : int
-            Messages.
-        timeout : float
-            Seconds (progress lines come once a second).
-
-        Returns
-        -------
-        bool
-            True when reached in time.
-
-        """
-        return self.wait_for_line(
-            lambda ln: ln.startswith(('bag_recorder: recorded ', 'bag_recorder: closed '))
-            and _parse_counts(ln).get(topic, 0) >= count, timeout) is not None
-
-    def running(self):
-        """Return True while the recorder runs."""
-        return self.process.poll() is None
-
-    def stop(self, sig=signal.SIGINT, timeout=10.0):
-        """
-        Stop the recorder with ``sig`` (the bag is closed and readable), SIGKILL if it hangs.
-
-        Parameters
-        ----------
-        sig : int
-            Signal to send first (SIGINT or SIGTERM).
-        timeout : float
-            Seconds to wait before SIGKILL.
-
-        Returns
-        -------
-        int
-            The exit code (negative when killed).
-
-        """
-        if self.process.poll() is None:
-            self.process.send_signal(sig)
-            try:
-                self.process.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait(timeout=timeout)
-        self._reader.join(timeout=timeout)
-        if self._log:
-            self._log.close()
-        return self.process.returncode
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.stop()
-
-
-def _parse_counts(line):
-    """Parse ``... N messages (/a n, /b m)`` into ``{'/a': n, '/b': m}``."""
-    inner = line[line.find('(') + 1:line.rfind(')')]
-    out = {}
-    for part in inner.split(', '):
-        name, _, num = part.rpartition(' ')
-        if name and num.isdigit():
-            out[name] = int(num)
-    return out
-
-
-def start_recorder(out_dir, storage='mcap', topics=None, env=None, log_path=None,
-                   ros_args=None):
-    """
-    Start ``bag_recorder`` as a child process recording into ``out_dir``.
-
-    ``ascurve demo --bag DIR`` calls this with the demo's environment (its ``ROS_DOMAIN_ID``)
-    before starting the nodes, waits with :meth:`RecorderHandle.wait_subscribed` before the
-    first goal (so the plans are recorded), with :meth:`RecorderHandle.wait_for_count` for the
-    last report, and calls :meth:`RecorderHandle.stop` at the end, which closes the bag.
-
-    Parameters
-    ----------
-    out_dir : str or Path
-        Bag directory to create (must not exist).
-    storage : str
-        ``'mcap'`` (default) or ``'sqlite3'``.
-    topics : list of str, optional
-        Topics to record (default: the loop's topics and ``/diagnostics``).
-    env : dict, optional
-        Environment of the child (default ``os.environ``).
-    log_path : str or Path, optional
-        File for the recorder's stderr (ROS log output).
-    ros_args : list of str, optional
-        Extra arguments after ``--ros-args``.
-
-    Returns
-    -------
-    RecorderHandle
-        The running recorder.
-
-    Raises
-    ------
-    FileExistsError
-        ``out_dir`` exists already.
-
-    """
-    out_dir = Path(out_dir)
-    if out_dir.exists():
-        raise FileExistsError('bag output %s already exists' % out_dir)
-    if storage not in ('mcap', 'sqlite3'):
-        raise ValueError("storage must be 'mcap' or 'sqlite3', got %r" % (storage,))
-    argv = [sys.executable, '-m', 'ascurve_ros.nodes.bag_recorder', '-o', str(out_dir),
-            '-s', storage, '--progress'] + list(topics or [])
-    if ros_args:
-        argv += ['--ros-args'] + list(ros_args)
-    child_env = dict(os.environ if env is None else env)
-    child_env['PYTHONUNBUFFERED'] = '1'
-    return RecorderHandle(argv, out_dir, child_env, log_path)
-
-
 def main(argv=None):
     """Run the analysis as ``python -m ascurve_ros.bag BAG ...``."""
     import argparse
@@ -1237,4 +983,4 @@ if __name__ == '__main__':
 
 __all__ = ['BagError', 'RawBag', 'LoopData', 'Series', 'read_bag', 'load_loop', 'find_moves',
            'analyze', 'compare', 'format_table', 'write_csv', 'summary',
-           'add_analyze_arguments', 'run_analyze', 'RecorderHandle', 'start_recorder']
+           'add_analyze_arguments', 'run_analyze']

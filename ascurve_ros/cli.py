@@ -396,7 +396,8 @@ def run_tune(args):
          % (band.tol, fmt(band.low), fmt(band.high))),
     ]
     if context is not None:
-        prof = plan_move(0.0, args.distance, vmax=args.vmax, amax=args.amax, beta=t.beta, gamma=t.gamma)
+        prof = plan_move(0.0, args.distance, vmax=args.vmax, amax=args.amax, beta=t.beta,
+                         gamma=t.gamma)
         worst, worst_f = robust.worst_case(prof, args.fn, args.band, args.zeta, args.tol)
         data.update(distance=args.distance, band=args.band, zeta=args.zeta, jmax=args.jmax,
                     tol=args.tol, move_duration_s=prof.duration, worst_settled_at_s=worst,
@@ -471,7 +472,8 @@ def run_plan(args):
         raise UsageError('give --beta and --gamma, or --fn (with --mode)')
     else:
         beta, gamma = args.beta, args.gamma
-    m = plan_move(args.start, args.start + args.distance, vmax=args.vmax, amax=args.amax, beta=beta, gamma=gamma)
+    m = plan_move(args.start, args.start + args.distance, vmax=args.vmax, amax=args.amax,
+                  beta=beta, gamma=gamma)
     data = m.summary()
     data['tuning'] = None if t is None else t.as_dict()
     rows = [('case', m.case), ('beta', m.beta), ('gamma', m.gamma)]

@@ -20,7 +20,9 @@ import time
 
 from ascurve_ros.core.beam import Beam, settling, tip_response
 from ascurve_ros.core.profile import plan_move
-from ascurve_ros.nodes.processes import DomainLease, node_env, NodeProcess
+from ascurve_ros.launching.processes import DomainLease, node_env, NodeProcess, start_recorder
+from ascurve_ros.messages import (MOVE_GOAL, MOVE_PLAN, MovePlan, SETPOINT, TIP_ACCEL, to_ns,
+                                  VIBRATION_REPORT, VibrationReport)
 import numpy as np
 
 NODES = ('profile_server', 'servo_sim', 'vibration_monitor')
@@ -109,14 +111,7 @@ class _Progress:
 
 
 def _start_bag(path, domain_id, logs):
-    try:
-        from ascurve_ros import bag
-    except ImportError as exc:
-        raise DemoError('--bag needs ascurve_ros.bag: %s' % exc) from None
-    start = getattr(bag, 'start_recorder', None)
-    if start is None:
-        raise DemoError('--bag: ascurve_ros.bag has no start_recorder()')
-    return start(path, env=node_env(domain_id), log_path=logs / 'bag_recorder.log')
+    return start_recorder(path, env=node_env(domain_id), log_path=logs / 'bag_recorder.log')
 
 
 def _percent(new, old):
@@ -127,7 +122,7 @@ class _Session:
     """The running nodes, the probe and what was recorded."""
 
     def __init__(self, domain_id, logs, progress):
-        from ascurve_ros.nodes.probe import Probe
+        from ascurve_ros.launching.probe import Probe
         from diagnostic_msgs.msg import DiagnosticStatus
         from sensor_msgs.msg import Imu
         from std_msgs.msg import Float64
@@ -142,29 +137,29 @@ class _Session:
                                           params_file=cfg))
         self.probe = Probe(domain_id, 'ascurve_demo')
         p = self.probe
-        self.plans = p.subscribe(DiagnosticStatus, 'move_plan')
-        self.reports = p.subscribe(DiagnosticStatus, 'vibration_report')
-        self.setpoints = p.subscribe(JointTrajectory, 'setpoint')
-        self.tips = p.subscribe(Imu, 'tip_accel')
-        self.goal = p.publisher(Float64, 'move_goal')
+        self.plans = p.subscribe(DiagnosticStatus, MOVE_PLAN)
+        self.reports = p.subscribe(DiagnosticStatus, VIBRATION_REPORT)
+        self.setpoints = p.subscribe(JointTrajectory, SETPOINT)
+        self.tips = p.subscribe(Imu, TIP_ACCEL)
+        self.goal = p.publisher(Float64, MOVE_GOAL)
 
     def wait_ready(self, recorder=None):
         p, g = self.probe, self.probe.node
         self.check_alive()
         p.wait_until(lambda: (self.goal.get_subscription_count() >= 1
-                              and g.count_subscribers('tip_accel') >= 2
-                              and g.count_subscribers('move_plan') >= 2
-                              and g.count_publishers('vibration_report') >= 1
+                              and g.count_subscribers(TIP_ACCEL) >= 2
+                              and g.count_subscribers(MOVE_PLAN) >= 2
+                              and g.count_publishers(VIBRATION_REPORT) >= 1
                               and len(self.tips.messages) >= 10) or not self.alive(),
                      STARTUP_TIMEOUT_S, 'the three nodes to connect')
         self.check_alive()
         if recorder is not None:
-            topics = ['/move_plan', '/setpoint', '/tip_accel', '/vibration_report']
+            topics = ['/' + t for t in (MOVE_PLAN, SETPOINT, TIP_ACCEL, VIBRATION_REPORT)]
             if hasattr(recorder, 'wait_subscribed') and not recorder.wait_subscribed(
                     topics, timeout=STARTUP_TIMEOUT_S):
                 raise DemoError('the bag recorder did not subscribe to %s' % ', '.join(topics))
             # One more subscriber on each topic than without the recorder, seen in the graph.
-            want = {'move_plan': 3, 'setpoint': 3, 'tip_accel': 3, 'vibration_report': 2}
+            want = {MOVE_PLAN: 3, SETPOINT: 3, TIP_ACCEL: 3, VIBRATION_REPORT: 2}
             p.wait_until(lambda: all(g.count_subscribers(t) >= n for t, n in want.items()),
                          STARTUP_TIMEOUT_S, 'the bag recorder to appear on the topics')
 
@@ -182,27 +177,26 @@ class _Session:
                 raise DemoError('%s refused %s=%r: %s' % (node, k, v, r.reason))
 
     def move(self, target):
-        from ascurve_ros.nodes.common import values_of
+        """Send one goal; return its plan and the report message of its move."""
+        from ascurve_ros.nodes.runtime import values_of
         before = len(self.plans.messages)
         self.goal.publish(self.Float64(data=target))
-        plan = self.plans.wait_for_count(before + 1, 5.0)[before]
-        pv = values_of(plan)
-        if plan.level != self.OK:
-            raise DemoError('goal %g m rejected: %s' % (target, plan.message))
-        mid = pv['move_id']
+        msg = self.plans.wait_for_count(before + 1, 5.0)[before]
+        if msg.level != self.OK:
+            raise DemoError('goal %g m rejected: %s' % (target, msg.message))
+        plan = MovePlan.from_values(values_of(msg))
 
         def mine(m):
-            return values_of(m).get('move_id') == mid
+            return values_of(m).get('move_id') == str(plan.move_id)
 
         report = self.reports.wait_for(
             lambda m: mine(m) or not self.alive(), MOVE_TIMEOUT_S,
-            'the vibration report of move %s' % mid)
+            'the vibration report of move %s' % plan.move_id)
         self.check_alive()
-        return pv, report
+        return plan, report
 
-    def traces(self, pv, until_ns):
-        from ascurve_ros.nodes.common import to_ns
-        start = int(pv['start_stamp_ns'])
+    def traces(self, start, until_ns):
+        """Return the recorded base and tip accelerations from ``start`` to ``until_ns``."""
         sp = [(to_ns(m.header.stamp), m.points[0].accelerations[0])
               for m in self.setpoints.snapshot()]
         tip = [(to_ns(m.header.stamp), m.linear_acceleration.x) for m in self.tips.snapshot()]
@@ -223,7 +217,7 @@ class _Session:
 
 
 def _measure(session, progress, cases=CASES, true_fns=TRUE_FN):
-    from ascurve_ros.nodes.common import values_of
+    from ascurve_ros.nodes.runtime import values_of
     results = []
     target = DISTANCE
     total = len(cases) * len(true_fns)
@@ -231,33 +225,32 @@ def _measure(session, progress, cases=CASES, true_fns=TRUE_FN):
         session.set_params('servo_sim', {'natural_frequency_hz': fn})
         for key, label, server_params in cases:
             session.set_params('profile_server', server_params)
-            pv, report = session.move(target)
-            rv = values_of(report)
-            profile = plan_move(float(pv['start_position']), float(pv['target_position']),
-                                vmax=float(pv['vmax']), amax=float(pv['amax']), beta=float(pv['beta']),
-                                gamma=float(pv['gamma']))
+            plan, report = session.move(target)
+            rv = VibrationReport.from_values(values_of(report))
+            profile = plan_move(plan.start_position, plan.target_position, vmax=plan.vmax,
+                                amax=plan.amax, beta=plan.beta, gamma=plan.gamma)
             core = settling(profile, Beam(fn, DAMPING), TOLERANCE)
-            if rv.get('complete') != 'True':
+            if rv.complete is not True:
                 raise DemoError('move %s (%s, true fn %g Hz) incomplete: %s'
-                                % (pv['move_id'], label, fn, report.message))
-            if rv.get('settled') != 'True':
+                                % (plan.move_id, label, fn, report.message))
+            if rv.settled is not True:
                 raise DemoError("move %s (%s, true fn %g Hz) did not settle in the monitor's "
-                                'window: %s' % (pv['move_id'], label, fn, report.message))
+                                'window: %s' % (plan.move_id, label, fn, report.message))
             row = {
                 'case': key, 'label': label, 'true_fn_hz': fn,
-                'model_fn_hz': float(pv['natural_frequency_hz']),
-                'move_id': int(pv['move_id']),
+                'model_fn_hz': plan.natural_frequency_hz,
+                'move_id': plan.move_id,
                 'start_position': profile.start, 'target_position': profile.target,
                 'beta': profile.beta, 'gamma': profile.gamma, 'duration_s': profile.duration,
-                'settling_time_s': float(rv['settling_time_s']),
-                'settled_at_s': float(rv['settled_at_s']),
+                'settling_time_s': rv.settling_time_s,
+                'settled_at_s': rv.settled_at_s,
                 'core_settling_time_s': core.settling_time_s,
                 'core_settled_at_s': core.settled_at_s,
-                'residual_peak': float(rv['residual_peak']),
-                'residual_a_star': float(rv['residual_a_star']),
-                'fn_estimate_hz': float(rv['fn_estimate_hz']),
-                'predicted_residual_model': float(pv['predicted_residual']),
-                'start_stamp_ns': int(pv['start_stamp_ns']),
+                'residual_peak': rv.residual_peak,
+                'residual_a_star': rv.residual_a_star,
+                'fn_estimate_hz': rv.fn_estimate_hz,
+                'predicted_residual_model': plan.predicted_residual,
+                'start_stamp_ns': plan.start_stamp_ns,
             }
             note = _borderline_note(profile, fn, core, row)
             if note:
@@ -268,8 +261,7 @@ def _measure(session, progress, cases=CASES, true_fns=TRUE_FN):
                      % (len(results), total, label, fn, profile.start, profile.target,
                         row['settling_time_s'], core.settling_time_s, row['settled_at_s'],
                         core.settled_at_s))
-            row['_until_ns'] = (int(pv['start_stamp_ns'])
-                                + int((float(rv['settled_at_s']) + 1.0) * 1e9))
+            row['_until_ns'] = plan.start_stamp_ns + int((rv.settled_at_s + 1.0) * 1e9)
             target = 0.0 if target == DISTANCE else DISTANCE
     return results
 
@@ -287,7 +279,7 @@ def _beyond_the_paper(session, progress, target):
         One row per move.
 
     """
-    from ascurve_ros.nodes.common import values_of
+    from ascurve_ros.nodes.runtime import values_of
     rows = []
     fn_true = TRUE_FN[-1]
     session.set_params('servo_sim', {'natural_frequency_hz': fn_true})
@@ -299,15 +291,13 @@ def _beyond_the_paper(session, progress, target):
     for label, params in runs:
         if params:
             session.set_params('profile_server', params)
-        pv, report = session.move(target)
-        rv = values_of(report)
+        plan, report = session.move(target)
+        rv = VibrationReport.from_values(values_of(report))
         rows.append({'label': label, 'true_fn_hz': fn_true,
-                     'model_fn_hz': float(pv['natural_frequency_hz']),
-                     'beta': float(pv['beta']), 'gamma': float(pv['gamma']),
-                     'duration_s': float(pv['duration_s']),
-                     'settling_time_s': float(rv['settling_time_s']),
-                     'settled_at_s': float(rv['settled_at_s']),
-                     'fn_estimate_hz': float(rv['fn_estimate_hz'])})
+                     'model_fn_hz': plan.natural_frequency_hz,
+                     'beta': plan.beta, 'gamma': plan.gamma, 'duration_s': plan.duration_s,
+                     'settling_time_s': rv.settling_time_s, 'settled_at_s': rv.settled_at_s,
+                     'fn_estimate_hz': rv.fn_estimate_hz})
         progress('[+] %-27s model fn %5.2f Hz, true %5.2f Hz: settled %.3f s after the end'
                  % (label, rows[-1]['model_fn_hz'], fn_true, rows[-1]['settling_time_s']))
         target = 0.0 if target == DISTANCE else DISTANCE
@@ -431,8 +421,7 @@ def _figure(session, results, path):
     from ascurve_ros.trace_plots import save_traces, Trace
     traces = []
     for r in results:
-        pv = {'start_stamp_ns': r['start_stamp_ns']}
-        (tb, ab), (tt, at) = session.traces(pv, r['_until_ns'])
+        (tb, ab), (tt, at) = session.traces(r['start_stamp_ns'], r['_until_ns'])
         sign = 1.0 if r['target_position'] > r['start_position'] else -1.0
         traces.append(Trace(case=r['label'], run='true fn %g Hz' % r['true_fn_hz'],
                             t_base=tb, base_acc=sign * ab, t_tip=tt, tip_acc=sign * at,
@@ -522,7 +511,7 @@ def run(args):
         print('ascurve demo: interrupted', file=sys.stderr)
         return 130
     except Exception as exc:  # noqa: B902 - any failure ends the demo with its reason
-        from ascurve_ros.nodes.probe import WaitTimeout
+        from ascurve_ros.launching.probe import WaitTimeout
         if not isinstance(exc, (DemoError, WaitTimeout, OSError)):
             raise
         print('ascurve demo: error: %s' % exc, file=sys.stderr)

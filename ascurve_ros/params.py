@@ -43,6 +43,9 @@ class Param:
         Allowed values for strings.
     read_only : bool
         Fixed after start (settable only at launch, e.g. with ``--params-file``).
+    shape : bool
+        Shapes the next move (the profile server's planning reads it; a change applies from
+        the next goal).
 
     """
 
@@ -53,6 +56,7 @@ class Param:
     bounds: Optional[Tuple[float, float]] = None
     choices: Optional[Tuple[str, ...]] = None
     read_only: bool = False
+    shape: bool = False
 
     def check(self, value):
         """
@@ -103,37 +107,40 @@ def _diagnostics_period():
 #: Parameters of each node, in declaration (and README) order.
 PARAMETERS: Dict[str, List[Param]] = {
     'profile_server': [
-        Param('vmax', 'double', 0.14, 'Maximum velocity of the stage [m/s].', (1e-4, 100.0)),
+        Param('vmax', 'double', 0.14, 'Maximum velocity of the stage [m/s].', (1e-4, 100.0),
+              shape=True),
         Param('amax', 'double', 1.4, 'Maximum acceleration of the stage [m/s^2].',
-              (1e-4, 1000.0)),
+              (1e-4, 1000.0), shape=True),
         Param('natural_frequency_hz', 'double', 15.87,
               'Model natural frequency of the beam the profile is tuned to [Hz]; a new value '
-              'retunes the next move.', (0.01, 1000.0)),
+              'retunes the next move.', (0.01, 1000.0), shape=True),
         Param('damping_ratio', 'double', 0.015,
               'Model damping ratio of the beam (for the predicted residual) [-].',
-              (0.0, DAMPING_MAX)),
+              (0.0, DAMPING_MAX), shape=True),
         Param('profile', 'string', 'ascurve',
               'Profile family: ascurve (beta, gamma from tuning), scurve (gamma = 1, beta from '
               'beta), trapezoid (beta = 0, gamma = 1).',
-              choices=('ascurve', 'scurve', 'trapezoid')),
+              choices=('ascurve', 'scurve', 'trapezoid'), shape=True),
         Param('tuning', 'string', 'crater',
               'How an ascurve is tuned to the model: crater (double zero on the pole, paper '
               'S1-S3), chasm (gamma by S2, beta = chasm_beta), manual (beta, gamma as given), '
               'robust (least worst-case settling over frequency_band, per move); applies from '
-              'the next move.', choices=tuple(TUNERS)),
+              'the next move.', choices=tuple(TUNERS), shape=True),
         Param('beta', 'double', 0.5,
-              'Smoothness for manual tuning and for the scurve profile [-].', (0.0, 1.0)),
-        Param('gamma', 'double', 1.0, 'Asymmetry for manual tuning [-].', (0.05, 20.0)),
+              'Smoothness for manual tuning and for the scurve profile [-].', (0.0, 1.0),
+              shape=True),
+        Param('gamma', 'double', 1.0, 'Asymmetry for manual tuning [-].', (0.05, 20.0),
+              shape=True),
         Param('chasm_beta', 'double', 0.75, 'Smoothness used by chasm tuning [-].',
-              (0.0, 1.0)),
+              (0.0, 1.0), shape=True),
         Param('frequency_band', 'double', 0.1,
               'Relative half-width of the model frequency uncertainty robust tuning covers '
-              '(0.1 = +-10 %) [-].', (0.0, 0.5)),
+              '(0.1 = +-10 %) [-].', (0.0, 0.5), shape=True),
         Param('jerk_max', 'double', 0.0,
-              'Jerk limit robust tuning respects (0 = none) [m/s^3].', (0.0, 1e9)),
+              'Jerk limit robust tuning respects (0 = none) [m/s^3].', (0.0, 1e9), shape=True),
         Param('settling_tolerance', 'double', 0.1,
               'Band on the tip acceleration whose worst-case settling robust tuning minimises '
-              '[m/s^2].', (1e-9, 1e6)),
+              '[m/s^2].', (1e-9, 1e6), shape=True),
         Param('adapt_frequency', 'bool', False,
               "Take the vibration monitor's fit of each move's ringing as the model "
               'natural_frequency_hz of the next move (fits of moves that stayed inside the '
@@ -250,6 +257,24 @@ def specs(node):
         return PARAMETERS[node]
     except KeyError:
         raise ValueError('unknown node %r (known: %s)' % (node, ', '.join(PARAMETERS))) from None
+
+
+def shape_parameters(node):
+    """
+    Return the names of a node's parameters that shape the next move.
+
+    Parameters
+    ----------
+    node : str
+        Node name.
+
+    Returns
+    -------
+    tuple of str
+        In declaration order (empty for nodes that plan nothing).
+
+    """
+    return tuple(p.name for p in specs(node) if p.shape)
 
 
 def defaults(node):

@@ -60,7 +60,7 @@ def _check_available():
     """
     try:
         import rclpy  # noqa: F401
-        from ascurve_ros.nodes import processes
+        from ascurve_ros.launching import processes
     except ImportError as exc:
         raise StreamingUnavailable('rclpy is not importable (%s)' % exc) from None
     for exe in NODES:
@@ -113,7 +113,8 @@ class _Stream:
     """Setpoint and tip_accel arrivals, recorded with their middleware timestamps."""
 
     def __init__(self, probe):
-        from ascurve_ros.nodes.common import reliable_qos, to_ns
+        from ascurve_ros.messages import SETPOINT, TIP_ACCEL, to_ns
+        from ascurve_ros.nodes.runtime import reliable_qos
         from sensor_msgs.msg import Imu
         from trajectory_msgs.msg import JointTrajectory
         self._to_ns = to_ns
@@ -127,9 +128,9 @@ class _Stream:
         self.pending_end = 0
         self.next_target = None
         self.recording = False
-        probe.node.create_subscription(JointTrajectory, 'setpoint', self._on_setpoint,
+        probe.node.create_subscription(JointTrajectory, SETPOINT, self._on_setpoint,
                                        reliable_qos(10000))
-        probe.node.create_subscription(Imu, 'tip_accel', self._on_tip, reliable_qos(10000))
+        probe.node.create_subscription(Imu, TIP_ACCEL, self._on_tip, reliable_qos(10000))
 
     def _on_setpoint(self, msg, info):
         stamp = self._to_ns(msg.header.stamp)
@@ -215,7 +216,8 @@ def _measure(probe, stream, goal_pub, plans, seconds, setup, progress):
         ``(rows, tip_count, goals, rate_hz)``.
 
     """
-    from ascurve_ros.nodes.common import values_of
+    from ascurve_ros.messages import MovePlan
+    from ascurve_ros.nodes.runtime import values_of
     from diagnostic_msgs.msg import DiagnosticStatus
     from std_msgs.msg import Float64
 
@@ -234,18 +236,18 @@ def _measure(probe, stream, goal_pub, plans, seconds, setup, progress):
         msg = plans.snapshot()[before]
         if msg.level != DiagnosticStatus.OK:
             raise RuntimeError('goal %r rejected: %s' % (stream.next_target, msg.message))
-        plan = values_of(msg)
+        plan = MovePlan.from_values(values_of(msg))
         goals += 1
         progress.step('goal %d' % goals)
-        rate_hz = float(plan['rate_hz'])
-        stream.pending_end = int(plan['last_sample_stamp_ns'])
+        rate_hz = plan.rate_hz
+        stream.pending_end = plan.last_sample_stamp_ns
         stream.next_target = 0.0 if stream.next_target else setup.distance
         left = end - time.monotonic()
         if left <= 0:
             break
         try:
             wait_sample(stream.pending_end, min(left, 15.0),
-                        'the last sample of move %s' % plan['move_id'])
+                        'the last sample of move %s' % plan.move_id)
         except AssertionError:
             if time.monotonic() < end - 0.05:
                 raise
@@ -323,8 +325,9 @@ def run(seconds=20.0, setup=PAPER, quiet=False, log_dir=None, conditions=('idle'
 
     """
     _check_available()
-    from ascurve_ros.nodes.probe import Probe
-    from ascurve_ros.nodes.processes import DomainLease, NodeProcess
+    from ascurve_ros.launching.probe import Probe
+    from ascurve_ros.launching.processes import DomainLease, NodeProcess
+    from ascurve_ros.messages import MOVE_GOAL, MOVE_PLAN
     from diagnostic_msgs.msg import DiagnosticStatus
     from std_msgs.msg import Float64
 
@@ -342,8 +345,8 @@ def run(seconds=20.0, setup=PAPER, quiet=False, log_dir=None, conditions=('idle'
         with Probe(lease.domain_id, name='streaming_benchmark') as probe:
             stream = _Stream(probe)
             stream.next_target = setup.distance
-            plans = probe.subscribe(DiagnosticStatus, 'move_plan')
-            goal_pub = probe.publisher(Float64, 'move_goal')
+            plans = probe.subscribe(DiagnosticStatus, MOVE_PLAN)
+            goal_pub = probe.publisher(Float64, MOVE_GOAL)
             try:
                 probe.wait_for_subscribers(goal_pub, timeout=30.0)
                 probe.wait_until(lambda: stream.last_stamp > 0 and stream.tip_total > 0,

@@ -1,7 +1,7 @@
 """Shared pytest fixtures: ROS domain per test, node processes, an rclpy probe."""
 
 # rclpy is imported lazily (only by the probe fixture), so plain core tests never load it.
-from ascurve_ros.nodes.processes import DomainLease, node_env, NodeProcess
+from ascurve_ros.launching.processes import DomainLease, node_env, NodeProcess
 import pytest
 
 

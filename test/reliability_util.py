@@ -20,7 +20,8 @@ import subprocess
 import sys
 import time
 
-from ascurve_ros.nodes.common import to_ns, values_of
+from ascurve_ros.messages import to_ns
+from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 from sensor_msgs.msg import Imu

@@ -26,8 +26,8 @@ Fixtures (from ``test/conftest.py``; mark such tests ``@pytest.mark.ros``):
 Helpers: :func:`node_failure_report` (logs of a list of nodes for an assertion message).
 """
 
-from ascurve_ros.nodes.probe import Probe, Recorder, reliable_qos, WaitTimeout
-from ascurve_ros.nodes.processes import DomainLease, node_env, NodeProcess, ros_args
+from ascurve_ros.launching.probe import Probe, Recorder, reliable_qos, WaitTimeout
+from ascurve_ros.launching.processes import DomainLease, node_env, NodeProcess, ros_args
 
 __all__ = ['DomainLease', 'node_env', 'NodeProcess', 'ros_args', 'Probe', 'Recorder',
            'reliable_qos', 'WaitTimeout', 'node_failure_report']

@@ -2,10 +2,10 @@
 
 from ascurve_ros.core.adapt import adapt_frequency
 from ascurve_ros.core.beam import Beam, tip_response
-from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.measure import settling_from_samples
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.tuning import tune_crater
+from ascurve_ros.core.validation import AscurveValueError
 import numpy as np
 import pytest
 

@@ -3,8 +3,8 @@
 import math
 
 from ascurve_ros.core.analysis import contour_map, insensitivity, sensitivity_curve
-from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.tuning import a_star, tune_chasm, tune_crater
+from ascurve_ros.core.validation import AscurveValueError
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np

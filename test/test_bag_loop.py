@@ -19,8 +19,9 @@ One run of the paper's setup: the crater move 0 -> 0.27 m, then the S-curve back
 from pathlib import Path
 import signal
 
-from ascurve_ros.bag import analyze, find_moves, load_loop, start_recorder
-from ascurve_ros.nodes.common import values_of
+from ascurve_ros.bag import analyze, find_moves, load_loop
+from ascurve_ros.launching.processes import start_recorder
+from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest

@@ -14,7 +14,8 @@ import subprocess
 import sys
 import time
 
-from ascurve_ros.bag import read_bag, start_recorder
+from ascurve_ros.bag import read_bag
+from ascurve_ros.launching.processes import start_recorder
 import pytest
 
 HERE = Path(__file__).resolve()
@@ -176,7 +177,7 @@ def test_metadata_is_what_jazzy_rosbag2_reads(tmp_path, ros_domain):
 def test_killed_recorder_leaves_a_bag_analysis_can_read(tmp_path, ros_domain):
     """SIGKILL: no metadata.yaml, no mcap summary; the flushed part is read with a warning."""
     out, _, rec = record_stream(tmp_path, ros_domain.env, 'mcap', signal.SIGKILL)
-    assert rec.process.returncode == -signal.SIGKILL
+    assert rec.proc.returncode == -signal.SIGKILL
     assert not (out / 'metadata.yaml').exists()
     raw = read_bag(out)
     assert not raw.complete and raw.warnings

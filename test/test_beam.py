@@ -3,9 +3,9 @@
 import math
 
 from ascurve_ros.core.beam import Beam, residual, settling, tip_response
-from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.tuning import a_star
+from ascurve_ros.core.validation import AscurveValueError
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -86,7 +86,8 @@ def test_trapezoid_steps_and_limit():
     assert b0 == pytest.approx(AMAX) and b1 == pytest.approx(0.0, abs=1e-12)
     assert tip1 - tip0 == pytest.approx(AMAX, abs=1e-6)
     # and a nearly-trapezoidal S-curve approaches it
-    near = residual(plan_move(0.0, D, vmax=VMAX, amax=AMAX, beta=1e-6, gamma=1.0), Beam(15.87, 0.0), 'deceleration')
+    near = residual(plan_move(0.0, D, vmax=VMAX, amax=AMAX, beta=1e-6, gamma=1.0),
+                    Beam(15.87, 0.0), 'deceleration')
     assert near.a_star == pytest.approx(dec.a_star, rel=1e-5)
 
 

@@ -3,9 +3,9 @@
 import math
 
 from ascurve_ros.core.beam import Beam, settling, tip_response
-from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.measure import estimate_ring, settling_from_samples
 from ascurve_ros.core.profile import plan_move
+from ascurve_ros.core.validation import AscurveValueError
 import numpy as np
 import pytest
 

@@ -10,7 +10,7 @@ settles at its end.
 
 from pathlib import Path
 
-from ascurve_ros.nodes.common import values_of
+from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
 from test_nodes_stream import move, start_stack

@@ -9,7 +9,7 @@ cross-check, read-only) are refused with the reason and change nothing.
 import math
 import re
 
-from ascurve_ros.nodes.common import values_of
+from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
 from std_msgs.msg import Float64

@@ -29,7 +29,7 @@ def test_leases_are_exclusive_across_processes(monkeypatch):
     held = DomainLease()
     try:
         monkeypatch.setenv('ASCURVE_ROS_DOMAINS', '%d-%d' % (held.domain_id, held.domain_id))
-        code = ('from ascurve_ros.nodes.processes import DomainLease\n'
+        code = ('from ascurve_ros.launching.processes import DomainLease\n'
                 'try:\n    DomainLease(timeout=0.5)\nexcept RuntimeError as e:\n'
                 '    print(e)\n    raise SystemExit(3)\n')
         done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,

@@ -8,7 +8,7 @@ before it started, and report the next move normally.
 
 from pathlib import Path
 
-from ascurve_ros.nodes.common import values_of
+from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
 from sensor_msgs.msg import Imu

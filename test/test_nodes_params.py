@@ -78,16 +78,16 @@ def test_descriptor_carries_range_and_read_only():
     ({'profile': 'trapezoid'}, (0.0, 1.0, 'none')),
 ])
 def test_server_shape_from_parameters(changes, want):
-    from ascurve_ros.nodes.profile_server import shape_for
-    beta, gamma, label, _ = shape_for(dict(params.defaults('profile_server'), **changes), 0.27)
-    assert (beta, round(gamma, 2), label) == want
+    from ascurve_ros.core.planning import shape_for
+    shape = shape_for(dict(params.defaults('profile_server'), **changes), 0.27)
+    assert (shape.beta, round(shape.gamma, 2), shape.label) == want
 
 
 def test_server_robust_tuning_uses_the_move_and_band():
+    from ascurve_ros.core.planning import shape_for
     from ascurve_ros.core.tuning import MoveContext, tune
-    from ascurve_ros.nodes.profile_server import shape_for
     values = dict(params.defaults('profile_server'), tuning='robust', frequency_band=0.05)
-    beta, gamma, label, t = shape_for(values, -0.27)
+    shape = shape_for(values, -0.27)
     want = tune('robust', 15.87, 0.14, 1.4, context=MoveContext(
         distance=0.27, band=0.05, damping_ratio=0.015, jmax=None, tol=0.1))
-    assert label == 'robust' and (beta, gamma) == (want.beta, want.gamma)
+    assert shape.label == 'robust' and (shape.beta, shape.gamma) == (want.beta, want.gamma)

@@ -18,7 +18,8 @@ from pathlib import Path
 
 from ascurve_ros.core.beam import Beam, settling
 from ascurve_ros.core.profile import plan_move
-from ascurve_ros.nodes.common import to_ns, values_of
+from ascurve_ros.messages import to_ns
+from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
@@ -76,8 +77,8 @@ def check_samples(plan, setpoints):
     n = int(plan['samples'])
     np.testing.assert_array_equal(k, np.arange(n), err_msg='move samples missing or repeated')
     profile = plan_move(float(plan['start_position']), float(plan['target_position']),
-                        vmax=float(plan['vmax']), amax=float(plan['amax']), beta=float(plan['beta']),
-                        gamma=float(plan['gamma']))
+                        vmax=float(plan['vmax']), amax=float(plan['amax']),
+                        beta=float(plan['beta']), gamma=float(plan['gamma']))
     pts = [m.points[0] for m in np.asarray(setpoints, dtype=object)[inside]]
     got = np.array([[p.positions[0], p.velocities[0], p.accelerations[0]] for p in pts])
     p, v, a, _ = profile.sample(np.minimum(k / RATE_HZ, profile.duration))

@@ -3,9 +3,9 @@
 import math
 
 from ascurve_ros.core.beam import Beam, tip_response
-from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.plant import BeamPlant, StageModel
 from ascurve_ros.core.profile import plan_move
+from ascurve_ros.core.validation import AscurveValueError
 import numpy as np
 import pytest
 
@@ -17,7 +17,8 @@ def aligned_move():
     """Return a move whose every segment boundary falls on the 3 ms grid."""
     vmax, amax, beta, gamma = 0.084, 1.4, 0.5, 1.5  # tau_m = 60 ms: 30 ms and 45 ms segments
     d_l = (1 + beta) * (1 + gamma) * (vmax / amax) * vmax / 2
-    move = plan_move(0.0, d_l + vmax * 0.3, vmax=vmax, amax=amax, beta=beta, gamma=gamma)  # 300 ms cruise
+    # 300 ms cruise
+    move = plan_move(0.0, d_l + vmax * 0.3, vmax=vmax, amax=amax, beta=beta, gamma=gamma)
     ends = np.concatenate((move.t0, [move.duration])) / DT
     assert np.allclose(ends, np.round(ends), atol=1e-9)
     return move

@@ -2,9 +2,9 @@
 
 import math
 
-from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.profile import (acceleration_threshold, long_distance_threshold,
                                       plan_move)
+from ascurve_ros.core.validation import AscurveValueError
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np

@@ -22,7 +22,8 @@ import time
 
 from ascurve_ros.core.beam import Beam, settling
 from ascurve_ros.core.profile import plan_move
-from ascurve_ros.nodes.common import to_ns, values_of
+from ascurve_ros.messages import to_ns
+from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest

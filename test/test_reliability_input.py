@@ -17,7 +17,8 @@ import math
 import time
 
 from ascurve_ros import params
-from ascurve_ros.nodes.common import to_ns, values_of
+from ascurve_ros.messages import to_ns
+from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest

@@ -16,10 +16,11 @@ import math
 import re
 from types import SimpleNamespace
 
-from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.profile import plan_move
-from ascurve_ros.nodes.common import to_ns, values_of
+from ascurve_ros.core.validation import AscurveValueError
+from ascurve_ros.messages import to_ns
 from ascurve_ros.nodes.profile_server import Move, ProfileServer
+from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticStatus
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st

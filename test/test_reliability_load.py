@@ -32,8 +32,9 @@ import time
 from ascurve_ros.core.beam import Beam, settling
 from ascurve_ros.core.plant import BeamPlant
 from ascurve_ros.core.profile import plan_move
-from ascurve_ros.nodes.common import to_ns, values_of
-from ascurve_ros.nodes.processes import executable
+from ascurve_ros.launching.processes import executable
+from ascurve_ros.messages import to_ns
+from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
@@ -153,8 +154,8 @@ def check_moves(run):
         r = values_of(report)
         assert report.level == DiagnosticStatus.OK and r['complete'] == 'True', report.message
         profile = plan_move(float(plan['start_position']), float(plan['target_position']),
-                            vmax=float(plan['vmax']), amax=float(plan['amax']), beta=float(plan['beta']),
-                            gamma=float(plan['gamma']))
+                            vmax=float(plan['vmax']), amax=float(plan['amax']),
+                            beta=float(plan['beta']), gamma=float(plan['gamma']))
         want = settling(profile, BEAM, 0.1)
         assert abs(float(r['settled_at_s']) - want.settled_at_s) <= SETTLING_TOL_S, (phase, r)
     return err

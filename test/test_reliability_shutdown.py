@@ -16,7 +16,7 @@ import signal
 import subprocess
 import time
 
-from ascurve_ros.nodes.processes import executable
+from ascurve_ros.launching.processes import executable
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
 from reliability_util import CONFIG, NODES

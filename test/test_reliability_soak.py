@@ -20,7 +20,8 @@ Promise: moves back to back for a long time are all reported, and no node grows.
 
 import math
 
-from ascurve_ros.nodes.common import to_ns, values_of
+from ascurve_ros.messages import to_ns
+from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
 import rclpy

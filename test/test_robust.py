@@ -4,10 +4,10 @@ import math
 
 from ascurve_ros.core import robust
 from ascurve_ros.core.beam import Beam, residual, settling
-from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.robust import (envelope_settled_at, residual_phasor, settled_at,
                                      tune_robust, worst_case)
+from ascurve_ros.core.validation import AscurveValueError
 import numpy as np
 import pytest
 
@@ -22,8 +22,8 @@ def _random_moves(n, seed):
         gamma = rng.uniform(0.4, 3.0)
         start = rng.uniform(-1.0, 1.0)
         dist = rng.choice([-1.0, 1.0]) * 10 ** rng.uniform(-4, 0)
-        yield plan_move(start, start + dist, vmax=rng.uniform(0.05, 1.0), amax=rng.uniform(0.5, 20.0),
-                        beta=beta, gamma=gamma), rng.uniform(0.0, 0.2)
+        yield plan_move(start, start + dist, vmax=rng.uniform(0.05, 1.0),
+                        amax=rng.uniform(0.5, 20.0), beta=beta, gamma=gamma), rng.uniform(0.0, 0.2)
 
 
 def test_residual_phasor_matches_exact_beam_response():

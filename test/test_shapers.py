@@ -3,10 +3,10 @@
 import math
 
 from ascurve_ros.core.beam import Beam, residual, tip_response
-from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.shapers import (ei, make_shaper, SegmentedMotion, shape,
                                       shaper_insensitivity, shaper_vibration, zv, zvd)
+from ascurve_ros.core.validation import AscurveValueError
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest

@@ -3,9 +3,9 @@
 import math
 
 from ascurve_ros.core import tuning
-from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.tuning import (a_star, free_vibration_conditions, tau_m, tune,
                                      tune_chasm, tune_crater, Tuning)
+from ascurve_ros.core.validation import AscurveValueError
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import math
 from typing import Optional
 
+from ascurve_ros.messages import VibrationReport
+
 from .validation import check_positive, check_range
 
 
@@ -37,11 +39,9 @@ class Adaptation:
     estimate_hz: float
 
 
-def _number(values, key):
-    try:
-        return float(values[key])
-    except (KeyError, TypeError, ValueError):
-        return math.nan
+def _number(value):
+    """Return a report's number, NaN when it is absent."""
+    return math.nan if value is None else float(value)
 
 
 def adapt_frequency(model_fn_hz, report, max_step=0.2, max_uncertainty=0.005):
@@ -52,10 +52,9 @@ def adapt_frequency(model_fn_hz, report, max_step=0.2, max_uncertainty=0.005):
     ----------
     model_fn_hz : float
         Current model natural frequency [Hz], > 0.
-    report : dict
-        The report's key/values (strings or numbers): ``fn_estimate_hz``,
-        ``fn_uncertainty_hz``, ``residual_peak``, ``tolerance``, ``settling_time_s``,
-        ``complete``.
+    report : VibrationReport or dict
+        The report, or its key/values (text or numbers); it uses ``fn_estimate_hz``,
+        ``fn_uncertainty_hz``, ``residual_peak``, ``tolerance`` and ``complete``.
     max_step : float
         Largest relative change of the model frequency per report, in (0, 1].
     max_uncertainty : float
@@ -70,11 +69,13 @@ def adapt_frequency(model_fn_hz, report, max_step=0.2, max_uncertainty=0.005):
     fn = check_positive('model_fn_hz', model_fn_hz)
     max_step = check_range('max_step', max_step, 1e-9, 1.0)
     max_uncertainty = check_positive('max_uncertainty', max_uncertainty)
-    est = _number(report, 'fn_estimate_hz')
-    std = _number(report, 'fn_uncertainty_hz')
-    peak = _number(report, 'residual_peak')
-    tol = _number(report, 'tolerance')
-    if str(report.get('complete', 'true')).lower() in ('false', '0'):
+    if not isinstance(report, VibrationReport):
+        report = VibrationReport.from_values(report)
+    est = _number(report.fn_estimate_hz)
+    std = _number(report.fn_uncertainty_hz)
+    peak = _number(report.residual_peak)
+    tol = _number(report.tolerance)
+    if report.complete is False:
         return Adaptation(None, 'move data incomplete: not used', est)
     if not (math.isfinite(peak) and math.isfinite(tol)) or peak <= tol:
         return Adaptation(None, 'residual peak %.3g within the tolerance %.3g: nothing to adapt'

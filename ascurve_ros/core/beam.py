@@ -17,7 +17,7 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from .validation import AscurveValueError, check_damping, check_finite, check_positive
+from .validation import AscurveValueError, check_damping, check_positive
 
 #: Phases of the move whose base acceleration drives the beam (superposition: the responses
 #: of ``'acceleration'`` and ``'deceleration'`` add up to ``'both'``).

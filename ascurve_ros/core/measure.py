@@ -12,6 +12,7 @@ ratio and one-sigma uncertainties.
 
 from dataclasses import dataclass
 import math
+from typing import Optional
 
 import numpy as np
 from scipy.optimize import curve_fit
@@ -250,3 +251,134 @@ def settling_from_samples(t, tip_acc, t_start, t_end, tol, amax=None):
         'zeta_estimate': fit.zeta,
         'tolerance': tol,
     }
+
+
+#: Ring period assumed when neither the fit nor the model gives a frequency [s].
+DEFAULT_RING_PERIOD_S = 0.1
+
+
+@dataclass(frozen=True)
+class Observation:
+    """
+    What the tip samples of one move's observation window show.
+
+    Attributes
+    ----------
+    samples : int
+        Tip samples in the window.
+    reason : str or None
+        Why the samples do not cover the move (None when they do).
+    metrics : dict or None
+        :func:`settling_from_samples` on the window (None when incomplete), with ``settled``
+        also False when less than one ring period of samples follows the settling instant.
+    observed_after_end_s : float
+        Last sample after the commanded end [s] (``nan`` without samples).
+    max_gap_s : float
+        Largest gap between consecutive samples [s] (``nan`` with fewer than two).
+
+    """
+
+    samples: int
+    reason: Optional[str]
+    metrics: Optional[dict]
+    observed_after_end_s: float
+    max_gap_s: float
+
+    @property
+    def complete(self):
+        """Return True when the samples cover the move (``reason`` is None)."""
+        return self.reason is None
+
+
+def _coverage(stamps, start_ns, end_ns, max_gap_ns):
+    """Return why the window's stamps do not cover the move, or None."""
+    if stamps.size < 2:
+        return 'no tip samples during the move'
+    if max_gap_ns is not None and stamps[0] - start_ns > max_gap_ns:
+        return 'first tip sample %.3f s after the move start' % ((stamps[0] - start_ns) * 1e-9)
+    if stamps[-1] < end_ns:
+        return 'tip samples stop %.3f s before the commanded end' % ((end_ns - stamps[-1]) * 1e-9)
+    if max_gap_ns is not None:
+        gaps = np.diff(stamps)
+        worst = int(np.argmax(gaps))
+        if gaps[worst] > max_gap_ns:
+            return 'gap of %.3f s in the tip samples at %.3f s after the start' % (
+                gaps[worst] * 1e-9, (stamps[worst] - start_ns) * 1e-9)
+    return None
+
+
+def observe_move(stamps_ns, tip_acc, start_ns, end_ns, tol, *, stop_ns=None, amax=None,
+                 max_gap_s=None, model_fn_hz=None):
+    """
+    Measure one move over its observation window of stamped tip samples.
+
+    The window runs from the move's start to ``stop_ns`` inclusive (the next move's start, or
+    the end of the observation; all later samples when None).  The move is incomplete when the
+    window has fewer than two samples, its samples stop before the commanded end, or (with
+    ``max_gap_s``) the first sample comes late or two samples are further apart.  A settling
+    instant counts as settled only when a ring period of samples inside the band follows it
+    (the fitted period, else the model's, else :data:`DEFAULT_RING_PERIOD_S`): otherwise the
+    data merely stopped while the tip still rang.
+
+    Parameters
+    ----------
+    stamps_ns : array_like of int
+        Sample stamps [ns], strictly increasing, on the clock of ``start_ns``/``end_ns``.
+    tip_acc : array_like
+        Tip acceleration at those stamps [m/s^2].
+    start_ns, end_ns : int
+        Commanded start and end of the move [ns].
+    tol : float
+        Settling band on ``|tip_acc|`` [m/s^2], > 0.
+    stop_ns : int, optional
+        Last stamp of the window [ns].
+    amax : float, optional
+        Acceleration limit of the move (for ``residual_a_star``).
+    max_gap_s : float, optional
+        Largest gap between samples (and from the start to the first) that still covers the
+        move [s]; gaps are not checked when None.
+    model_fn_hz : float, optional
+        Model natural frequency, for the ring period when the ring cannot be fitted.
+
+    Returns
+    -------
+    Observation
+        Sample count, why incomplete (or None) and the settling metrics.
+
+    Raises
+    ------
+    AscurveValueError
+        When the samples or the tolerance are invalid (see :func:`settling_from_samples`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> stamps = np.arange(0, 2_000_000_000, 3_000_000)
+    >>> quiet = observe_move(stamps, np.zeros(stamps.size), 0, 1_000_000_000, 0.1)
+    >>> quiet.complete, quiet.metrics['settled'], quiet.metrics['settled_at_s']
+    (True, True, 0.0)
+    >>> observe_move(stamps, np.zeros(stamps.size), 0, 3_000_000_000, 0.1).reason
+    'tip samples stop 1.002 s before the commanded end'
+
+    """
+    stamps = np.asarray(stamps_ns, dtype=np.int64).ravel()
+    acc = np.asarray(tip_acc, dtype=float).ravel()
+    keep = stamps >= start_ns
+    if stop_ns is not None:
+        keep &= stamps <= stop_ns
+    stamps, acc = stamps[keep], acc[keep]
+    observed = (stamps[-1] - end_ns) * 1e-9 if stamps.size else math.nan
+    max_gap = float(np.max(np.diff(stamps))) * 1e-9 if stamps.size > 1 else math.nan
+    reason = _coverage(stamps, start_ns, end_ns,
+                       None if max_gap_s is None else max_gap_s * 1e9)
+    if reason is not None:
+        return Observation(int(stamps.size), reason, None, observed, max_gap)
+    t = (stamps - start_ns) * 1e-9
+    metrics = settling_from_samples(t, acc, 0.0, (end_ns - start_ns) * 1e-9, tol, amax=amax)
+    fn = metrics['fn_estimate_hz']
+    if not (math.isfinite(fn) and fn > 0.0):
+        fn = model_fn_hz if model_fn_hz is not None and model_fn_hz > 0.0 else None
+    period = 1.0 / fn if fn else DEFAULT_RING_PERIOD_S
+    if t[-1] - metrics['settled_at_s'] < period:
+        metrics['settled'] = False
+    return Observation(int(stamps.size), None, metrics, observed, max_gap)

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import math
 import sys
 
-from ascurve_ros.core.validation import AscurveValueError, check_finite, check_positive, check_range
+from ascurve_ros.core.validation import (AscurveValueError, check_finite, check_positive,
+                                         check_range)
 import numpy as np
 
 CASES = ('long', 'short_velocity', 'short_acceleration', 'zero')

@@ -34,10 +34,10 @@ from typing import Optional
 import numpy as np
 
 from .beam import Beam, settling
-from .validation import AscurveValueError, check_damping, check_positive, check_range
 from .profile import plan_move
 from .tuning import (a_star, free_vibration_conditions, register_tuner, tau_m, tune_crater,
                      Tuning)
+from .validation import AscurveValueError, check_damping, check_positive, check_range
 
 #: Coarse and fine grid steps of the search in beta and gamma.
 COARSE_STEP = 0.05

@@ -24,6 +24,7 @@ import os
 from pathlib import Path
 import sys
 
+from ascurve_ros.messages import LOOP_TOPICS
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -34,8 +35,7 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 
-DEFAULT_TOPICS = ('setpoint', 'tip_accel', 'joint_states', 'move_plan', 'vibration_report',
-                  '/diagnostics')
+DEFAULT_TOPICS = LOOP_TOPICS
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 # rosbag2 metadata version written by Jazzy (0.26.x); Jazzy also reads 8.
 BAG_VERSION = 9

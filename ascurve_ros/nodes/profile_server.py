@@ -22,13 +22,14 @@ from concurrent.futures import ThreadPoolExecutor
 import math
 
 from ascurve_ros.core.adapt import adapt_frequency
-from ascurve_ros.core.beam import Beam, residual
+from ascurve_ros.core.planning import plan_goal
+from ascurve_ros.core.tuning import tau_m
 from ascurve_ros.core.validation import AscurveValueError
-from ascurve_ros.core.profile import plan_move
-from ascurve_ros.core.tuning import MoveContext, tau_m, tune
-from ascurve_ros.nodes.common import (DiagnosticsPublisher, ERROR, key_values, OK, plan_qos,
-                                      reliable_qos, run, to_stamp, values_of, WARN)
-from ascurve_ros.params import NodeParameters
+from ascurve_ros.messages import (MOVE_GOAL, MOVE_PLAN, MovePlan, RejectedGoal, SETPOINT,
+                                  VIBRATION_REPORT, VibrationReport)
+from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, ERROR, key_values, OK, plan_qos,
+                                       reliable_qos, run, to_stamp, values_of, WARN)
+from ascurve_ros.params import NodeParameters, shape_parameters
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -48,61 +49,18 @@ MAX_IDLE_BACKLOG_S = 1.0
 GOAL_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 #: A goal closer than this to the current position counts as equal to it [m].
 SAME_POSITION_M = 1e-9
+#: Parameters that shape the next move (a change applies from the next goal).
+SHAPE_PARAMETERS = frozenset(shape_parameters(NODE_NAME))
 
 
-def shape_for(values, distance):
-    """
-    Return ``(beta, gamma, tuning_label, Tuning or None)`` for the node's parameters.
+class Planning:
+    """A goal being planned on the planner thread."""
 
-    Parameters
-    ----------
-    values : dict
-        Current parameter values of the server.
-    distance : float
-        Length of the move [m] (move-aware tunings such as ``robust`` use it).
-
-    Returns
-    -------
-    tuple
-        Shape parameters and the label reported in ``move_plan``.
-
-    """
-    profile = values['profile']
-    if profile == 'trapezoid':
-        return 0.0, 1.0, 'none', None
-    if profile == 'scurve':
-        return values['beta'], 1.0, 'none', None
-    mode = values['tuning']
-    beta = values['chasm_beta'] if mode == 'chasm' else values['beta']
-    context = MoveContext(distance=abs(distance), band=values['frequency_band'],
-                          damping_ratio=values['damping_ratio'],
-                          jmax=values['jerk_max'] or None, tol=values['settling_tolerance'])
-    t = tune(mode, values['natural_frequency_hz'], values['vmax'], values['amax'],
-             beta=beta, gamma=values['gamma'], context=context)
-    return t.beta, t.gamma, mode, t
-
-
-def plan_goal(values, start, target):
-    """
-    Plan a move with the server's parameters (pure; runs on the planner thread).
-
-    Parameters
-    ----------
-    values : dict
-        Parameter values of the server (a snapshot).
-    start, target : float
-        Start and target positions [m].
-
-    Returns
-    -------
-    tuple
-        ``(MoveProfile, tuning_label, Tuning or None, Residual on the model beam)``.
-
-    """
-    beta, gamma, label, tuning = shape_for(values, target - start)
-    profile = plan_move(start, target, vmax=values['vmax'], amax=values['amax'], beta=beta, gamma=gamma)
-    predicted = residual(profile, Beam(values['natural_frequency_hz'], values['damping_ratio']))
-    return profile, label, tuning, predicted
+    def __init__(self, move_id, target, settings, future):
+        self.move_id = move_id
+        self.target = target
+        self.settings = settings
+        self.future = future
 
 
 class Move:
@@ -125,10 +83,10 @@ class ProfileServer(Node):
         super().__init__(NODE_NAME)
         self.params = NodeParameters(self, NODE_NAME, on_change=self._on_params)
         self.add_on_set_parameters_callback(self._check_limits)
-        p = self.params.values
-        self.rate_hz = p['rate_hz']
-        self.joint_name = p['joint_name']
-        self.position = p['initial_position']
+        settings = self.params.values
+        self.rate_hz = settings['rate_hz']
+        self.joint_name = settings['joint_name']
+        self.position = settings['initial_position']
         # The grid is paced by the steady clock (a step of the system clock must neither
         # freeze nor rush the stream); stamps are ROS time: t0 plus the grid offset.
         self.t0_ns = self.get_clock().now().nanoseconds
@@ -147,20 +105,21 @@ class ProfileServer(Node):
         self.max_backlog = 0
         self.skipped_idle = 0
         self.last_reason = ''
-        self.setpoint_pub = self.create_publisher(JointTrajectory, 'setpoint', reliable_qos(1000))
-        self.plan_pub = self.create_publisher(DiagnosticStatus, 'move_plan', plan_qos())
-        self.goal_sub = self.create_subscription(Float64, 'move_goal', self._on_goal, GOAL_QOS)
-        self.report_sub = self.create_subscription(DiagnosticStatus, 'vibration_report',
+        self.setpoint_pub = self.create_publisher(JointTrajectory, SETPOINT, reliable_qos(1000))
+        self.plan_pub = self.create_publisher(DiagnosticStatus, MOVE_PLAN, plan_qos())
+        self.goal_sub = self.create_subscription(Float64, MOVE_GOAL, self._on_goal, GOAL_QOS)
+        self.report_sub = self.create_subscription(DiagnosticStatus, VIBRATION_REPORT,
                                                    self._on_report, reliable_qos(100))
         self.adaptations = 0
         self.timer = self.create_timer(1.0 / self.rate_hz, self._tick, clock=self.steady)
-        self.diagnostics = DiagnosticsPublisher(self, p['diagnostics_period_s'], self._health,
-                                                self.joint_name)
+        self.diagnostics = DiagnosticsPublisher(self, settings['diagnostics_period_s'],
+                                                self._health, self.joint_name)
         self.get_logger().info(
             'streaming %s setpoints at %g Hz from %g m; limits [%g, %g] m; profile %s, '
             'tuning %s, model fn %g Hz' % (self.joint_name, self.rate_hz, self.position,
-                                           p['position_min'], p['position_max'], p['profile'],
-                                           p['tuning'], p['natural_frequency_hz']))
+                                           settings['position_min'], settings['position_max'],
+                                           settings['profile'], settings['tuning'],
+                                           settings['natural_frequency_hz']))
 
     # -- sample grid -------------------------------------------------------------------------
 
@@ -174,7 +133,7 @@ class ProfileServer(Node):
                               * self.rate_hz / 1e9))
 
     def _tick(self):
-        if self.planning is not None and self.planning[3].done():
+        if self.planning is not None and self.planning.future.done():
             self._planned()
         due = self.due_index()
         count = due - self.next_index + 1
@@ -189,13 +148,13 @@ class ProfileServer(Node):
             count = 1
         indices = np.arange(self.next_index, due + 1)
         if self.move is None:
-            p = np.full(count, self.position)
+            x = np.full(count, self.position)
             v = np.zeros(count)
             a = np.zeros(count)
         else:
-            p, v, a = self._move_samples(indices)
+            x, v, a = self._move_samples(indices)
         for i, n in enumerate(indices):
-            self._publish(int(n), float(p[i]), float(v[i]), float(a[i]))
+            self._publish(int(n), float(x[i]), float(v[i]), float(a[i]))
         self.next_index = due + 1
         if self.move is not None and self.next_index > self.move.last_index:
             self.position = self.move.profile.target
@@ -235,33 +194,32 @@ class ProfileServer(Node):
             return
         # Plan off the executor thread (robust tuning searches for a while), so the stream
         # keeps its pace; the tick that sees the plan ready places it on the grid.
-        values = dict(self.params.values)
-        future = self.planner.submit(plan_goal, values, self.position, target)
-        self.planning = (move_id, target, values, future)
+        settings = dict(self.params.values)
+        future = self.planner.submit(plan_goal, settings, self.position, target)
+        self.planning = Planning(move_id, target, settings, future)
 
     def _planned(self):
-        move_id, target, values, future = self.planning
-        self.planning = None
+        planning, self.planning = self.planning, None
         try:
-            profile, label, tuning, predicted = future.result()
+            goal = planning.future.result()
         except AscurveValueError as exc:
-            self._reject(move_id, target, 'cannot plan: %s' % exc)
+            self._reject(planning.move_id, planning.target, 'cannot plan: %s' % exc)
             return
         except Exception as exc:  # noqa: B902 - a planning bug must not stop the stream
-            self._reject(move_id, target, 'planning failed: %r' % (exc,))
+            self._reject(planning.move_id, planning.target, 'planning failed: %r' % (exc,))
             return
-        self._accept(move_id, values, profile, label, tuning, predicted)
+        self._accept(planning.move_id, planning.settings, goal)
 
     def _check_goal(self, target):
-        p = self.params.values
+        lo, hi = self.params['position_min'], self.params['position_max']
         if not math.isfinite(target):
             return 'target must be finite, got %r' % target
-        if not p['position_min'] <= target <= p['position_max']:
+        if not lo <= target <= hi:
             return ('target %r m is outside [position_min, position_max] = [%r, %r] m'
-                    % (target, p['position_min'], p['position_max']))
+                    % (target, lo, hi))
         if self.planning is not None:
             return ('goal %d is still being planned; preemption is not supported'
-                    % self.planning[0])
+                    % self.planning.move_id)
         if self.move is not None:
             left = (self.move.last_index - self.next_index + 1) / self.rate_hz
             return ('move %d is still running (%.3f s left); preemption is not supported'
@@ -270,94 +228,85 @@ class ProfileServer(Node):
             return 'target %r m equals the current position %r m' % (target, self.position)
         return None
 
-    def _accept(self, move_id, p, profile, tuning_label, tuning, predicted):
+    def _accept(self, move_id, settings, goal):
         # Start on the grid sample of the moment the plan is ready; the samples sent while it
         # was planned held the start position.
+        profile, shape, predicted = goal.profile, goal.shape, goal.predicted
         move = Move(move_id, profile, max(self.next_index, self.due_index()), self.rate_hz)
         start_ns = self.stamp_ns(move.first_index)
-        end_ns = start_ns + int(round(profile.duration * 1e9))
-        values = {
-            'move_id': move_id,
-            'start_position': profile.start,
-            'target_position': profile.target,
-            'profile': p['profile'],
-            'tuning': tuning_label,
-            'beta': profile.beta,
-            'gamma': profile.gamma,
-            'vmax': p['vmax'],
-            'amax': p['amax'],
-            'jerk': profile.jerk_accel,
-            'jerk_decel': profile.jerk_decel,
-            'natural_frequency_hz': p['natural_frequency_hz'],
-            'damping_ratio': p['damping_ratio'],
-            'duration_s': profile.duration,
-            'start_stamp_ns': start_ns,
-            'end_stamp_ns': end_ns,
-            'last_sample_stamp_ns': self.stamp_ns(move.last_index),
-            'samples': move.last_k + 1,
-            'rate_hz': self.rate_hz,
-            'case': profile.case,
-            'peak_velocity': profile.peak_velocity,
-            'fn_tau': p['natural_frequency_hz'] * tau_m(p['vmax'], p['amax']),
-            'predicted_residual': predicted.a_star,
-        }
-        if tuning is not None:
-            values['tuning_k'] = tuning.k
-            values['tuning_m'] = tuning.m
+        tuning = shape.tuning
+        plan = MovePlan(
+            move_id=move_id, start_position=profile.start, target_position=profile.target,
+            profile=settings['profile'], tuning=shape.label, beta=profile.beta,
+            gamma=profile.gamma, vmax=settings['vmax'], amax=settings['amax'],
+            jerk=profile.jerk_accel, jerk_decel=profile.jerk_decel,
+            natural_frequency_hz=settings['natural_frequency_hz'],
+            damping_ratio=settings['damping_ratio'], duration_s=profile.duration,
+            start_stamp_ns=start_ns, end_stamp_ns=start_ns + int(round(profile.duration * 1e9)),
+            last_sample_stamp_ns=self.stamp_ns(move.last_index), samples=move.last_k + 1,
+            rate_hz=self.rate_hz, case=profile.case, peak_velocity=profile.peak_velocity,
+            fn_tau=settings['natural_frequency_hz'] * tau_m(settings['vmax'], settings['amax']),
+            predicted_residual=predicted.a_star,
+            tuning_k=tuning.k if tuning is not None else None,
+            tuning_m=tuning.m if tuning is not None else None)
         self.move = move
         self.accepted += 1
         self.accepted_id = move_id
         summary = ('move %d: %g -> %g m, %s/%s beta=%.4g gamma=%.4g, %s case, %.4g s, '
                    'peak v %.4g m/s, predicted a* %.3g at fn %g Hz'
-                   % (move_id, profile.start, profile.target, p['profile'], tuning_label,
+                   % (move_id, profile.start, profile.target, settings['profile'], shape.label,
                       profile.beta, profile.gamma, profile.case, profile.duration,
-                      profile.peak_velocity, predicted.a_star, p['natural_frequency_hz']))
+                      profile.peak_velocity, predicted.a_star, settings['natural_frequency_hz']))
         self.get_logger().info(summary)
         self.plan_pub.publish(DiagnosticStatus(level=OK, name=self.get_fully_qualified_name(),
                                                message=summary, hardware_id=self.joint_name,
-                                               values=key_values(values)))
+                                               values=key_values(plan.to_values())))
 
     def _reject(self, move_id, target, reason):
         self.rejected += 1
         self.last_reason = reason
         self.get_logger().warning('goal %d rejected: %s' % (move_id, reason))
-        values = {'move_id': move_id, 'target_position': target,
-                  'start_position': self.position, 'reason': reason}
+        rejected = RejectedGoal(move_id=move_id, target_position=target,
+                                start_position=self.position, reason=reason)
         self.plan_pub.publish(DiagnosticStatus(level=ERROR, name=self.get_fully_qualified_name(),
                                                message='rejected: ' + reason,
                                                hardware_id=self.joint_name,
-                                               values=key_values(values)))
+                                               values=key_values(rejected.to_values())))
 
     def _on_report(self, msg):
         """With ``adapt_frequency``, retune the model from the last move's fitted ringing."""
-        p = self.params.values
-        if not p['adapt_frequency']:
+        settings = self.params.values
+        if not settings['adapt_frequency']:
             return
-        report = values_of(msg)
-        if report.get('move_id') != str(self.accepted_id):
+        try:
+            report = VibrationReport.from_values(values_of(msg))
+        except ValueError as exc:
+            self.get_logger().warning('vibration_report not used: %s' % exc)
+            return
+        if report.move_id is None or report.move_id != self.accepted_id:
             return  # not the report of this server's last move (or a repeated one)
         self.accepted_id = None
-        decision = adapt_frequency(p['natural_frequency_hz'], report, p['adapt_max_step'],
-                                   p['adapt_max_uncertainty'])
+        model_fn = settings['natural_frequency_hz']
+        decision = adapt_frequency(model_fn, report, settings['adapt_max_step'],
+                                   settings['adapt_max_uncertainty'])
         if decision.new_fn_hz is None:
-            self.get_logger().info('move %s: model fn kept at %g Hz: %s'
-                                   % (report['move_id'], p['natural_frequency_hz'],
-                                      decision.reason))
+            self.get_logger().info('move %d: model fn kept at %g Hz: %s'
+                                   % (report.move_id, model_fn, decision.reason))
             return
         result = self.set_parameters([Parameter('natural_frequency_hz',
                                                 value=float(decision.new_fn_hz))])[0]
         if result.successful:
             self.adaptations += 1
-            self.get_logger().info('move %s: adapted %s' % (report['move_id'], decision.reason))
+            self.get_logger().info('move %d: adapted %s' % (report.move_id, decision.reason))
         else:
-            self.get_logger().warning('move %s: adaptation to %g Hz refused: %s'
-                                      % (report['move_id'], decision.new_fn_hz, result.reason))
+            self.get_logger().warning('move %d: adaptation to %g Hz refused: %s'
+                                      % (report.move_id, decision.new_fn_hz, result.reason))
 
     # -- parameters and health ---------------------------------------------------------------
 
     def _check_limits(self, params):
         """Refuse travel limits that would leave the stage or a move outside them."""
-        proposed = {p.name: p.value for p in params}
+        proposed = {param.name: param.value for param in params}
         if not {'position_min', 'position_max'} & set(proposed):
             return SetParametersResult(successful=True)
         lo = proposed.get('position_min', self.params['position_min'])
@@ -369,7 +318,7 @@ class ProfileServer(Node):
         if self.move is not None:
             keep.append(('the target of move %d' % self.move.move_id, self.move.profile.target))
         if self.planning is not None:
-            keep.append(('the target of goal %d' % self.planning[0], self.planning[1]))
+            keep.append(('the target of goal %d' % self.planning.move_id, self.planning.target))
         for what, x in keep:
             if not lo <= x <= hi:
                 reason = ('travel limits [%r, %r] m would leave %s %r m outside them'
@@ -381,9 +330,7 @@ class ProfileServer(Node):
     def _on_params(self, names):
         if 'diagnostics_period_s' in names:
             self.diagnostics.set_period(self.params['diagnostics_period_s'])
-        if any(n in names for n in ('natural_frequency_hz', 'tuning', 'profile', 'beta', 'gamma',
-                                    'chasm_beta', 'vmax', 'amax', 'frequency_band', 'jerk_max',
-                                    'settling_tolerance')):
+        if set(names) & SHAPE_PARAMETERS:
             self.get_logger().info('shape parameters changed: they apply from the next move')
 
     def _health(self):

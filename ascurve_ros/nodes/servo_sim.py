@@ -20,17 +20,18 @@ once per gap.
 import math
 import time
 
-from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.core.plant import BeamPlant, StageModel
-from ascurve_ros.nodes.common import (DiagnosticsPublisher, OK, reliable_qos, run, to_ns,
-                                      WARN)
+from ascurve_ros.core.validation import AscurveValueError
+from ascurve_ros.messages import JOINT_STATES, SETPOINT, TIP_ACCEL, to_ns
+from ascurve_ros.nodes.runtime import DiagnosticsPublisher, OK, reliable_qos, run, WARN
 from ascurve_ros.params import NodeParameters
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from trajectory_msgs.msg import JointTrajectory
 
 NODE_NAME = 'servo_sim'
-#: Sample period assumed until two consecutive stamps have been seen [s] (the paper's 3 ms).
+#: Sample period assumed until two consecutive stamps have been seen [ns] (1 / 333 Hz, the
+#: paper's 3 ms).
 DEFAULT_DT_NS = 3_003_003
 #: A stamp step above this many sample periods is a gap.
 GAP_FACTOR = 1.5
@@ -60,9 +61,9 @@ class ServoSim(Node):
         self.timeouts = 0
         self.dropped = 0
         self.last_problem = ''
-        self.tip_pub = self.create_publisher(Imu, 'tip_accel', reliable_qos(1000))
-        self.joint_pub = self.create_publisher(JointState, 'joint_states', reliable_qos(100))
-        self.sub = self.create_subscription(JointTrajectory, 'setpoint', self._on_setpoint,
+        self.tip_pub = self.create_publisher(Imu, TIP_ACCEL, reliable_qos(1000))
+        self.joint_pub = self.create_publisher(JointState, JOINT_STATES, reliable_qos(100))
+        self.sub = self.create_subscription(JointTrajectory, SETPOINT, self._on_setpoint,
                                             reliable_qos(1000))
         self.watchdog = self.create_timer(self._watchdog_period(), self._check_timeout)
         self.diagnostics = DiagnosticsPublisher(self, p['diagnostics_period_s'], self._health,

@@ -21,10 +21,12 @@ from collections import deque
 import math
 import time
 
+from ascurve_ros.core.measure import observe_move
 from ascurve_ros.core.validation import AscurveValueError
-from ascurve_ros.core.measure import settling_from_samples
-from ascurve_ros.nodes.common import (DiagnosticsPublisher, key_values, OK, plan_qos,
-                                      reliable_qos, run, to_ns, values_of, WARN)
+from ascurve_ros.messages import (MOVE_PLAN, MovePlan, TIP_ACCEL, to_ns, VIBRATION_REPORT,
+                                  VibrationReport)
+from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, key_values, OK, plan_qos,
+                                       reliable_qos, run, values_of, WARN)
 from ascurve_ros.params import NodeParameters
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
@@ -41,13 +43,12 @@ MAX_PENDING = 16
 class PendingMove:
     """An accepted move waiting for its samples."""
 
-    def __init__(self, plan, values, now):
+    def __init__(self, msg, plan, now):
+        self.hardware_id = msg.hardware_id
         self.plan = plan
-        self.values = values
-        self.move_id = values.get('move_id', '?')
-        self.start_ns = int(values['start_stamp_ns'])
-        self.end_ns = int(values['end_stamp_ns'])
-        self.amax = float(values['amax'])
+        self.move_id = plan.move_id
+        self.start_ns = plan.start_stamp_ns
+        self.end_ns = plan.end_stamp_ns
         self.last_outside_ns = None
         self.last_sample_wall = now
 
@@ -60,8 +61,8 @@ class VibrationMonitor(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
         self.params = NodeParameters(self, NODE_NAME, on_change=self._on_params)
-        p = self.params.values
-        self.buffer = deque(maxlen=int(p['buffer_s'] * BUFFER_RATE_HZ))
+        settings = self.params.values
+        self.buffer = deque(maxlen=int(settings['buffer_s'] * BUFFER_RATE_HZ))
         self.pending = []
         self.last_stamp = None
         self.reports = 0
@@ -69,22 +70,23 @@ class VibrationMonitor(Node):
         self.warnings = 0
         self.out_of_order = 0
         self.last_report = ''
-        self.report_pub = self.create_publisher(DiagnosticStatus, 'vibration_report',
+        self.report_pub = self.create_publisher(DiagnosticStatus, VIBRATION_REPORT,
                                                 reliable_qos(100))
-        self.tip_sub = self.create_subscription(Imu, 'tip_accel', self._on_tip,
+        self.tip_sub = self.create_subscription(Imu, TIP_ACCEL, self._on_tip,
                                                 reliable_qos(1000))
         # Transient local: plans published before this node matched still arrive; those whose
         # observation ended before it started are history and skipped (see _on_plan).
         self.start_ns = self.get_clock().now().nanoseconds
         self.history_skipped = 0
-        self.plan_sub = self.create_subscription(DiagnosticStatus, 'move_plan', self._on_plan,
+        self.plan_sub = self.create_subscription(DiagnosticStatus, MOVE_PLAN, self._on_plan,
                                                  plan_qos())
         self.watchdog = self.create_timer(0.1, self._check_stream)
-        self.diagnostics = DiagnosticsPublisher(self, p['diagnostics_period_s'], self._health)
+        self.diagnostics = DiagnosticsPublisher(self, settings['diagnostics_period_s'],
+                                                self._health)
         self.get_logger().info('monitoring tip_accel: tolerance +-%g m/s^2, window %g s after '
                                'each move, early report after %g s inside the band'
-                               % (p['tolerance'], p['observation_window_s'],
-                                  p['settle_hold_s']))
+                               % (settings['tolerance'], settings['observation_window_s'],
+                                  settings['settle_hold_s']))
 
     # -- inputs ------------------------------------------------------------------------------
 
@@ -92,10 +94,9 @@ class VibrationMonitor(Node):
         self.plans_received += 1
         if msg.level != OK:
             return
-        values = values_of(msg)
         try:
-            move = PendingMove(msg, values, time.monotonic())
-        except (KeyError, ValueError) as exc:
+            move = PendingMove(msg, MovePlan.from_values(values_of(msg)), time.monotonic())
+        except ValueError as exc:
             self.get_logger().warning('move_plan without usable stamps ignored: %s' % exc)
             return
         window_ns = int(self.params['observation_window_s'] * 1e9)
@@ -123,16 +124,16 @@ class VibrationMonitor(Node):
             return
         self.last_stamp = stamp
         now = time.monotonic()
-        p = self.params.values
+        settings = self.params.values
         # A new move's samples end the observation of the moves before it.
         for move in list(self.pending):
             later = [m for m in self.pending if m.start_ns > move.start_ns]
             if later and stamp >= later[0].start_ns:
                 self._finish(move, later[0].start_ns)
         self.buffer.append((stamp, acc))
-        tol = p['tolerance']
-        window_ns = int(p['observation_window_s'] * 1e9)
-        hold_ns = int(p['settle_hold_s'] * 1e9)
+        tol = settings['tolerance']
+        window_ns = int(settings['observation_window_s'] * 1e9)
+        hold_ns = int(settings['settle_hold_s'] * 1e9)
         for move in list(self.pending):
             if stamp < move.start_ns:
                 continue
@@ -156,82 +157,62 @@ class VibrationMonitor(Node):
 
     # -- reports -----------------------------------------------------------------------------
 
-    def _samples(self, move, limit_ns):
-        if not self.buffer:
-            return np.zeros(0, dtype=np.int64), np.zeros(0)
-        stamps = np.fromiter((s for s, _ in self.buffer), dtype=np.int64, count=len(self.buffer))
-        accs = np.fromiter((a for _, a in self.buffer), dtype=float, count=len(self.buffer))
-        keep = stamps >= move.start_ns
-        if limit_ns is not None:
-            keep &= stamps <= limit_ns
-        return stamps[keep], accs[keep]
-
-    def _completeness(self, move, stamps):
-        """Return the reason the samples do not cover the move, or None."""
-        max_gap_ns = self.params['max_sample_gap_s'] * 1e9
-        if stamps.size < 2:
-            return 'no tip samples during the move'
-        if self.buffer[0][0] > move.start_ns:
-            return 'the move is longer than the sample history (buffer_s)'
-        if stamps[0] - move.start_ns > max_gap_ns:
-            return 'first tip sample %.3f s after the move start' % ((stamps[0] - move.start_ns)
-                                                                     * 1e-9)
-        if stamps[-1] < move.end_ns:
-            return 'tip samples stop %.3f s before the commanded end' % (
-                (move.end_ns - stamps[-1]) * 1e-9)
-        gaps = np.diff(stamps)
-        worst = int(np.argmax(gaps))
-        if gaps[worst] > max_gap_ns:
-            return 'gap of %.3f s in the tip samples at %.3f s after the start' % (
-                gaps[worst] * 1e-9, (stamps[worst] - move.start_ns) * 1e-9)
-        return None
-
     def _finish(self, move, limit_ns, incomplete=None):
         if move in self.pending:
             self.pending.remove(move)
-        p = self.params.values
-        stamps, accs = self._samples(move, limit_ns)
-        if incomplete is None:
-            incomplete = self._completeness(move, stamps)
-        values = {'move_id': move.move_id, 'tolerance': p['tolerance'],
-                  'samples': int(stamps.size),
-                  'start_stamp_ns': move.start_ns, 'end_stamp_ns': move.end_ns,
-                  'natural_frequency_hz': move.values.get('natural_frequency_hz', ''),
-                  'predicted_residual': move.values.get('predicted_residual', '')}
+        settings = self.params.values
+        stamps = np.fromiter((s for s, _ in self.buffer), dtype=np.int64, count=len(self.buffer))
+        accs = np.fromiter((a for _, a in self.buffer), dtype=float, count=len(self.buffer))
+        if incomplete is None and self.buffer and self.buffer[0][0] > move.start_ns:
+            incomplete = 'the move is longer than the sample history (buffer_s)'
+        plan = move.plan
+        head = {'move_id': move.move_id, 'tolerance': settings['tolerance'],
+                'start_stamp_ns': move.start_ns, 'end_stamp_ns': move.end_ns,
+                'natural_frequency_hz': plan.natural_frequency_hz,
+                'predicted_residual': plan.predicted_residual}
         if incomplete is not None:
-            level = WARN
-            message = 'move %s incomplete: %s' % (move.move_id, incomplete)
-            values.update(complete=False, reason=incomplete)
+            samples = int(np.count_nonzero(stamps >= move.start_ns))
         else:
-            t = (stamps - move.start_ns) * 1e-9
             try:
-                m = settling_from_samples(t, accs, 0.0, (move.end_ns - move.start_ns) * 1e-9,
-                                          p['tolerance'], amax=move.amax)
+                seen = observe_move(stamps, accs, move.start_ns, move.end_ns,
+                                    settings['tolerance'], stop_ns=limit_ns, amax=plan.amax,
+                                    max_gap_s=settings['max_sample_gap_s'],
+                                    model_fn_hz=plan.natural_frequency_hz)
             except AscurveValueError as exc:
+                inside = (stamps >= move.start_ns) & (stamps <= (limit_ns or stamps.max()))
+                report = VibrationReport(samples=int(np.count_nonzero(inside)), complete=False,
+                                         reason=str(exc), **head)
                 self._finish_report(move, WARN, 'move %s not measurable: %s'
-                                    % (move.move_id, exc), dict(values, complete=False,
-                                                                reason=str(exc)))
+                                    % (move.move_id, exc), report)
                 return
-            observed = (stamps[-1] - move.end_ns) * 1e-9
-            values.update(
-                settling_time_s=m['settling_time_s'], settled_at_s=m['settled_at_s'],
-                residual_peak=m['residual_peak'], residual_a_star=m['residual_a_star'],
-                fn_estimate_hz=m['fn_estimate_hz'], fn_uncertainty_hz=m['fn_uncertainty_hz'],
-                zeta_estimate=m['zeta_estimate'], settled=m['settled'], complete=True,
-                observed_after_end_s=observed, max_gap_s=float(np.max(np.diff(stamps))) * 1e-9)
-            if m['settled']:
-                level = OK
-                message = ('move %s settled %.3f s after its end (%.3f s after its start); '
-                           'residual peak %.3g m/s^2 (a* %.3g), ringing at %.3g Hz'
-                           % (move.move_id, m['settling_time_s'], m['settled_at_s'],
-                              m['residual_peak'], m['residual_a_star'], m['fn_estimate_hz']))
-            else:
-                level = WARN
-                message = ('move %s did not settle within %.3f s after its end (residual peak '
-                           '%.3g m/s^2)' % (move.move_id, observed, m['residual_peak']))
-        self._finish_report(move, level, message, values)
+            incomplete, samples = seen.reason, seen.samples
+        if incomplete is not None:
+            report = VibrationReport(samples=samples, complete=False, reason=incomplete, **head)
+            self._finish_report(move, WARN, 'move %s incomplete: %s' % (move.move_id, incomplete),
+                                report)
+            return
+        m = seen.metrics
+        report = VibrationReport(
+            samples=seen.samples, settling_time_s=m['settling_time_s'],
+            settled_at_s=m['settled_at_s'], residual_peak=m['residual_peak'],
+            residual_a_star=m['residual_a_star'], fn_estimate_hz=m['fn_estimate_hz'],
+            fn_uncertainty_hz=m['fn_uncertainty_hz'], zeta_estimate=m['zeta_estimate'],
+            settled=m['settled'], complete=True, observed_after_end_s=seen.observed_after_end_s,
+            max_gap_s=seen.max_gap_s, **head)
+        if m['settled']:
+            level = OK
+            message = ('move %s settled %.3f s after its end (%.3f s after its start); '
+                       'residual peak %.3g m/s^2 (a* %.3g), ringing at %.3g Hz'
+                       % (move.move_id, m['settling_time_s'], m['settled_at_s'],
+                          m['residual_peak'], m['residual_a_star'], m['fn_estimate_hz']))
+        else:
+            level = WARN
+            message = ('move %s did not settle within %.3f s after its end (residual peak '
+                       '%.3g m/s^2)' % (move.move_id, seen.observed_after_end_s,
+                                        m['residual_peak']))
+        self._finish_report(move, level, message, report)
 
-    def _finish_report(self, move, level, message, values):
+    def _finish_report(self, move, level, message, report):
         self.reports += 1
         if level != OK:
             self.warnings += 1
@@ -241,8 +222,8 @@ class VibrationMonitor(Node):
         self.last_report = message
         self.report_pub.publish(DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
                                                  message=message,
-                                                 hardware_id=move.plan.hardware_id,
-                                                 values=key_values(values)))
+                                                 hardware_id=move.hardware_id,
+                                                 values=key_values(report.to_values())))
 
     # -- parameters and health ---------------------------------------------------------------
 

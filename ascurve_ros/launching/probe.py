@@ -5,8 +5,8 @@ Used by ``ascurve demo`` and the process tests.  Messages are received on a back
 executor thread; every wait is bounded and wakes on the arrival of a message, never on a sleep::
 
     with Probe(domain_id) as probe:
-        plans = probe.subscribe(DiagnosticStatus, 'move_plan')
-        goal = probe.publisher(Float64, 'move_goal')
+        plans = probe.subscribe(DiagnosticStatus, MOVE_PLAN)
+        goal = probe.publisher(Float64, MOVE_GOAL)
         probe.wait_for_subscribers(goal, timeout=10)
         goal.publish(Float64(data=0.27))
         plans.wait_for_count(1, timeout=5)
@@ -18,7 +18,7 @@ Parameters of other nodes are set and read through their standard services
 import threading
 import time
 
-from ascurve_ros.nodes.common import reliable_qos
+from ascurve_ros.nodes.runtime import reliable_qos
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter

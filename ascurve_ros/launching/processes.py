@@ -9,8 +9,10 @@ Used by ``ascurve demo`` and by the process tests (``test/ros_harness.py``).  No
   released recently is reused only when no rested one is free.
 - :func:`node_env` is the environment for a child process in that domain.
 - :class:`NodeProcess` starts an executable (``<venv>/bin/<exe> --ros-args ...``) with its
-  output captured to a log file, and stops it with SIGINT, then SIGTERM, then SIGKILL, each with
-  a bounded wait.
+  output captured to a log file (or its stdout read line by line, as :class:`RecorderHandle`
+  does), and stops it with SIGINT, then SIGTERM, then SIGKILL, each with a bounded wait.
+- :func:`start_recorder` runs ``bag_recorder`` as a :class:`RecorderHandle`, which waits on
+  the recorder's status lines.
 """
 
 import fcntl
@@ -20,6 +22,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 LOCK_DIR = Path('/tmp/ascurve_ros_domains')
@@ -243,31 +246,65 @@ class NodeProcess:
 
     Parameters
     ----------
-    exe : str
-        Console script name (``'servo_sim'``) or a path.
-    domain_id : int
-        ``ROS_DOMAIN_ID`` of the child.
+    exe : str or list of str
+        Console script name (``'servo_sim'``), a path, or a command (``[python, '-m', mod]``).
+    domain_id : int or None
+        ``ROS_DOMAIN_ID`` of the child (None: the one of ``env``, unchanged).
     log_path : str or Path
-        File receiving the child's stdout and stderr.
+        File receiving the child's output (its stderr only with ``read_lines``).
     params, params_file, name, remaps, extra
         As for :func:`ros_args`.
     env : dict, optional
         Base environment (default ``os.environ``).
+    args : list of str, optional
+        The executable's own arguments, before ``--ros-args``.
+    read_lines : bool
+        Read the child's stdout line by line into :attr:`lines` (see :meth:`wait_for_line`).
+
+    Attributes
+    ----------
+    lines : list of str
+        The child's stdout lines so far (with ``read_lines``).
 
     """
 
     def __init__(self, exe, domain_id, log_path, params=None, params_file=None, name=None,
-                 remaps=None, extra=None, env=None):
-        self.exe = exe
+                 remaps=None, extra=None, env=None, args=(), read_lines=False):
+        self.exe = exe if isinstance(exe, str) else ' '.join(exe)
         self.log_path = Path(log_path)
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
-        path = exe if os.sep in exe else executable(exe)
-        self.argv = [path] + ros_args(params, params_file, name, remaps, extra)
+        if isinstance(exe, str):
+            command = [exe if os.sep in exe else executable(exe)]
+        else:
+            command = list(exe)
+        self.argv = command + list(args) + ros_args(params, params_file, name, remaps, extra)
+        if domain_id is None:
+            child_env = dict(os.environ if env is None else env)
+            child_env['PYTHONUNBUFFERED'] = '1'
+        else:
+            child_env = node_env(domain_id, env)
         self._log = open(self.log_path, 'wb')
-        self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=self._log,
-                                     stderr=subprocess.STDOUT, env=node_env(domain_id, env),
-                                     start_new_session=True)
+        self.lines = []
+        self._cond = threading.Condition()
+        self._reader = None
+        self.proc = subprocess.Popen(
+            self.argv, stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE if read_lines else self._log,
+            stderr=self._log if read_lines else subprocess.STDOUT, env=child_env,
+            start_new_session=True, text=read_lines, bufsize=1 if read_lines else -1)
+        if read_lines:
+            self._reader = threading.Thread(target=self._read, daemon=True)
+            self._reader.start()
         self.returncode = None
+
+    def _read(self):
+        """Collect the child's stdout lines (reader thread)."""
+        for line in self.proc.stdout:
+            with self._cond:
+                self.lines.append(line.rstrip('\n'))
+                self._cond.notify_all()
+        with self._cond:
+            self._cond.notify_all()
 
     @property
     def pid(self):
@@ -287,7 +324,37 @@ class NodeProcess:
         except OSError:
             return ''
 
-    def stop(self, sigint_wait=5.0, sigterm_wait=3.0, sigkill_wait=3.0):
+    def wait_for_line(self, predicate, timeout):
+        """
+        Wait until a stdout line satisfies ``predicate`` (with ``read_lines``).
+
+        Parameters
+        ----------
+        predicate : callable
+            ``predicate(line) -> bool``.
+        timeout : float
+            Seconds.
+
+        Returns
+        -------
+        str or None
+            The first matching line, None on timeout or when the child exited.
+
+        """
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while True:
+                for line in self.lines:
+                    if predicate(line):
+                        return line
+                left = deadline - time.monotonic()
+                reading = self._reader is not None and self._reader.is_alive()
+                done = self.proc.poll() is not None and not reading
+                if left <= 0 or done:
+                    return None
+                self._cond.wait(min(left, 0.5))
+
+    def stop(self, sigint_wait=5.0, sigterm_wait=3.0, sigkill_wait=3.0, first=signal.SIGINT):
         """
         Stop the child: SIGINT, then SIGTERM, then SIGKILL, each with a bounded wait.
 
@@ -295,6 +362,8 @@ class NodeProcess:
         ----------
         sigint_wait, sigterm_wait, sigkill_wait : float
             Seconds to wait after each signal.
+        first : int
+            Signal to start from (``SIGTERM`` skips SIGINT, ``SIGKILL`` kills at once).
 
         Returns
         -------
@@ -302,8 +371,10 @@ class NodeProcess:
             The exit code (negative: killed by that signal), None if it could not be reaped.
 
         """
-        for sig, wait in ((signal.SIGINT, sigint_wait), (signal.SIGTERM, sigterm_wait),
-                          (signal.SIGKILL, sigkill_wait)):
+        steps = ((signal.SIGINT, sigint_wait), (signal.SIGTERM, sigterm_wait),
+                 (signal.SIGKILL, sigkill_wait))
+        steps = steps[[sig for sig, _ in steps].index(first):]
+        for sig, wait in steps:
             if self.proc.poll() is not None:
                 break
             try:
@@ -315,6 +386,8 @@ class NodeProcess:
             except subprocess.TimeoutExpired:
                 continue
         self.returncode = self.proc.poll()
+        if self._reader is not None:
+            self._reader.join(timeout=sigkill_wait)
         if not self._log.closed:
             self._log.close()
         return self.returncode
@@ -337,3 +410,186 @@ class NodeProcess:
         state = 'running' if self.running() else 'exited %s' % self.proc.returncode
         text = self.log()
         return '--- %s (%s): %s\n%s' % (self.exe, state, ' '.join(self.argv), text[-tail:])
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+class RecorderHandle(NodeProcess):
+    """
+    A running ``bag_recorder``, waited on through its status lines.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The bag being written.
+    argv : list of str
+        The recorder's arguments (before ``--ros-args``).
+    env : dict
+        Its environment (with its ``ROS_DOMAIN_ID``).
+    log_path : str or Path
+        File for its stderr (ROS log output).
+    ros_args_extra : list of str, optional
+        Arguments after ``--ros-args``.
+
+    Attributes
+    ----------
+    out_dir : pathlib.Path
+        The bag being written.
+    lines : list of str
+        Its status lines so far (``bag_recorder: ...``).
+
+    """
+
+    def __init__(self, out_dir, argv, env, log_path, ros_args_extra=None):
+        self.out_dir = Path(out_dir)
+        super().__init__([sys.executable, '-m', 'ascurve_ros.nodes.bag_recorder'], None,
+                         log_path, env=env, args=argv, extra=ros_args_extra, read_lines=True)
+
+    def wait_subscribed(self, topics, timeout=10.0):
+        """
+        Wait until the recorder has subscribed to every one of ``topics``.
+
+        Parameters
+        ----------
+        topics : iterable of str
+            Fully resolved names (``'/tip_accel'``).
+        timeout : float
+            Seconds for all of them.
+
+        Returns
+        -------
+        bool
+            True when all were subscribed in time.
+
+        """
+        deadline = time.monotonic() + timeout
+        for topic in topics:
+            if self.wait_for_line(lambda ln, t=topic: ln.startswith(
+                    'bag_recorder: subscribed %s ' % t), max(0.0, deadline - time.monotonic())) \
+                    is None:
+                return False
+        return True
+
+    def counts(self):
+        """
+        Return the message counts of the last progress (or closing) line.
+
+        Returns
+        -------
+        dict
+            Topic -> messages written so far (empty before the first progress line).
+
+        """
+        with self._cond:
+            lines = list(self.lines)
+        for line in reversed(lines):
+            if line.startswith(_COUNT_LINES):
+                return _parse_counts(line)
+        return {}
+
+    def wait_for_count(self, topic, count, timeout=10.0):
+        """
+        Wait until the recorder reports at least ``count`` messages written on ``topic``.
+
+        Parameters
+        ----------
+        topic : str
+            Fully resolved name.
+        count : int
+            Messages.
+        timeout : float
+            Seconds (progress lines come once a second).
+
+        Returns
+        -------
+        bool
+            True when reached in time.
+
+        """
+        return self.wait_for_line(
+            lambda ln: ln.startswith(_COUNT_LINES) and _parse_counts(ln).get(topic, 0) >= count,
+            timeout) is not None
+
+    def stop(self, sig=signal.SIGINT, timeout=10.0):
+        """
+        Stop the recorder with ``sig`` (the bag is closed and readable), harder if it hangs.
+
+        Parameters
+        ----------
+        sig : int
+            Signal to send first (SIGINT or SIGTERM; SIGKILL leaves an unfinished bag).
+        timeout : float
+            Seconds to wait after each signal.
+
+        Returns
+        -------
+        int
+            The exit code (negative when killed).
+
+        """
+        return super().stop(timeout, timeout, timeout, first=sig)
+
+
+#: Status lines that carry message counts.
+_COUNT_LINES = ('bag_recorder: recorded ', 'bag_recorder: closed ')
+
+
+def _parse_counts(line):
+    """Parse ``... N messages (/a n, /b m)`` into ``{'/a': n, '/b': m}``."""
+    inner = line[line.find('(') + 1:line.rfind(')')]
+    out = {}
+    for part in inner.split(', '):
+        name, _, num = part.rpartition(' ')
+        if name and num.isdigit():
+            out[name] = int(num)
+    return out
+
+
+def start_recorder(out_dir, storage='mcap', topics=None, env=None, log_path=None,
+                   ros_args=None):
+    """
+    Start ``bag_recorder`` as a child process recording into ``out_dir``.
+
+    ``ascurve demo --bag DIR`` calls this with the demo's environment (its ``ROS_DOMAIN_ID``)
+    before starting the nodes, waits with :meth:`RecorderHandle.wait_subscribed` before the
+    first goal (so the plans are recorded), with :meth:`RecorderHandle.wait_for_count` for the
+    last report, and calls :meth:`RecorderHandle.stop` at the end, which closes the bag.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Bag directory to create (must not exist).
+    storage : str
+        ``'mcap'`` (default) or ``'sqlite3'``.
+    topics : list of str, optional
+        Topics to record (default: the loop's topics, ``messages.LOOP_TOPICS``).
+    env : dict, optional
+        Environment of the child (default ``os.environ``).
+    log_path : str or Path, optional
+        File for the recorder's stderr (ROS log output; default: discarded).
+    ros_args : list of str, optional
+        Extra arguments after ``--ros-args``.
+
+    Returns
+    -------
+    RecorderHandle
+        The running recorder.
+
+    Raises
+    ------
+    FileExistsError
+        ``out_dir`` exists already.
+
+    """
+    out_dir = Path(out_dir)
+    if out_dir.exists():
+        raise FileExistsError('bag output %s already exists' % out_dir)
+    if storage not in ('mcap', 'sqlite3'):
+        raise ValueError("storage must be 'mcap' or 'sqlite3', got %r" % (storage,))
+    argv = ['-o', str(out_dir), '-s', storage, '--progress'] + list(topics or [])
+    return RecorderHandle(out_dir, argv, env, os.devnull if log_path is None else log_path,
+                          ros_args)

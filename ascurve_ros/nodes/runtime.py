@@ -1,11 +1,12 @@
 """
-What the three nodes share: the Jazzy ``main()`` shape, stamps, key/values and /diagnostics.
+What the nodes share at run time: the Jazzy ``main()`` shape, QoS, key/values, /diagnostics.
 
 - :func:`run` is every node's ``main()``: ``rclpy.init``, construct, spin, and on Ctrl-C or
   SIGTERM a clean exit 0; a node that cannot start (bad parameter, unreadable parameter file)
   says why in one line on stderr and exits 2.
-- :func:`to_ns` / :func:`to_stamp` convert ``builtin_interfaces/Time``.
-- :func:`key_values` / :func:`values_of` build and read ``DiagnosticStatus.values``.
+- :func:`to_stamp` builds a ``builtin_interfaces/Time`` (``messages.to_ns`` reads one).
+- :func:`key_values` / :func:`values_of` build and read ``DiagnosticStatus.values`` (the
+  records of :mod:`ascurve_ros.messages` give and take those dicts).
 - :func:`reliable_qos` is the QoS of the streams (reliable, keep-last, volatile).
 - :class:`DiagnosticsPublisher` publishes the node's health on ``/diagnostics`` periodically.
 """
@@ -14,6 +15,7 @@ import math
 import numbers
 import sys
 
+from ascurve_ros.messages import DIAGNOSTICS
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
@@ -24,24 +26,6 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
-
-
-def to_ns(stamp):
-    """
-    Convert a ``builtin_interfaces/Time`` to integer nanoseconds.
-
-    Parameters
-    ----------
-    stamp : builtin_interfaces.msg.Time
-        The stamp.
-
-    Returns
-    -------
-    int
-        Nanoseconds.
-
-    """
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def to_stamp(ns):
@@ -64,6 +48,7 @@ def to_stamp(ns):
 
 
 def _text(value):
+    """Format a value for a ``KeyValue`` (floats at full precision, bools as True/False)."""
     if isinstance(value, (bool, np.bool_)):
         return str(bool(value))
     if isinstance(value, numbers.Integral):
@@ -176,7 +161,7 @@ class DiagnosticsPublisher:
         self.node = node
         self.status = status
         self.hardware_id = hardware_id
-        self.pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self.timer = node.create_timer(period_s, self.publish)
 
     def set_period(self, period_s):

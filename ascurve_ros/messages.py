@@ -1,0 +1,325 @@
+"""
+The message contract of the loop: topic names, typed ``move_plan`` / ``vibration_report``.
+
+Pure Python (no rclpy): the nodes, the bag analysis, the demo, the CLI and the core's
+frequency adaptation all read and write the contract through this module.  A
+``DiagnosticStatus`` carries its values as text; :meth:`MovePlan.to_values` gives the dict the
+nodes publish (``runtime.key_values`` turns it into ``KeyValue`` entries, floats at full
+precision) and :meth:`MovePlan.from_values` reads one back, from text or from parsed numbers.
+:func:`to_ns` converts a ``builtin_interfaces/Time``.
+"""
+
+from dataclasses import dataclass, fields
+import math
+import typing
+from typing import Optional
+
+#: Absolute target of the stage (``std_msgs/Float64``), in -> profile_server.
+MOVE_GOAL = 'move_goal'
+#: One sample per message (``trajectory_msgs/JointTrajectory``), profile_server -> servo_sim.
+SETPOINT = 'setpoint'
+#: One status per goal (``diagnostic_msgs/DiagnosticStatus``), profile_server ->.
+MOVE_PLAN = 'move_plan'
+#: Stage position and velocity (``sensor_msgs/JointState``), servo_sim ->.
+JOINT_STATES = 'joint_states'
+#: Beam tip acceleration relative to the base (``sensor_msgs/Imu``), servo_sim -> monitor.
+TIP_ACCEL = 'tip_accel'
+#: One status per finished move (``diagnostic_msgs/DiagnosticStatus``), monitor ->.
+VIBRATION_REPORT = 'vibration_report'
+#: Node health (``diagnostic_msgs/DiagnosticArray``), the ROS convention (absolute).
+DIAGNOSTICS = '/diagnostics'
+#: The topics of the loop, as recorded by ``bag_recorder`` and read by ``ascurve analyze``.
+LOOP_TOPICS = (SETPOINT, TIP_ACCEL, JOINT_STATES, MOVE_PLAN, VIBRATION_REPORT, DIAGNOSTICS)
+#: Message type of each loop topic (rosbag2 type names).
+TOPIC_TYPES = {
+    MOVE_GOAL: 'std_msgs/msg/Float64',
+    SETPOINT: 'trajectory_msgs/msg/JointTrajectory',
+    MOVE_PLAN: 'diagnostic_msgs/msg/DiagnosticStatus',
+    JOINT_STATES: 'sensor_msgs/msg/JointState',
+    TIP_ACCEL: 'sensor_msgs/msg/Imu',
+    VIBRATION_REPORT: 'diagnostic_msgs/msg/DiagnosticStatus',
+    DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+}
+
+
+def to_ns(stamp):
+    """
+    Convert a ``builtin_interfaces/Time`` (anything with ``sec``, ``nanosec``) to nanoseconds.
+
+    Parameters
+    ----------
+    stamp : builtin_interfaces.msg.Time
+        The stamp (an rclpy message or one decoded from a bag).
+
+    Returns
+    -------
+    int
+        Nanoseconds.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> to_ns(SimpleNamespace(sec=2, nanosec=5))
+    2000000005
+
+    """
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _kind(annotation):
+    """Return the plain type of a field annotation (``Optional[float]`` -> ``float``)."""
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    return args[0] if args else annotation
+
+
+def _parse(kind, value):
+    """Read one value (text from a ``KeyValue``, or a number) as ``kind``."""
+    if value is None:
+        return None
+    if kind is bool:
+        return value if isinstance(value, bool) else str(value).strip().lower() in ('true', '1')
+    if kind is int:
+        return int(value)
+    if kind is float:
+        return math.nan if value == '' else float(value)
+    return str(value)
+
+
+class _Record:
+    """Conversion of a dataclass to and from ``DiagnosticStatus`` key/values."""
+
+    def to_values(self):
+        """
+        Return the key/values in contract order, leaving out fields that are None.
+
+        Returns
+        -------
+        dict
+            Key to value (numbers stay numbers; ``runtime.key_values`` formats them).
+
+        """
+        return {f.name: getattr(self, f.name) for f in fields(self)
+                if getattr(self, f.name) is not None}
+
+    @classmethod
+    def from_values(cls, values):
+        """
+        Read a record from key/values (text as published, or parsed numbers).
+
+        Parameters
+        ----------
+        values : dict
+            Key to value; unknown keys are ignored, missing optional ones are None.
+
+        Returns
+        -------
+        MovePlan or VibrationReport
+            The record.
+
+        Raises
+        ------
+        ValueError
+            A required key is missing, or a value does not read as its field's type.
+
+        """
+        hints = typing.get_type_hints(cls)
+        kwargs = {}
+        for f in fields(cls):
+            if f.name not in values:
+                continue
+            try:
+                kwargs[f.name] = _parse(_kind(hints[f.name]), values[f.name])
+            except (TypeError, ValueError):
+                kind = _kind(hints[f.name]).__name__
+                raise ValueError('%s %s=%r is not a %s'
+                                 % (cls.__name__, f.name, values[f.name], kind)) from None
+        try:
+            return cls(**kwargs)
+        except TypeError:
+            missing = [f.name for f in fields(cls) if f.name not in kwargs]
+            raise ValueError('%s lacks %s' % (cls.__name__, ', '.join(missing))) from None
+
+
+@dataclass(frozen=True)
+class MovePlan(_Record):
+    """
+    An accepted goal as the profile server publishes it on ``move_plan`` (level OK).
+
+    Attributes
+    ----------
+    move_id : int
+        Goal number of the server (1, 2, ...).
+    start_stamp_ns, end_stamp_ns : int
+        Commanded start and end on the server's sample clock [ns].
+    amax : float
+        Acceleration limit of the move [m/s^2].
+    start_position, target_position : float
+        Where the move starts and ends [m].
+    profile, tuning : str
+        Profile family and the tuning label (``'none'`` for scurve and trapezoid).
+    beta, gamma : float
+        Shape of the move.
+    vmax, jerk, jerk_decel : float
+        Velocity limit [m/s], jerk of the acceleration and deceleration phases [m/s^3].
+    natural_frequency_hz, damping_ratio : float
+        The model the move was tuned to.
+    duration_s : float
+        Commanded duration [s].
+    last_sample_stamp_ns, samples : int
+        Stamp of the move's last setpoint sample and the number of its samples.
+    rate_hz : float
+        Setpoint rate [Hz].
+    case : str
+        Distance case of the profile.
+    peak_velocity, fn_tau, predicted_residual : float
+        Peak speed [m/s], model ``fn tau_m``, eq. (12) residual on the model beam.
+    tuning_k, tuning_m : int or None
+        C1 / C2 integers of the tuning, when they hold.
+
+    Examples
+    --------
+    >>> plan = MovePlan(move_id=1, start_stamp_ns=0, end_stamp_ns=2_000_000_000, amax=1.4)
+    >>> values = {k: str(v) for k, v in plan.to_values().items()}
+    >>> MovePlan.from_values(values).end_stamp_ns
+    2000000000
+
+    """
+
+    move_id: int
+    start_stamp_ns: int
+    end_stamp_ns: int
+    amax: float
+    start_position: Optional[float] = None
+    target_position: Optional[float] = None
+    profile: Optional[str] = None
+    tuning: Optional[str] = None
+    beta: Optional[float] = None
+    gamma: Optional[float] = None
+    vmax: Optional[float] = None
+    jerk: Optional[float] = None
+    jerk_decel: Optional[float] = None
+    natural_frequency_hz: Optional[float] = None
+    damping_ratio: Optional[float] = None
+    duration_s: Optional[float] = None
+    last_sample_stamp_ns: Optional[int] = None
+    samples: Optional[int] = None
+    rate_hz: Optional[float] = None
+    case: Optional[str] = None
+    peak_velocity: Optional[float] = None
+    fn_tau: Optional[float] = None
+    predicted_residual: Optional[float] = None
+    tuning_k: Optional[int] = None
+    tuning_m: Optional[int] = None
+
+    def to_values(self):
+        """
+        Return the key/values in the order of the interface contract (README).
+
+        Returns
+        -------
+        dict
+            Key to value, optional fields that are None left out.
+
+        """
+        order = ('move_id', 'start_position', 'target_position', 'profile', 'tuning', 'beta',
+                 'gamma', 'vmax', 'amax', 'jerk', 'jerk_decel', 'natural_frequency_hz',
+                 'damping_ratio', 'duration_s', 'start_stamp_ns', 'end_stamp_ns',
+                 'last_sample_stamp_ns', 'samples', 'rate_hz', 'case', 'peak_velocity',
+                 'fn_tau', 'predicted_residual', 'tuning_k', 'tuning_m')
+        values = super().to_values()
+        return {k: values[k] for k in order if k in values}
+
+
+@dataclass(frozen=True)
+class RejectedGoal(_Record):
+    """
+    A refused goal as published on ``move_plan`` (level ERROR).
+
+    Attributes
+    ----------
+    move_id : int
+        Goal number of the server.
+    target_position, start_position : float
+        The goal and where the stage was [m].
+    reason : str
+        Why it was refused (names the value and the limit).
+
+    Examples
+    --------
+    >>> RejectedGoal(3, 0.9, 0.0, 'target 0.9 m is outside [0, 0.5] m').to_values()['reason']
+    'target 0.9 m is outside [0, 0.5] m'
+
+    """
+
+    move_id: int
+    target_position: float
+    start_position: float
+    reason: str
+
+
+@dataclass(frozen=True)
+class VibrationReport(_Record):
+    """
+    One finished move as the vibration monitor publishes it on ``vibration_report``.
+
+    Attributes
+    ----------
+    move_id : int or None
+        The move's ``move_plan`` id.
+    tolerance : float
+        Settling band [m/s^2].
+    samples : int
+        Tip samples the metrics come from.
+    start_stamp_ns, end_stamp_ns : int
+        The move's commanded start and end [ns].
+    natural_frequency_hz, predicted_residual : float or None
+        The plan's model frequency and predicted residual, passed on.
+    settling_time_s, settled_at_s : float or None
+        Settling instant after the commanded end and after the start [s].
+    residual_peak, residual_a_star : float or None
+        Largest ``|tip_acc|`` after the end [m/s^2], and divided by ``amax``.
+    fn_estimate_hz, fn_uncertainty_hz, zeta_estimate : float or None
+        Damped-sinusoid fit of the ring after the end.
+    settled : bool or None
+        Whether the tip stayed in the band for a ring period before the observation ended.
+    complete : bool or None
+        False when the samples did not cover the move (then ``reason`` says why and the
+        metrics are absent); None when not stated (read as complete).
+    observed_after_end_s, max_gap_s : float or None
+        How long the tip was observed after the end, the largest sample gap [s].
+    reason : str or None
+        Why the move is incomplete or could not be measured.
+
+    Examples
+    --------
+    >>> rep = VibrationReport.from_values({'move_id': '2', 'complete': 'False',
+    ...                                    'reason': 'no tip samples during the move'})
+    >>> rep.complete, rep.settling_time_s
+    (False, None)
+
+    """
+
+    move_id: Optional[int] = None
+    tolerance: Optional[float] = None
+    samples: Optional[int] = None
+    start_stamp_ns: Optional[int] = None
+    end_stamp_ns: Optional[int] = None
+    natural_frequency_hz: Optional[float] = None
+    predicted_residual: Optional[float] = None
+    settling_time_s: Optional[float] = None
+    settled_at_s: Optional[float] = None
+    residual_peak: Optional[float] = None
+    residual_a_star: Optional[float] = None
+    fn_estimate_hz: Optional[float] = None
+    fn_uncertainty_hz: Optional[float] = None
+    zeta_estimate: Optional[float] = None
+    settled: Optional[bool] = None
+    complete: Optional[bool] = None
+    observed_after_end_s: Optional[float] = None
+    max_gap_s: Optional[float] = None
+    reason: Optional[str] = None
+
+
+#: The metrics of a report that the bag analysis recomputes and compares.
+REPORT_METRICS = ('settling_time_s', 'settled_at_s', 'residual_peak', 'residual_a_star',
+                  'fn_estimate_hz')
