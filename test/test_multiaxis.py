@@ -1,8 +1,8 @@
 """Tests of synchronized straight-line multi-joint moves: hand cases, limits, random sweeps."""
 
-from ascurve_ros.core.errors import AscurveValueError
 from ascurve_ros.core.multiaxis import path_limits, plan_sync_move
 from ascurve_ros.core.profile import plan_move
+from ascurve_ros.core.validation import AscurveValueError
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np

@@ -18,8 +18,8 @@ excited at all.
 from dataclasses import dataclass
 import math
 
-from ascurve_ros.core.errors import AscurveValueError, check_finite, check_positive
 from ascurve_ros.core.profile import MoveProfile, plan_move
+from ascurve_ros.core.validation import AscurveValueError, check_finite, check_positive
 import numpy as np
 
 

@@ -85,7 +85,7 @@ def trajectory_points(move):
     Examples
     --------
     >>> from ascurve_ros.core.profile import plan_move
-    >>> pts = trajectory_points(plan_move(0.0, 0.27, 0.14, 1.4, 0.5, 1.26))
+    >>> pts = trajectory_points(plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.26))
     >>> len(pts), int(pts.time_from_start_ns[-1]), float(pts.positions[-1])
     (8, 2098071429, 0.27)
 
