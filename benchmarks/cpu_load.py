@@ -140,7 +140,7 @@ def _check_available():
         raise CpuUnavailable('/proc is not available')
     try:
         import rclpy  # noqa: F401
-        from ascurve_ros.nodes import processes
+        from ascurve_ros.launching import processes
     except ImportError as exc:
         raise CpuUnavailable('rclpy is not importable (%s)' % exc) from None
     for exe in NODES:
@@ -154,7 +154,7 @@ class _Proc:
     """A bare-chain role as a child process, its output in a log file."""
 
     def __init__(self, role, domain_id, log_dir):
-        from ascurve_ros.nodes.processes import node_env
+        from ascurve_ros.launching.processes import node_env
         self.role = role
         self.log_path = Path(log_dir) / ('bare_%s.log' % role)
         self._log = open(self.log_path, 'wb')
@@ -170,7 +170,7 @@ class _Proc:
         return self.log_path.read_text(errors='replace')
 
     def stop(self):
-        from ascurve_ros.nodes.processes import NodeProcess
+        from ascurve_ros.launching.processes import NodeProcess
         NodeProcess.stop(self)  # the same SIGINT / SIGTERM / SIGKILL sequence
         return self.text()
 
@@ -218,7 +218,7 @@ def run_bare(seconds, log_dir, roles=BARE, warmup_s=2.0):
         to the stop) and ``run_s`` (the time from the first message to the window's end).
 
     """
-    from ascurve_ros.nodes.processes import DomainLease
+    from ascurve_ros.launching.processes import DomainLease
     lease = DomainLease()
     procs = []
     try:
@@ -242,8 +242,9 @@ class Stack:
     """The three nodes as processes, with a probe that sends goals and reads reports."""
 
     def __init__(self, log_dir, params=None):
-        from ascurve_ros.nodes.probe import Probe
-        from ascurve_ros.nodes.processes import DomainLease, NodeProcess
+        from ascurve_ros.launching.probe import Probe
+        from ascurve_ros.launching.processes import DomainLease, NodeProcess
+        from ascurve_ros.messages import DIAGNOSTICS, MOVE_GOAL, MOVE_PLAN, VIBRATION_REPORT
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
         from std_msgs.msg import Float64
         self.lease = DomainLease()
@@ -255,10 +256,10 @@ class Stack:
                                               Path(log_dir) / (exe + '.log'),
                                               params=(params or {}).get(exe))
             self.probe = Probe(self.lease.domain_id, name='cpu_benchmark')
-            self.plans = self.probe.subscribe(DiagnosticStatus, 'move_plan')
-            self.reports = self.probe.subscribe(DiagnosticStatus, 'vibration_report')
-            self.diagnostics = self.probe.subscribe(DiagnosticArray, '/diagnostics')
-            self.goal_pub = self.probe.publisher(Float64, 'move_goal')
+            self.plans = self.probe.subscribe(DiagnosticStatus, MOVE_PLAN)
+            self.reports = self.probe.subscribe(DiagnosticStatus, VIBRATION_REPORT)
+            self.diagnostics = self.probe.subscribe(DiagnosticArray, DIAGNOSTICS)
+            self.goal_pub = self.probe.publisher(Float64, MOVE_GOAL)
             self._float = Float64
             self.probe.wait_for_subscribers(self.goal_pub, timeout=60.0)
             self.probe.wait_for_publishers(self.reports, timeout=60.0)
@@ -288,7 +289,7 @@ class Stack:
             The report's key/values.
 
         """
-        from ascurve_ros.nodes.common import values_of
+        from ascurve_ros.nodes.runtime import values_of
         plans = len(self.plans.snapshot())
         self.goal_pub.publish(self._float(data=float(self.target)))
         self.plans.wait_for_count(plans + 1, timeout)

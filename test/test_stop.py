@@ -3,11 +3,11 @@
 import math
 
 from ascurve_ros.core.beam import Beam, residual
-from ascurve_ros.core.errors import AscurveValueError
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.stop import plan_stop, pulse_widths
 from ascurve_ros.core.trajectory import trajectory_points
 from ascurve_ros.core.tuning import tune
+from ascurve_ros.core.validation import AscurveValueError
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import jtc_model as jtc

@@ -27,7 +27,7 @@ which is already shaped), the stop is the rest of the move.
 from dataclasses import dataclass, replace
 import math
 
-from ascurve_ros.core.errors import AscurveValueError, check_finite, check_positive
+from ascurve_ros.core.validation import AscurveValueError, check_finite, check_positive
 import numpy as np
 
 #: What the stop does: decelerate now, finish the (already stopping) move, or nothing.
@@ -244,7 +244,7 @@ def plan_stop(move, t_stop, natural_frequency_hz=None):
     Examples
     --------
     >>> from ascurve_ros.core.profile import plan_move
-    >>> move = plan_move(0.0, 0.27, 0.14, 1.4, 0.5, 1.26)
+    >>> move = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.26)
     >>> stop = plan_stop(move, 1.0, 15.87)  # during the cruise
     >>> stop.kind, round(stop.target, 6), round(stop.duration - 1.0, 6)
     ('deceleration', 0.142733, 0.189036)
