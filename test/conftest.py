@@ -53,3 +53,10 @@ def probe(ros_domain):
         yield p
     finally:
         p.close()
+
+
+@pytest.fixture(scope='session')
+def ros2(tmp_path_factory):
+    """The real ``ros2`` CLI with this package built by colcon (``test/ros2_tools.py``)."""
+    from ros2_tools import ros2_workspace
+    return ros2_workspace(tmp_path_factory)

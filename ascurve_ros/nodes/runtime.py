@@ -13,6 +13,7 @@ What the nodes share at run time: the Jazzy ``main()`` shape, QoS, key/values, /
 
 import math
 import numbers
+import signal
 import sys
 
 from ascurve_ros.messages import DIAGNOSTICS
@@ -239,6 +240,15 @@ def run(node_class, args=None):
         print('error: cannot start: %s' % problems[0], file=sys.stderr)
         return 2
     try:
+        return _run(node_class, args)
+    except KeyboardInterrupt:
+        # A second Ctrl-C that came before the clean-up below began to ignore it.
+        return 0
+
+
+def _run(node_class, args):
+    """Init, construct, spin and clean up (see :func:`run`)."""
+    try:
         rclpy.init(args=args)
     except Exception as exc:  # noqa: B902 - rcl reports bad arguments with several types
         print('error: cannot start: %s' % str(exc).strip().splitlines()[0], file=sys.stderr)
@@ -265,7 +275,24 @@ def run(node_class, args=None):
         if rclpy.ok():
             raise
     finally:
+        _close(node)
+    return 0
+
+
+def _close(node):
+    """Destroy the node and shut rclpy down, deaf to a further SIGINT while doing so.
+
+    Ctrl-C in the terminal of ``ros2 launch`` reaches the node twice: from the terminal, and
+    once more from launch, which forwards it to every process it started.  The second one
+    arrives while the node is being destroyed; it must not interrupt that (a traceback, an
+    exit by the signal).  The process is ending, so SIGINT stays ignored; SIGTERM and SIGKILL
+    still end a clean-up that hangs.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
         if node is not None:
             node.destroy_node()
+        # rcl puts back the SIGINT handler it found at init: Python's KeyboardInterrupt.
         rclpy.try_shutdown()
-    return 0
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
