@@ -57,6 +57,6 @@ def probe(ros_domain):
 
 @pytest.fixture(scope='session')
 def ros2(tmp_path_factory):
-    """The real ``ros2`` CLI with this package built by colcon (``test/ros2_tools.py``)."""
+    """Return the real ``ros2`` CLI with this package built by colcon (test/ros2_tools.py)."""
     from ros2_tools import ros2_workspace
     return ros2_workspace(tmp_path_factory)

@@ -280,7 +280,8 @@ def _run(node_class, args):
 
 
 def _close(node):
-    """Destroy the node and shut rclpy down, deaf to a further SIGINT while doing so.
+    """
+    Destroy the node and shut rclpy down, deaf to a further SIGINT while doing so.
 
     Ctrl-C in the terminal of ``ros2 launch`` reaches the node twice: from the terminal, and
     once more from launch, which forwards it to every process it started.  The second one
