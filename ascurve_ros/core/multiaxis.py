@@ -120,7 +120,8 @@ def path_limits(distances, vmax, amax, jmax=None):
     ad = np.where(moving, np.abs(d), np.nan)
 
     def bound(limit):
-        ratio = np.where(moving, limit / ad, np.inf)
+        with np.errstate(over='ignore'):  # a tiny distance sets no limit: inf
+            ratio = np.where(moving, limit / ad, np.inf)
         k = int(np.argmin(ratio))
         return float(ratio[k]), k
 
