@@ -1,0 +1,640 @@
+"""
+Exact residual ringing and settling instants of AS-curve moves, for grids of shapes at once.
+
+A move's base acceleration changes slope at eight instants (four per phase), so the free
+tip acceleration after the move is a closed form in a few complex exponentials. With
+``p = -sigma + i wd``, ``E(z) = (1 - exp(-z)) / z``, the peak acceleration ``A``, the jerk
+time ``tj`` and ``t1 = tj + ta`` (jerk plus constant-acceleration time) of the acceleration
+phase, ``t_a = t1 + tj`` and the duration ``T``, the tip acceleration ``s`` after the end is
+``Re(w exp(p s))`` with
+
+``w = i A p / wd * (exp(p T) E(p tj) (1 - exp(-p t1))
+- exp(p gamma t_a) E(p gamma tj) (1 - exp(-p gamma t1)) / gamma)``.
+
+``E`` makes ``beta = 0`` (acceleration steps) the same formula. The last exit of ``|x2''|``
+from the band is then solved in closed form per period (Newton's method on a concave
+function, started on the side where it converges monotonically), which gives the exact
+settling instant of every ``(beta, gamma, frequency)`` of a grid in a few numpy operations.
+:mod:`ascurve_ros.core.beam` computes the same instant segment by segment; the tests compare
+the two.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+#: Newton iterations of the last-exit solve: enough for 1e-12 s away from a tangency.
+NEWTON_ITERATIONS = 6
+#: Largest change of the ringing's phase between neighbouring frequencies of a band sweep
+#: (in half periods), and the most frequencies a sweep takes to get there.
+MAX_PHASE_STEP = 0.125
+MAX_SWEEP = 8193
+
+
+def move_timing(distance, vmax, amax, beta, gamma):
+    """
+    Return the phase timing of AS-curve moves, exactly as :func:`plan_move` plans them.
+
+    Parameters
+    ----------
+    distance : float
+        Length of the move [m], > 0.
+    vmax, amax : float
+        Limits [m/s, m/s^2], > 0 (validated by the caller).
+    beta, gamma : array_like
+        Shapes (broadcast against each other).
+
+    Returns
+    -------
+    dict
+        ``tj`` (jerk time of the acceleration phase), ``t1`` (``tj + ta``), ``tv`` (cruise),
+        ``peak`` (peak acceleration) and ``duration`` arrays [s, m/s^2].
+
+    Examples
+    --------
+    >>> t = move_timing(0.27, 0.14, 1.4, 0.5, 1.26)
+    >>> round(float(t['duration']), 6)
+    2.098071
+
+    """
+    beta, gamma = np.broadcast_arrays(np.asarray(beta, dtype=float),
+                                      np.asarray(gamma, dtype=float))
+    tau = vmax / amax
+    scale = tau * vmax
+    d = float(distance)
+    d_l = (1.0 + beta) * (1.0 + gamma) * scale / 2.0
+    d_a = (1.0 + gamma) * beta * beta * scale
+    long_ = d >= d_l
+    short_v = ~long_ & (d >= d_a)
+    c = 2.0 * (d / scale) / (1.0 + gamma)
+    x = np.clip(2.0 * c / (beta + np.sqrt(beta * beta + 4.0 * c)), beta, 1.0)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        r = np.where(long_ | short_v, 1.0, np.cbrt(d / np.where(d_a > 0.0, d_a, 1.0)))
+    tj = beta * tau * r
+    ta = np.where(long_, (1.0 - beta) * tau, np.where(short_v, np.maximum(x * tau - tj, 0.0),
+                                                      0.0))
+    tv = np.where(long_, (d - d_l) / vmax, 0.0)
+    peak = amax * r
+    t1 = tj + ta
+    duration = (2.0 * tj + ta) * (1.0 + gamma) + tv
+    return {'tj': tj, 't1': t1, 'tv': tv, 'peak': peak, 'duration': duration}
+
+
+def _unit_pole(zeta):
+    """Return ``p / fn`` for a damping ratio: ``2 pi (-zeta + i sqrt(1 - zeta^2))``."""
+    return 2.0 * np.pi * complex(-zeta, math.sqrt(1.0 - zeta * zeta))
+
+
+def _exp_grid(pu, f0, df, n, x):
+    """Return ``exp(pu f_j x)`` for ``f_j = f0 + j df``, shape ``(n, K)``, by recurrence."""
+    x = np.atleast_1d(x)
+    if n < 8:
+        return np.exp(pu * np.outer(f0 + df * np.arange(n), x))
+    out = np.empty((n, x.size), dtype=complex)
+    out[0] = np.exp(pu * f0 * x)
+    out[1:] = np.exp(pu * df * x)
+    if x.size >= 256:
+        for j in range(1, n):
+            np.multiply(out[j - 1], out[j], out=out[j])
+        return out
+    return np.cumprod(out, axis=0, out=out)
+
+
+def _combine(pu, f, timing, gamma, e_t, e_tj, e_t1, e_gtj, e_gt1):
+    """Return the phasor ``w`` from the exponentials of the move's instants (see module)."""
+    p = pu * f
+    tj = np.atleast_1d(timing['tj'])
+    small = tj * np.max(np.abs(p)) < 1e-7
+    with np.errstate(divide='ignore', invalid='ignore'):
+        inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, tj))
+        e_acc = np.where(small, 1.0 - p * tj / 2.0, (1.0 - e_tj) / p * inv)
+        e_dec = np.where(small, e_gtj * (1.0 - p * gamma * tj / 2.0),
+                         (e_gtj - 1.0) / (p * gamma) * inv)
+    acc = e_t * e_acc * (1.0 - e_t1)
+    dec = e_dec * (e_gt1 - 1.0) / gamma
+    return 1j * np.atleast_1d(timing['peak']) * (p / np.abs(p.imag)) * (acc - dec)
+
+
+def band_phasor(timing, gamma, f0, df, n, zeta):
+    """
+    Return the end-of-move phasors on the frequency grid ``f0 + j df`` (``j < n``).
+
+    Parameters
+    ----------
+    timing : dict
+        Output of :func:`move_timing` for ``K`` moves.
+    gamma : numpy.ndarray
+        Their asymmetries (``K``).
+    f0, df : float
+        First frequency and step [Hz].
+    n : int
+        Number of frequencies.
+    zeta : float
+        Damping ratio in [0, 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex ``(n, K)``: after the end, ``x2''(T + s) = Re(w exp((-sigma + i wd) s))``.
+
+    """
+    pu = _unit_pole(zeta)
+    gamma = np.atleast_1d(np.asarray(gamma, dtype=float))
+    tj, t1 = np.atleast_1d(timing['tj']), np.atleast_1d(timing['t1'])
+    grids = [_exp_grid(pu, f0, df, n, x) for x in
+             (timing['duration'], -tj, -t1, gamma * tj, gamma * t1)]
+    f = (f0 + df * np.arange(n))[:, None]
+    return _combine(pu, f, timing, gamma, *grids)
+
+
+def end_phasor(timing, gamma, frequencies_hz, zeta):
+    """
+    Return the end-of-move phasors at arbitrary frequencies.
+
+    Parameters
+    ----------
+    timing : dict
+        Output of :func:`move_timing` for ``K`` moves.
+    gamma : numpy.ndarray
+        Their asymmetries (``K``).
+    frequencies_hz : numpy.ndarray
+        Frequencies [Hz], shape ``(F,)`` (the same for every move) or ``(F, K)``.
+    zeta : float
+        Damping ratio in [0, 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex ``(F, K)``, as :func:`band_phasor`.
+
+    """
+    pu = _unit_pole(zeta)
+    gamma = np.atleast_1d(np.asarray(gamma, dtype=float))
+    f = np.asarray(frequencies_hz, dtype=float)
+    f = f[:, None] if f.ndim == 1 else f
+    tj, t1 = np.atleast_1d(timing['tj']), np.atleast_1d(timing['t1'])
+    grids = [np.exp(pu * f * x) for x in
+             (np.atleast_1d(timing['duration']), -tj, -t1, gamma * tj, gamma * t1)]
+    return _combine(pu, f, timing, gamma, *grids)
+
+
+def settle_after(w, frequencies_hz, zeta, tol, iterations=NEWTON_ITERATIONS, tangency=False):
+    """
+    Return how long after the end of a move ``|x2''|`` last reaches ``tol`` (exact).
+
+    The ringing ``R exp(-sigma s) cos(wd s - phi)`` has extrema at ``wd s - phi = n pi - psi``
+    (``tan psi = sigma / wd``) of size ``R cos(psi) exp(-sigma s)``; the last one at or above
+    ``tol`` is found in closed form, and the crossing after it solves
+    ``ln cos(u) - kappa u = ln(c)`` (``kappa = sigma / wd``), which is concave in ``u``: Newton's
+    method started at the bound ``arccos(c exp(-kappa psi))`` right of the root approaches it
+    monotonically from above, so the result never lies before the true instant.
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        Complex phasors from :func:`band_phasor` or :func:`end_phasor`, ``(F, K)``.
+    frequencies_hz : array_like
+        Frequencies [Hz], ``(F,)`` or ``(F, K)``.
+    zeta : float
+        Damping ratio in [0, 1).
+    tol : float
+        Tolerance on ``|x2''|`` [m/s^2], > 0.
+    iterations : int
+        Newton iterations.
+    tangency : bool
+        Also return ``(h, frac)``: ``h`` the latest instant after the end at which an
+        extremum can still reach ``tol`` (``ln(R cos(psi) / tol) / sigma``), and ``frac`` how
+        far past the last extremum at or above ``tol`` that instant lies, in half periods
+        (in [0, 1), also where that extremum is before the end). Where ``frac``
+        wraps between two frequencies an extremum touches the band in between, and there
+        the settling instant is ``T + h``: the edge of a jump (see :func:`tangent_peaks`).
+        A fourth array, ``ln(R / tol) / sigma``, bounds the instant from above.
+
+    Returns
+    -------
+    numpy.ndarray
+        Seconds after the end of the move (0 where the ringing stays inside the band, ``inf``
+        where an undamped beam never settles); with ``tangency``, ``(that, h, frac, bound)``.
+
+    """
+    f = np.asarray(frequencies_hz, dtype=float)
+    f = f[:, None] if f.ndim == 1 and w.ndim == 2 else f
+    zeta = float(zeta)
+    wd = 2.0 * np.pi * f * math.sqrt(1.0 - zeta * zeta)
+    kappa = zeta / math.sqrt(1.0 - zeta * zeta)
+    psi = math.atan(kappa)
+    r = np.abs(w)
+    phi = -np.angle(w)
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+        log_peak = np.log(r * np.cos(psi) / tol)
+        # Last extremum at or above tol (n_hi) and the one at or just before the end (n0).
+        n_hi = np.floor((log_peak / kappa + psi - phi) / np.pi)
+        n_hi = np.where(np.isfinite(n_hi), n_hi, 0.0)
+        from_peak = n_hi * np.pi - psi + phi >= 0.0
+        # Otherwise the half period the end falls in, its phase u0 in [-pi/2, pi/2): the
+        # ringing leaves the band in it when it is outside at the end (then past its extremum).
+        n0 = np.floor(0.5 - phi / np.pi)
+        u0 = -phi - n0 * np.pi
+        at_end = (~from_peak) & (np.abs(w.real) >= tol)
+        n = np.where(from_peak, n_hi, n0)
+        u_lo = np.where(from_peak, -psi, u0)
+        log_c = np.log(tol / r) + kappa * (n * np.pi + phi)
+        # Start right of the root: there cos(u) <= c exp(kappa psi) <= c exp(-kappa u).
+        u = np.arccos(np.clip(np.exp(log_c - kappa * psi), 0.0, 1.0))
+        u = np.maximum(u, u_lo)
+        for _ in range(iterations):
+            step = (np.log(np.cos(u)) - kappa * u - log_c) / (-np.tan(u) - kappa)
+            u = np.where(np.isfinite(step), np.maximum(u - step, u_lo), u)
+        s = (u + n * np.pi + phi) / wd
+    out = np.where(from_peak | at_end, np.maximum(s, 0.0), 0.0)
+    if kappa == 0.0:
+        out = np.where(r >= tol, np.inf, 0.0)
+    if not tangency:
+        return out
+    with np.errstate(divide='ignore', invalid='ignore'):
+        h = log_peak / (kappa * wd)
+        g_phase = (log_peak / kappa + psi - phi) / np.pi
+        frac = g_phase - np.floor(g_phase)
+        bound = np.log(r / tol) / (kappa * wd)
+    return out, h, frac, bound
+
+
+def tangent_peaks(h, frac):
+    """
+    Return the settling instants, after the end, at the tangencies between sampled frequencies.
+
+    Between two neighbouring frequencies (along axis 0) where ``frac`` from
+    :func:`settle_after` wraps (changes by more than half a half period), the last extremum
+    reaching the band changes: at the frequency between them where it just touches the band the
+    settling instant is ``h`` there, higher than at either sample. ``h`` is interpolated
+    linearly at the wrap (``frac`` unwrapped).
+
+    Parameters
+    ----------
+    h, frac : numpy.ndarray
+        From :func:`settle_after` with ``tangency=True``, shape ``(F, K)``.
+
+    Returns
+    -------
+    (value, position) : tuple of numpy.ndarray
+        ``(F - 1, K)``: the instant after the end at the tangency between samples ``j`` and
+        ``j + 1`` (``-inf`` where there is none) and where it lies, as a fraction of the step.
+
+    """
+    d = frac[1:] - frac[:-1]
+    wrap = np.abs(d) > 0.5
+    with np.errstate(invalid='ignore', divide='ignore'):
+        du = np.where(d > 0.0, d - 1.0, d + 1.0)  # the unwrapped change, |du| < 0.5
+        t = np.where(du > 0.0, (1.0 - frac[:-1]) / du, -frac[:-1] / du)
+        t = np.clip(t, 0.0, 1.0)
+        value = h[:-1] + t * (h[1:] - h[:-1])
+    ok = wrap & np.isfinite(value) & (h[:-1] >= 0.0) & (h[1:] >= 0.0)
+    return np.where(ok, value, -np.inf), np.where(ok, t, 0.0)
+
+
+@dataclass(frozen=True)
+class Mode:
+    """
+    One vibratory mode of the plant and the uncertainty of its frequency.
+
+    Attributes
+    ----------
+    frequency_hz : float
+        Model natural frequency [Hz], > 0.
+    damping_ratio : float
+        Damping ratio in [0, 1).
+    band : float
+        Relative half-width of the band the true frequency lies in, in [0, 1)
+        (``0.1``: ``frequency_hz (1 +- 0.1)``).
+
+    """
+
+    frequency_hz: float
+    damping_ratio: float = 0.0
+    band: float = 0.0
+
+    def grid(self, n):
+        """Return ``(f0, df, n)``: ``n`` evenly spaced frequencies over the band."""
+        lo, hi = self.frequency_hz * (1.0 - self.band), self.frequency_hz * (1.0 + self.band)
+        if n < 2 or hi <= lo:
+            return self.frequency_hz, 0.0, 1
+        return lo, (hi - lo) / (n - 1), n
+
+    @property
+    def limits(self):
+        """Return the band's ends [Hz]."""
+        return self.frequency_hz * (1.0 - self.band), self.frequency_hz * (1.0 + self.band)
+
+
+def sampled_worst(distance, vmax, amax, beta, gamma, modes, tol, n,
+                  iterations=NEWTON_ITERATIONS, timing=None, tangents=False):
+    """
+    Return the worst settling instant of each move over ``n`` frequencies of each mode's band.
+
+    Without ``tangents`` this is a lower bound of the worst case over the continuous bands (a
+    maximum over a subset of them; each sampled instant is exact); with it, the tangencies
+    between the samples (:func:`tangent_peaks`) count too, which is closer to the continuous
+    worst case but no longer a bound.
+
+    Parameters
+    ----------
+    distance, vmax, amax : float
+        The move and the limits (validated).
+    beta, gamma : numpy.ndarray
+        ``K`` shapes.
+    modes : sequence of Mode
+        The plant's modes.
+    tol : float
+        Tolerance on ``|x2''|`` [m/s^2].
+    n : int
+        Frequencies per mode (evenly spaced, ends included).
+    iterations : int
+        Newton iterations of :func:`settle_after`.
+    timing : dict or None
+        :func:`move_timing` of the shapes, if already computed.
+    tangents : bool
+        Include the interpolated tangencies between samples.
+
+    Returns
+    -------
+    (worst, frequency, samples) : tuple
+        Worst instant per move from its start [s] (``K``), the frequency of it [Hz] and the
+        list of ``(frequencies, instants (n, K))`` per mode.
+
+    """
+    beta = np.atleast_1d(np.asarray(beta, dtype=float))
+    gamma = np.atleast_1d(np.asarray(gamma, dtype=float))
+    tm = move_timing(distance, vmax, amax, beta, gamma) if timing is None else timing
+    worst = np.full(beta.shape, -np.inf)
+    where = np.zeros(beta.shape)
+    samples = []
+    for mode in modes:
+        f0, df, m = mode.grid(n)
+        w = band_phasor(tm, gamma, f0, df, m, mode.damping_ratio)
+        f = f0 + df * np.arange(m)
+        after, h, frac, _ = settle_after(w, f, mode.damping_ratio, tol, iterations, True)
+        s = tm['duration'] + after
+        j = np.argmax(s, axis=0)
+        value = s[j, np.arange(s.shape[1])]
+        fj = f[j]
+        if tangents and m > 1:
+            tv, tt = tangent_peaks(h, frac)
+            jt = np.argmax(tv, axis=0)
+            cols = np.arange(s.shape[1])
+            vt = tm['duration'] + tv[jt, cols]
+            use = vt > value
+            value = np.where(use, vt, value)
+            fj = np.where(use, f[jt] + tt[jt, cols] * df, fj)
+        better = value > worst
+        worst = np.where(better, value, worst)
+        where = np.where(better, fj, where)
+        samples.append((f, s))
+    return worst, where, samples
+
+
+def _phase_step(frac):
+    """Return the largest change of the phase ``frac`` between neighbours (unwrapped)."""
+    if frac.shape[0] < 2:
+        return 0.0
+    d = np.abs(frac[1:] - frac[:-1])
+    d = np.minimum(d, 1.0 - d)
+    return float(np.nanmax(d)) if np.isfinite(d).any() else 0.0
+
+
+def _bulge(x):
+    """Return how far a smooth curve may rise above the ends of each interval (axis 0)."""
+    d2 = np.zeros_like(x)
+    if x.shape[0] > 2:
+        d2[1:-1] = np.abs(x[:-2] - 2.0 * x[1:-1] + x[2:]) / 8.0
+        d2[0], d2[-1] = d2[1], d2[-2]
+    return np.maximum(d2[:-1], d2[1:])
+
+
+def _potential(dur, s, h, frac, wd):
+    """
+    Return, per interval of a sweep along axis 0, what the settling instant may reach inside.
+
+    Where the phase ``frac`` of the last extremum at or above the band wraps, or may wrap
+    (it is closer to 0 or 1 than it changes, bulge included), an extremum may touch the band
+    inside and the instant reaches up to ``T + h``. Elsewhere the instant
+    follows one extremum: ``T`` plus the crossing after it, or, while that extremum is before
+    the end (the move ends settled), the negative time ``h - frac pi / wd`` of it, which turns
+    positive when the extremum moves past the end; that continuous quantity is at most its
+    larger end plus the bulge its second differences allow.
+    """
+    after = s - dur
+    z = np.where(after > 0.0, after, h - frac * np.pi / wd)
+    z = np.nan_to_num(z, nan=0.0, posinf=np.inf, neginf=-1e300)
+    hh = np.nan_to_num(h, nan=0.0, neginf=-1e300)
+    with np.errstate(invalid='ignore'):
+        fl, fu = frac[:-1], frac[1:]
+        d = fu - fl
+        du = np.where(d > 0.5, d - 1.0, np.where(d < -0.5, d + 1.0, d))
+        reach = np.abs(du) + _bulge(np.nan_to_num(frac, nan=0.5))
+        margin = np.minimum(np.minimum(fl, 1.0 - fl), np.minimum(fu, 1.0 - fu))
+        wrap = (np.abs(d) > 0.5) | ~(margin > reach)
+    jump = np.maximum(hh[:-1], hh[1:]) + _bulge(hh)
+    smooth = np.maximum(z[:-1], z[1:]) + _bulge(z)
+    return dur + np.maximum(np.where(wrap, np.maximum(jump, smooth), smooth), 0.0)
+
+
+def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivisions=8,
+               levels=4, budget=256):
+    """
+    Return the worst settling instant of each move over the continuous frequency bands.
+
+    A branch and bound over frequency. A sweep of ``n`` exact instants per mode; between two
+    neighbouring frequencies the instant either stays on one branch (the same last extremum
+    of the ringing leaves the band last), where it is smooth and at most its larger end plus
+    the bulge its second differences allow, or it jumps where an extremum just touches the
+    band, and there it reaches ``T + h`` (:func:`settle_after`). Every interval whose bound
+    exceeds the worst instant found so far is swept again ``subdivisions`` times finer,
+    ``levels`` times; on the finest intervals the touching extremum is located by the wrap of
+    the ringing's phase (:func:`tangent_peaks`). The result is the largest exact instant found.
+
+    Parameters
+    ----------
+    distance, vmax, amax : float
+        The move and the limits (validated).
+    beta, gamma : array_like
+        ``K`` shapes.
+    modes : sequence of Mode
+        The plant's modes.
+    tol : float
+        Tolerance on ``|x2''|`` [m/s^2].
+    n, subdivisions, levels : int
+        Resolution of the sweep and of its refinement.
+    budget : int
+        Most intervals refined per level, per move on average (the highest bounds first).
+
+    Returns
+    -------
+    (worst, frequency) : tuple of numpy.ndarray
+        Worst instant per move from its start [s] and the frequency where it happens [Hz].
+
+    Examples
+    --------
+    >>> w, f = band_worst(0.27, 0.14, 1.4, 0.5, 1.26, [Mode(15.87, 0.015, 0.1)], 0.1)
+    >>> round(float(w[0]), 4), round(float(f[0]), 3)
+    (2.5491, 14.283)
+
+    """
+    beta = np.atleast_1d(np.asarray(beta, dtype=float))
+    gamma = np.atleast_1d(np.asarray(gamma, dtype=float))
+    tm = move_timing(distance, vmax, amax, beta, gamma)
+    dur = tm['duration']
+    worst = np.full(beta.shape, -np.inf)
+    where = np.zeros(beta.shape)
+    cols = np.arange(beta.size)
+
+    def account(c, values, freqs):
+        j = np.argmax(values, axis=0)
+        v, fv = values[j, np.arange(c.size)], freqs[j, np.arange(c.size)]
+        order = np.lexsort((v, c))  # per move, its largest value last
+        last = np.ones(order.size, dtype=bool)
+        last[:-1] = c[order][1:] != c[order][:-1]
+        pick = order[last]
+        better = v[pick] > worst[c[pick]]
+        worst[c[pick[better]]] = v[pick[better]]
+        where[c[pick[better]]] = fv[pick[better]]
+
+    for mode in modes:
+        f0, df, m = mode.grid(n)
+        zeta = mode.damping_ratio
+        wdu = 2.0 * np.pi * math.sqrt(1.0 - zeta * zeta)
+        while True:
+            fr = np.broadcast_to((f0 + df * np.arange(m))[:, None], (m, beta.size))
+            w = band_phasor(tm, gamma, f0, df, m, zeta)
+            after, h, frac, _ = settle_after(w, fr, zeta, tol, tangency=True)
+            # The phase of the ringing must be resolved (a small change per step), or a
+            # wrap could hide between two samples: sweep finer until it is.
+            step = _phase_step(frac)
+            if m < 3 or step <= MAX_PHASE_STEP or m >= MAX_SWEEP:
+                break
+            f0, df, m = mode.grid(min(MAX_SWEEP, 1 + (m - 1) * int(math.ceil(
+                2.0 * step / MAX_PHASE_STEP))))
+        s = dur + after
+        account(cols, s, fr)
+        c, width = cols, df
+        for level in range(levels + 1):
+            if fr.shape[0] < 2:
+                break
+            pot = _potential(dur[c], s, h, frac, wdu * fr)  # (q - 1, M)
+            iv = np.nonzero((pot > worst[c] * (1.0 + 1e-9)).T)  # (column, interval) pairs
+            if iv[0].size == 0 or level == levels:
+                break
+            if iv[0].size > budget * beta.size:
+                keep = np.argsort(-pot[iv[1], iv[0]])[:budget * beta.size]
+                iv = (iv[0][keep], iv[1][keep])
+            lo = fr[iv[1], iv[0]]
+            c = c[iv[0]]
+            width = width / subdivisions
+            fr = lo[None, :] + width * np.arange(subdivisions + 1)[:, None]
+            sub = {key: val[c] for key, val in tm.items()}
+            w = end_phasor(sub, gamma[c], fr, zeta)
+            after, h, frac, _ = settle_after(w, fr, zeta, tol, tangency=True)
+            s = dur[c] + after
+            account(c, s, fr)
+            if level == levels - 1:
+                tv, tt = tangent_peaks(h, frac)
+                account(c, dur[c] + tv, fr[:-1] + tt * width)
+    return worst, where
+
+
+def window_worst(distance, vmax, amax, beta, gamma, windows, tol, timing=None):
+    """
+    Return the worst settling instant of moves over several frequency windows of fine sweeps.
+
+    Each window is ``(mode, frequencies)``, an increasing array of frequencies of that mode
+    (the same for every move); the instants are exact, and within each window the tangencies
+    between neighbouring frequencies count (:func:`tangent_peaks`), which is reliable when the
+    window is fine. This is how a search follows the few frequencies where a shape's worst case
+    lies (the exchange of a minimax search), far cheaper than a whole band.
+
+    Parameters
+    ----------
+    distance, vmax, amax : float
+        The move and the limits (validated).
+    beta, gamma : numpy.ndarray
+        ``K`` shapes.
+    windows : sequence of (Mode, numpy.ndarray)
+        Frequencies [Hz] to evaluate, per mode.
+    tol : float
+        Tolerance [m/s^2].
+    timing : dict or None
+        :func:`move_timing` of the shapes, if already computed.
+
+    Returns
+    -------
+    numpy.ndarray
+        Worst instant per move [s] (``K``).
+
+    """
+    beta = np.atleast_1d(np.asarray(beta, dtype=float))
+    gamma = np.atleast_1d(np.asarray(gamma, dtype=float))
+    tm = move_timing(distance, vmax, amax, beta, gamma) if timing is None else timing
+    worst = np.full(beta.shape, -np.inf)
+    by_mode = {}
+    for mode, f in windows:
+        by_mode.setdefault(mode, []).append(np.atleast_1d(np.asarray(f, dtype=float)))
+    for mode, parts in by_mode.items():
+        # One evaluation per mode; tangencies only between neighbours of the same window.
+        f = np.concatenate(parts)
+        inner = np.concatenate([np.arange(p.size) < p.size - 1 for p in parts])[:-1]
+        w = end_phasor(tm, gamma, f, mode.damping_ratio)
+        after, h, frac, _ = settle_after(w, f, mode.damping_ratio, tol, tangency=True)
+        worst = np.maximum(worst, tm['duration'] + after.max(axis=0))
+        if f.size > 1:
+            tv, _ = tangent_peaks(h, frac)
+            tv = np.where(inner[:, None], tv, -np.inf)
+            worst = np.maximum(worst, tm['duration'] + tv.max(axis=0))
+    return worst
+
+
+def peak_frequencies(distance, vmax, amax, beta, gamma, mode, tol, count=4, n=1025):
+    """
+    Return the frequencies of the highest local maxima of one move's settling instant.
+
+    Parameters
+    ----------
+    distance, vmax, amax : float
+        The move and the limits (validated).
+    beta, gamma : float
+        The shape.
+    mode : Mode
+        The mode whose band is swept.
+    tol : float
+        Tolerance [m/s^2].
+    count : int
+        How many maxima.
+    n : int
+        Frequencies of the sweep.
+
+    Returns
+    -------
+    (frequencies, step) : tuple
+        Up to ``count`` frequencies [Hz], highest first, and the sweep's step [Hz].
+
+    """
+    f0, df, m = mode.grid(n)
+    b, g = np.atleast_1d(float(beta)), np.atleast_1d(float(gamma))
+    tm = move_timing(distance, vmax, amax, b, g)
+    f = f0 + df * np.arange(m)
+    w = band_phasor(tm, g, f0, df, m, mode.damping_ratio)
+    after, h, frac, _ = settle_after(w, f, mode.damping_ratio, tol, tangency=True)
+    s = after[:, 0]
+    if m > 1:
+        tv, tt = tangent_peaks(h, frac)
+        tv = tv[:, 0]
+        use = tv > np.maximum(s[:-1], s[1:])
+        s = np.concatenate((s, tv[use]))
+        f = np.concatenate((f, f[:-1][use] + tt[use, 0] * df))
+    order = np.argsort(-s, kind='stable')
+    out = []
+    for i in order:
+        if all(abs(f[i] - x) > 2.0 * df for x in out):
+            out.append(float(f[i]))
+            if len(out) == count:
+                break
+    return np.array(out), df

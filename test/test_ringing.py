@@ -1,0 +1,90 @@
+"""Vectorised ringing: timing, phasor and settling instant against core.beam; band worst case."""
+
+import math
+
+from ascurve_ros.core import ringing
+from ascurve_ros.core.beam import Beam, residual, settling
+from ascurve_ros.core.profile import plan_move
+from ascurve_ros.core.ringing import Mode
+import numpy as np
+import pytest
+
+
+def _random_moves(n, seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        beta = 0.0 if rng.random() < 0.15 else rng.uniform(0.0, 1.0)
+        gamma = rng.uniform(1.0, 4.0)
+        vmax, amax = rng.uniform(0.05, 1.0), rng.uniform(0.5, 20.0)
+        d = 10 ** rng.uniform(-3.0, 0.3)
+        zeta = rng.uniform(0.002, 0.05)
+        tol = 10 ** rng.uniform(-2.5, -0.5)
+        yield plan_move(0.0, d, vmax=vmax, amax=amax, beta=beta, gamma=gamma), zeta, tol
+
+
+def test_timing_matches_plan_move_in_every_distance_case():
+    cases = set()
+    for prof, _, _ in _random_moves(300, seed=3):
+        tm = ringing.move_timing(prof.distance, prof.vmax, prof.amax, prof.beta, prof.gamma)
+        assert float(tm['duration']) == pytest.approx(prof.duration, rel=1e-12, abs=1e-15)
+        assert float(tm['peak']) == pytest.approx(prof.peak_accel, rel=1e-12)
+        cases.add(prof.case)
+    assert cases == {'long', 'short_velocity', 'short_acceleration'}
+
+
+def test_phasor_and_settling_match_the_segment_by_segment_beam():
+    # Two independent derivations: the closed form over the move's eight kinks here, the
+    # state carried across the seven segments and Brent's root in core.beam.
+    freqs = np.array([3.0, 7.7, 15.87, 33.0, 50.0])
+    worst = 0.0
+    for prof, zeta, tol in _random_moves(200, seed=1):
+        tm = ringing.move_timing(prof.distance, prof.vmax, prof.amax, prof.beta, prof.gamma)
+        w = ringing.end_phasor(tm, prof.gamma, freqs, zeta)[:, 0]
+        after = ringing.settle_after(w[:, None], freqs, zeta, tol)[:, 0]
+        for f, wi, li in zip(freqs, w, after):
+            beam = Beam(f, zeta)
+            ref = residual(prof, beam)
+            scale = max(1.0, ref.amplitude)
+            assert abs(wi) == pytest.approx(ref.amplitude, abs=1e-9 * scale)
+            assert wi.real == pytest.approx(ref.tip_acc, abs=1e-9 * scale)
+            exact = max(prof.duration, settling(prof, beam, tol).settled_at_s)
+            worst = max(worst, abs(prof.duration + li - exact))
+    assert worst < 1e-10
+
+
+def test_band_phasor_recurrence_matches_direct_exponentials():
+    prof, zeta, _ = next(_random_moves(1, seed=5))
+    tm = ringing.move_timing(prof.distance, prof.vmax, prof.amax,
+                             np.full(100, prof.beta), np.full(100, prof.gamma))
+    grid = ringing.band_phasor(tm, np.full(100, prof.gamma), 3.0, 0.37, 300, zeta)
+    direct = ringing.end_phasor(tm, np.full(100, prof.gamma), 3.0 + 0.37 * np.arange(300), zeta)
+    np.testing.assert_allclose(grid, direct, rtol=0, atol=1e-10 * np.abs(direct).max())
+
+
+def test_undamped_ringing_above_the_band_never_settles():
+    prof = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.0)
+    tm = ringing.move_timing(0.27, 0.14, 1.4, 0.5, 1.0)
+    w = ringing.end_phasor(tm, 1.0, np.array([12.0]), 0.0)
+    assert ringing.settle_after(w, np.array([12.0]), 0.0, 1e-3)[0, 0] == math.inf
+    assert ringing.settle_after(w, np.array([12.0]), 0.0, 10.0)[0, 0] == 0.0
+    assert prof.duration == pytest.approx(float(tm['duration']))
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_band_worst_is_the_sup_of_a_very_dense_sweep(seed):
+    # The dense sweep can only approach the sup from below; the band worst case (tangencies
+    # located by the phase wrap) must equal it within 1e-6, from above or a hair below.
+    rng = np.random.default_rng(seed)
+    for _ in range(6):
+        fn = 10 ** rng.uniform(0.5, 1.7)
+        tau = 10 ** rng.uniform(-0.5, 0.7) / fn
+        amax = rng.uniform(0.5, 10.0)
+        vmax = amax * tau
+        d = vmax * tau * 10 ** rng.uniform(-1.0, 1.5)
+        modes = [Mode(fn, 10 ** rng.uniform(-2.7, -1.3), rng.uniform(0.02, 0.25))]
+        tol = amax * 10 ** rng.uniform(-2.5, -0.7)
+        b, g = rng.uniform(0.0, 1.0, 3), rng.uniform(1.0, 3.0, 3)
+        worst, _ = ringing.band_worst(d, vmax, amax, b, g, modes, tol)
+        sweep, _, _ = ringing.sampled_worst(d, vmax, amax, b, g, modes, tol, 100001)
+        assert np.all(worst >= sweep * (1.0 - 1e-6))
+        np.testing.assert_allclose(worst, sweep, rtol=1e-6)
