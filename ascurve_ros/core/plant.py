@@ -352,3 +352,76 @@ class StageModel:
             self._pos, self._vel, self._acc = float(x), float(xd), float(acc)
         self._ref = ref
         return self._pos, self._vel, self._acc
+
+
+class ModalBeamPlant:
+    """
+    A beam with several bending modes: the tip acceleration is the sum of the modal responses.
+
+    Each mode ``i`` obeys ``x_i'' + 2 zeta_i wn_i x_i' + wn_i^2 x_i = -w_i x1''`` (participation
+    ``w_i``, default 1) and is discretised exactly as :class:`BeamPlant`; the tip acceleration
+    relative to the base is ``sum_i x_i''``. With one mode of weight 1 it is :class:`BeamPlant`.
+
+    Parameters
+    ----------
+    modes : sequence of (fn, zeta) or (fn, zeta, weight)
+        Natural frequency [Hz], damping ratio and participation of each mode (at least one).
+    dt : float
+        Default sample time [s], > 0.
+
+    Examples
+    --------
+    >>> plant = ModalBeamPlant([(15.87, 0.015), (12.5, 0.01)], 0.003)
+    >>> round(plant.step(1.0), 6) == round(BeamPlant(15.87, 0.015, 0.003).step(1.0)
+    ...                                    + BeamPlant(12.5, 0.01, 0.003).step(1.0), 6)
+    True
+
+    """
+
+    def __init__(self, modes, dt):
+        items = list(modes)
+        if not items:
+            raise AscurveValueError('modes must name at least one mode, got an empty list')
+        self.modes = []
+        self.weights = []
+        for i, m in enumerate(items):
+            m = tuple(m)
+            if len(m) not in (2, 3):
+                raise AscurveValueError('mode %d must be (fn, zeta) or (fn, zeta, weight), got %r'
+                                        % (i + 1, m))
+            self.modes.append(BeamPlant(m[0], m[1], dt))
+            weight = 1.0 if len(m) == 2 else float(m[2])
+            if not math.isfinite(weight):
+                raise AscurveValueError('mode %d weight must be finite, got %r' % (i + 1, weight))
+            self.weights.append(weight)
+        self.dt = self.modes[0].dt
+
+    @property
+    def tip_acc(self):
+        """Tip acceleration relative to the base at the last sample [m/s^2]."""
+        return float(sum(w * m.tip_acc for w, m in zip(self.weights, self.modes)))
+
+    @property
+    def base_acc(self):
+        """Return the base acceleration of the last sample [m/s^2]."""
+        return self.modes[0].base_acc
+
+    @property
+    def expm_evaluations(self):
+        """Return how many matrix exponentials were computed."""
+        return sum(m.expm_evaluations for m in self.modes)
+
+    def reset(self, base_acc=0.0):
+        """Set every mode at rest on a base with acceleration ``base_acc``."""
+        for m in self.modes:
+            m.reset(base_acc=base_acc)
+
+    def step(self, base_acc_next, dt=None):
+        """Advance one sample interval and return the new tip acceleration."""
+        for m in self.modes:
+            m.step(base_acc_next, dt)
+        return self.tip_acc
+
+    def simulate(self, base_acc):
+        """Run the plant over base accelerations at the default sample time (tip acc)."""
+        return np.array([self.step(u) for u in np.asarray(base_acc, dtype=float).ravel()])
