@@ -44,7 +44,7 @@ def _timed(func, *args):
     return (time.perf_counter_ns() - t0) / 1000.0
 
 
-def run(setup=PAPER, goals=5000, mode='crater', quiet=False):
+def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=60):
     """
     Measure the planning and sampling costs.
 
@@ -59,6 +59,9 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False):
         Tuning mode timed for our planner.
     quiet : bool
         No progress lines.
+    robust_plants : int
+        Seeded random plants (``benchmarks/robust_reference.py``) the robust tuning is timed
+        on, one goal each.
 
     Returns
     -------
@@ -119,6 +122,22 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False):
         robust_us = [_timed(robust_and_plan) for _ in range(max(goals // 250, 5))]
         rows.append(row('ascurve tune_robust(band %g) + plan_move' % setup.band, 'per goal',
                         robust_us))
+    if robust_tuner() is not None and robust_plants:
+        # The robust tuning on seeded random plants of the wide ranges (one goal each, after
+        # one warm-up call per plant), the figure the p99 target is about.
+        from robust_reference import random_plants
+        plant_us = []
+        for plant in random_plants(robust_plants, 13):
+            mode = plant.modes[0]
+
+            def tune_plant(plant=plant, mode=mode):
+                return robust_tuner()(mode.frequency_hz, plant.vmax, plant.amax,
+                                      plant.distance, jmax=plant.jmax, tol=plant.tol,
+                                      modes=plant.modes)
+            tune_plant()
+            plant_us.append(_timed(tune_plant))
+        rows.append(row('ascurve tune_robust, %d random plants' % robust_plants, 'per goal',
+                        plant_us))
     med = {r['name']: r['p50'] for r in rows}
     ratios = {
         'plan': med[rows[0]['name']] / med[rows[1]['name']],
@@ -176,8 +195,11 @@ def main(argv=None):
     ap.add_argument('--mode', default='crater', help='tuning mode to time')
     ap.add_argument('--json', action='store_true', help='print the result as JSON')
     ap.add_argument('--quiet', action='store_true', help='no progress lines')
+    ap.add_argument('--robust-plants', type=int, default=60,
+                    help='random plants the robust tuning is timed on')
     args = ap.parse_args(argv)
-    result = run(goals=args.goals, mode=args.mode, quiet=args.quiet)
+    result = run(goals=args.goals, mode=args.mode, quiet=args.quiet,
+                 robust_plants=args.robust_plants)
     if args.json:
         json.dump(result, sys.stdout)
         sys.stdout.write('\n')

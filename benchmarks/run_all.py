@@ -151,8 +151,13 @@ def _notes(sres, pres):
     robust = [r for r in pres['rows'] if 'robust' in r['name']]
     if robust:
         notes.append('- The robust tuning searches per goal: median %.1f ms, p99 %.1f ms for '
-                     'tune + plan in this run (section 2).'
+                     "tune + plan on the paper's plant in this run (section 2)."
                      % (robust[0]['p50'] / 1e3, robust[0]['p99'] / 1e3))
+    if len(robust) > 1:
+        notes.append('- On %d seeded random plants (benchmarks/robust_reference.py): median '
+                     '%.1f ms, p99 %.1f ms, max %.1f ms per goal.'
+                     % (robust[1]['n'], robust[1]['p50'] / 1e3, robust[1]['p99'] / 1e3,
+                        robust[1]['max'] / 1e3))
     return '\n'.join(notes)
 
 

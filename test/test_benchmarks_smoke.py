@@ -80,15 +80,15 @@ def test_settling_plot_is_written(settling_result, tmp_path):
 
 
 def test_planning_cost_smoke():
-    res = planning_cost.run(goals=100, quiet=True)
+    res = planning_cost.run(goals=100, quiet=True, robust_plants=3)
     names = [r['name'] for r in res['rows']]
     assert names[:5] == ["ascurve tune('crater') + plan_move", 'Ruckig calculate()',
                          'ascurve MoveProfile.sample(t), scalar',
                          'Ruckig Trajectory.at_time(t), scalar',
                          'ascurve MoveProfile.sample(grid), vectorised']
-    assert len(names) == 5 + (bench_util.robust_tuner() is not None)
+    assert len(names) == 5 + 2 * (bench_util.robust_tuner() is not None)
     for r in res['rows']:
-        assert r['n'] >= 5
+        assert r['n'] >= (3 if 'random plants' in r['name'] else 5)
         assert 0 < r['p50'] <= r['p99'] <= r['max'] < 1e6  # below a second per call
     assert res['ratios']['plan'] > 0 and res['ratios']['sample'] > 0
     np.testing.assert_allclose(res['ruckig_duration_s'], 2.0786, atol=5e-5)

@@ -180,7 +180,7 @@ BAD = [
     ['tune', *PAPER],
     ['tune', '--fn', 15.87, *PAPER, '--mode', 'robust'],  # robust needs the move's distance
     ['tune', '--fn', 15.87, *PAPER, '--mode', 'robust', '--distance', 0.27, '--jmax', 5],
-    ['tune', '--fn', 15.87, *PAPER, '--mode', 'robust', '--distance', 0.27, '--band', 0.9],
+    ['tune', '--fn', 15.87, *PAPER, '--mode', 'robust', '--distance', 0.27, '--band', 1.0],
     ['plan', '--distance', 0.27, *PAPER],
     ['plan', '--distance', 0.27, *PAPER, '--beta', 1.5, '--gamma', 1],
     ['plan', '--distance', 0.27, *PAPER, '--beta', 0.5, '--gamma', 0],

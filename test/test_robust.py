@@ -1,12 +1,11 @@
-"""Robust tuning: vectorised residual, exact worst case, the target on the paper's plant."""
+"""Robust tuning: the continuous-band worst case, the target on the paper's plant, bad input."""
 
 import math
 
 from ascurve_ros.core import robust
-from ascurve_ros.core.beam import Beam, residual, settling
+from ascurve_ros.core.beam import Beam, settling
 from ascurve_ros.core.profile import plan_move
-from ascurve_ros.core.robust import (envelope_settled_at, residual_phasor, settled_at,
-                                     tune_robust, worst_case)
+from ascurve_ros.core.robust import settled_at, tune_robust, worst_case
 from ascurve_ros.core.validation import AscurveValueError
 import numpy as np
 import pytest
@@ -15,48 +14,16 @@ PAPER = {'vmax': 0.14, 'amax': 1.4}
 FN, ZETA, TOL, D = 15.87, 0.015, 0.1, 0.27
 
 
-def _random_moves(n, seed):
-    rng = np.random.default_rng(seed)
-    for _ in range(n):
-        beta = 0.0 if rng.random() < 0.15 else rng.uniform(0.0, 1.0)
-        gamma = rng.uniform(0.4, 3.0)
-        start = rng.uniform(-1.0, 1.0)
-        dist = rng.choice([-1.0, 1.0]) * 10 ** rng.uniform(-4, 0)
-        yield plan_move(start, start + dist, vmax=rng.uniform(0.05, 1.0),
-                        amax=rng.uniform(0.5, 20.0), beta=beta, gamma=gamma), rng.uniform(0.0, 0.2)
-
-
-def test_residual_phasor_matches_exact_beam_response():
-    # The kink-sum phasor and the segment-by-segment closed form of core.beam are two
-    # independent derivations of the same free ringing; they must agree to rounding.
-    for prof, zeta in _random_moves(60, seed=7):
-        freqs = np.array([3.0, 9.5, 15.87, 40.0])
-        a, b = residual_phasor(prof, freqs, zeta)
-        for f, ai, bi in zip(freqs, a, b):
-            ref = residual(prof, Beam(f, zeta))
-            scale = max(1.0, ref.amplitude)
-            assert math.hypot(ai, bi) == pytest.approx(ref.amplitude, abs=1e-9 * scale)
-            assert ai == pytest.approx(ref.tip_acc, abs=1e-9 * scale)
-
-
-def test_envelope_bound_is_an_upper_bound_within_half_a_period():
-    for prof, zeta in _random_moves(30, seed=11):
-        zeta = max(zeta, 0.005)
-        freqs = np.array([5.0, 15.87, 31.0])
-        bound = envelope_settled_at(prof, freqs, zeta, TOL)
-        for f, ub in zip(freqs, bound):
-            exact = settled_at(prof, Beam(f, zeta), TOL)
-            assert exact <= ub + 1e-9
-            assert exact >= ub - 0.5 / f - 1e-9
-
-
-def test_worst_case_equals_brute_force_over_the_same_frequencies():
+def test_worst_case_is_the_sup_over_the_continuous_band():
+    # The reported worst case is never below any exact instant in the band, and a dense
+    # scalar sweep with core.beam comes within 1e-6 of it.
     prof = plan_move(0.0, D, beta=0.5, gamma=1.26, **PAPER)
-    worst, f_worst = worst_case(prof, FN, 0.1, ZETA, TOL, n=41)
-    brute = [max(prof.duration, settling(prof, Beam(f, ZETA), TOL).settled_at_s)
-             for f in FN * np.linspace(0.9, 1.1, 41)]
-    assert worst == pytest.approx(max(brute), abs=1e-12)
-    assert f_worst == pytest.approx(FN * np.linspace(0.9, 1.1, 41)[int(np.argmax(brute))])
+    worst, f_worst = worst_case(prof, FN, 0.1, ZETA, TOL)
+    freqs = FN * np.linspace(0.9, 1.1, 801)
+    brute = [max(prof.duration, settling(prof, Beam(f, ZETA), TOL).settled_at_s) for f in freqs]
+    assert worst >= max(brute) - 1e-12
+    assert worst == pytest.approx(max(brute), rel=1e-6)
+    assert settled_at(prof, Beam(f_worst, ZETA), TOL) == pytest.approx(worst, rel=1e-6)
 
 
 def test_paper_plant_target_beats_crater_and_zvd_figure():
@@ -91,9 +58,12 @@ def test_short_move_is_tuned_for_its_own_timing():
 
 
 def test_falls_back_to_crater_with_reason(monkeypatch):
-    # Restrict the search to the plain S-curve: only the crater (always a candidate) can win,
-    # and then it is reported as a fallback, not as a robust result.
-    monkeypatch.setattr(robust, '_grid', lambda lo, hi, step: np.array([lo]))
+    # A search that finds only the plain S-curve (worse than the crater on this plant): the
+    # crater is returned, as a fallback with its reason, not as a robust result.
+    def s_curve_only(problem, seeds, tm):
+        w, f = problem.worst(0.5, 1.0)
+        return (0.5, 1.0), float(w[0]), float(f[0])
+    monkeypatch.setattr(robust, '_search', s_curve_only)
     r = tune_robust(FN, distance=D, band=0.1, damping_ratio=ZETA, jmax=28.0, tol=TOL, **PAPER)
     assert r.fallback is not None and 'crater' in r.fallback
     assert (r.beta, r.gamma) == pytest.approx((0.5, 2 / 1.587))
@@ -103,7 +73,9 @@ def test_falls_back_to_crater_with_reason(monkeypatch):
 @pytest.mark.parametrize('kwargs, match', [
     ({'distance': 0.0}, 'distance must be non-zero'),
     ({'distance': math.nan}, 'distance'),
-    ({'band': 0.7}, r'band must be in \[0, 0.5\]'),
+    ({'band': 1.0}, r'band must be in \[0, 1\), got 1.0'),
+    ({'band': math.nan}, 'band'),
+    ({'damping_ratio': -0.1}, 'damping_ratio'),
     ({'jmax': 5.0}, 'jmax = 5.0 is below the smallest jerk'),
     ({'jmax': -1.0}, 'jmax'),
     ({'tol': 0.0}, 'tol'),

@@ -1,30 +1,21 @@
 """
-Robust, damping-aware tuning: the beta and gamma that minimise the worst-case settling instant.
+Robust tuning: the beta and gamma whose worst settling instant over the frequency bands is least.
 
-The crater of the paper places a double zero on the *model* pole and ignores damping and the
-ringing left from the acceleration phase. Here the whole move is taken into account: for a
-given move (distance, limits, optional jerk limit) and a band of possible true frequencies
-``fn (1 +- band)``, every candidate ``(beta, gamma)`` is planned, the exact residual vibration
-after the end of the move is computed for all frequencies of the band at once, and the
-candidate whose *worst* settling instant over the band is smallest wins.
+The settling instant of a move on a true plant is ``max(end of move, last time |x2''| >=
+tol)``; after the end the tip rings freely, so it is fixed by the ringing there, which
+:mod:`ascurve_ros.core.ringing` gives in closed form for whole grids of shapes and
+frequencies. For a move (distance, limits, optional jerk limit), one or several modes, each
+with a band of possible true frequencies, the tuner minimises over ``beta in [beta_min, 1]``
+(``beta_min`` from the jerk limit) and ``gamma in [1, GAMMA_MAX]`` the worst instant over
+every band.
 
-The settling instant of a move is ``max(end of move, last time |x2''| >= tol)``: the stage has to
-arrive and the tip has to be inside the band. After the end of the move the tip acceleration is a
-free damped sinusoid, so it is fixed by the state there. The beam equation
-``x2'' + 2 zeta wn x2' + wn^2 x2 = -x1''`` maps a step ``dJ`` of the base jerk at ``t_i`` to
-``x2'' = -dJ h1(t - t_i)`` and a step ``dA`` of the base acceleration (``beta = 0``) to
-``-dA h2(t - t_i)``, with ``h1 = exp(-sigma t) sin(wd t) / wd`` and
-``h2 = exp(-sigma t) (cos(wd t) - sigma / wd sin(wd t))``. Summing these over the kinks of the
-profile gives the residual phasor for a whole vector of frequencies in a few numpy operations,
-which makes a grid search per goal cheap. The short list is then checked with the exact
-settling instant of :mod:`ascurve_ros.core.beam`.
-
-Search (deterministic): a coarse grid over ``beta in [beta_min, 1]`` (``beta_min`` from the jerk
-limit) and ``gamma in [1, gamma_max]`` (``gamma >= 1`` keeps the deceleration within
-``amax``), ranked by the envelope bound of the settling instant, then a fine grid around the
-best coarse points, then the exact instant on a dense band for the best few. The crater is
-always among the candidates, so the result is never worse than the crater on the sampled band;
-when nothing beats it, the crater is returned with the reason.
+Search: the box shrinks to where the move alone ends before the best seed settles (the
+duration grows with beta and gamma); a grid over it is ranked by an exact lower bound (the
+worst over a sampled subset of frequencies), the best few points are refined on grids three
+times finer, six times, and the best candidates are then checked over the continuous bands
+(:func:`ascurve_ros.core.ringing.band_worst`) and the least worst case wins. The crater and
+the chasm/crater lattice points of every mode are seeds, so the result is never worse than
+the crater on the same check; when nothing beats it, the crater is returned with the reason.
 """
 
 from dataclasses import dataclass
@@ -33,46 +24,55 @@ from typing import Optional
 
 import numpy as np
 
-from .beam import Beam, settling
-from .profile import plan_move
+from . import ringing
+from .beam import settling
+from .ringing import Mode
 from .tuning import (a_star, free_vibration_conditions, register_tuner, tau_m, tune_crater,
                      Tuning)
 from .validation import AscurveValueError, check_damping, check_positive, check_range
 
-#: Coarse and fine grid steps of the search in beta and gamma.
-COARSE_STEP = 0.05
-FINE_STEP = 0.01
-#: Upper end of the gamma search.
-GAMMA_MAX = 2.5
-#: Frequencies over the band used while searching, and for the final (exact) check.
-N_BAND_SEARCH = 41
-N_BAND_CHECK = 201
-#: How many of the best coarse candidates are refined on the fine grid.
-N_REFINE = 3
+#: Upper end of gamma (a deceleration four times as long as the acceleration).
+GAMMA_MAX = 4.0
+#: Points per side of the first grid, points kept per level and levels of refinement.
+GRID = 16
+KEEP = 10
+LEVELS = 5
+#: Frequencies per mode while searching (exact instants; a lower bound of the worst case).
+N_SEARCH = 48
+#: Candidates given the continuous-band check at the end.
+N_CHECK = 6
+#: Frequencies per mode of the first screening, teeth positions per band and margin.
+N_SCREEN = 16
+COMB = 5
+COMB_MARGIN = 0.25
+#: The final pattern search: rounds, steps per round, frequencies per window of a maximum.
+POLISH_ROUNDS = 2
+POLISH_STEPS = 16
+WINDOW = 25
 
 
 @dataclass(frozen=True)
 class RobustTuning(Tuning):
     """
-    A :class:`Tuning` chosen for the worst case over a frequency band.
+    A :class:`Tuning` chosen for the worst case over frequency bands.
 
     Attributes
     ----------
     worst_settled_at_s : float
-        Worst settling instant from the move's start over the band (exact, on
-        ``N_BAND_CHECK`` frequencies).
+        Worst settling instant from the move's start over the continuous bands (dense sweep
+        refined around its peaks, see :func:`ascurve_ros.core.ringing.band_worst`).
     worst_frequency_hz : float
         True frequency at which that worst case happens.
     crater_worst_settled_at_s : float
-        The same figure for the paper's crater on the same move and band.
+        The same figure for the paper's crater on the first mode, on the same move and bands.
     move_duration_s : float
         Duration of the chosen move.
     band : float
-        Relative half-width of the frequency band.
+        Relative half-width of the first mode's band.
     fallback : str or None
         Why the crater was kept, when it was.
     candidates : int
-        Number of (beta, gamma) pairs planned.
+        Number of (beta, gamma) pairs evaluated.
 
     """
 
@@ -85,15 +85,7 @@ class RobustTuning(Tuning):
     candidates: int = 0
 
     def as_dict(self):
-        """
-        Return the fields as a plain dict (for JSON and diagnostics).
-
-        Returns
-        -------
-        dict
-            Field name to value.
-
-        """
+        """Return the fields as a plain dict (for JSON and diagnostics)."""
         out = super().as_dict()
         out.update(worst_settled_at_s=self.worst_settled_at_s,
                    worst_frequency_hz=self.worst_frequency_hz,
@@ -101,108 +93,6 @@ class RobustTuning(Tuning):
                    move_duration_s=self.move_duration_s, band=self.band,
                    fallback=self.fallback, candidates=self.candidates)
         return out
-
-
-def _kinks(profile):
-    """
-    Return the instants and sizes of the jerk and acceleration steps of a planned move.
-
-    Parameters
-    ----------
-    profile : MoveProfile
-        The planned move.
-
-    Returns
-    -------
-    (t, dj, da) : tuple of numpy.ndarray
-        Times of the steps, the jerk step and the acceleration step at each.
-
-    """
-    t0 = np.asarray(profile.t0, dtype=float)
-    jerk = np.asarray(profile.jerk, dtype=float)
-    a0 = np.asarray(profile.a0, dtype=float)
-    a_end = a0 + jerk * np.asarray(profile.durations, dtype=float)
-    t = np.append(t0, profile.duration)
-    dj = np.diff(np.concatenate(([0.0], jerk, [0.0])))
-    # Acceleration step at each boundary: the new segment's a0 minus the previous one's end
-    # (zero up to rounding unless beta = 0).
-    da = np.concatenate((a0, [0.0])) - np.concatenate(([0.0], a_end))
-    return t, dj, da
-
-
-def residual_phasor(profile, frequencies_hz, damping_ratio):
-    """
-    Return the free tip-acceleration ringing after the move for many true frequencies at once.
-
-    After the end ``T`` of the move, ``x2''(T + s) = exp(-sigma s) (A cos(wd s) + B sin(wd s))``.
-
-    Parameters
-    ----------
-    profile : MoveProfile
-        The planned move.
-    frequencies_hz : array_like
-        True natural frequencies [Hz], > 0.
-    damping_ratio : float
-        Damping ratio in [0, 1).
-
-    Returns
-    -------
-    (a, b) : tuple of numpy.ndarray
-        The coefficients ``A`` and ``B`` per frequency [m/s^2].
-
-    """
-    f = np.asarray(frequencies_hz, dtype=float)
-    wn = 2.0 * np.pi * f
-    sigma = damping_ratio * wn
-    wd = wn * math.sqrt(1.0 - damping_ratio ** 2)
-    t, dj, da = _kinks(profile)
-    lag = profile.duration - t  # >= 0: how long ago each step happened, seen from the end
-    decay = np.exp(-np.outer(sigma, lag))
-    c = np.cos(np.outer(wd, lag))
-    s = np.sin(np.outer(wd, lag))
-    # h1 = e^{-sig u} sin(wd u)/wd ; its derivative gives the cosine term of the free response.
-    # Free response after T of each step, written as A cos(wd s) + B sin(wd s) times e^{-sig s}.
-    # A step response term e^{-sig (s+L)} [p cos(wd (s+L)) + q sin(wd (s+L))] expands to
-    # e^{-sig s} e^{-sig L} [(p cL + q sL) cos(wd s) + (q cL - p sL) sin(wd s)].
-    ratio = (sigma / wd)[:, None]
-    p = -da[None, :] * np.ones_like(c)
-    q = -dj[None, :] / wd[:, None] + da[None, :] * ratio
-    a = (decay * (p * c + q * s)).sum(axis=1)
-    b = (decay * (q * c - p * s)).sum(axis=1)
-    return a, b
-
-
-def envelope_settled_at(profile, frequencies_hz, damping_ratio, tol):
-    """
-    Return an upper bound of the settling instant for many true frequencies at once.
-
-    The bound is ``T + ln(R / tol) / sigma`` (``T`` where the residual envelope ``R`` at the end
-    is already below ``tol``); the exact instant is at most half a period earlier.
-
-    Parameters
-    ----------
-    profile : MoveProfile
-        The planned move.
-    frequencies_hz : array_like
-        True natural frequencies [Hz].
-    damping_ratio : float
-        Damping ratio in [0, 1).
-    tol : float
-        Tolerance on ``|x2''|`` [m/s^2].
-
-    Returns
-    -------
-    numpy.ndarray
-        Bound of the settling instant from the move's start [s] (``inf`` if never settled).
-
-    """
-    a, b = residual_phasor(profile, frequencies_hz, damping_ratio)
-    r = np.hypot(a, b)
-    sigma = damping_ratio * 2.0 * np.pi * np.asarray(frequencies_hz, dtype=float)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        extra = np.where(r > tol, np.log(np.maximum(r, tol) / tol) / sigma, 0.0)
-    extra = np.where((r > tol) & (sigma == 0.0), np.inf, extra)
-    return profile.duration + extra
 
 
 def settled_at(profile, beam, tol):
@@ -223,156 +113,419 @@ def settled_at(profile, beam, tol):
     float
         Seconds from the move's start.
 
+    Examples
+    --------
+    >>> from ascurve_ros.core.beam import Beam
+    >>> from ascurve_ros.core.profile import plan_move
+    >>> prof = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.26)
+    >>> round(settled_at(prof, Beam(15.87, 0.015), 0.1), 4)
+    2.0981
+
     """
     return max(profile.duration, settling(profile, beam, tol).settled_at_s)
 
 
-def worst_case(profile, fn, band, damping_ratio, tol, n=N_BAND_CHECK):
+def worst_case(profile, fn, band, damping_ratio, tol, modes=None):
     """
-    Return the worst exact settling instant of a move over the band ``fn (1 +- band)``.
-
-    Where the envelope bound already equals the end of the move the exact instant is the end
-    too; the exact (scalar) computation is done only for the other frequencies.
+    Return the worst settling instant of a planned move over the continuous band(s).
 
     Parameters
     ----------
     profile : MoveProfile
         The planned move.
     fn : float
-        Model natural frequency [Hz].
+        Model natural frequency [Hz] (ignored when ``modes`` is given).
     band : float
         Relative half-width of the band.
     damping_ratio : float
         Damping ratio in [0, 1).
     tol : float
         Tolerance [m/s^2].
-    n : int
-        Number of frequencies, evenly spaced over the band (both ends included).
+    modes : sequence of Mode or None
+        Several modes instead of ``fn, band, damping_ratio``.
 
     Returns
     -------
     (float, float)
         Worst settling instant [s] and the frequency [Hz] where it happens.
 
+    Examples
+    --------
+    >>> from ascurve_ros.core.profile import plan_move
+    >>> prof = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.26)
+    >>> worst, f = worst_case(prof, 15.87, 0.1, 0.015, 0.1)
+    >>> round(worst, 4), round(f, 3)
+    (2.5491, 14.283)
+
     """
-    freqs = fn * np.linspace(1.0 - band, 1.0 + band, n)
-    values = envelope_settled_at(profile, freqs, damping_ratio, tol)
-    for i in np.nonzero(values > profile.duration)[0]:
-        values[i] = settled_at(profile, Beam(freqs[i], damping_ratio), tol)
-    i = int(np.argmax(values))
-    return float(values[i]), float(freqs[i])
+    if modes is None:
+        modes = (Mode(check_positive('fn', fn), check_damping('damping_ratio', damping_ratio),
+                      check_range('band', band, 0.0, 0.99)),)
+    tol = check_positive('tol', tol)
+    if profile.case == 'zero':
+        return 0.0, float(modes[0].frequency_hz)
+    w, f = ringing.band_worst(abs(profile.distance), profile.vmax, profile.amax,
+                              profile.beta, profile.gamma, modes, tol)
+    return float(w[0]), float(f[0])
 
 
-def _lower_bound(bound, frequencies_hz, duration):
-    """Return the smallest worst case the exact instants can have, given their bounds."""
-    half_period = 0.5 / np.asarray(frequencies_hz, dtype=float)
-    return max(duration, float(np.max(bound - half_period)))
-
-
-def _grid(lo, hi, step):
-    """Return ``lo .. hi`` in steps of ``step`` (both ends included)."""
-    n = max(1, int(math.floor((hi - lo) / step + 1e-9)))
-    return np.unique(np.append(lo + step * np.arange(n + 1), hi).clip(lo, hi))
-
-
-def tune_robust(fn, vmax, amax, distance, band=0.1, damping_ratio=0.0, jmax=None, tol=0.1):
+def check_modes(modes):
     """
-    Choose beta and gamma minimising the worst-case settling instant over a frequency band.
+    Validate a list of modes and return it as a tuple of :class:`Mode`.
+
+    Parameters
+    ----------
+    modes : sequence of Mode or of (frequency_hz, damping_ratio, band)
+        At least one mode.
+
+    Returns
+    -------
+    tuple of Mode
+        The validated modes.
+
+    Raises
+    ------
+    AscurveValueError
+        For an empty list, a frequency that is not finite and > 0, a damping ratio outside
+        [0, 0.99] or a band outside [0, 1).
+
+    """
+    try:
+        items = list(modes)
+    except TypeError:
+        raise AscurveValueError('modes must be a list of modes, got %r' % (modes,)) from None
+    if not items:
+        raise AscurveValueError('modes must name at least one mode, got an empty list')
+    out = []
+    for i, m in enumerate(items):
+        if not isinstance(m, Mode):
+            try:
+                m = Mode(*m)
+            except TypeError:
+                raise AscurveValueError('mode %d must be (frequency_hz, damping_ratio, band), '
+                                        'got %r' % (i + 1, m)) from None
+        f = check_positive('mode %d frequency_hz' % (i + 1), m.frequency_hz)
+        z = check_damping('mode %d damping_ratio' % (i + 1), m.damping_ratio)
+        b = check_range('mode %d band' % (i + 1), m.band, 0.0, 1.0)
+        if b >= 1.0:
+            raise AscurveValueError('mode %d band must be in [0, 1), got %r' % (i + 1, b))
+        out.append(Mode(f, z, b))
+    return tuple(out)
+
+
+class _Problem:
+    """A validated robust-tuning problem and its evaluation counters."""
+
+    def __init__(self, distance, vmax, amax, modes, tol, beta_min):
+        self.distance, self.vmax, self.amax = distance, vmax, amax
+        self.modes, self.tol, self.beta_min = modes, tol, beta_min
+        self.evaluated = 0
+
+    def timing(self, beta, gamma):
+        """Return the phase timing of moves of the given shapes."""
+        return ringing.move_timing(self.distance, self.vmax, self.amax, beta, gamma)
+
+    def duration(self, beta, gamma):
+        """Return the duration of moves of the given shapes."""
+        return self.timing(beta, gamma)['duration']
+
+    def bound(self, beta, gamma, n=None):
+        """Return an exact lower bound of the worst case (``n`` frequencies per mode)."""
+        self.evaluated += np.size(beta)
+        return ringing.sampled_worst(self.distance, self.vmax, self.amax, beta, gamma,
+                                     self.modes, self.tol, n or N_SEARCH, iterations=3)[0]
+
+    def worst(self, beta, gamma):
+        """Return the continuous-band worst case and its frequency."""
+        return ringing.band_worst(self.distance, self.vmax, self.amax, beta, gamma, self.modes,
+                                  self.tol)
+
+
+def _comb_candidates(problem, tm, b_hi, g_hi):
+    """
+    Return shapes whose C1 and C2 zero combs put a tooth at chosen band frequencies.
+
+    The deceleration phase has zeros at multiples of ``1 / (beta gamma tau_m)`` (C1) and of
+    ``1 / (gamma tau_m)`` (C2): the k-th C1 tooth at ``u1`` and the m-th C2 tooth at ``u2``
+    mean ``gamma = m / (u2 tau_m)`` and ``beta = k u2 / (m u1)``. Good robust shapes are
+    small islands in (beta, gamma) but lie on such teeth, so the teeth positions are gridded
+    over each mode's band (a little beyond it), for every ``(k, m)`` in the box.
+    """
+    out, steps = [], []
+    bands = [m.limits for m in problem.modes]
+    for lo1, hi1 in bands:
+        for lo2, hi2 in bands:
+            w1, w2 = max(hi1 - lo1, 1e-3 * hi1), max(hi2 - lo2, 1e-3 * hi2)
+            u1 = np.linspace(lo1 - COMB_MARGIN * w1, hi1 + COMB_MARGIN * w1, COMB)
+            u2 = np.linspace(lo2 - COMB_MARGIN * w2, hi2 + COMB_MARGIN * w2, COMB)
+            u1, u2 = u1[u1 > 0.0], u2[u2 > 0.0]
+            if u1.size == 0 or u2.size == 0:
+                continue
+            m_lo = max(1, math.ceil(u2.min() * tm))
+            m_hi = int(math.floor(u2.max() * tm * g_hi))
+            for m in range(m_lo, m_hi + 1):
+                g = m / (u2 * tm)
+                g_ok = (g >= 1.0) & (g <= g_hi)
+                if not g_ok.any():
+                    continue
+                k_lo = max(1, math.floor(problem.beta_min * m * u1.min() / u2.max()))
+                k_hi = math.ceil(b_hi * m * u1.max() / u2.min())
+                for k in range(k_lo, k_hi + 1):
+                    bb = k * u2[None, :] / (m * u1[:, None])
+                    gg = np.broadcast_to(g[None, :], bb.shape)
+                    ok = g_ok[None, :] & (bb >= problem.beta_min) & (bb <= b_hi)
+                    if ok.any():
+                        out.append(np.column_stack((bb[ok], gg[ok])))
+                        rel = np.array([(u1[1] - u1[0]) / u1.mean(), (u2[1] - u2[0]) / u2.mean()])
+                        steps.append(np.broadcast_to(rel, (int(ok.sum()), 2)))
+    if not out:
+        return np.empty((0, 2)), np.empty((0, 2))
+    pts, steps = np.concatenate(out), np.concatenate(steps)
+    # On a short move the phases are shorter than tau_m: move the shapes so that the teeth
+    # fall where they were meant to (fixed point of gamma t1 = gamma0 tau_m and gamma tj =
+    # gamma0 beta0 tau_m, with t1 and tj from the move's own timing).
+    g_t1, g_tj = pts[:, 1] * tm, pts[:, 1] * pts[:, 0] * tm
+    for _ in range(8):
+        t = problem.timing(pts[:, 0], pts[:, 1])
+        with np.errstate(divide='ignore', invalid='ignore'):
+            g_new = g_t1 / t['t1']
+            b_new = pts[:, 0] * (g_tj / g_new) / t['tj']
+        new = np.column_stack((np.clip(np.nan_to_num(b_new, nan=problem.beta_min),
+                                       problem.beta_min, b_hi),
+                               np.clip(np.nan_to_num(g_new, nan=1.0), 1.0, g_hi)))
+        if np.allclose(new, pts, rtol=1e-6, atol=1e-9):
+            break
+        pts = new
+    return pts, steps
+
+
+def _box(problem, incumbent):
+    """Return ``(beta_max, gamma_max)``: beyond them the move alone outlasts ``incumbent``."""
+    gs = np.linspace(1.0, GAMMA_MAX, 513)
+    ok = problem.duration(problem.beta_min, gs) <= incumbent
+    g_max = gs[np.nonzero(ok)[0][-1]] if ok.any() else 1.0
+    g_max = min(GAMMA_MAX, g_max + gs[1] - gs[0])
+    bs = np.linspace(problem.beta_min, 1.0, 513)
+    ok = problem.duration(bs, 1.0) <= incumbent
+    b_max = bs[np.nonzero(ok)[0][-1]] if ok.any() else problem.beta_min
+    b_max = min(1.0, b_max + bs[1] - bs[0])
+    return b_max, g_max
+
+
+def _diverse(points, scores, count, spacing):
+    """Return indices of up to ``count`` best points at least ``spacing`` apart (greedy)."""
+    chosen = []
+    for i in np.argsort(scores, kind='stable'):
+        if all(np.max(np.abs((points[i] - points[j]) / spacing[j])) >= 1.0 for j in chosen):
+            chosen.append(i)
+            if len(chosen) == count:
+                break
+    return np.array(chosen, dtype=int)
+
+
+def _search(problem, seeds, tm):
+    """Return the best shape found, its continuous-band worst case and the frequency of it."""
+    seeds = np.array(seeds, dtype=float).reshape(-1, 2)
+    lb_seed = problem.bound(seeds[:, 0], seeds[:, 1], N_SCREEN)
+    top = seeds[np.argsort(lb_seed, kind='stable')[:1]]
+    best_seed = float(np.min(problem.worst(top[:, 0], top[:, 1])[0]))
+    b_lo = problem.beta_min
+    b_hi, g_hi = _box(problem, best_seed)
+    # A plain grid over the box and the comb teeth, screened with few frequencies.
+    h = np.array([max((b_hi - b_lo) / (GRID - 1), 1e-6), max((g_hi - 1.0) / (GRID - 1), 1e-6)])
+    bb, gg = np.meshgrid(b_lo + h[0] * np.arange(GRID), 1.0 + h[1] * np.arange(GRID))
+    grid = np.column_stack((np.clip(bb.ravel(), b_lo, 1.0), gg.ravel()))
+    comb, rel = _comb_candidates(problem, tm, b_hi, g_hi)
+    pts = np.concatenate((seeds, grid, comb))
+    step = np.concatenate((np.broadcast_to(h / 3.0, (len(seeds), 2)),
+                           np.broadcast_to(h, (len(grid), 2)), rel * comb))
+    lb = problem.bound(pts[:, 0], pts[:, 1], N_SCREEN)
+    pick = _diverse(pts, lb, KEEP, step)
+    centres, h = pts[pick], step[pick] / 2.0
+    c_lb = problem.bound(centres[:, 0], centres[:, 1])
+    pool_pts, pool_lb = [centres], [c_lb]
+    offsets = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1) if (i, j) != (0, 0)],
+                       dtype=float)
+    lo, hi = np.array([b_lo, 1.0]), np.array([1.0, GAMMA_MAX])
+    rows = np.arange(len(centres))
+    for _ in range(LEVELS):
+        new = np.clip(centres[:, None, :] + offsets[None, :, :] * h[:, None, :], lo, hi)
+        lb = problem.bound(new[..., 0].ravel(), new[..., 1].ravel()).reshape(new.shape[:2])
+        pool_pts.append(new.reshape(-1, 2))
+        pool_lb.append(lb.ravel())
+        j = np.argmin(lb, axis=1)
+        better = lb[rows, j] < c_lb
+        centres = np.where(better[:, None], new[rows, j], centres)
+        c_lb = np.where(better, lb[rows, j], c_lb)
+        h = np.where(better[:, None], h, h / 2.5)
+    allp = np.concatenate(pool_pts)
+    i, worst, where = _least_worst(problem, allp, np.concatenate(pool_lb))
+    best = (worst, allp[i], where)
+    h = np.maximum(step[pick].min(axis=0), 1e-4) / 2.0
+    for _ in range(POLISH_ROUNDS):
+        point, estimate = _polish(problem, best[1], h)
+        if np.allclose(point, best[1]):
+            break
+        w, f = problem.worst(point[0], point[1])
+        if float(w[0]) < best[0]:
+            best = (float(w[0]), point, float(f[0]))
+        else:
+            break
+    return best[1], best[0], best[2]
+
+
+def _windows(problem, point):
+    """Return fine frequency windows around the highest maxima of a shape's settling."""
+    windows = []
+    for mode in problem.modes:
+        f0, df, m = mode.grid(N_SEARCH)
+        windows.append((mode, f0 + df * np.arange(m)))
+        if m < 2:
+            continue
+        peaks, step = ringing.peak_frequencies(problem.distance, problem.vmax, problem.amax,
+                                               point[0], point[1], mode, problem.tol)
+        lo, hi = mode.limits
+        for fp in peaks:
+            windows.append((mode, np.clip(fp + step * np.linspace(-3.0, 3.0, WINDOW),
+                                          lo, hi)))
+    return windows
+
+
+def _polish(problem, start, h):
+    """Return a pattern search's best shape near ``start`` on the windows of its maxima."""
+    windows = _windows(problem, start)
+    lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_MAX])
+    offsets = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1) if (i, j) != (0, 0)],
+                       dtype=float)
+
+    def value(pts):
+        problem.evaluated += len(pts)
+        return ringing.window_worst(problem.distance, problem.vmax, problem.amax, pts[:, 0],
+                                    pts[:, 1], windows, problem.tol)
+
+    centre = np.asarray(start, dtype=float)
+    best = float(value(centre[None])[0])
+    for _ in range(POLISH_STEPS):
+        pts = np.clip(centre + offsets * h, lo, hi)
+        v = value(pts)
+        j = int(np.argmin(v))
+        if v[j] < best:
+            centre, best = pts[j], float(v[j])
+        else:
+            h = h / 2.0
+    return centre, best
+
+
+def _least_worst(problem, points, bound, batches=2):
+    """
+    Return ``(index, worst, frequency)`` of the point with the least continuous worst case.
+
+    Points are checked over the continuous bands in the order of their lower bound, a batch of
+    ``N_CHECK`` at a time, until no unchecked point's bound is below the best worst case (or
+    ``batches`` batches); ties go to the shorter move.
+    """
+    order = np.argsort(bound, kind='stable')
+    best = (math.inf, math.inf, 0, math.nan)
+    for start in range(0, N_CHECK * batches, N_CHECK):
+        idx = order[start:start + N_CHECK]
+        idx = idx[bound[idx] <= best[0]]
+        if idx.size == 0:
+            break
+        w, f = problem.worst(points[idx, 0], points[idx, 1])
+        dur = problem.duration(points[idx, 0], points[idx, 1])
+        for k in range(idx.size):
+            if (w[k], dur[k]) < best[:2]:
+                best = (float(w[k]), float(dur[k]), int(idx[k]), float(f[k]))
+    return best[2], best[0], best[3]
+
+
+def _problem(modes, vmax, amax, distance, jmax, tol):
+    """Validate a tuning problem; return it and ``tau_m``."""
+    tm = tau_m(vmax, amax)
+    d = abs(check_range('distance', distance, -math.inf, math.inf))
+    if d == 0.0:
+        raise AscurveValueError('distance must be non-zero, got %r' % (distance,))
+    tol = check_positive('tol', tol)
+    beta_min = 0.0
+    if jmax is not None:
+        jmax = check_positive('jmax', jmax)
+        beta_min = float(amax) / (jmax * tm)
+        if beta_min > 1.0:
+            raise AscurveValueError(
+                'jmax = %r is below the smallest jerk amax^2/vmax = %r that any beta in [0, 1] '
+                'gives with these limits' % (jmax, float(amax) / tm))
+    return _Problem(d, float(vmax), float(amax), modes, tol, beta_min), tm
+
+
+def _crater_worst(problem, modes, vmax, amax):
+    """Return the worst case of the paper's crater on the first mode (NaN if jerk-limited)."""
+    crater = tune_crater(modes[0].frequency_hz, vmax, amax)
+    if crater.beta < problem.beta_min - 1e-12:
+        return math.nan
+    return float(problem.worst(crater.beta, crater.gamma)[0][0])
+
+
+def tune_robust(fn, vmax, amax, distance, band=0.1, damping_ratio=0.0, jmax=None, tol=0.1,
+                modes=None):
+    """
+    Choose beta and gamma minimising the worst-case settling instant over frequency bands.
 
     Parameters
     ----------
     fn : float
-        Model natural frequency [Hz], > 0.
+        Model natural frequency [Hz], > 0 (the first mode when ``modes`` is given).
     vmax, amax : float
         Actuator limits [m/s, m/s^2], > 0.
     distance : float
         Length of the move [m], != 0 (the sign does not matter).
     band : float
-        Relative half-width of the uncertainty band of ``fn``, in [0, 0.5].
+        Relative half-width of the uncertainty band of ``fn``, in [0, 1).
     damping_ratio : float
         Model damping ratio in [0, 1).
     jmax : float or None
         Jerk limit [m/s^3], > 0, or None for none.
     tol : float
         Settling tolerance on the tip acceleration [m/s^2], > 0.
+    modes : sequence of Mode or None
+        Several modes (frequency, damping, band each) instead of ``fn, band,
+        damping_ratio``; each mode rings on its own and the worst over all is minimised.
 
     Returns
     -------
     RobustTuning
-        The chosen shape with its worst case and the crater's on the same band.
+        The chosen shape with its worst case and the crater's on the same bands.
 
     Raises
     ------
     AscurveValueError
         For invalid input, or a jerk limit that no beta in (0, 1] satisfies.
 
+    Examples
+    --------
+    >>> r = tune_robust(15.87, 0.14, 1.4, 0.27, band=0.1, damping_ratio=0.015, jmax=28.0)
+    >>> r.worst_settled_at_s < 2.1 < r.crater_worst_settled_at_s
+    True
+
     """
-    fn = check_positive('fn', fn)
-    tm = tau_m(vmax, amax)
-    vmax, amax = float(vmax), float(amax)
-    d = abs(check_range('distance', distance, -math.inf, math.inf))
-    if d == 0.0:
-        raise AscurveValueError('distance must be non-zero, got %r' % (distance,))
-    band = check_range('band', band, 0.0, 0.5)
-    zeta = check_damping('damping_ratio', damping_ratio)
-    tol = check_positive('tol', tol)
-    beta_min = 0.0
-    if jmax is not None:
-        jmax = check_positive('jmax', jmax)
-        beta_min = amax / (jmax * tm)
-        if beta_min > 1.0:
-            raise AscurveValueError(
-                'jmax = %r is below the smallest jerk amax^2/vmax = %r that any beta in [0, 1] '
-                'gives with these limits' % (jmax, amax / tm))
-
-    search_f = fn * np.linspace(1.0 - band, 1.0 + band, N_BAND_SEARCH)
-    cache = {}
-
-    def score(beta, gamma):
-        # Rounded only to recognise a pair met twice; the move is planned with the exact values
-        # (rounding beta_min down would break the jerk limit).
-        key = (round(float(beta), 9), round(float(gamma), 9))
-        if key not in cache:
-            prof = plan_move(0.0, d, vmax=vmax, amax=amax, beta=float(beta), gamma=float(gamma))
-            bound = envelope_settled_at(prof, search_f, zeta, tol)
-            cache[key] = (float(bound.max()), _lower_bound(bound, search_f, prof.duration), prof)
-        return cache[key][0]
-
+    if modes is None:
+        modes = [(check_positive('fn', fn), damping_ratio, band)]
+    modes = check_modes(modes)
+    fn = modes[0].frequency_hz
+    problem, tm = _problem(modes, vmax, amax, distance, jmax, tol)
+    vmax, amax, beta_min = problem.vmax, problem.amax, problem.beta_min
     crater = tune_crater(fn, vmax, amax)
     crater_ok = crater.beta >= beta_min - 1e-12
-    b_lo = beta_min if beta_min > 0.0 else COARSE_STEP
-    coarse = [(b, g) for b in _grid(b_lo, 1.0, COARSE_STEP)
-              for g in _grid(1.0, GAMMA_MAX, COARSE_STEP)]
+    seeds = [(beta_min, 1.0)]
     if crater_ok:
-        coarse.append((crater.beta, crater.gamma))
-    ranked = sorted(coarse, key=lambda bg: (score(*bg), bg))
-    for b0, g0 in ranked[:N_REFINE]:
-        for b in _grid(max(b_lo, b0 - COARSE_STEP), min(1.0, b0 + COARSE_STEP), FINE_STEP):
-            for g in _grid(max(1.0, g0 - COARSE_STEP), min(GAMMA_MAX, g0 + COARSE_STEP),
-                           FINE_STEP):
-                score(b, g)
-    # Branch and bound on the exact worst case over the search band: a candidate whose lower
-    # bound is not below the best exact worst case found so far cannot win.
-    best, best_value = None, (math.inf, math.inf)
-    for key in sorted(cache, key=lambda k: (cache[k][1], cache[k][0], k)):
-        if cache[key][1] > best_value[0]:
-            break
-        prof = cache[key][2]
-        # Ties on the worst case go to the shorter move.
-        value = (worst_case(prof, fn, band, zeta, tol, n=N_BAND_SEARCH)[0], prof.duration)
-        if value < best_value:
-            best, best_value = key, value
-    crater_prof = plan_move(0.0, d, vmax=vmax, amax=amax, beta=crater.beta, gamma=crater.gamma)
-    crater_worst = worst_case(crater_prof, fn, band, zeta, tol)
-    prof = cache[best][2]
-    beta, gamma = prof.beta, prof.gamma
-    worst, worst_f = worst_case(prof, fn, band, zeta, tol)
+        seeds.append((crater.beta, crater.gamma))
+    (beta, gamma), worst, worst_f = _search(problem, seeds, tm)
+    crater_worst = problem.worst(crater.beta, crater.gamma)
+    crater_worst = (float(crater_worst[0][0]), float(crater_worst[1][0]))
     fallback = None
     if crater_ok and worst >= crater_worst[0]:
         fallback = ("no (beta, gamma) found with a worst case below the crater's %.4f s"
                     % crater_worst[0])
         beta, gamma = crater.beta, crater.gamma
-        prof = crater_prof
         worst, worst_f = crater_worst
     x = fn * tm
     cond = free_vibration_conditions(beta, gamma, x, tol=1e-6)
@@ -380,34 +533,130 @@ def tune_robust(fn, vmax, amax, distance, band=0.1, damping_ratio=0.0, jmax=None
                         m=cond['m'], fn_tau=x, a_star=float(a_star(beta, gamma, x)),
                         worst_settled_at_s=worst, worst_frequency_hz=worst_f,
                         crater_worst_settled_at_s=crater_worst[0],
-                        move_duration_s=prof.duration, band=band, fallback=fallback,
-                        candidates=len(cache))
+                        move_duration_s=float(problem.duration(beta, gamma)),
+                        band=modes[0].band, fallback=fallback,
+                        candidates=problem.evaluated)
 
 
-def _robust_mode(fn, vmax, amax, beta=None, gamma=None, context=None):
+def _dual_placements(modes, tm, beta_min):
+    """Yield ``(beta, gamma, c2_mode, c1_mode, k, m)`` of every feasible dual placement."""
+    for a, b in ((0, 1), (1, 0)):
+        f2, f1 = modes[a].frequency_hz, modes[b].frequency_hz
+        x2 = f2 * tm
+        for m in range(max(1, math.ceil(x2 * (1.0 - 1e-12))), int(x2 * GAMMA_MAX) + 1):
+            gamma = m / x2
+            for k in range(1, int(gamma * f1 * tm) + 1):
+                beta = k * f2 / (m * f1)
+                if beta_min - 1e-12 <= beta <= 1.0:
+                    yield max(beta, beta_min), gamma, a, b, k, m
+
+
+def _no_dual_reason(modes, tm, beta_min):
+    """Explain why no dual placement exists: the least beta any (k, m) would need."""
+    need = []
+    for a, b in ((0, 1), (1, 0)):
+        x = modes[a].frequency_hz * tm
+        m_hi = int(x * GAMMA_MAX)
+        if m_hi >= max(1, math.ceil(x * (1.0 - 1e-12))):
+            need.append((modes[a].frequency_hz / (m_hi * modes[b].frequency_hz), m_hi, a, b))
+    if not need:
+        return ('dual placement needs gamma in [1, %g], but no integer m fits with fn tau_m = '
+                '%.6g and %.6g' % (GAMMA_MAX, modes[0].frequency_hz * tm,
+                                   modes[1].frequency_hz * tm))
+    beta, m, a, b = min(need)
+    if beta > 1.0:
+        return ('dual placement needs beta = %.6g > 1 (k = 1, m = %d, C2 on %g Hz, C1 on %g Hz; '
+                'gamma <= %g)' % (beta, m, modes[a].frequency_hz, modes[b].frequency_hz,
+                                  GAMMA_MAX))
+    return ('dual placement needs beta >= %.6g (the jerk limit), but every k, m gives beta '
+            'outside [%.6g, 1]' % (beta_min, beta_min))
+
+
+def tune_dual(modes, vmax, amax, distance, jmax=None, tol=0.1):
     """
-    Adapt :func:`tune_robust` to the tuner signature of :func:`ascurve_ros.core.tuning.tune`.
+    Cancel two modes at once: C2 on one mode's model frequency, C1 on the other's.
+
+    The paper's free-vibration conditions applied to two poles: ``gamma = m / (f_a tau_m)``
+    puts the m-th C2 zero on mode ``a`` and ``beta = k f_a / (m f_b)`` the k-th C1 zero on mode
+    ``b``, for integers ``k, m >= 1`` with ``1 <= gamma <= GAMMA_MAX`` and ``beta_min <= beta <=
+    1`` (``beta_min`` from the jerk limit). Both assignments of the conditions to the modes and
+    every such ``(k, m)`` are tried; the one with the least worst settling instant over the
+    modes' bands wins (each mode's ringing against ``tol``), ties going to the shorter move.
 
     Parameters
     ----------
-    fn, vmax, amax : float
-        Model natural frequency [Hz] and actuator limits.
-    beta, gamma : None
-        Not used (the search chooses both).
-    context : MoveContext
-        The move (distance), band, damping, jerk limit and tolerance (required).
+    modes : sequence of Mode or of (frequency_hz, damping_ratio, band)
+        Exactly two modes with different frequencies.
+    vmax, amax : float
+        Actuator limits [m/s, m/s^2], > 0.
+    distance : float
+        Length of the move [m], != 0.
+    jmax : float or None
+        Jerk limit [m/s^3], or None.
+    tol : float
+        Settling tolerance on the tip acceleration [m/s^2], > 0.
 
     Returns
     -------
     RobustTuning
-        The chosen shape.
+        ``mode = 'dual'``; ``k``, ``m`` are the integers of the chosen placement, ``fn_tau``
+        and ``a_star`` refer to the mode that takes C2.
+
+    Raises
+    ------
+    AscurveValueError
+        For a mode list that is not two distinct modes, or when no placement keeps beta in
+        [beta_min, 1] and gamma in [1, GAMMA_MAX] (the message names the beta needed).
+
+    Examples
+    --------
+    >>> r = tune_dual([(15.87, 0.015, 0.0), (12.5, 0.01, 0.0)], 0.14, 1.4, 0.27, jmax=28.0)
+    >>> r.mode, r.k, r.m
+    ('dual', 2, 2)
+    >>> round(r.gamma * 12.5 * 0.1, 9), round(r.beta * r.gamma * 15.87 * 0.1, 9)  # C2, C1
+    (2.0, 2.0)
 
     """
+    modes = check_modes(modes)
+    if len(modes) != 2:
+        raise AscurveValueError('dual tuning needs exactly two modes, got %d' % len(modes))
+    if modes[0].frequency_hz == modes[1].frequency_hz:
+        raise AscurveValueError('dual tuning needs two different mode frequencies, got %r Hz '
+                                'twice' % modes[0].frequency_hz)
+    problem, tm = _problem(modes, vmax, amax, distance, jmax, tol)
+    found = list(_dual_placements(modes, tm, problem.beta_min))
+    if not found:
+        raise AscurveValueError(_no_dual_reason(modes, tm, problem.beta_min))
+    arr = np.array([(b, g) for b, g, *_ in found])
+    (i, worst, where) = _least_worst(problem, arr, problem.bound(arr[:, 0], arr[:, 1]))
+    beta, gamma, a, _, k, m = found[i]
+    x = modes[a].frequency_hz * tm
+    return RobustTuning(beta=float(beta), gamma=float(gamma), mode='dual', k=k, m=m, fn_tau=x,
+                        a_star=float(a_star(beta, gamma, x)),
+                        worst_settled_at_s=worst, worst_frequency_hz=where,
+                        crater_worst_settled_at_s=_crater_worst(problem, modes, vmax, amax),
+                        move_duration_s=float(problem.duration(beta, gamma)),
+                        band=modes[0].band, fallback=None, candidates=len(found))
+
+
+def _robust_mode(fn, vmax, amax, beta=None, gamma=None, context=None):
+    """Adapt :func:`tune_robust` to the tuner signature of :func:`ascurve_ros.core.tuning.tune`."""
     if context is None:
         raise AscurveValueError('robust tuning needs the move (distance, band, damping, '
                                 'jerk limit, tolerance): pass context=MoveContext(...)')
     return tune_robust(fn, vmax, amax, context.distance, band=context.band,
-                       damping_ratio=context.damping_ratio, jmax=context.jmax, tol=context.tol)
+                       damping_ratio=context.damping_ratio, jmax=context.jmax, tol=context.tol,
+                       modes=context.modes)
+
+
+def _dual_mode(fn, vmax, amax, beta=None, gamma=None, context=None):
+    """Adapt :func:`tune_dual` to the tuner signature (the modes come from the context)."""
+    if context is None or context.modes is None or len(context.modes) != 2:
+        raise AscurveValueError('dual tuning needs the move and two modes: pass '
+                                'context=MoveContext(..., modes=[mode1, mode2])')
+    return tune_dual(context.modes, vmax, amax, context.distance, jmax=context.jmax,
+                     tol=context.tol)
 
 
 register_tuner('robust', _robust_mode)
+register_tuner('dual', _dual_mode)

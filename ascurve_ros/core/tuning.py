@@ -387,6 +387,10 @@ class MoveContext:
         Jerk limit [m/s^3], or None for none.
     tol : float
         Settling tolerance on the tip acceleration [m/s^2].
+    modes : tuple or None
+        Several modes ``(frequency_hz, damping_ratio, band)`` instead of the model frequency,
+        ``band`` and ``damping_ratio`` (``robust`` minimises the worst over all; ``dual``
+        needs two).
 
     """
 
@@ -395,6 +399,7 @@ class MoveContext:
     damping_ratio: float = 0.0
     jmax: Optional[float] = None
     tol: float = 0.1
+    modes: Optional[tuple] = None
 
 
 #: Registry of tuning modes: name ->

@@ -1,0 +1,247 @@
+"""
+Exact brute-force reference for robust tuning, and the seeded random plants it is run on.
+
+The reference minimises, over ``beta in [beta_min, 1]`` and ``gamma >= 1``, the worst settling
+instant over the continuous frequency band(s), by exhaustion: a fine grid over the whole box
+in which a better shape can lie (``gamma`` and ``beta`` are bounded because the move's
+duration grows with both and the settling instant is never before the end of the move),
+each grid point ranked by an exact lower bound (its worst over 129 sampled frequencies) and
+checked with :func:`ascurve_ros.core.ringing.band_worst` in that order until no unchecked
+point can win, then the same on finer grids around the best forty, ten and five, and last a
+pattern search on that continuous worst case itself from the best five shapes at least two
+grid steps apart, down to steps of 1e-7. Every
+settling instant is exact (the last exit of ``|x2''|`` from the band, in closed form, which
+the tests check against :mod:`ascurve_ros.core.beam`). It takes seconds to minutes per plant.
+Run::
+
+    .venv/bin/python benchmarks/robust_reference.py [--plants 40] [--seed 13] [--json]
+"""
+
+import argparse
+from dataclasses import dataclass
+import json
+import math
+import sys
+import time
+
+from ascurve_ros.core import ringing
+from ascurve_ros.core.ringing import Mode
+import numpy as np
+
+#: The search box: beta in [beta_min, 1], gamma in [1, GAMMA_MAX] (the tuner's box).
+GAMMA_MAX = 4.0
+
+#: Grid step of the exhaustive stage, and of the two local stages after it (relative).
+STEP = 0.005
+LOCAL = ((40, 3.0, 12), (10, 0.5, 8), (5, 0.1, 8))
+#: Frequencies per mode of the lower bound used to order and prune the grid.
+N_BOUND = 129
+#: Starts of the final pattern search on the exact worst case.
+PATTERN_STARTS = 5
+
+
+@dataclass(frozen=True)
+class Plant:
+    """A robust tuning problem: the move, the limits, the modes and the tolerance."""
+
+    distance: float
+    vmax: float
+    amax: float
+    modes: tuple
+    tol: float
+    jmax: float = None
+
+    @property
+    def beta_min(self):
+        """Return the smallest beta the jerk limit allows (0 without one)."""
+        if self.jmax is None:
+            return 0.0
+        return self.amax * self.amax / (self.jmax * self.vmax)
+
+    def as_dict(self):
+        """Return the plant as plain values (for JSON)."""
+        return {'distance': self.distance, 'vmax': self.vmax, 'amax': self.amax,
+                'modes': [[m.frequency_hz, m.damping_ratio, m.band] for m in self.modes],
+                'tol': self.tol, 'jmax': self.jmax}
+
+
+PAPER_PLANT = Plant(0.27, 0.14, 1.4, (Mode(15.87, 0.015, 0.1),), 0.1, 28.0)
+
+
+def random_plant(rng):
+    """Draw one plant from the wide ranges of the issue (one mode)."""
+    fn = 10 ** rng.uniform(math.log10(3.0), math.log10(50.0))
+    fn_tau = 10 ** rng.uniform(math.log10(0.3), math.log10(5.0))
+    tau = fn_tau / fn
+    amax = 10 ** rng.uniform(math.log10(0.5), math.log10(20.0))
+    vmax = amax * tau
+    distance = vmax * tau * 10 ** rng.uniform(-1.0, 1.5)  # short (< 1) and long moves
+    zeta = 10 ** rng.uniform(math.log10(0.002), math.log10(0.05))
+    band = 0.0 if rng.random() < 0.1 else rng.uniform(0.0, 0.25)
+    tol = amax * 10 ** rng.uniform(-2.5, -0.7)
+    jmax = None
+    if rng.random() < 0.6:
+        jmax = amax / (rng.uniform(0.05, 1.0) * tau)
+    return Plant(float(distance), float(vmax), float(amax),
+                 (Mode(float(fn), float(zeta), float(band)),), float(tol),
+                 None if jmax is None else float(jmax))
+
+
+def random_plants(count, seed):
+    """Return ``count`` seeded random plants."""
+    rng = np.random.default_rng(seed)
+    return [random_plant(rng) for _ in range(count)]
+
+
+def _dense(plant, beta, gamma):
+    """Return the continuous-band worst case of shapes (exact, dense sweep)."""
+    return ringing.band_worst(plant.distance, plant.vmax, plant.amax, beta, gamma, plant.modes,
+                              plant.tol)
+
+
+def _bound(plant, beta, gamma):
+    """Return an exact lower bound of the worst case of shapes."""
+    return ringing.sampled_worst(plant.distance, plant.vmax, plant.amax, beta, gamma,
+                                 plant.modes, plant.tol, N_BOUND)[0]
+
+
+def _chunked(func, plant, beta, gamma, size=4096):
+    """Evaluate ``func`` on many shapes in chunks (bounded memory)."""
+    out = [func(plant, beta[i:i + size], gamma[i:i + size]) for i in range(0, beta.size, size)]
+    if isinstance(out[0], tuple):
+        return tuple(np.concatenate(parts) for parts in zip(*out))
+    return np.concatenate(out)
+
+
+def _duration(plant, beta, gamma):
+    """Return the move's duration for shapes."""
+    return ringing.move_timing(plant.distance, plant.vmax, plant.amax, beta, gamma)['duration']
+
+
+def _largest(plant, func, limit, lo, hi):
+    """Return the largest x in [lo, hi] with func(x) <= limit (func increasing), by bisection."""
+    if func(hi) <= limit:
+        return hi
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if func(mid) <= limit else (lo, mid)
+    return hi
+
+
+def _search(plant, beta, gamma, best):
+    """Check shapes in the order of their lower bound; return the improved ``best``."""
+    bound = _chunked(_bound, plant, beta, gamma)
+    order = np.argsort(bound, kind='stable')
+    checked = []
+    i = 0
+    while i < order.size and bound[order[i]] < best[0]:
+        idx = order[i:i + 256]
+        idx = idx[bound[idx] < best[0]]
+        w, f = _dense(plant, beta[idx], gamma[idx])
+        for j, wj, fj in zip(idx, w, f):
+            checked.append((float(wj), float(beta[j]), float(gamma[j]), float(fj)))
+        k = int(np.argmin(w))
+        if w[k] < best[0]:
+            best = (float(w[k]), float(beta[idx[k]]), float(gamma[idx[k]]), float(f[k]))
+        i += 256
+    return best, sorted(checked)
+
+
+def brute_force(plant, step=STEP):
+    """
+    Return the exact optimum of robust tuning for a plant (seconds to minutes).
+
+    Parameters
+    ----------
+    plant : Plant
+        The problem.
+    step : float
+        Grid step of the exhaustive stage.
+
+    Returns
+    -------
+    dict
+        ``worst_settled_at_s``, ``beta``, ``gamma``, ``worst_frequency_hz``, ``checked`` (shapes
+        given the dense check), ``seconds``.
+
+    """
+    t_start = time.perf_counter()
+    b_min = plant.beta_min
+    # A first incumbent from a coarse grid over a generous box.
+    bc, gc = np.meshgrid(np.linspace(b_min, 1.0, 21), np.linspace(1.0, GAMMA_MAX, 61))
+    best, _ = _search(plant, bc.ravel(), gc.ravel(), (math.inf, None, None, None))
+    # Nothing better can lie where the move alone lasts longer than the incumbent.
+    g_max = _largest(plant, lambda g: _duration(plant, b_min, g)[()], best[0], 1.0, GAMMA_MAX)
+    b_max = _largest(plant, lambda b: _duration(plant, b, 1.0)[()], best[0], b_min, 1.0)
+    nb = max(2, int(math.ceil((b_max - b_min) / step)) + 1)
+    ng = max(2, int(math.ceil((g_max - 1.0) / step)) + 1)
+    bf, gf = np.meshgrid(np.linspace(b_min, b_max, nb), np.linspace(1.0, g_max, ng))
+    best, checked = _search(plant, bf.ravel(), gf.ravel(), best)
+    n_checked = len(checked)
+    everything = list(checked)
+    for count, reach, sub in LOCAL:
+        centres = [(c[1], c[2]) for c in checked[:count]] or [(best[1], best[2])]
+        h = step * reach
+        bs, gs = [], []
+        for b0, g0 in centres:
+            db = np.linspace(-h, h, 2 * sub + 1)
+            bb, gg = np.meshgrid(np.clip(b0 + db, b_min, 1.0), np.clip(g0 + db, 1.0, GAMMA_MAX))
+            bs.append(bb.ravel())
+            gs.append(gg.ravel())
+        best, checked = _search(plant, np.concatenate(bs), np.concatenate(gs), best)
+        n_checked += len(checked)
+        everything += checked
+        step = h / sub
+    # Last, a pattern search on the continuous-band worst case itself from the best few.
+    b_lo = np.array([b_min, 1.0])
+    b_hi = np.array([1.0, GAMMA_MAX])
+    offsets = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1) if (i, j) != (0, 0)],
+                       dtype=float)
+    starts = [(best[1], best[2])]
+    for c in sorted(everything):
+        if len(starts) == PATTERN_STARTS:
+            break
+        if all(max(abs(c[1] - b), abs(c[2] - g)) > 2.0 * STEP for b, g in starts):
+            starts.append((c[1], c[2]))
+    for b0, g0 in starts:
+        centre = np.array([b0, g0])
+        value = float(_dense(plant, centre[:1], centre[1:])[0][0])
+        h = STEP / 2.0
+        while h > 1e-7:
+            pts = np.clip(centre + offsets * h, b_lo, b_hi)
+            w, f = _dense(plant, pts[:, 0], pts[:, 1])
+            j = int(np.argmin(w))
+            if w[j] < value:
+                centre, value = pts[j], float(w[j])
+                if value < best[0]:
+                    best = (value, float(centre[0]), float(centre[1]), float(f[j]))
+            else:
+                h /= 2.0
+            n_checked += len(pts)
+    return {'worst_settled_at_s': best[0], 'beta': best[1], 'gamma': best[2],
+            'worst_frequency_hz': best[3], 'checked': n_checked, 'box': [b_max, g_max],
+            'seconds': time.perf_counter() - t_start}
+
+
+def main(argv=None):
+    """Run the reference on seeded random plants and print it (or JSON)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    ap.add_argument('--plants', type=int, default=40)
+    ap.add_argument('--seed', type=int, default=13)
+    ap.add_argument('--json', action='store_true')
+    args = ap.parse_args(argv)
+    rows = []
+    for i, plant in enumerate([PAPER_PLANT] + random_plants(args.plants, args.seed)):
+        ref = brute_force(plant)
+        rows.append({'plant': plant.as_dict(), 'reference': ref})
+        if not args.json:
+            print('%3d %.6f s  beta %.5f gamma %.5f  (%d checked, %.1f s)' % (
+                i, ref['worst_settled_at_s'], ref['beta'], ref['gamma'], ref['checked'],
+                ref['seconds']), flush=True)
+    if args.json:
+        json.dump(rows, sys.stdout)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
