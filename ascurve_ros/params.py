@@ -124,8 +124,10 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('tuning', 'string', 'crater',
               'How an ascurve is tuned to the model: crater (double zero on the pole, paper '
               'S1-S3), chasm (gamma by S2, beta = chasm_beta), manual (beta, gamma as given), '
-              'robust (least worst-case settling over frequency_band, per move); applies from '
-              'the next move.', choices=tuple(TUNERS), shape=True),
+              'robust (least worst-case settling over frequency_band of every mode, per '
+              'move), dual (C2 on one mode, C1 on mode2_frequency_hz, or the other way round, '
+              'whichever settles first); applies from the next move.', choices=tuple(TUNERS),
+              shape=True),
         Param('beta', 'double', 0.5,
               'Smoothness for manual tuning and for the scurve profile [-].', (0.0, 1.0),
               shape=True),
@@ -133,9 +135,14 @@ PARAMETERS: Dict[str, List[Param]] = {
               shape=True),
         Param('chasm_beta', 'double', 0.75, 'Smoothness used by chasm tuning [-].',
               (0.0, 1.0), shape=True),
+        Param('mode2_frequency_hz', 'double', 0.0,
+              'Model frequency of a second mode (0 = none): robust tuning covers both, dual '
+              'tuning cancels both [Hz].', (0.0, 1000.0), shape=True),
+        Param('mode2_damping_ratio', 'double', 0.015,
+              'Model damping ratio of the second mode [-].', (0.0, DAMPING_MAX), shape=True),
         Param('frequency_band', 'double', 0.1,
-              'Relative half-width of the model frequency uncertainty robust tuning covers '
-              '(0.1 = +-10 %) [-].', (0.0, 0.5), shape=True),
+              'Relative half-width of the model frequency uncertainty robust and dual tuning '
+              'cover, for each mode (0.1 = +-10 %) [-].', (0.0, 0.5), shape=True),
         Param('jerk_max', 'double', 0.0,
               'Jerk limit robust tuning respects (0 = none) [m/s^3].', (0.0, 1e9), shape=True),
         Param('settling_tolerance', 'double', 0.1,
@@ -170,6 +177,11 @@ PARAMETERS: Dict[str, List[Param]] = {
               '10 % modelling error) [Hz].', (0.01, 1000.0)),
         Param('damping_ratio', 'double', 0.015, 'True damping ratio of the simulated beam [-].',
               (0.0, DAMPING_MAX)),
+        Param('mode2_frequency_hz', 'double', 0.0,
+              'True frequency of a second bending mode (0 = none); the tip acceleration is the '
+              'sum of the modal responses [Hz].', (0.0, 1000.0)),
+        Param('mode2_damping_ratio', 'double', 0.015,
+              'True damping ratio of the second mode [-].', (0.0, DAMPING_MAX)),
         Param('tracking', 'string', 'ideal',
               'Stage model: ideal (the stage follows the setpoint exactly) or servo (a '
               'second-order position loop of servo_bandwidth_hz and servo_damping).',
@@ -222,6 +234,18 @@ def _limits(values, changed=None):
     return errors
 
 
+def _dual_modes(values, changed=None):
+    if values.get('tuning') != 'dual' or values.get('profile', 'ascurve') != 'ascurve':
+        return []
+    f1, f2 = values.get('natural_frequency_hz'), values.get('mode2_frequency_hz')
+    if f2 is not None and f2 <= 0.0:
+        return ['tuning dual needs a second mode: mode2_frequency_hz must be > 0, got %r' % f2]
+    if f1 is not None and f2 is not None and f1 == f2:
+        return ['tuning dual needs two different modes: mode2_frequency_hz must differ from '
+                'natural_frequency_hz, got %r twice' % f2]
+    return []
+
+
 def _hold_within_window(values, changed=None):
     hold, window = values.get('settle_hold_s'), values.get('observation_window_s')
     if hold is not None and window is not None and hold > window:
@@ -232,7 +256,7 @@ def _hold_within_window(values, changed=None):
 #: Checks across parameters of one node: ``f(values, changed) -> list of error messages``
 #: (``changed``: the names being set, None when all are checked at start-up).
 CROSS_CHECKS: Dict[str, List[Callable[[dict], List[str]]]] = {
-    'profile_server': [_limits],
+    'profile_server': [_limits, _dual_modes],
     'servo_sim': [],
     'vibration_monitor': [_hold_within_window],
 }

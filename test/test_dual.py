@@ -79,3 +79,39 @@ def test_modal_beam_is_the_sum_of_its_modes():
     np.testing.assert_allclose(two, a + 0.5 * b, rtol=0, atol=1e-12)
     with pytest.raises(AscurveValueError, match='empty list'):
         ModalBeamPlant([], 0.003)
+
+
+def test_ring_fit_of_a_two_mode_beam_reports_the_dominant_mode():
+    # The monitor fits one damped sinusoid (from the FFT peak): on a two-mode tip it follows
+    # the mode that rings most after the move.
+    from ascurve_ros.core.measure import estimate_ring
+    prof = plan_move(0.0, 0.27, beta=0.5, gamma=1.0, **LIMITS)
+    t = np.arange(0.0, prof.duration + 2.0, 0.003)
+    acc = prof.sample(t)[2]
+    for weights, dominant in (((1.0, 0.2), 15.87), ((0.2, 1.0), 11.0)):
+        plant = ModalBeamPlant([(15.87, 0.015, weights[0]), (11.0, 0.01, weights[1])], 0.003)
+        plant.reset(base_acc=acc[0])
+        tip = plant.simulate(acc[1:])
+        after = t[1:] > prof.duration
+        fit = estimate_ring(t[1:][after], tip[after])
+        assert fit.fn_hz == pytest.approx(dominant, rel=0.02)
+
+
+def test_server_settings_with_a_second_mode():
+    from ascurve_ros.core.planning import plan_goal
+    from ascurve_ros.params import defaults, validate
+    settings = dict(defaults('profile_server'), tuning='dual', mode2_frequency_hz=12.5,
+                    jerk_max=28.0)
+    goal = plan_goal(settings, 0.0, 0.27)
+    assert goal.shape.label == 'dual' and goal.shape.tuning.m >= 1
+    robust = plan_goal(dict(settings, tuning='robust', frequency_band=0.05), 0.0, 0.27)
+    assert robust.shape.tuning.worst_settled_at_s <= goal.shape.tuning.worst_settled_at_s
+    with pytest.raises(AscurveValueError, match='dual placement needs beta'):
+        plan_goal(dict(settings, natural_frequency_hz=40.0, mode2_frequency_hz=1.0,
+                       jerk_max=0.0), 0.0, 0.27)
+    # A parameter set that asks for dual without a usable second mode is refused.
+    assert any('mode2_frequency_hz must be > 0' in e
+               for e in validate('profile_server', dict(settings, mode2_frequency_hz=0.0)))
+    assert any('must differ from natural_frequency_hz' in e
+               for e in validate('profile_server', dict(settings, mode2_frequency_hz=15.87)))
+    assert validate('profile_server', settings) == []

@@ -5,6 +5,7 @@ Pure (no rclpy): the profile server runs :func:`plan_goal` on its planner thread
 snapshot of its parameter values; the settings are keyed by the names of the parameter table
 (``params.PARAMETERS['profile_server']``): ``profile``, ``tuning``, ``beta``, ``gamma``,
 ``chasm_beta``, ``vmax``, ``amax``, ``natural_frequency_hz``, ``damping_ratio``,
+``mode2_frequency_hz`` and ``mode2_damping_ratio`` (a second mode when the frequency is > 0),
 ``frequency_band``, ``jerk_max``, ``settling_tolerance``.
 """
 
@@ -95,9 +96,15 @@ def shape_for(settings, distance):
         return Shape(settings['beta'], 1.0, 'none', None)
     mode = settings['tuning']
     beta = settings['chasm_beta'] if mode == 'chasm' else settings['beta']
-    context = MoveContext(distance=abs(distance), band=settings['frequency_band'],
+    band = settings['frequency_band']
+    modes = None
+    if settings.get('mode2_frequency_hz', 0.0) > 0.0:
+        modes = ((settings['natural_frequency_hz'], settings['damping_ratio'], band),
+                 (settings['mode2_frequency_hz'], settings['mode2_damping_ratio'], band))
+    context = MoveContext(distance=abs(distance), band=band,
                           damping_ratio=settings['damping_ratio'],
-                          jmax=settings['jerk_max'] or None, tol=settings['settling_tolerance'])
+                          jmax=settings['jerk_max'] or None, tol=settings['settling_tolerance'],
+                          modes=modes)
     t = tune(mode, fn=settings['natural_frequency_hz'], vmax=settings['vmax'],
              amax=settings['amax'], beta=beta, gamma=settings['gamma'], context=context)
     return Shape(t.beta, t.gamma, mode, t)

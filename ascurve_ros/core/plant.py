@@ -411,10 +411,22 @@ class ModalBeamPlant:
         """Return how many matrix exponentials were computed."""
         return sum(m.expm_evaluations for m in self.modes)
 
-    def reset(self, base_acc=0.0):
-        """Set every mode at rest on a base with acceleration ``base_acc``."""
-        for m in self.modes:
-            m.reset(base_acc=base_acc)
+    @property
+    def state(self):
+        """Relative position and velocity of the first mode ``(x2, x2')`` [m, m/s]."""
+        return self.modes[0].state
+
+    @property
+    def states(self):
+        """Return ``(x2, x2')`` of every mode."""
+        return [m.state for m in self.modes]
+
+    def reset(self, x2=0.0, x2_dot=0.0, base_acc=0.0, others=None):
+        """Set the first mode to ``(x2, x2_dot)``, the others to ``others`` (default at rest)."""
+        others = list(others or [])
+        for i, m in enumerate(self.modes):
+            z = (x2, x2_dot) if i == 0 else (others[i - 1] if i - 1 < len(others) else (0, 0))
+            m.reset(z[0], z[1], base_acc)
 
     def step(self, base_acc_next, dt=None):
         """Advance one sample interval and return the new tip acceleration."""

@@ -20,7 +20,7 @@ once per gap.
 import math
 import time
 
-from ascurve_ros.core.plant import BeamPlant, StageModel
+from ascurve_ros.core.plant import BeamPlant, ModalBeamPlant, StageModel
 from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.messages import JOINT_STATES, SETPOINT, TIP_ACCEL, to_ns
 from ascurve_ros.nodes.runtime import DiagnosticsPublisher, OK, reliable_qos, run, WARN
@@ -35,6 +35,9 @@ NODE_NAME = 'servo_sim'
 DEFAULT_DT_NS = 3_003_003
 #: A stamp step above this many sample periods is a gap.
 GAP_FACTOR = 1.5
+#: Parameters that define the simulated beam.
+BEAM_PARAMS = ('natural_frequency_hz', 'damping_ratio', 'mode2_frequency_hz',
+               'mode2_damping_ratio')
 #: Gaps longer than this are not simulated step by step: the beam has long come to rest [s].
 MAX_BRIDGE_S = 30.0
 
@@ -50,7 +53,7 @@ class ServoSim(Node):
         p = self.params.values
         self.joint_name = p['joint_name']
         self.dt_ns = DEFAULT_DT_NS
-        self.beam = BeamPlant(p['natural_frequency_hz'], p['damping_ratio'], self.dt_ns * 1e-9)
+        self.beam = self._make_beam()
         self.stage = self._make_stage()
         self.last_ns = None
         self.last_setpoint = None
@@ -193,14 +196,25 @@ class ServoSim(Node):
 
     # -- parameters and health ---------------------------------------------------------------
 
+    def _make_beam(self):
+        """Build the beam: one mode, or two when mode2_frequency_hz > 0 (tip = their sum)."""
+        p = self.params.values
+        if p['mode2_frequency_hz'] <= 0.0:
+            return BeamPlant(p['natural_frequency_hz'], p['damping_ratio'], self.dt_ns * 1e-9)
+        return ModalBeamPlant([(p['natural_frequency_hz'], p['damping_ratio']),
+                               (p['mode2_frequency_hz'], p['mode2_damping_ratio'])],
+                              self.dt_ns * 1e-9)
+
     def _on_params(self, names):
         p = self.params.values
-        if 'natural_frequency_hz' in names or 'damping_ratio' in names:
-            x2, x2_dot = self.beam.state
+        if set(names) & set(BEAM_PARAMS):
+            states = getattr(self.beam, 'states', [self.beam.state])
             u = self.beam.base_acc
-            self.beam = BeamPlant(p['natural_frequency_hz'], p['damping_ratio'],
-                                  self.dt_ns * 1e-9)
-            self.beam.reset(x2, x2_dot, u)
+            self.beam = self._make_beam()
+            if isinstance(self.beam, ModalBeamPlant):
+                self.beam.reset(states[0][0], states[0][1], u, others=states[1:])
+            else:
+                self.beam.reset(states[0][0], states[0][1], u)
         if {'tracking', 'servo_bandwidth_hz', 'servo_damping'} & set(names):
             state = self.stage.state
             self.stage = self._make_stage()
