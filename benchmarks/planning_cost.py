@@ -116,10 +116,16 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=60):
     ]
     if robust_tuner() is not None:
         # The robust search is a grid search per goal (milliseconds): fewer repetitions.
+        from ascurve_ros.core.robust import clear_cache
+
         def robust_and_plan():
             t = tune_robust_for(setup)
             return plan_move(0.0, d, vmax=vmax, amax=amax, beta=t.beta, gamma=t.gamma)
-        robust_us = [_timed(robust_and_plan) for _ in range(max(goals // 250, 5))]
+        robust_us, cached_us = [], []
+        for _ in range(max(goals // 250, 5)):
+            clear_cache()  # a new goal: tuned from scratch
+            robust_us.append(_timed(robust_and_plan))
+            cached_us.append(_timed(robust_and_plan))  # the same goal again: from the cache
         rows.append(row('ascurve tune_robust(band %g) + plan_move' % setup.band, 'per goal',
                         robust_us))
     if robust_tuner() is not None and robust_plants:
@@ -135,9 +141,12 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=60):
                                       plant.distance, jmax=plant.jmax, tol=plant.tol,
                                       modes=plant.modes)
             tune_plant()
+            clear_cache()
             plant_us.append(_timed(tune_plant))
         rows.append(row('ascurve tune_robust, %d random plants' % robust_plants, 'per goal',
                         plant_us))
+        rows.append(row('ascurve tune_robust(band %g), the same goal again (cached)'
+                        % setup.band, 'per goal', cached_us))
     med = {r['name']: r['p50'] for r in rows}
     ratios = {
         'plan': med[rows[0]['name']] / med[rows[1]['name']],

@@ -60,14 +60,25 @@ def test_short_move_is_tuned_for_its_own_timing():
 def test_falls_back_to_crater_with_reason(monkeypatch):
     # A search that finds only the plain S-curve (worse than the crater on this plant): the
     # crater is returned, as a fallback with its reason, not as a robust result.
-    def s_curve_only(problem, seeds, tm):
+    def s_curve_only(problem, seeds, tm, best_seed):
         w, f = problem.worst(0.5, 1.0)
         return (0.5, 1.0), float(w[0]), float(f[0])
     monkeypatch.setattr(robust, '_search', s_curve_only)
+    robust.clear_cache()
     r = tune_robust(FN, distance=D, band=0.1, damping_ratio=ZETA, jmax=28.0, tol=TOL, **PAPER)
     assert r.fallback is not None and 'crater' in r.fallback
     assert (r.beta, r.gamma) == pytest.approx((0.5, 2 / 1.587))
     assert r.worst_settled_at_s == r.crater_worst_settled_at_s
+    robust.clear_cache()
+
+
+def test_a_repeated_problem_is_tuned_once():
+    robust.clear_cache()
+    args = dict(distance=D, band=0.1, damping_ratio=ZETA, jmax=28.0, tol=TOL, **PAPER)
+    first = tune_robust(FN, **args)
+    assert tune_robust(FN, **args) is first
+    assert tune_robust(FN, **dict(args, distance=-D)) is first  # the direction does not matter
+    assert tune_robust(FN, **dict(args, distance=0.2)) is not first
 
 
 @pytest.mark.parametrize('kwargs, match', [

@@ -393,12 +393,21 @@ def sampled_worst(distance, vmax, amax, beta, gamma, modes, tol, n,
     return worst, where, samples
 
 
-def _phase_step(frac):
-    """Return the largest change of the phase ``frac`` between neighbours (unwrapped)."""
+def _phase_step(frac, h, dur, s):
+    """
+    Return the largest change of the phase ``frac`` between neighbours (unwrapped).
+
+    Only intervals where the instant could exceed the largest sampled one count (``T + h``
+    above it at an end): elsewhere, e.g. near a zero of the ringing, the phase may change fast
+    without consequence.
+    """
     if frac.shape[0] < 2:
         return 0.0
     d = np.abs(frac[1:] - frac[:-1])
     d = np.minimum(d, 1.0 - d)
+    hh = np.nan_to_num(h, nan=-np.inf)
+    relevant = dur + np.maximum(hh[1:], hh[:-1]) >= s.max(axis=0)
+    d = np.where(relevant, d, 0.0)
     return float(np.nanmax(d)) if np.isfinite(d).any() else 0.0
 
 
@@ -509,7 +518,7 @@ def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivision
             after, h, frac, _ = settle_after(w, fr, zeta, tol, tangency=True)
             # The phase of the ringing must be resolved (a small change per step), or a
             # wrap could hide between two samples: sweep finer until it is.
-            step = _phase_step(frac)
+            step = _phase_step(frac, h, dur, dur + after)
             if m < 3 or step <= MAX_PHASE_STEP or m >= MAX_SWEEP:
                 break
             f0, df, m = mode.grid(min(MAX_SWEEP, 1 + (m - 1) * int(math.ceil(

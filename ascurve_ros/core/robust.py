@@ -19,6 +19,7 @@ the crater on the same check; when nothing beats it, the crater is returned with
 """
 
 from dataclasses import dataclass
+import functools
 import math
 from typing import Optional
 
@@ -31,6 +32,8 @@ from .tuning import (a_star, free_vibration_conditions, register_tuner, tau_m, t
                      Tuning)
 from .validation import AscurveValueError, check_damping, check_positive, check_range
 
+#: Problems whose tuning is kept (the same plant, limits and distance are tuned once).
+CACHE_SIZE = 256
 #: Upper end of gamma (a deceleration four times as long as the acceleration).
 GAMMA_MAX = 4.0
 #: Points per side of the first grid, points kept per level and levels of refinement.
@@ -40,15 +43,15 @@ LEVELS = 5
 #: Frequencies per mode while searching (exact instants; a lower bound of the worst case).
 N_SEARCH = 48
 #: Candidates given the continuous-band check at the end.
-N_CHECK = 6
+N_CHECK = 5
 #: Frequencies per mode of the first screening, teeth positions per band and margin.
 N_SCREEN = 16
-COMB = 5
+COMB = 4
 COMB_MARGIN = 0.25
 #: The final pattern search: rounds, steps per round, frequencies per window of a maximum.
-POLISH_ROUNDS = 2
-POLISH_STEPS = 16
-WINDOW = 25
+POLISH_ROUNDS = 1
+POLISH_STEPS = 12
+WINDOW = 15
 
 
 @dataclass(frozen=True)
@@ -323,12 +326,10 @@ def _diverse(points, scores, count, spacing):
     return np.array(chosen, dtype=int)
 
 
-def _search(problem, seeds, tm):
+def _search(problem, seeds, tm, best_seed):
     """Return the best shape found, its continuous-band worst case and the frequency of it."""
     seeds = np.array(seeds, dtype=float).reshape(-1, 2)
     lb_seed = problem.bound(seeds[:, 0], seeds[:, 1], N_SCREEN)
-    top = seeds[np.argsort(lb_seed, kind='stable')[:1]]
-    best_seed = float(np.min(problem.worst(top[:, 0], top[:, 1])[0]))
     b_lo = problem.beta_min
     b_hi, g_hi = _box(problem, best_seed)
     # A plain grid over the box and the comb teeth, screened with few frequencies.
@@ -416,7 +417,7 @@ def _polish(problem, start, h):
     return centre, best
 
 
-def _least_worst(problem, points, bound, batches=2):
+def _least_worst(problem, points, bound, batches=1):
     """
     Return ``(index, worst, frequency)`` of the point with the least continuous worst case.
 
@@ -510,17 +511,26 @@ def tune_robust(fn, vmax, amax, distance, band=0.1, damping_ratio=0.0, jmax=None
     if modes is None:
         modes = [(check_positive('fn', fn), damping_ratio, band)]
     modes = check_modes(modes)
-    fn = modes[0].frequency_hz
-    problem, tm = _problem(modes, vmax, amax, distance, jmax, tol)
-    vmax, amax, beta_min = problem.vmax, problem.amax, problem.beta_min
+    problem, _ = _problem(modes, vmax, amax, distance, jmax, tol)
+    return _tune_robust_cached(modes, problem.vmax, problem.amax, problem.distance,
+                               problem.beta_min, problem.tol)
+
+
+@functools.lru_cache(maxsize=CACHE_SIZE)
+def _tune_robust_cached(modes, vmax, amax, distance, beta_min, tol):
+    """Tune a validated problem (cached: a plant's repeated moves are tuned once)."""
+    problem = _Problem(distance, vmax, amax, modes, tol, beta_min)
+    fn, tm = modes[0].frequency_hz, vmax / amax
     crater = tune_crater(fn, vmax, amax)
     crater_ok = crater.beta >= beta_min - 1e-12
-    seeds = [(beta_min, 1.0)]
-    if crater_ok:
-        seeds.append((crater.beta, crater.gamma))
-    (beta, gamma), worst, worst_f = _search(problem, seeds, tm)
-    crater_worst = problem.worst(crater.beta, crater.gamma)
-    crater_worst = (float(crater_worst[0][0]), float(crater_worst[1][0]))
+    # The crater (for its figure, and as a seed when the jerk limit allows it) and the
+    # S-curve of the least beta: the better one bounds the box the search looks in.
+    seeds = [(crater.beta, crater.gamma), (beta_min, 1.0)]
+    seed_w, seed_f = problem.worst([b for b, _ in seeds], [g for _, g in seeds])
+    crater_worst = (float(seed_w[0]), float(seed_f[0]))
+    if not crater_ok:
+        seeds, seed_w = seeds[1:], seed_w[1:]
+    (beta, gamma), worst, worst_f = _search(problem, seeds, tm, float(np.min(seed_w)))
     fallback = None
     if crater_ok and worst >= crater_worst[0]:
         fallback = ("no (beta, gamma) found with a worst case below the crater's %.4f s"
@@ -536,6 +546,11 @@ def tune_robust(fn, vmax, amax, distance, band=0.1, damping_ratio=0.0, jmax=None
                         move_duration_s=float(problem.duration(beta, gamma)),
                         band=modes[0].band, fallback=fallback,
                         candidates=problem.evaluated)
+
+
+def clear_cache():
+    """Forget the cached tunings (:data:`CACHE_SIZE` problems are kept)."""
+    _tune_robust_cached.cache_clear()
 
 
 def _dual_placements(modes, tm, beta_min):
