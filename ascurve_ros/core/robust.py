@@ -329,7 +329,6 @@ def _diverse(points, scores, count, spacing):
 def _search(problem, seeds, tm, best_seed):
     """Return the best shape found, its continuous-band worst case and the frequency of it."""
     seeds = np.array(seeds, dtype=float).reshape(-1, 2)
-    lb_seed = problem.bound(seeds[:, 0], seeds[:, 1], N_SCREEN)
     b_lo = problem.beta_min
     b_hi, g_hi = _box(problem, best_seed)
     # A plain grid over the box and the comb teeth, screened with few frequencies.
