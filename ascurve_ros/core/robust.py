@@ -46,7 +46,7 @@ N_SEARCH = 48
 N_CHECK = 5
 #: Frequencies per mode of the first screening, teeth positions per band and margin.
 N_SCREEN = 16
-COMB = 4
+COMB = 5
 COMB_MARGIN = 0.25
 #: The final pattern search: rounds, steps per round, frequencies per window of a maximum.
 POLISH_ROUNDS = 1
@@ -465,7 +465,7 @@ def _crater_worst(problem, modes, vmax, amax):
     return float(problem.worst(crater.beta, crater.gamma)[0][0])
 
 
-def tune_robust(fn, vmax, amax, distance, band=0.1, damping_ratio=0.0, jmax=None, tol=0.1,
+def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=None, tol=0.1,
                 modes=None):
     """
     Choose beta and gamma minimising the worst-case settling instant over frequency bands.
@@ -586,7 +586,7 @@ def _no_dual_reason(modes, tm, beta_min):
             'outside [%.6g, 1]' % (beta_min, beta_min))
 
 
-def tune_dual(modes, vmax, amax, distance, jmax=None, tol=0.1):
+def tune_dual(modes, vmax, amax, distance, *, jmax=None, tol=0.1):
     """
     Cancel two modes at once: C2 on one mode's model frequency, C1 on the other's.
 

@@ -36,6 +36,11 @@ def tau_m(vmax, amax):
     float
         ``tau_m = vmax / amax`` [s].
 
+    Examples
+    --------
+    >>> round(tau_m(0.14, 1.4), 12)
+    0.1
+
     """
     return check_positive('vmax', vmax) / check_positive('amax', amax)
 
@@ -64,6 +69,13 @@ def a_star(beta, gamma, fn_tau):
         Residual amplitude divided by ``amax`` (deceleration phase only, undamped beam);
         a float for scalar inputs.
 
+    Examples
+    --------
+    >>> a_star(0.5, 1.26, 1.587) < 1e-3  # the paper's crater: a double zero on the pole
+    True
+    >>> round(a_star(0.5, 1.0, 1.587), 3)  # the S-curve
+    0.467
+
     """
     b = check_array('beta', beta, 0.0, 1.0)
     g = check_array('gamma', gamma, 0.0, None, lo_open=True)
@@ -73,40 +85,12 @@ def a_star(beta, gamma, fn_tau):
 
 
 def a_star_unchecked(beta, gamma, fn_tau):
-    """
-    Evaluate eq. (12) on float arrays without validation (inner loops of the analysis).
-
-    Parameters
-    ----------
-    beta, gamma, fn_tau : numpy.ndarray
-        As for :func:`a_star`, already validated (``fn_tau = 0`` gives 0).
-
-    Returns
-    -------
-    numpy.ndarray
-        ``2 / gamma |sinc(beta gamma fn_tau) sin(pi gamma fn_tau)|``.
-
-    """
+    """Evaluate eq. (12) on validated float arrays (inner loops of the analysis)."""
     return 2.0 / gamma * np.abs(np.sinc(beta * gamma * fn_tau) * np.sin(np.pi * gamma * fn_tau))
 
 
 def _near_integer(x, tol):
-    """
-    Return the integer nearest ``x`` if it is >= 1 and within ``tol`` (relative), else None.
-
-    Parameters
-    ----------
-    x : float
-        Value to test.
-    tol : float
-        Relative tolerance (absolute below 1).
-
-    Returns
-    -------
-    int or None
-        The integer, or ``None``.
-
-    """
+    """Return the integer >= 1 within ``tol`` (relative, absolute below 1) of ``x``, or None."""
     if not math.isfinite(x):
         return None
     n = int(round(x))
@@ -137,6 +121,11 @@ def free_vibration_conditions(beta, gamma, fn_tau, tol=1e-9):
     dict
         ``c1``, ``c2`` (bool) and ``k``, ``m`` (the integers, or ``None`` when not met).
 
+    Examples
+    --------
+    >>> free_vibration_conditions(0.5, 1.26, 1.587, tol=1e-3)
+    {'c1': True, 'c2': True, 'k': 1, 'm': 2}
+
     """
     b = check_range('beta', beta, 0.0, 1.0)
     g = _check_gamma(gamma)
@@ -148,25 +137,7 @@ def free_vibration_conditions(beta, gamma, fn_tau, tol=1e-9):
 
 
 def _check_gamma(gamma):
-    """
-    Validate the asymmetry.
-
-    Parameters
-    ----------
-    gamma : float
-        Asymmetry.
-
-    Returns
-    -------
-    float
-        ``float(gamma)``.
-
-    Raises
-    ------
-    AscurveValueError
-        If it is not finite or not > 0.
-
-    """
+    """Validate the asymmetry (finite and > 0)."""
     return check_positive('gamma', gamma)
 
 
@@ -203,58 +174,20 @@ class Tuning:
     a_star: float
 
     def as_dict(self):
-        """
-        Return the fields as a plain dict (for JSON and diagnostics).
-
-        Returns
-        -------
-        dict
-            Field name to value.
-
-        """
+        """Return the fields as a plain dict (for JSON and diagnostics)."""
         return {'beta': self.beta, 'gamma': self.gamma, 'mode': self.mode, 'k': self.k,
                 'm': self.m, 'fn_tau': self.fn_tau, 'a_star': self.a_star}
 
 
 def _make_tuning(mode, beta, gamma, fn_tau):
-    """
-    Build a :class:`Tuning`, filling in C1/C2 integers and eq. (12).
-
-    Parameters
-    ----------
-    mode : str
-        Tuning mode name.
-    beta, gamma, fn_tau : float
-        Profile shape and model frequency (validated).
-
-    Returns
-    -------
-    Tuning
-        The filled-in result.
-
-    """
+    """Build a :class:`Tuning` of validated values, with its C1/C2 integers and eq. (12)."""
     cond = free_vibration_conditions(beta, gamma, fn_tau)
     return Tuning(beta=float(beta), gamma=float(gamma), mode=mode, k=cond['k'], m=cond['m'],
                   fn_tau=float(fn_tau), a_star=a_star(beta, gamma, fn_tau))
 
 
 def _fn_tau(fn, vmax, amax):
-    """
-    Validate the inputs of a tuner and return ``fn * tau_m``.
-
-    Parameters
-    ----------
-    fn : float
-        Model natural frequency [Hz], > 0.
-    vmax, amax : float
-        Actuator limits, > 0.
-
-    Returns
-    -------
-    float
-        ``fn * vmax / amax``.
-
-    """
+    """Validate a tuner's inputs and return ``fn * tau_m``."""
     x = check_positive('fn', fn) * tau_m(vmax, amax)
     if not math.isfinite(x) or x == 0.0:
         raise AscurveValueError('fn * tau_m must be finite and > 0, got %r (fn=%r, vmax=%r, '
@@ -263,20 +196,7 @@ def _fn_tau(fn, vmax, amax):
 
 
 def _smallest_m(fn_tau):
-    """
-    Return the smallest integer ``m >= fn_tau`` (paper step S2, so that ``gamma >= 1``).
-
-    Parameters
-    ----------
-    fn_tau : float
-        Model natural frequency times ``tau_m``.
-
-    Returns
-    -------
-    int
-        ``m``, at least 1; a value a rounding error above an integer counts as that integer.
-
-    """
+    """Return the smallest integer ``m >= fn_tau``, at least 1 (step S2: ``gamma >= 1``)."""
     return max(1, int(math.ceil(fn_tau * (1.0 - 1e-12))))
 
 
@@ -302,6 +222,12 @@ def tune_crater(fn, vmax, amax, beta=None, gamma=None, context=None):
     -------
     Tuning
         ``mode = 'crater'``, ``k = 1``.
+
+    Examples
+    --------
+    >>> t = tune_crater(15.87, 0.14, 1.4)  # the paper's example, fn tau_m = 1.587
+    >>> t.beta, round(t.gamma, 2), t.k, t.m
+    (0.5, 1.26, 1, 2)
 
     """
     x = _fn_tau(fn, vmax, amax)
@@ -331,6 +257,12 @@ def tune_chasm(fn, vmax, amax, beta=0.75, gamma=None, context=None):
     Tuning
         ``mode = 'chasm'``.
 
+    Examples
+    --------
+    >>> t = tune_chasm(15.87, 0.14, 1.4)
+    >>> t.beta, round(t.gamma, 2), t.m
+    (0.75, 1.26, 2)
+
     """
     x = _fn_tau(fn, vmax, amax)
     b = check_range('beta', 0.75 if beta is None else beta, 0.0, 1.0)
@@ -359,6 +291,12 @@ def tune_manual(fn, vmax, amax, beta=None, gamma=None, context=None):
     -------
     Tuning
         ``mode = 'manual'``.
+
+    Examples
+    --------
+    >>> t = tune_manual(15.87, 0.14, 1.4, beta=0.5, gamma=1.0)  # the S-curve
+    >>> t.k, t.m, round(t.a_star, 3)
+    (None, None, 0.467)
 
     """
     x = _fn_tau(fn, vmax, amax)
@@ -427,6 +365,13 @@ def register_tuner(name, func):
     AscurveValueError
         If the name is already taken or ``func`` is not callable.
 
+    Examples
+    --------
+    >>> register_tuner('crater', tune_crater)
+    Traceback (most recent call last):
+    ...
+    ascurve_ros.core.validation.AscurveValueError: tuning mode 'crater' is already registered
+
     """
     if not isinstance(name, str) or not name:
         raise AscurveValueError('tuning mode name must be a non-empty string, got %r' % (name,))
@@ -437,7 +382,7 @@ def register_tuner(name, func):
     TUNERS[name] = func
 
 
-def tune(mode, fn, vmax, amax, beta=None, gamma=None, context=None):
+def tune(mode, fn, vmax, amax, *, beta=None, gamma=None, context=None):
     """
     Tune a move for the model frequency ``fn`` with the named mode.
 
@@ -463,6 +408,17 @@ def tune(mode, fn, vmax, amax, beta=None, gamma=None, context=None):
     ------
     AscurveValueError
         For an unknown mode or an invalid input.
+
+    Examples
+    --------
+    >>> round(tune('crater', 15.87, 0.14, 1.4).gamma, 2)
+    1.26
+    >>> tune('chasm', 15.87, 0.14, 1.4, beta=0.6).beta
+    0.6
+    >>> r = tune('robust', 15.87, 0.14, 1.4, context=MoveContext(
+    ...     distance=0.27, band=0.1, damping_ratio=0.015, jmax=28.0))
+    >>> r.worst_settled_at_s < r.crater_worst_settled_at_s
+    True
 
     """
     try:
