@@ -21,6 +21,7 @@ from bench_util import machine, PAPER, ROOT, RuckigMove
 import cpu_load
 import numpy as np
 import planning_cost
+import robust_tuning
 import settling
 import streaming
 
@@ -161,7 +162,8 @@ def _notes(sres, pres):
     return '\n'.join(notes)
 
 
-def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke, cres=None):
+def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke, cres=None,
+                   rres=None):
     """
     Assemble the benchmark document.
 
@@ -174,6 +176,8 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
         ``settings['streaming_skipped']``).
     cres : dict or None
         Result of the CPU run, or None when it was skipped (``settings['cpu_skipped']``).
+    rres : dict or None
+        Result of ``robust_tuning.run()`` (skipped in a smoke run).
     info : dict
         Machine description.
     settings : dict
@@ -233,6 +237,9 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
             out += [cpu_load.describe_profile(cres), '', cpu_load.profile_table(cres), '']
         out += ['Command: `.venv/bin/python benchmarks/cpu_load.py --seconds %g%s`'
                 % (settings['cpu_seconds'], ' --profile' if 'profile' in cres else ''), '']
+    if rres is not None:
+        out += ['## 5. Robust tuning against the exact brute force', '',
+                robust_tuning.describe(rres), '']
     return '\n'.join(out)
 
 
@@ -286,15 +293,16 @@ def main(argv=None):
                                 quiet=args.quiet)
         except cpu_load.CpuUnavailable as exc:
             settings['cpu_skipped'] = str(exc)
+    rres = None if args.smoke else robust_tuning.run()
     text = build_document(sres, pres, stres, info, settings,
                           str(img.relative_to(out.parent)), time.monotonic() - t0, args.smoke,
-                          cres)
+                          cres, rres)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text + '\n')
     if args.json:
         Path(args.json).write_text(json.dumps(
             {'settling': sres, 'planning': pres, 'streaming': stres, 'cpu': cres,
-             'settings': settings,
+             'robust': rres, 'settings': settings,
              'machine': info}, default=str))
     print('wrote %s and %s' % (out, img))
     return 0

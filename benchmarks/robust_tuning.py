@@ -1,0 +1,203 @@
+"""
+Robust tuning against the exact brute force, its cost per goal, and a two-mode plant.
+
+Three tables, each measured in this run:
+
+1. The ratio ``tuner / brute force`` of the worst settling instant over the continuous band on
+   the seeded random plants of ``robust_reference.py`` (the reference is read from
+   ``robust_reference_seed13.json``, which that script wrote; ``--recompute`` runs it again,
+   minutes per plant).
+2. The tuner's wall time per goal on the same plants (one call each, from scratch: the cache
+   is cleared first), beside the crater's.
+3. A two-mode plant (15.87 Hz and 12.5 Hz, each +-5 %, the paper's limits, jerk <= 28):
+   the crater on either mode, ``dual`` and ``robust`` over both modes, side by side: the worst
+   settling instant with each mode judged on its own over its band, and the settling instant
+   of the summed tip (both modes ringing together) at the model frequencies and its worst
+   over a 9 x 9 grid of true frequency pairs.
+
+Run::
+
+    .venv/bin/python benchmarks/robust_tuning.py [--recompute] [--json]
+"""
+
+import argparse
+import json
+from pathlib import Path
+import sys
+import time
+
+from ascurve_ros.core import ringing, robust, tuning
+from ascurve_ros.core.beam import Beam, tip_response
+from ascurve_ros.core.profile import plan_move
+from ascurve_ros.core.ringing import Mode
+from bench_util import markdown_table, percentiles
+import numpy as np
+import robust_reference
+
+HERE = Path(__file__).resolve().parent
+REFERENCE = HERE / 'robust_reference_seed13.json'
+TWO_MODES = (Mode(15.87, 0.015, 0.05), Mode(12.5, 0.01, 0.05))
+TWO_MODE_MOVE = {'distance': 0.27, 'vmax': 0.14, 'amax': 1.4, 'jmax': 28.0, 'tol': 0.1}
+
+
+def _plant(row):
+    p = row['plant']
+    return robust_reference.Plant(p['distance'], p['vmax'], p['amax'],
+                                  tuple(Mode(*m) for m in p['modes']), p['tol'], p['jmax'])
+
+
+def _tune(plant):
+    mode = plant.modes[0]
+    return robust.tune_robust(mode.frequency_hz, plant.vmax, plant.amax, plant.distance,
+                              jmax=plant.jmax, tol=plant.tol, modes=plant.modes)
+
+
+def reference_rows(recompute=False, plants=60, seed=13):
+    """Return ``[{'plant', 'reference'}]``: the saved reference, or a fresh one."""
+    if not recompute and REFERENCE.exists():
+        return json.loads(REFERENCE.read_text())
+    rows = []
+    for plant in [robust_reference.PAPER_PLANT] + robust_reference.random_plants(plants, seed):
+        rows.append({'plant': plant.as_dict(), 'reference': robust_reference.brute_force(plant)})
+    return rows
+
+
+def against_reference(rows):
+    """Return the ratios to the brute force and the timings of the tuner and the crater."""
+    ratios, tune_ms, crater_ms = [], [], []
+    for row in rows:
+        plant = _plant(row)
+        _tune(plant)  # warm-up (imports, allocator)
+        robust.clear_cache()
+        t0 = time.perf_counter()
+        r = _tune(plant)
+        tune_ms.append((time.perf_counter() - t0) * 1e3)
+        t0 = time.perf_counter()
+        tuning.tune('crater', plant.modes[0].frequency_hz, plant.vmax, plant.amax)
+        crater_ms.append((time.perf_counter() - t0) * 1e3)
+        ratios.append(r.worst_settled_at_s / row['reference']['worst_settled_at_s'])
+    return np.array(ratios), np.array(tune_ms), np.array(crater_ms)
+
+
+def _summed_settling(profile, f1, f2, modes, tol):
+    """Settling instant of the tip when both modes ring together (sampled every 0.1 ms)."""
+    t = np.arange(0.0, profile.duration + 8.0, 1e-4)
+    tip = (tip_response(profile, Beam(f1, modes[0].damping_ratio), t)[1]
+           + tip_response(profile, Beam(f2, modes[1].damping_ratio), t)[1])
+    out = np.nonzero(np.abs(tip) >= tol)[0]
+    if out.size == 0:
+        return profile.duration
+    i = out[-1]
+    if i + 1 < t.size:  # the crossing between the last sample outside and the next one
+        a, b = abs(tip[i]), abs(tip[i + 1])
+        return max(profile.duration, t[i] + (t[i + 1] - t[i]) * (a - tol) / (a - b))
+    return max(profile.duration, t[i])
+
+
+def two_mode_rows(modes=TWO_MODES, move=TWO_MODE_MOVE, grid=9):
+    """Return one row per tuning on the two-mode plant."""
+    d, vmax, amax, jmax, tol = (move[k] for k in ('distance', 'vmax', 'amax', 'jmax', 'tol'))
+    shapes = []
+    for i, m in enumerate(modes):
+        c = tuning.tune('crater', m.frequency_hz, vmax, amax)
+        shapes.append(('crater on mode %d (%g Hz)' % (i + 1, m.frequency_hz), c.beta, c.gamma))
+    dual = robust.tune_dual(modes, vmax, amax, d, jmax=jmax, tol=tol)
+    shapes.append(('dual (k = %d, m = %d)' % (dual.k, dual.m), dual.beta, dual.gamma))
+    rob = robust.tune_robust(modes[0].frequency_hz, vmax, amax, d, jmax=jmax, tol=tol,
+                             modes=modes)
+    shapes.append(('robust over both modes', rob.beta, rob.gamma))
+    rows = []
+    f1s = np.linspace(*modes[0].limits, grid)
+    f2s = np.linspace(*modes[1].limits, grid)
+    for name, b, g in shapes:
+        prof = plan_move(0.0, d, vmax=vmax, amax=amax, beta=b, gamma=g)
+        worst, _ = ringing.band_worst(d, vmax, amax, b, g, modes, tol)
+        summed = [_summed_settling(prof, f1, f2, modes, tol) for f1 in f1s for f2 in f2s]
+        rows.append({'name': name, 'beta': b, 'gamma': g, 'duration_s': prof.duration,
+                     'jerk': prof.jerk_accel, 'worst_per_mode_s': float(worst[0]),
+                     'summed_model_s': _summed_settling(prof, modes[0].frequency_hz,
+                                                        modes[1].frequency_hz, modes, tol),
+                     'summed_worst_s': float(max(summed))})
+    return rows
+
+
+def tables(ratios, tune_ms, crater_ms, modes_rows):
+    """Format the three tables."""
+    q = [50, 90, 99, 100]
+    text = markdown_table(
+        ['plants', 'min', 'median', 'p90', 'max', '> 1.001', '< 0.9999'],
+        [[str(ratios.size), '%.5f' % ratios.min(), '%.5f' % np.median(ratios),
+          '%.5f' % np.percentile(ratios, 90), '%.5f' % ratios.max(),
+          str(int((ratios > 1.001).sum())), str(int((ratios < 0.9999).sum()))]])
+    text += '\n\n' + markdown_table(
+        ['per goal', 'median [ms]', 'p90 [ms]', 'p99 [ms]', 'max [ms]'],
+        [['tune_robust (from scratch)'] + ['%.1f' % np.percentile(tune_ms, x) for x in q],
+         ['tune crater'] + ['%.3f' % np.percentile(crater_ms, x) for x in q]])
+    text += '\n\n' + markdown_table(
+        ['tuning', 'beta', 'gamma', 'move [s]', 'jerk [m/s^3]', 'worst, each mode [s]',
+         'summed tip, model [s]', 'summed tip, worst [s]'],
+        [[r['name'], '%.4f' % r['beta'], '%.4f' % r['gamma'], '%.4f' % r['duration_s'],
+          '%.1f' % r['jerk'], '%.4f' % r['worst_per_mode_s'], '%.4f' % r['summed_model_s'],
+          '%.4f' % r['summed_worst_s']] for r in modes_rows])
+    return text
+
+
+def run():
+    """Run the benchmark on the saved reference; return its results as plain values."""
+    ratios, tune_ms, crater_ms = against_reference(reference_rows())
+    return {'ratios': ratios.tolist(), 'tune_ms': tune_ms.tolist(),
+            'crater_ms': crater_ms.tolist(), 'two_modes': two_mode_rows()}
+
+
+def describe(result):
+    """Return the section of docs/BENCHMARKS.md for a result of :func:`run`."""
+    ratios = np.array(result['ratios'])
+    tune_ms, crater_ms = np.array(result['tune_ms']), np.array(result['crater_ms'])
+    hist = np.histogram(ratios, bins=[0.0, 0.9999, 1.0001, 1.001, 1.01, 1.1, np.inf])[0]
+    lines = [
+        'The worst settling instant over the continuous band of `tune_robust` divided by that '
+        'of the exhaustive brute force of `benchmarks/robust_reference.py` (a 0.005 grid over '
+        'the whole box where a better shape can lie, pruned by exact lower bounds, finer grids '
+        'around the best, then a pattern search on the continuous-band worst case; stored in '
+        '`benchmarks/robust_reference_seed13.json`), on the plant of the paper and %d seeded '
+        'random plants (fn 3-50 Hz, band 0-25 %%, zeta 0.002-0.05, fn tau_m 0.3-5, tolerance '
+        'and jerk limit binding or not, moves from a tenth to 30 times vmax tau_m). Both sides '
+        'use the '
+        'same exact evaluation (closed-form ringing, checked against `core.beam` to 1e-10 s; '
+        'the band worst case against 100k-point sweeps to 1e-6).' % (ratios.size - 1), '',
+        tables(ratios, tune_ms, crater_ms, result['two_modes']), '',
+        'Ratios by range: below 0.9999 (the tuner found a pocket the reference missed) %d, '
+        '0.9999-1.0001 %d, 1.0001-1.001 %d, 1.001-1.01 %d, 1.01-1.1 %d, above 1.1 %d. The '
+        'largest gaps are plants with no frequency band (one exact frequency), where the best '
+        'shapes are islands smaller than the search grid around exact residual zeros.'
+        % tuple(hist), '',
+        'Two-mode plant: "worst, each mode" judges the ringing of each mode on its own over its '
+        '+-5 % band (what `robust` minimises and `dual` is ranked by, as for an XY stage with '
+        'one mode per axis); "summed tip" adds the exact responses of both modes, at the model '
+        'frequencies and at the worst of a 9 x 9 grid of true frequency pairs.', '',
+        'Command: `.venv/bin/python benchmarks/robust_tuning.py`',
+    ]
+    return '\n'.join(lines)
+
+
+def main(argv=None):
+    """Run the benchmark and print the tables (or JSON)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    ap.add_argument('--recompute', action='store_true', help='run the brute force again')
+    ap.add_argument('--json', action='store_true')
+    ap.add_argument('--markdown', action='store_true', help='print the document section')
+    args = ap.parse_args(argv)
+    ratios, tune_ms, crater_ms = against_reference(reference_rows(args.recompute))
+    result = {'ratios': ratios.tolist(), 'tune_ms': tune_ms.tolist(),
+              'crater_ms': crater_ms.tolist(), 'two_modes': two_mode_rows()}
+    if args.json:
+        json.dump(dict(result, timing_us=percentiles(tune_ms * 1e3)), sys.stdout)
+    elif args.markdown:
+        print(describe(result))
+    else:
+        print(tables(ratios, tune_ms, crater_ms, result['two_modes']))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
