@@ -28,7 +28,7 @@ setup(
     python_requires='>=3.10',
     entry_points={
         'console_scripts': [
-            'ascurve = ascurve_ros.cli:main',
+            'ascurve = ascurve_ros.cli.main:main',
             'profile_server = ascurve_ros.nodes.profile_server:main',
             'servo_sim = ascurve_ros.nodes.servo_sim:main',
             'vibration_monitor = ascurve_ros.nodes.vibration_monitor:main',

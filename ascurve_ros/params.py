@@ -4,7 +4,7 @@ The one table of node parameters: type, default, range or choices, read-only fla
 Every node declares its parameters from :data:`PARAMETERS` (:func:`declare`, which builds a
 ``ParameterDescriptor`` with a ``FloatingPointRange`` / ``IntegerRange`` and installs a
 set-parameters callback running :func:`validate`), and the README's parameter table is
-rendered from the same table (:func:`markdown_table`).  Defaults are the paper's experimental
+rendered from the same table (:func:`parameter_tables`).  Defaults are the paper's experimental
 setup (Table II and Section VI).
 
 To add a parameter, append a :class:`Param` to the node's list; to add a cross-check between
@@ -371,7 +371,7 @@ def _default_text(p):
     return '%g' % p.default
 
 
-def markdown_table(node=None):
+def parameter_tables(node=None):
     """
     Render the parameter table(s) as markdown for the README.
 
@@ -385,18 +385,22 @@ def markdown_table(node=None):
     str
         Markdown text ending with a newline.
 
+    Examples
+    --------
+    >>> parameter_tables('vibration_monitor').splitlines()[2].split(' | ')[:4]
+    ['| `tolerance`', 'double', '0.1', '[1e-09, 1e+06]']
+
     """
+    from ascurve_ros.cli.output import markdown_table
     nodes = [node] if node is not None else list(PARAMETERS)
     out = []
     for name in nodes:
         if node is None:
             out.append('#### `%s`\n' % name)
-        out.append('| parameter | type | default | range / choices | description |')
-        out.append('|---|---|---|---|---|')
-        for p in specs(name):
-            desc = p.description + (' Read-only.' if p.read_only else '')
-            cells = (p.name, p.kind, _default_text(p), _range_text(p), desc)
-            out.append('| `%s` | %s | %s | %s | %s |' % cells)
+        rows = [('`%s`' % p.name, p.kind, _default_text(p), _range_text(p),
+                 p.description + (' Read-only.' if p.read_only else '')) for p in specs(name)]
+        out.append(markdown_table(['parameter', 'type', 'default', 'range / choices',
+                                   'description'], rows, align='lllll', pad=False))
         out.append('')
     return '\n'.join(out)
 

@@ -333,26 +333,3 @@ def percentiles(values, qs=(50, 99)):
         out['p%g' % q] = float(np.percentile(v, q)) if v.size else float('nan')
     out['max'] = float(v.max()) if v.size else float('nan')
     return out
-
-
-def markdown_table(headers, rows):
-    """
-    Format a markdown table.
-
-    Parameters
-    ----------
-    headers : sequence of str
-        Column titles.
-    rows : sequence of sequence of str
-        Cells, already formatted.
-
-    Returns
-    -------
-    str
-        The table, one line per row.
-
-    """
-    lines = ['| ' + ' | '.join(headers) + ' |',
-             '|' + '|'.join('---' if i == 0 else '---:' for i in range(len(headers))) + '|']
-    lines += ['| ' + ' | '.join(str(c) for c in row) + ' |' for row in rows]
-    return '\n'.join(lines)

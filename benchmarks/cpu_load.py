@@ -37,7 +37,8 @@ import sys
 import tempfile
 import time
 
-from bench_util import markdown_table, PAPER, Progress
+from ascurve_ros.cli.output import markdown_table
+from bench_util import PAPER, Progress
 
 HERE = Path(__file__).resolve().parent
 #: The three nodes, in the table's order.
@@ -139,8 +140,8 @@ def _check_available():
     if not Path('/proc/self/stat').exists():
         raise CpuUnavailable('/proc is not available')
     try:
-        import rclpy  # noqa: F401
         from ascurve_ros.launching import processes
+        import rclpy  # noqa: F401
     except ImportError as exc:
         raise CpuUnavailable('rclpy is not importable (%s)' % exc) from None
     for exe in NODES:
@@ -552,7 +553,8 @@ def table(result):
                  '**%.2f** idle, **%.2f** moving'
                  % (result['ratio_idle'], result['ratio_moving'])])
     return markdown_table(['process', 'idle [% of one core]', 'moving [% of one core]',
-                           'wake-ups per second (moving)', 'ratio to the bare chain'], rows)
+                           'wake-ups per second (moving)', 'ratio to the bare chain'], rows,
+                          pad=False)
 
 
 def profile_table(result):
@@ -579,7 +581,7 @@ def profile_table(result):
                     + ['%.0f' % (per_sample_us * share[c]) for c in CATEGORIES]
                     + [str(share['samples'])])
     return markdown_table(['node', 'CPU per sample [us]'] + ['%s [us]' % c for c in CATEGORIES]
-                          + ['py-spy samples'], rows)
+                          + ['py-spy samples'], rows, pad=False)
 
 
 def describe_profile(result):

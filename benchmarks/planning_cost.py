@@ -15,9 +15,10 @@ import json
 import sys
 import time
 
+from ascurve_ros.cli.output import markdown_table
 from ascurve_ros.core import tuning
 from ascurve_ros.core.profile import plan_move
-from bench_util import (markdown_table, PAPER, percentiles, Progress, robust_tuner, RuckigMove,
+from bench_util import (PAPER, percentiles, Progress, robust_tuner, RuckigMove,
                         tune_robust_for)
 import numpy as np
 
@@ -175,7 +176,7 @@ def table(result):
     rows = [[r['name'], r['unit'], '%.2f' % r['p50'], '%.2f' % r['p99'], '%.1f' % r['max'],
              str(r['n'])] for r in result['rows']]
     text = markdown_table(['operation', 'unit', 'median [us]', 'p99 [us]', 'max [us]', 'n'],
-                          rows)
+                          rows, pad=False)
     q = result['ratios']
     text += ('\n\nRatio of medians, ours / Ruckig: planning %.1fx, scalar sampling %.1fx '
              '(timer overhead %.3f us per call, not subtracted; %d samples per move).'

@@ -23,12 +23,13 @@ import math
 import sys
 from typing import Callable
 
+from ascurve_ros.cli.output import markdown_table
 from ascurve_ros.core import beam as beam_model
 from ascurve_ros.core import robust, tuning
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.shapers import (make_shaper, SegmentedMotion, shape,
                                       shaper_insensitivity, shaper_vibration)
-from bench_util import (markdown_table, PAPER, Progress, robust_tuner, ROOT, RuckigMove,
+from bench_util import (PAPER, Progress, robust_tuner, ROOT, RuckigMove,
                         tune_robust_for)
 import numpy as np
 
@@ -400,7 +401,7 @@ def shaper_table(setup=PAPER, tol=0.05):
     return markdown_table(
         ['shaper', 'amplitudes', 'impulse times [ms]', 'added time [ms]',
          'residual at the design fn', '%s width, undamped' % pct,
-         '%s width, zeta %g' % (pct, setup.zeta)], rows)
+         '%s width, zeta %g' % (pct, setup.zeta)], rows, pad=False)
 
 
 def _jerk_text(j):
@@ -447,7 +448,7 @@ def table(result):
                      '%.3f' % r['at']['+0'], '%.3f' % r['at']['%+g' % b],
                      '%.3f' % r['worst_s'], '%.3f' % r['worst_ratio'],
                      _jerk_text(r['peak_jerk'])])
-    return markdown_table(headers, rows)
+    return markdown_table(headers, rows, pad=False)
 
 
 def plot(result, path=PLOT):

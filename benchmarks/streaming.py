@@ -34,7 +34,8 @@ import tempfile
 import threading
 import time
 
-from bench_util import markdown_table, PAPER, percentiles, Progress
+from ascurve_ros.cli.output import markdown_table
+from bench_util import PAPER, percentiles, Progress
 import numpy as np
 
 #: Executables the benchmark starts.
@@ -59,8 +60,8 @@ def _check_available():
 
     """
     try:
-        import rclpy  # noqa: F401
         from ascurve_ros.launching import processes
+        import rclpy  # noqa: F401
     except ImportError as exc:
         raise StreamingUnavailable('rclpy is not importable (%s)' % exc) from None
     for exe in NODES:
@@ -428,7 +429,7 @@ def table(result):
     return markdown_table(['condition', 'goals', 'samples expected', 'received', 'missing',
                            'duplicates', 'publish period p50 / p99 / max [ms]',
                            'arrival delay p50 / p99 / max [ms]', 'tip_accel answers',
-                           'load avg (1 min) at end'], rows)
+                           'load avg (1 min) at end'], rows, pad=False)
 
 
 def main(argv=None):

@@ -13,10 +13,10 @@ BEGIN, END = '<!-- params:begin -->', '<!-- params:end -->'
 
 def rendered(readme_text):
     """Return the README text with the parameter tables regenerated."""
-    from ascurve_ros.params import markdown_table
+    from ascurve_ros.params import parameter_tables
     head, rest = readme_text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
-    return head + BEGIN + '\n' + markdown_table() + END + tail
+    return head + BEGIN + '\n' + parameter_tables() + END + tail
 
 
 def main():

@@ -15,8 +15,9 @@ import json
 from pathlib import Path
 import shutil
 
-from ascurve_ros.bag import (add_analyze_arguments, analyze, BagError, find_moves, load_loop,
-                             read_bag, run_analyze)
+from ascurve_ros.bag import analyze, BagError, find_moves, load_loop, read_bag
+from ascurve_ros.cli.analyze import add_arguments as add_analyze_arguments
+from ascurve_ros.cli.analyze import run as run_analyze
 from ascurve_ros.core.beam import Beam, settling, tip_response
 from ascurve_ros.core.profile import plan_move
 import numpy as np

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 SCRIPT = Path(sys.executable).parent / 'ascurve'
-BASE = [str(SCRIPT)] if SCRIPT.exists() else [sys.executable, '-m', 'ascurve_ros.cli']
+BASE = [str(SCRIPT)] if SCRIPT.exists() else [sys.executable, '-m', 'ascurve_ros.cli.main']
 PAPER = ['--vmax', '0.14', '--amax', '1.4']
 
 
@@ -223,7 +223,7 @@ def test_every_bad_argument_list_in_one_process(tmp_path):
     # entry; the child reports exit code and stderr of each, or the traceback if one escaped.
     script = textwrap.dedent("""
         import contextlib, io, json, sys, traceback
-        from ascurve_ros import cli
+        from ascurve_ros.cli import main as cli
         results = []
         for argv in json.loads(sys.argv[1]):
             out, err = io.StringIO(), io.StringIO()
@@ -264,7 +264,7 @@ def test_command_table_extension_and_missing_module(tmp_path):
     """))
     script = textwrap.dedent("""
         import sys
-        from ascurve_ros import cli
+        from ascurve_ros.cli import main as cli
         cli.COMMANDS.append(cli.Command('hello', 'greet', 'extra_cmd', 'add', 'run'))
         cli.COMMANDS.append(cli.Command('ghost', 'missing', 'no_such_module_xyz', 'a', 'r'))
         sys.exit(cli.main(sys.argv[1:]))

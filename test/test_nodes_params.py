@@ -51,15 +51,15 @@ def test_unknown_parameter_and_node():
         params.specs('x')
 
 
-def test_markdown_table_lists_every_parameter_once():
-    text = params.markdown_table()
+def test_parameter_tables_list_every_parameter_once():
+    text = params.parameter_tables()
     for node, table in params.PARAMETERS.items():
         assert '#### `%s`' % node in text
-        section = params.markdown_table(node)
+        section = params.parameter_tables(node)
         rows = [line for line in section.splitlines() if line.startswith('| `')]
         assert [r.split('`')[1] for r in rows] == [p.name for p in table]
     assert '| `rate_hz` | double | 333 | [1, 10000] |' in text
-    assert 'Read-only.' in params.markdown_table('profile_server')
+    assert 'Read-only.' in params.parameter_tables('profile_server')
 
 
 def test_descriptor_carries_range_and_read_only():

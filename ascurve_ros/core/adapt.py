@@ -65,6 +65,13 @@ def adapt_frequency(model_fn_hz, report, max_step=0.2, max_uncertainty=0.005):
     Adaptation
         The new frequency (or None) and the reason.
 
+    Examples
+    --------
+    >>> a = adapt_frequency(15.87, {'fn_estimate_hz': '14.3', 'fn_uncertainty_hz': '0.01',
+    ...                             'residual_peak': '0.3', 'tolerance': '0.1'})
+    >>> a.new_fn_hz
+    14.3
+
     """
     fn = check_positive('model_fn_hz', model_fn_hz)
     max_step = check_range('max_step', max_step, 1e-9, 1.0)

@@ -41,6 +41,12 @@ def sensitivity_curve(beta, gamma, fn_tau, ratios=None):
     a_star : numpy.ndarray
         ``a*(beta, gamma, ratio * fn_tau)``.
 
+    Examples
+    --------
+    >>> ratios, a = sensitivity_curve(0.5, 1.26, 1.587, ratios=[0.9, 1.0, 1.1])
+    >>> a.round(3)
+    array([0.102, 0.   , 0.083])
+
     """
     b = check_range('beta', beta, 0.0, 1.0)
     g = check_positive('gamma', gamma)
@@ -148,6 +154,11 @@ def insensitivity(beta, gamma, fn_tau, tol=0.05):
     Insensitivity
         Width and edges of the band.
 
+    Examples
+    --------
+    >>> round(insensitivity(0.5, 1.26, 1.587).width, 3)
+    0.145
+
     """
     b = check_range('beta', beta, 0.0, 1.0)
     g = check_positive('gamma', gamma)
@@ -192,6 +203,12 @@ def contour_map(fn_tau, betas, gammas):
     -------
     numpy.ndarray
         ``a*`` with shape ``(len(gammas), len(betas))``.
+
+    Examples
+    --------
+    >>> contour_map(1.587, [0.5, 1.0], [1.0, 1.26]).round(3)
+    array([[0.467, 0.372],
+           [0.   , 0.   ]])
 
     """
     x = check_positive('fn_tau', fn_tau)

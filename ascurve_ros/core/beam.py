@@ -36,6 +36,12 @@ class Beam:
     damping_ratio : float
         Damping ratio ``zeta`` in [0, 0.99].
 
+    Examples
+    --------
+    >>> b = Beam(15.87, 0.015)
+    >>> round(b.wn, 2), round(b.wd, 2)
+    (99.71, 99.7)
+
     """
 
     natural_frequency_hz: float
@@ -224,6 +230,15 @@ def tip_response(profile, beam, t, phase='both'):
     tip_acc : float or numpy.ndarray
         Tip acceleration relative to the base ``x2''``.
 
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ascurve_ros.core.profile import plan_move
+    >>> move = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.26)
+    >>> base, tip = tip_response(move, Beam(15.87, 0.015), np.array([0.0, 1.0]))
+    >>> tip.round(4)
+    array([0.    , 0.1428])
+
     """
     resp = _Response(profile, beam, phase)
     scalar = np.ndim(t) == 0
@@ -284,6 +299,13 @@ def residual(profile, beam, phase='both'):
     -------
     Residual
         Envelope amplitude at the end of the move and ``a* = amplitude / amax``.
+
+    Examples
+    --------
+    >>> from ascurve_ros.core.profile import plan_move
+    >>> move = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.26)
+    >>> round(residual(move, Beam(15.87, 0.015)).a_star, 4)
+    0.0211
 
     """
     resp = _Response(profile, beam, phase)
@@ -396,6 +418,14 @@ def settling(profile, beam, tol):
     -------
     Settling
         The instant after the move's end and from its start.
+
+    Examples
+    --------
+    >>> from ascurve_ros.core.profile import plan_move
+    >>> move = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.26)
+    >>> s = settling(move, Beam(14.28, 0.015), 0.1)
+    >>> round(float(s.settling_time_s), 3), round(float(s.settled_at_s), 3)
+    (0.452, 2.55)
 
     """
     tol = check_positive('tol', tol)

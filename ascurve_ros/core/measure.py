@@ -141,6 +141,16 @@ def estimate_ring(t, y):
         The estimate (all ``nan`` when there are fewer than :data:`MIN_FIT_SAMPLES`
         samples, the signal is identically zero, or the fit fails).
 
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0.0, 1.0, 0.003)
+    >>> wn, zeta = 2 * np.pi * 15.0, 0.02
+    >>> ring = np.exp(-zeta * wn * t) * np.cos(wn * np.sqrt(1 - zeta ** 2) * t)
+    >>> fit = estimate_ring(t, ring)
+    >>> round(fit.fn_hz, 3), round(fit.zeta, 3)
+    (15.0, 0.02)
+
     """
     t, y = _as_signal(t, y)
     if t.size < MIN_FIT_SAMPLES or not np.any(y != y[0]):
@@ -206,6 +216,18 @@ def settling_from_samples(t, tip_acc, t_start, t_end, tol, amax=None):
         the fitted ringing after its last exit from it; the times are then lower bounds),
         ``fn_estimate_hz``, ``fn_uncertainty_hz``, ``zeta_estimate`` (from the ring after
         ``t_end``, ``nan`` when it cannot be fitted), ``tolerance``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ascurve_ros.core.beam import Beam, tip_response
+    >>> from ascurve_ros.core.profile import plan_move
+    >>> move = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.26)
+    >>> t = np.arange(0.0, 3.0, 1 / 333)
+    >>> _, tip = tip_response(move, Beam(14.28, 0.015), t)
+    >>> m = settling_from_samples(t, tip, 0.0, move.duration, 0.1, amax=1.4)
+    >>> round(m['settling_time_s'], 3), m['settled'], round(m['fn_estimate_hz'], 2)
+    (0.452, True, 14.28)
 
     """
     t, y = _as_signal(t, tip_acc)

@@ -108,6 +108,12 @@ class BeamPlant:
     dt : float
         Default sample time [s], > 0 (the setpoint period).
 
+    Examples
+    --------
+    >>> plant = BeamPlant(15.87, 0.015, 0.003)
+    >>> round(plant.step(1.4), 4)
+    -1.373
+
     """
 
     def __init__(self, fn, zeta, dt):
@@ -247,6 +253,11 @@ class StageModel:
         Natural frequency of the loop's error dynamics [Hz], > 0 (servo only).
     damping : float
         Damping ratio of the loop's error dynamics, > 0 (servo only).
+
+    Examples
+    --------
+    >>> StageModel('ideal', 0.003).step(0.1, 0.0, 0.0)
+    (0.1, 0.0, 0.0)
 
     """
 

@@ -349,6 +349,12 @@ def plan_move(start, target, *, vmax, amax, beta, gamma):
     segments are not resolvable in floating point (subnormal ``beta * tau_m``) is planned as
     the trapezoid (``jerk_accel = inf``) while ``MoveProfile.beta`` keeps the value given.
 
+    Examples
+    --------
+    >>> m = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.26)
+    >>> m.case, round(m.duration, 4), m.peak_velocity
+    ('long', 2.0981, 0.14)
+
     """
     start = check_finite('start', start)
     target = check_finite('target', target)

@@ -28,8 +28,7 @@ import numpy as np
 from . import ringing
 from .beam import settling
 from .ringing import Mode
-from .tuning import (a_star, free_vibration_conditions, register_tuner, tau_m, tune_crater,
-                     Tuning)
+from .tuning import a_star, free_vibration_conditions, tau_m, tune_crater, Tuning
 from .validation import AscurveValueError, check_damping, check_positive, check_range
 
 #: Problems whose tuning is kept (the same plant, limits and distance are tuned once).
@@ -671,6 +670,3 @@ def _dual_mode(fn, vmax, amax, beta=None, gamma=None, context=None):
     return tune_dual(context.modes, vmax, amax, context.distance, jmax=context.jmax,
                      tol=context.tol)
 
-
-register_tuner('robust', _robust_mode)
-register_tuner('dual', _dual_mode)

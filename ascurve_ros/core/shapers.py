@@ -221,6 +221,12 @@ def make_shaper(name, frequency_hz, damping_ratio=0.0):
     AscurveValueError
         For an unknown name.
 
+    Examples
+    --------
+    >>> zvd = make_shaper('zvd', 15.87)
+    >>> zvd.amplitudes.tolist(), round(zvd.duration, 4)
+    ([0.25, 0.5, 0.25], 0.063)
+
     """
     if name not in SHAPERS:
         raise AscurveValueError('shaper must be one of %s, got %r' % (sorted(SHAPERS), name))
@@ -293,6 +299,11 @@ def shaper_insensitivity(shaper, tol=0.05, damping_ratio=None, span=0.9):
         ``(width, low, high)`` in ratios of the design frequency; all 0 (low = high = 1)
         when the design frequency itself is outside the tolerance.
 
+    Examples
+    --------
+    >>> round(shaper_insensitivity(make_shaper('zvd', 15.87)).width, 3)
+    0.287
+
     """
     tol = check_positive('tol', tol)
     f0 = shaper.frequency_hz
@@ -340,6 +351,13 @@ class SegmentedMotion:
         Limits of the underlying plan (``amax`` normalises the residual, as for a profile).
     label : str
         What the motion is (e.g. ``'zvd * trapezoid'``).
+
+    Examples
+    --------
+    >>> from ascurve_ros.core.profile import plan_move
+    >>> move = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.0)
+    >>> round(SegmentedMotion.from_profile(move).distance, 2)
+    0.27
 
     """
 
@@ -609,6 +627,14 @@ def shape(motion, shaper, label=None):
     SegmentedMotion
         ``sum_i A_i motion(t - T_i)``: same start and target, ``shaper.duration`` longer,
         accelerations never above the base motion's.
+
+    Examples
+    --------
+    >>> from ascurve_ros.core.profile import plan_move
+    >>> move = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.0)
+    >>> shaped = shape(SegmentedMotion.from_profile(move), make_shaper('zvd', 15.87))
+    >>> round(shaped.duration - move.duration, 4)
+    0.063
 
     """
     base = motion if isinstance(motion, SegmentedMotion) else SegmentedMotion.from_profile(

@@ -6,8 +6,9 @@ of ``1/(beta gamma tau_m)`` (condition C1) and of ``1/(gamma tau_m)`` (condition
 puts one of them on the beam's vibratory pole, a *crater* puts both there (a double zero),
 which keeps the residual vibration small over a wider band of modelling error.
 
-Tuning modes are looked up in a registry (:data:`TUNERS`); a new mode is one function with the
-signature ``f(fn, vmax, amax, beta=None, gamma=None) -> Tuning`` added with
+Tuning modes are looked up in one explicit table (:data:`TUNERS`: crater, chasm, manual,
+robust, dual); a new mode is one function with the signature
+``f(fn, vmax, amax, beta=None, gamma=None, context=None) -> Tuning``, added to the table or with
 :func:`register_tuner`.
 """
 
@@ -340,12 +341,26 @@ class MoveContext:
     modes: Optional[tuple] = None
 
 
+def _tune_robust(fn, vmax, amax, beta=None, gamma=None, context=None):
+    """Run ``robust`` tuning (:mod:`.robust` builds on this module, so it is imported on use)."""
+    from .robust import _robust_mode
+    return _robust_mode(fn, vmax, amax, beta=beta, gamma=gamma, context=context)
+
+
+def _tune_dual(fn, vmax, amax, beta=None, gamma=None, context=None):
+    """Run ``dual`` tuning (in :mod:`.robust`, imported on use like ``robust``)."""
+    from .robust import _dual_mode
+    return _dual_mode(fn, vmax, amax, beta=beta, gamma=gamma, context=context)
+
+
 #: Registry of tuning modes: name ->
 #: ``f(fn, vmax, amax, beta=None, gamma=None, context=None) -> Tuning``.
 TUNERS: Dict[str, Callable[..., Tuning]] = {
     'crater': tune_crater,
     'chasm': tune_chasm,
     'manual': tune_manual,
+    'robust': _tune_robust,
+    'dual': _tune_dual,
 }
 
 

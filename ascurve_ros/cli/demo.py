@@ -418,7 +418,7 @@ def format_table(results, comparisons):
 
 
 def _figure(session, results, path):
-    from ascurve_ros.trace_plots import save_traces, Trace
+    from ascurve_ros.plots.traces import save_traces, Trace
     traces = []
     for r in results:
         (tb, ab), (tt, at) = session.traces(r['start_stamp_ns'], r['_until_ns'])

@@ -1,49 +1,16 @@
 """
-The ``ascurve`` command line: tuning, planning and robustness analysis of AS-curve moves.
+The design commands of ``ascurve``: tune, plan, residual, sensitivity (Fig. 9), map (Fig. 5).
 
-Every command prints a human-readable summary, or with ``--json`` one JSON document (infinite
-numbers as the strings ``"inf"`` / ``"-inf"``, undefined ones as ``null``).  Bad arguments give
-one line ``ascurve: error: ...`` on stderr and exit code 2.
-
-Commands are listed in :data:`COMMANDS`.  To add one, append a :class:`Command` naming a module
-and two functions in it: ``add(subparser)`` declares the arguments and ``run(args) -> int`` does
-the work.  Commands of other modules are imported only when they are invoked, so a missing
-module costs nothing until then and gives a one-line error (exit code 1) when it is used.
+Each ``add_*_arguments(parser)`` declares a command's options and ``run_*(args)`` prints its
+result (human-readable, or one JSON document with ``--json``).
 """
 
-import argparse
-from collections import namedtuple
-import importlib
-import json
 import math
-import os
-import re
-import sys
-import warnings
 
 from ascurve_ros.core.validation import AscurveValueError
 
-PROG = 'ascurve'
-
-#: One subcommand: ``module.add(subparser)`` declares its arguments, ``module.run(args)`` runs.
-Command = namedtuple('Command', 'name help module add run')
-
-COMMANDS = [
-    Command('tune', 'tune beta and gamma for a natural frequency (crater, chasm, ...)',
-            __name__, 'add_tune_arguments', 'run_tune'),
-    Command('plan', 'plan a move: segment durations, peaks, distance case',
-            __name__, 'add_plan_arguments', 'run_plan'),
-    Command('residual', 'residual vibration amplitude a* of eq. (12)',
-            __name__, 'add_residual_arguments', 'run_residual'),
-    Command('sensitivity', 'insensitivity band and the sensitivity curve (Fig. 9)',
-            __name__, 'add_sensitivity_arguments', 'run_sensitivity'),
-    Command('map', 'a* contour map over the gamma-beta plane (Fig. 5)',
-            __name__, 'add_map_arguments', 'run_map'),
-    Command('demo', "the paper's experiment with the ROS 2 nodes as processes",
-            'ascurve_ros.demo', 'add_arguments', 'run'),
-    Command('analyze', 'settling and residual vibration of the moves in a recorded bag',
-            'ascurve_ros.bag', 'add_analyze_arguments', 'run_analyze'),
-]
+from .main import UsageError
+from .output import emit, fmt, markdown_table, text_table
 
 #: Most C1 curves or C2 lines ``ascurve map`` draws; denser ones would fill the picture.
 MAX_CONDITION_LINES = 60
@@ -51,169 +18,6 @@ MAX_CONDITION_LINES = 60
 #: Relative tolerance used to name a (beta, gamma) pair a crater or a chasm in tables and plots
 #: (typed values such as gamma = 1.26 meet C2 at fn tau_m = 1.587 only to 0.02 %).
 LABEL_TOL = 1e-3
-
-
-class UsageError(Exception):
-    """Raise for a command-line usage error (reported in one line, exit code 2)."""
-
-
-class UnavailableCommand(Exception):
-    """Raise when a command's module cannot be imported (reported in one line, exit code 1)."""
-
-
-class _Parser(argparse.ArgumentParser):
-    """
-    An argument parser that raises :class:`UsageError` instead of printing usage text.
-
-    Negative numbers in any float notation (``-1e-3``, ``-.5``, ``-inf``) are taken as values,
-    not as options (argparse alone recognises only ``-1`` and ``-0.5``).
-    """
-
-    _NEGATIVE_NUMBER = re.compile(r'^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$',
-                                  re.IGNORECASE)
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._negative_number_matcher = self._NEGATIVE_NUMBER
-
-    def error(self, message):
-        """
-        Raise the parse error as a :class:`UsageError`.
-
-        Parameters
-        ----------
-        message : str
-            The argparse message.
-
-        """
-        raise UsageError(message)
-
-
-# ---------------------------------------------------------------- output helpers
-
-def jsonable(obj):
-    """
-    Convert a result to plain JSON types (non-finite floats become ``'inf'`` or ``None``).
-
-    Parameters
-    ----------
-    obj : object
-        Dicts, lists, tuples, numpy arrays and scalars, floats, ints, strings, None.
-
-    Returns
-    -------
-    object
-        The same structure with only JSON-representable values.
-
-    """
-    if isinstance(obj, dict):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
-    if hasattr(obj, 'tolist'):  # numpy arrays and scalars
-        return jsonable(obj.tolist())
-    if isinstance(obj, bool) or obj is None or isinstance(obj, (int, str)):
-        return obj
-    if isinstance(obj, float):
-        if math.isnan(obj):
-            return None
-        if math.isinf(obj):
-            return 'inf' if obj > 0 else '-inf'
-        return obj
-    raise TypeError('cannot convert %r to JSON' % (obj,))
-
-
-def emit(args, data, text):
-    """
-    Print ``data`` as JSON when ``--json`` was given, else the human-readable ``text``.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed arguments (``args.json``).
-    data : dict
-        Machine-readable result.
-    text : str
-        Human-readable result.
-
-    """
-    if getattr(args, 'json', False):
-        print(json.dumps(jsonable(data), indent=2, allow_nan=False))
-    else:
-        print(text)
-
-
-def fmt(x):
-    """
-    Format a value for the human-readable output.
-
-    Parameters
-    ----------
-    x : object
-        A number, string, None or bool.
-
-    Returns
-    -------
-    str
-        Floats with 6 significant digits, ``-`` for None or NaN.
-
-    """
-    if x is None or (isinstance(x, float) and math.isnan(x)):
-        return '-'
-    if isinstance(x, bool):
-        return 'yes' if x else 'no'
-    if isinstance(x, float):
-        return '%.6g' % x
-    return str(x)
-
-
-def key_values(rows):
-    """
-    Format ``(key, value, unit)`` rows as aligned text lines.
-
-    Parameters
-    ----------
-    rows : list of tuple
-        ``(key, value)`` or ``(key, value, unit)``.
-
-    Returns
-    -------
-    str
-        One line per row.
-
-    """
-    width = max(len(r[0]) for r in rows)
-    lines = []
-    for row in rows:
-        unit = (' ' + row[2]) if len(row) > 2 and row[2] else ''
-        lines.append('%-*s  %s%s' % (width, row[0], fmt(row[1]), unit))
-    return '\n'.join(lines)
-
-
-def markdown_table(header, rows):
-    """
-    Format rows as a markdown table (readable as plain text too).
-
-    Parameters
-    ----------
-    header : list of str
-        Column titles.
-    rows : list of list
-        Cells (formatted with :func:`fmt`).
-
-    Returns
-    -------
-    str
-        The table.
-
-    """
-    cells = [[fmt(c) for c in row] for row in rows]
-    widths = [max(len(h), *(len(r[i]) for r in cells)) for i, h in enumerate(header)]
-    lines = ['| ' + ' | '.join(h.ljust(w) for h, w in zip(header, widths)) + ' |',
-             '|' + '|'.join('-' * (w + 2) for w in widths) + '|']
-    lines += ['| ' + ' | '.join(c.ljust(w) for c, w in zip(row, widths)) + ' |'
-              for row in cells]
-    return '\n'.join(lines)
 
 
 def profile_label(beta, gamma, fn_tau, tol=LABEL_TOL):
@@ -316,8 +120,6 @@ def check_output(path):
         raise FileNotFoundError('cannot write %s: no directory %s' % (path, directory))
 
 
-# ---------------------------------------------------------------- tune
-
 def add_tune_arguments(parser):
     """
     Declare the arguments of ``ascurve tune``.
@@ -409,11 +211,9 @@ def run_tune(args):
             rows += [('crater worst', t.crater_worst_settled_at_s, 's (same move and band)'),
                      ('fallback', t.fallback or 'none'),
                      ('tuning time', elapsed * 1e3, 'ms (%d candidates)' % t.candidates)]
-    emit(args, data, key_values(rows))
+    emit(args, data, text_table(rows))
     return 0
 
-
-# ---------------------------------------------------------------- plan
 
 def add_plan_arguments(parser):
     """
@@ -484,11 +284,9 @@ def run_plan(args):
     rows += [('duration', m.duration, 's'), ('peak velocity', m.peak_velocity, 'm/s'),
              ('peak accel', m.peak_accel, 'm/s^2'), ('peak decel', m.peak_decel, 'm/s^2'),
              ('jerk accel', m.jerk_accel, 'm/s^3'), ('jerk decel', m.jerk_decel, 'm/s^3')]
-    emit(args, data, key_values(rows))
+    emit(args, data, text_table(rows))
     return 0
 
-
-# ---------------------------------------------------------------- residual
 
 def add_residual_arguments(parser):
     """
@@ -529,15 +327,13 @@ def run_residual(args):
     data = {'beta': args.beta, 'gamma': args.gamma, 'fn_tau': args.fn_tau, 'a_star': a,
             'c1': cond['c1'], 'c2': cond['c2'], 'k': cond['k'], 'm': cond['m'],
             'label': profile_label(args.beta, args.gamma, args.fn_tau)}
-    text = key_values([('a* (eq. 12)', a), ('profile', data['label']),
+    text = text_table([('a* (eq. 12)', a), ('profile', data['label']),
                        ('beta gamma fn tau_m', args.beta * args.gamma * args.fn_tau,
                         '(C1: integer k)'),
                        ('gamma fn tau_m', args.gamma * args.fn_tau, '(C2: integer m)')])
     emit(args, data, text)
     return 0
 
-
-# ---------------------------------------------------------------- sensitivity
 
 def add_sensitivity_arguments(parser):
     """
@@ -637,7 +433,7 @@ def run_sensitivity(args):
                                                        ratios=_linspace(lo, hi, 1201))
             curves.append((label, beta, gamma, ratios, curve, band))
     if args.png:
-        from ascurve_ros import plots
+        from ascurve_ros.plots import figures as plots
         fig = plots.sensitivity_figure(
             [plots.SensitivityCurve('%s: beta %.3g, gamma %.3g' % (lab, b, g), r, c,
                                     band.low, band.high)
@@ -676,8 +472,6 @@ def _linspace(lo, hi, n):
     import numpy as np
     return np.linspace(lo, hi, n)
 
-
-# ---------------------------------------------------------------- map
 
 def add_map_arguments(parser):
     """
@@ -734,7 +528,7 @@ def run_map(args):
     check_output(args.png)
     import numpy as np
 
-    from ascurve_ros import plots
+    from ascurve_ros.plots import figures as plots
     from ascurve_ros.core import analysis, tuning
     betas = np.linspace(b_lo, b_hi, args.resolution)
     gammas = np.linspace(g_lo, g_hi, args.resolution)
@@ -765,7 +559,7 @@ def run_map(args):
             'a_star_min': float(grid.min()), 'a_star_max': float(grid.max()),
             'crater': crater.as_dict(), 'chasm': chasm.as_dict(),
             'conditions_drawn': not dense, 'other_craters': None if dense else others}
-    text = key_values([('crater', '(beta %s, gamma %s), a* %s'
+    text = text_table([('crater', '(beta %s, gamma %s), a* %s'
                         % (fmt(crater.beta), fmt(crater.gamma), fmt(crater.a_star))),
                        ('chasm', '(beta %s, gamma %s), a* %s'
                         % (fmt(chasm.beta), fmt(chasm.gamma), fmt(chasm.a_star))),
@@ -773,156 +567,3 @@ def run_map(args):
                        ('wrote', args.png)])
     emit(args, data, text)
     return 0
-
-
-# ---------------------------------------------------------------- dispatch
-
-def _load(command):
-    """
-    Import a command's module and return its ``(add, run)`` functions.
-
-    Parameters
-    ----------
-    command : Command
-        The table entry.
-
-    Returns
-    -------
-    tuple of callable
-        ``(add, run)``.
-
-    Raises
-    ------
-    UnavailableCommand
-        If the module or one of the functions is missing.
-
-    """
-    try:
-        module = importlib.import_module(command.module)
-        return getattr(module, command.add), getattr(module, command.run)
-    except (ImportError, AttributeError) as exc:
-        raise UnavailableCommand('%s is not available (%s)' % (command.name, exc)) from None
-
-
-def _selected(argv):
-    """
-    Return the command name ``argv`` invokes (its first non-option word), or None.
-
-    Parameters
-    ----------
-    argv : list of str
-        Command-line arguments without the program name.
-
-    Returns
-    -------
-    str or None
-        The first word not starting with ``-``.
-
-    """
-    for word in argv:
-        if not word.startswith('-'):
-            return word
-    return None
-
-
-def build_parser(argv=()):
-    """
-    Build the argument parser; modules of other files load only for the invoked command.
-
-    Parameters
-    ----------
-    argv : sequence of str
-        The arguments that will be parsed (used to find the invoked command).
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The parser; each subcommand sets ``args.run``.
-
-    Raises
-    ------
-    UnavailableCommand
-        If the invoked command's module cannot be imported.
-
-    """
-    parser = _Parser(prog=PROG, allow_abbrev=False,
-                     description='Vibration-free AS-curve motion profiles for lightly damped '
-                     'systems (tuning, planning, robustness).')
-    sub = parser.add_subparsers(dest='command', metavar='COMMAND')
-    sub.required = True
-    chosen = _selected(list(argv))
-    for command in COMMANDS:
-        p = sub.add_parser(command.name, help=command.help, description=command.help,
-                           allow_abbrev=False)
-        if command.module == __name__ or command.name == chosen:
-            add, run = _load(command)
-            add(p)
-            p.set_defaults(run=run)
-    return parser
-
-
-def main(argv=None):
-    """
-    Run the ``ascurve`` command line.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        Arguments without the program name (default: ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        Exit code: 0 on success, 2 for bad arguments (including values so extreme that the
-        arithmetic overflows), 1 for an unavailable command or a file that cannot be written.
-
-    """
-    argv = sys.argv[1:] if argv is None else list(argv)
-    try:
-        with warnings.catch_warnings():
-            # A floating-point overflow or invalid value means the arguments are outside what
-            # the numbers can represent: report it instead of printing inf or NaN results.
-            warnings.simplefilter('error', RuntimeWarning)
-            parser = build_parser(argv)
-            args = parser.parse_args(argv)
-            code = int(args.run(args) or 0)
-            sys.stdout.flush()  # a closed pipe shows here, inside the handlers below
-            return code
-    except (UsageError, AscurveValueError) as exc:
-        print('%s: error: %s' % (PROG, _one_line(exc)), file=sys.stderr)
-        return 2
-    except (OverflowError, RuntimeWarning) as exc:
-        print('%s: error: arguments out of the representable range (%s)'
-              % (PROG, _one_line(exc)), file=sys.stderr)
-        return 2
-    except BrokenPipeError:
-        # The reader of our output went away (``ascurve analyze BAG | head``): stop quietly,
-        # and point stdout at /dev/null so the interpreter's final flush does not fail again.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 1
-    except (UnavailableCommand, OSError) as exc:
-        print('%s: error: %s' % (PROG, _one_line(exc)), file=sys.stderr)
-        return 1
-
-
-def _one_line(exc):
-    """
-    Return an exception's message on one line.
-
-    Parameters
-    ----------
-    exc : BaseException
-        The exception.
-
-    Returns
-    -------
-    str
-        Its text with line breaks replaced by spaces.
-
-    """
-    return ' '.join(str(exc).split())
-
-
-if __name__ == '__main__':
-    sys.exit(main())

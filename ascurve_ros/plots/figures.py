@@ -1,10 +1,10 @@
 """
-Figures of the package: the a* map (the paper's Fig. 5) and the sensitivity curves (Fig. 9).
+Design figures: the a* map (the paper's Fig. 5) and the sensitivity curves (Fig. 9).
 
 Plain matplotlib :class:`~matplotlib.figure.Figure` objects rendered with the Agg canvas, so no
 display and no pyplot state are involved.  Each function takes arrays or small record objects
-and returns the figure; :func:`save_figure` writes it.  Trace figures are added here the same
-way: a function that takes the data and returns a figure.
+and returns the figure; :func:`save_figure` writes it.  The time traces of moves (Fig. 12/13)
+are in :mod:`ascurve_ros.plots.traces`, built the same way.
 """
 
 from dataclasses import dataclass

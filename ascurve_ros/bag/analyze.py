@@ -1,0 +1,219 @@
+"""
+Find the moves of a recorded run and recompute their settling from the raw tip samples.
+
+:func:`find_moves` takes the moves from ``move_plan``, or from the ``setpoint`` stream when the
+plans were not recorded; :func:`analyze` observes each move as the vibration monitor does
+(:func:`ascurve_ros.core.measure.observe_move`) and puts the monitor's ``vibration_report``
+beside it; :func:`compare` gives the largest difference of each metric.
+"""
+
+import math
+
+from ascurve_ros.core.measure import observe_move
+from ascurve_ros.messages import MovePlan, REPORT_METRICS
+import numpy as np
+
+#: Settling band used when neither the caller nor a recorded report gives one [m/s^2].
+DEFAULT_TOLERANCE = 0.1
+
+
+def _plan_window(plan):
+    """Return the ``(start_ns, end_ns)`` of an accepted plan, None when it has no usable one."""
+    try:
+        parsed = MovePlan.from_values(plan['values'])
+    except ValueError:
+        return None
+    return parsed.start_stamp_ns, parsed.end_stamp_ns
+
+
+def _moves_from_setpoints(sp, tol=1e-12):
+    """Find moves as runs of setpoint samples that are not a hold at rest."""
+    if sp is None or len(sp) < 2:
+        return []
+    p, v, a = sp['position'], sp['velocity'], sp['acceleration']
+    v = np.nan_to_num(v)
+    a = np.nan_to_num(a)
+    moving = np.zeros(len(sp), dtype=bool)
+    moving[1:] = (np.abs(np.diff(p)) > tol) | (np.abs(v[1:]) > tol) | (np.abs(a[1:]) > tol)
+    moving[0] = (abs(v[0]) > tol) or (abs(a[0]) > tol)
+    moves = []
+    idx = np.flatnonzero(moving)
+    if not len(idx):
+        return moves
+    runs = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)
+    for n, run in enumerate(runs, start=1):
+        first, last = int(run[0]), int(run[-1])
+        start = first - 1 if first > 0 else first
+        moves.append({'move_id': n, 'source': 'setpoint',
+                      'start_ns': int(sp.stamp_ns[start]), 'end_ns': int(sp.stamp_ns[last]),
+                      'start_position': float(p[start]), 'target_position': float(p[last]),
+                      'truncated': last == len(sp) - 1 or (first == 0 and moving[0]),
+                      'plan': None})
+    return moves
+
+
+def find_moves(data):
+    """
+    List the moves of a recorded run.
+
+    From the accepted ``move_plan`` statuses (start/end stamps on the sample clock), or, when no
+    plan was recorded, from the ``setpoint`` stream (a move is a run of samples that differ from
+    a hold at rest; start and end are then known to one sample period).
+
+    Parameters
+    ----------
+    data : LoopData
+        Decoded bag.
+
+    Returns
+    -------
+    list of dict
+        ``move_id, source, start_ns, end_ns, start_position, target_position, plan``; rejected
+        plans come with ``rejected=True`` and no window.
+
+    """
+    moves = []
+    for plan in data.move_plan:
+        values = plan['values']
+        move = {'move_id': values.get('move_id', len(moves) + 1), 'source': 'move_plan',
+                'start_position': values.get('start_position'),
+                'target_position': values.get('target_position'), 'plan': plan,
+                'rejected': plan['level'] >= 2, 'truncated': False}
+        window = _plan_window(plan)
+        if window is None:
+            move['rejected'] = True
+        else:
+            move['start_ns'], move['end_ns'] = window
+        moves.append(move)
+    if not moves:
+        moves = _moves_from_setpoints(data.setpoint)
+    return moves
+
+
+def _reports_by_id(data):
+    out = {}
+    for rep in data.vibration_report:
+        key = rep['values'].get('move_id')
+        if key is not None:
+            out[str(key)] = rep
+    return out
+
+
+def analyze(data, tolerance=None, window_s=None):
+    """
+    Recompute every move's settling metrics from the raw tip acceleration.
+
+    Each accepted move is observed from its start to the next move's start (or the end of the
+    recorded ``tip_accel``), cut to ``window_s`` after its end when given, with the monitor's
+    observation logic, :func:`ascurve_ros.core.measure.observe_move`, on the samples' own
+    stamps.
+
+    Parameters
+    ----------
+    data : LoopData
+        Decoded bag.
+    tolerance : float, optional
+        Settling band [m/s^2]; default: the one in the recorded report, else 0.1.
+    window_s : float, optional
+        Seconds after each move's end to observe at most.
+
+    Returns
+    -------
+    list of dict
+        One row per move: the plan's parameters, the recomputed metrics, and the monitor's
+        values under ``monitor`` (empty when no report was recorded for it).
+
+    """
+    moves = find_moves(data)
+    reports = _reports_by_id(data)
+    tip = data.tip_accel
+    rows = []
+    accepted = [m for m in moves if not m.get('rejected')]
+    for move in moves:
+        plan_values = move['plan']['values'] if move['plan'] else {}
+        row = {'move_id': move['move_id'], 'source': move['source'],
+               'status': 'rejected' if move.get('rejected') else 'ok'}
+        for key in ('profile', 'tuning', 'beta', 'gamma', 'natural_frequency_hz', 'amax',
+                    'duration_s'):
+            if key in plan_values:
+                row[key] = plan_values[key]
+        row['start_position'] = move.get('start_position')
+        row['target_position'] = move.get('target_position')
+        report = reports.get(str(move['move_id']))
+        row['monitor'] = ({k: report['values'].get(k) for k in REPORT_METRICS + ('tolerance',)}
+                          if report else {})
+        if report:
+            row['monitor']['level'] = report['level']
+        if move.get('rejected'):
+            row['reason'] = move['plan']['message'] if move['plan'] else ''
+            rows.append(row)
+            continue
+        tol = tolerance
+        if tol is None:
+            tol = float(report['values'].get('tolerance', DEFAULT_TOLERANCE)) if report else \
+                DEFAULT_TOLERANCE
+        row['tolerance'] = tol
+        start, end = move['start_ns'], move['end_ns']
+        later = [m['start_ns'] for m in accepted if m['start_ns'] > start]
+        stop = min(later) if later else None
+        if window_s is not None:
+            cut = end + int(round(window_s * 1e9))
+            stop = cut if stop is None else min(stop, cut)
+        row['start_ns'], row['end_ns'] = start, end
+        row['move_time_s'] = (end - start) / 1e9
+        if tip is None or not len(tip):
+            row['status'] = 'no tip_accel'
+            rows.append(row)
+            continue
+        amax = plan_values.get('amax')
+        amax = float(amax) if isinstance(amax, (int, float)) and amax > 0 else None
+        fn = plan_values.get('natural_frequency_hz')
+        seen = observe_move(tip.stamp_ns, tip['x'], start, end, tol, stop_ns=stop, amax=amax,
+                            model_fn_hz=fn if isinstance(fn, (int, float)) else None)
+        row['samples'] = seen.samples
+        if not seen.complete:
+            row['status'] = 'incomplete'
+            rows.append(row)
+            continue
+        row.update({k: plain(v) for k, v in seen.metrics.items()})
+        row['samples'] = seen.samples
+        row['observed_s'] = seen.observed_after_end_s
+        if move.get('truncated') or not row['settled']:
+            row['status'] = 'incomplete'
+        rows.append(row)
+    return rows
+
+
+def plain(value):
+    """Return numpy scalars as Python numbers (for JSON); other values as they are."""
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    return value
+
+
+def compare(rows):
+    """
+    Return the largest |bag - monitor| difference of each compared metric.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Output of :func:`analyze`.
+
+    Returns
+    -------
+    dict
+        Metric -> max absolute difference over the moves that have both values.
+
+    """
+    out = {}
+    for key in REPORT_METRICS:
+        diffs = []
+        for row in rows:
+            mine, theirs = row.get(key), row.get('monitor', {}).get(key)
+            if isinstance(mine, (int, float)) and isinstance(theirs, (int, float)) \
+                    and math.isfinite(mine) and math.isfinite(theirs):
+                diffs.append(abs(mine - theirs))
+        if diffs:
+            out[key] = max(diffs)
+    return out

@@ -1,0 +1,190 @@
+"""
+Decode the loop's topics of a bag into arrays: setpoints, tip samples, plans and reports.
+
+:func:`load_loop` finds each topic of :data:`ascurve_ros.messages.LOOP_TOPICS` (also under a
+namespace), checks its type and decodes it with the Jazzy type store of ``rosbags``.
+"""
+
+import math
+
+from ascurve_ros.messages import (DIAGNOSTICS, JOINT_STATES, LOOP_TOPICS, MOVE_PLAN, SETPOINT,
+                                  TIP_ACCEL, to_ns, TOPIC_TYPES, VIBRATION_REPORT)
+import numpy as np
+
+from .storage import BagError, read_bag
+
+
+def _find_topic(raw, base):
+    """Return the bag topic whose last name component is ``base`` (prefer ``/base``)."""
+    if '/' + base in raw.types:
+        return '/' + base
+    for name in sorted(raw.types):
+        if name.rsplit('/', 1)[-1] == base:
+            return name
+    return None
+
+
+def _first(seq, default=math.nan):
+    return float(seq[0]) if len(seq) else default
+
+
+def _status_dict(msg, recv_ns):
+    """Flatten a DiagnosticStatus into a dict with its key/values parsed."""
+    values = {}
+    for kv in msg.values:
+        values[kv.key] = _parse_value(kv.value)
+    level = msg.level if isinstance(msg.level, int) else int.from_bytes(bytes(msg.level), 'little')
+    return {'level': int(level), 'name': msg.name, 'message': msg.message,
+            'recv_ns': int(recv_ns), 'values': values}
+
+
+def _parse_value(text):
+    """Turn a DiagnosticStatus value string into int / float / str."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except (TypeError, ValueError):
+            pass
+    return text
+
+
+class Series:
+    """
+    Samples of one topic as arrays (``stamp_ns`` = header stamp, ``recv_ns`` = bag time).
+
+    Attributes
+    ----------
+    stamp_ns, recv_ns : numpy.ndarray of int64
+        Sample time and receive time.
+    fields : dict
+        Field name -> numpy.ndarray of float.
+
+    """
+
+    def __init__(self, stamp_ns, recv_ns, **fields):
+        order = np.argsort(np.asarray(stamp_ns, dtype=np.int64), kind='stable')
+        self.stamp_ns = np.asarray(stamp_ns, dtype=np.int64)[order]
+        self.recv_ns = np.asarray(recv_ns, dtype=np.int64)[order]
+        self.fields = {k: np.asarray(v, dtype=float)[order] for k, v in fields.items()}
+
+    def __len__(self):
+        return len(self.stamp_ns)
+
+    def __getitem__(self, key):
+        return self.fields[key]
+
+
+class LoopData:
+    """
+    The loop's topics decoded from a bag.
+
+    Attributes
+    ----------
+    raw : RawBag
+        What was read.
+    topics : dict
+        Loop topic base name -> bag topic name (or None when absent).
+    setpoint, tip_accel, joint_states : Series or None
+        ``setpoint``: position / velocity / acceleration; ``tip_accel``: ``x``;
+        ``joint_states``: position / velocity.
+    move_plan, vibration_report : list of dict
+        Each status as ``{level, name, message, recv_ns, values}``.
+    diagnostics_count : int
+        Messages on ``/diagnostics``.
+    warnings : list of str
+        Reading and decoding problems.
+
+    """
+
+    def __init__(self, raw):
+        self.raw = raw
+        self.topics = {}
+        self.setpoint = None
+        self.tip_accel = None
+        self.joint_states = None
+        self.move_plan = []
+        self.vibration_report = []
+        self.diagnostics_count = 0
+        self.warnings = list(raw.warnings)
+
+
+def _decoder():
+    from rosbags.typesys import get_typestore, Stores
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def _decode_all(store, raw, topic, warnings):
+    """Decode one topic's messages; undecodable ones are skipped and counted."""
+    msgtype = raw.types[topic]
+    out = []
+    bad = 0
+    for recv, data in raw.messages.get(topic, ()):
+        try:
+            out.append((recv, store.deserialize_cdr(data, msgtype)))
+        except Exception:
+            bad += 1
+    if bad:
+        warnings.append('%d of the %d messages on %s (%s) could not be decoded'
+                        % (bad, bad + len(out), topic, msgtype))
+    return out
+
+
+def load_loop(path):
+    """
+    Read a bag and decode the loop's topics.
+
+    Parameters
+    ----------
+    path : str or Path
+        Bag directory or storage file.
+
+    Returns
+    -------
+    LoopData
+        Arrays per topic (see :class:`LoopData`).
+
+    Raises
+    ------
+    BagError
+        No readable bag at ``path``, or it holds no message.
+
+    """
+    raw = read_bag(path)
+    if raw.message_count == 0:
+        raise BagError('%s holds no messages' % path)
+    data = LoopData(raw)
+    store = _decoder()
+    for name in LOOP_TOPICS:
+        base = name.lstrip('/')
+        topic = _find_topic(raw, base)
+        if topic is not None and raw.types[topic] != TOPIC_TYPES[name]:
+            data.warnings.append('%s has type %s, expected %s: ignored'
+                                 % (topic, raw.types[topic], TOPIC_TYPES[name]))
+            topic = None
+        data.topics[base] = topic
+    if data.topics[SETPOINT]:
+        rows = _decode_all(store, raw, data.topics[SETPOINT], data.warnings)
+        pts = [(r, m, m.points[0] if len(m.points) else None) for r, m in rows]
+        pts = [(r, m, p) for r, m, p in pts if p is not None]
+        data.setpoint = Series(
+            [to_ns(m.header.stamp) for _, m, _ in pts], [r for r, _, _ in pts],
+            position=[_first(p.positions) for _, _, p in pts],
+            velocity=[_first(p.velocities) for _, _, p in pts],
+            acceleration=[_first(p.accelerations) for _, _, p in pts])
+    if data.topics[TIP_ACCEL]:
+        rows = _decode_all(store, raw, data.topics[TIP_ACCEL], data.warnings)
+        data.tip_accel = Series([to_ns(m.header.stamp) for _, m in rows], [r for r, _ in rows],
+                                x=[m.linear_acceleration.x for _, m in rows])
+    if data.topics[JOINT_STATES]:
+        rows = _decode_all(store, raw, data.topics[JOINT_STATES], data.warnings)
+        data.joint_states = Series([to_ns(m.header.stamp) for _, m in rows], [r for r, _ in rows],
+                                   position=[_first(m.position) for _, m in rows],
+                                   velocity=[_first(m.velocity) for _, m in rows])
+    for base in (MOVE_PLAN, VIBRATION_REPORT):
+        if data.topics[base]:
+            rows = _decode_all(store, raw, data.topics[base], data.warnings)
+            setattr(data, base, [_status_dict(m, r) for r, m in rows])
+    diagnostics = data.topics[DIAGNOSTICS.lstrip('/')]
+    if diagnostics:
+        data.diagnostics_count = len(raw.messages.get(diagnostics, ()))
+    return data

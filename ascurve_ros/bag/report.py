@@ -1,0 +1,120 @@
+"""Output of the bag analysis: the per-move text table, CSV and the JSON summary."""
+
+import csv
+import json
+
+from .analyze import compare, plain
+
+
+TABLE_COLUMNS = (
+    ('move', 'move_id', '{}'), ('profile', 'profile', '{}'), ('beta', 'beta', '{:.3f}'),
+    ('gamma', 'gamma', '{:.3f}'), ('target', 'target_position', '{:.4f}'),
+    ('move_s', 'move_time_s', '{:.3f}'), ('settle_s', 'settling_time_s', '{:.3f}'),
+    ('monitor_s', ('monitor', 'settling_time_s'), '{:.3f}'),
+    ('peak', 'residual_peak', '{:.4f}'), ('monitor_peak', ('monitor', 'residual_peak'), '{:.4f}'),
+    ('fn_hz', 'fn_estimate_hz', '{:.2f}'), ('status', 'status', '{}'))
+
+
+def _cell(row, key, fmt):
+    value = row.get(key[0], {}).get(key[1]) if isinstance(key, tuple) else row.get(key)
+    if value is None or value == '':
+        return '-'
+    try:
+        return fmt.format(value)
+    except (ValueError, TypeError):
+        return str(value)
+
+
+def format_table(rows):
+    """
+    Render the per-move metrics as a fixed-width text table.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Output of :func:`analyze`.
+
+    Returns
+    -------
+    str
+        Header and one line per move.
+
+    """
+    cells = [[c[0] for c in TABLE_COLUMNS]]
+    for row in rows:
+        cells.append([_cell(row, key, fmt) for _, key, fmt in TABLE_COLUMNS])
+    widths = [max(len(r[i]) for r in cells) for i in range(len(TABLE_COLUMNS))]
+    return '\n'.join('  '.join(c.rjust(w) for c, w in zip(r, widths)) for r in cells)
+
+
+CSV_FIELDS = ('move_id', 'source', 'status', 'profile', 'tuning', 'beta', 'gamma',
+              'natural_frequency_hz', 'start_position', 'target_position', 'start_ns', 'end_ns',
+              'move_time_s', 'tolerance', 'settling_time_s', 'settled_at_s', 'residual_peak',
+              'settled', 'fn_estimate_hz', 'samples', 'monitor_settling_time_s',
+              'monitor_settled_at_s', 'monitor_residual_peak', 'monitor_fn_estimate_hz')
+
+
+def write_csv(rows, fileobj):
+    """
+    Write the per-move metrics as CSV (monitor values in ``monitor_*`` columns).
+
+    Parameters
+    ----------
+    rows : list of dict
+        Output of :func:`analyze`.
+    fileobj : file
+        Text file open for writing.
+
+    """
+    writer = csv.DictWriter(fileobj, fieldnames=CSV_FIELDS, extrasaction='ignore')
+    writer.writeheader()
+    for row in rows:
+        flat = dict(row)
+        for key, value in row.get('monitor', {}).items():
+            flat['monitor_' + key] = value
+        writer.writerow(flat)
+
+
+def summary(data, rows, path):
+    """
+    Return the JSON-able summary of an analysis.
+
+    Parameters
+    ----------
+    data : LoopData
+        Decoded bag.
+    rows : list of dict
+        Output of :func:`analyze`.
+    path : str
+        The bag path as given.
+
+    Returns
+    -------
+    dict
+        ``bag, storage, complete, topics, warnings, moves, max_difference``.
+
+    """
+    return {'bag': str(path), 'storage': data.raw.storage, 'complete': data.raw.complete,
+            'topics': {t: {'type': data.raw.types[t], 'count': c}
+                       for t, c in data.raw.counts().items()},
+            'warnings': data.warnings, 'moves': rows, 'max_difference': compare(rows)}
+
+
+def write_json(data, rows, path, fileobj):
+    """
+    Write the :func:`summary` of an analysis as indented JSON.
+
+    Parameters
+    ----------
+    data : LoopData
+        Decoded bag.
+    rows : list of dict
+        Output of :func:`analyze`.
+    path : str
+        The bag path as given.
+    fileobj : file
+        Text file open for writing.
+
+    """
+    json.dump(summary(data, rows, path), fileobj, indent=2, default=plain)
+    fileobj.write('\n')

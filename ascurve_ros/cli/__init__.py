@@ -1,0 +1,9 @@
+"""
+The ``ascurve`` command line (console script ``ascurve = ascurve_ros.cli.main:main``).
+
+- :mod:`.main`: the command table, dispatch, errors and exit codes.
+- :mod:`.output`: JSON, aligned key/value lines, markdown tables.
+- :mod:`.design`: tune, plan, residual, sensitivity, map.
+- :mod:`.demo`: the paper's experiment with the nodes as processes.
+- :mod:`.analyze`: a recorded bag, move by move.
+"""
