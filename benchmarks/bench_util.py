@@ -5,7 +5,9 @@ Ruckig is a benchmark-only dependency (``pip install ruckig``); it is imported l
 rest of the benchmarks still explain what is missing.
 """
 
+import argparse
 from dataclasses import dataclass
+import json
 import os
 from pathlib import Path
 import platform
@@ -333,3 +335,49 @@ def percentiles(values, qs=(50, 99)):
         out['p%g' % q] = float(np.percentile(v, q)) if v.size else float('nan')
     out['max'] = float(v.max()) if v.size else float('nan')
     return out
+
+
+def bench_main(argv, description, add_arguments, run, texts, unavailable=(), what='benchmark'):
+    """
+    Run a benchmark from the command line: options, run, then JSON or its text blocks.
+
+    Parameters
+    ----------
+    argv : list of str or None
+        Arguments (default ``sys.argv[1:]``).
+    description : str
+        The command's description (its module docstring's summary).
+    add_arguments : callable
+        ``add_arguments(parser)`` declares the benchmark's own options (``--json`` and
+        ``--quiet`` are added here).
+    run : callable
+        ``run(args) -> result`` (a JSON-able dict).
+    texts : callable
+        ``texts(result) -> list of str``, printed separated by blank lines without ``--json``.
+    unavailable : type or tuple of type
+        Exceptions meaning the benchmark cannot run here (reported in one line, exit code 2).
+    what : str
+        Name of the benchmark in that line.
+
+    Returns
+    -------
+    int
+        Exit status.
+
+    """
+    ap = argparse.ArgumentParser(description=description)
+    add_arguments(ap)
+    ap.add_argument('--json', action='store_true', help='print the result as JSON')
+    ap.add_argument('--quiet', action='store_true', help='no progress lines')
+    args = ap.parse_args(argv)
+    try:
+        result = run(args)
+    except unavailable as exc:
+        print('%s unavailable: %s' % (what, exc), file=sys.stderr)
+        return 2
+    if args.json:
+        json.dump(result, sys.stdout, default=str)
+        sys.stdout.write('\n')
+    else:
+        print('\n\n'.join(texts(result)))
+    return 0

@@ -26,7 +26,6 @@ Run::
     .venv/bin/python benchmarks/cpu_load.py [--seconds 20] [--profile] [--json]
 """
 
-import argparse
 from collections import Counter
 import json
 import os
@@ -38,7 +37,7 @@ import tempfile
 import time
 
 from ascurve_ros.cli.output import markdown_table
-from bench_util import PAPER, Progress
+from bench_util import bench_main, PAPER, Progress
 
 HERE = Path(__file__).resolve().parent
 #: The three nodes, in the table's order.
@@ -672,53 +671,33 @@ def describe(result):
                result['loadavg_end']))
 
 
-def main(argv=None):
-    """
-    Run the benchmark from the command line.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        Arguments (default ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        Exit status (2 when it cannot run here).
-
-    """
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    ap.add_argument('--seconds', type=float, default=20.0, help='length of each window')
-    ap.add_argument('--profile', action='store_true', help='also profile the nodes (py-spy)')
-    ap.add_argument('--log-dir', default='', help='keep logs and profiles here')
-    ap.add_argument('-p', '--param', action='append', default=[],
-                    metavar='NODE:NAME:=VALUE', help='a node parameter override')
-    ap.add_argument('--json', action='store_true', help='print the result as JSON')
-    ap.add_argument('--quiet', action='store_true', help='no progress lines')
-    args = ap.parse_args(argv)
+def _overrides(specs):
+    """Parse ``NODE:NAME:=VALUE`` overrides into ``{node: {name: value}}``."""
     params = {}
-    for spec in args.param:
+    for spec in specs:
         node, _, rest = spec.partition(':')
         name, _, value = rest.partition(':=')
         params.setdefault(node, {})[name] = json.loads(value) if value[:1] in '0123456789-[tf' \
             else value
-    try:
-        result = run(seconds=args.seconds, do_profile=args.profile, quiet=args.quiet,
-                     log_dir=args.log_dir or None, params=params)
-    except CpuUnavailable as exc:
-        print('CPU benchmark unavailable: %s' % exc, file=sys.stderr)
-        return 2
-    if args.json:
-        json.dump(result, sys.stdout, default=str)
-        sys.stdout.write('\n')
-    else:
-        print(describe(result))
-        print()
-        print(table(result))
-        if 'profile' in result:
-            print()
-            print(profile_table(result))
-    return 0
+    return params
+
+
+def main(argv=None):
+    """Run the benchmark from the command line (exit status 2 when it cannot run here)."""
+    def add(ap):
+        ap.add_argument('--seconds', type=float, default=20.0, help='length of each window')
+        ap.add_argument('--profile', action='store_true', help='also profile the nodes (py-spy)')
+        ap.add_argument('--log-dir', default='', help='keep logs and profiles here')
+        ap.add_argument('-p', '--param', action='append', default=[],
+                        metavar='NODE:NAME:=VALUE', help='a node parameter override')
+
+    def texts(result):
+        out = [describe(result), table(result)]
+        return out + [profile_table(result)] if 'profile' in result else out
+    return bench_main(argv, __doc__.splitlines()[1], add,
+                      lambda a: run(seconds=a.seconds, do_profile=a.profile, quiet=a.quiet,
+                                    log_dir=a.log_dir or None, params=_overrides(a.param)),
+                      texts, CpuUnavailable, 'CPU benchmark')
 
 
 if __name__ == '__main__':

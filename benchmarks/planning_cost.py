@@ -10,15 +10,13 @@ that they see the same machine state.  Run::
     .venv/bin/python benchmarks/planning_cost.py [--goals 5000] [--json]
 """
 
-import argparse
-import json
 import sys
 import time
 
 from ascurve_ros.cli.output import markdown_table
 from ascurve_ros.core import tuning
 from ascurve_ros.core.profile import plan_move
-from bench_util import (PAPER, percentiles, Progress, robust_tuner, RuckigMove,
+from bench_util import (bench_main, PAPER, percentiles, Progress, robust_tuner, RuckigMove,
                         tune_robust_for)
 import numpy as np
 
@@ -186,36 +184,16 @@ def table(result):
 
 
 def main(argv=None):
-    """
-    Run the benchmark from the command line.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        Arguments (default ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        Exit status.
-
-    """
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    ap.add_argument('--goals', type=int, default=5000, help='timed goals per row')
-    ap.add_argument('--mode', default='crater', help='tuning mode to time')
-    ap.add_argument('--json', action='store_true', help='print the result as JSON')
-    ap.add_argument('--quiet', action='store_true', help='no progress lines')
-    ap.add_argument('--robust-plants', type=int, default=60,
-                    help='random plants the robust tuning is timed on')
-    args = ap.parse_args(argv)
-    result = run(goals=args.goals, mode=args.mode, quiet=args.quiet,
-                 robust_plants=args.robust_plants)
-    if args.json:
-        json.dump(result, sys.stdout)
-        sys.stdout.write('\n')
-    else:
-        print(table(result))
-    return 0
+    """Run the benchmark from the command line (see ``--help``)."""
+    def add(ap):
+        ap.add_argument('--goals', type=int, default=5000, help='timed goals per row')
+        ap.add_argument('--mode', default='crater', help='tuning mode to time')
+        ap.add_argument('--robust-plants', type=int, default=60,
+                        help='random plants the robust tuning is timed on')
+    return bench_main(argv, __doc__.splitlines()[1], add,
+                      lambda a: run(goals=a.goals, mode=a.mode, quiet=a.quiet,
+                                    robust_plants=a.robust_plants),
+                      lambda r: [table(r)])
 
 
 if __name__ == '__main__':

@@ -15,10 +15,8 @@ motion).  Run::
     .venv/bin/python benchmarks/settling.py --json     # machine-readable
 """
 
-import argparse
 import dataclasses
 from dataclasses import dataclass
-import json
 import math
 import sys
 from typing import Callable
@@ -29,7 +27,7 @@ from ascurve_ros.core import robust, tuning
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.shapers import (make_shaper, SegmentedMotion, shape,
                                       shaper_insensitivity, shaper_vibration)
-from bench_util import (PAPER, Progress, robust_tuner, ROOT, RuckigMove,
+from bench_util import (bench_main, PAPER, Progress, robust_tuner, ROOT, RuckigMove,
                         tune_robust_for)
 import numpy as np
 
@@ -561,38 +559,20 @@ def plot_focus(result, path, names=FOCUS):
 
 
 def main(argv=None):
-    """
-    Run the benchmark from the command line.
+    """Run the benchmark from the command line (see ``--help``)."""
+    def add(ap):
+        ap.add_argument('--span', type=float, default=0.2, help='largest relative fn error')
+        ap.add_argument('--step', type=float, default=0.001, help='fn error grid step')
+        ap.add_argument('--band', type=float, default=None,
+                        help='uncertainty band of the worst case (default 0.1)')
+        ap.add_argument('--plot', default=str(PLOT), help='image file ("" for none)')
 
-    Parameters
-    ----------
-    argv : list of str, optional
-        Arguments (default ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        Exit status.
-
-    """
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    ap.add_argument('--span', type=float, default=0.2, help='largest relative fn error')
-    ap.add_argument('--step', type=float, default=0.001, help='fn error grid step')
-    ap.add_argument('--band', type=float, default=None,
-                    help='uncertainty band of the worst case (default 0.1)')
-    ap.add_argument('--plot', default=str(PLOT), help='image file ("" for none)')
-    ap.add_argument('--json', action='store_true', help='print the result as JSON')
-    ap.add_argument('--quiet', action='store_true', help='no progress lines')
-    args = ap.parse_args(argv)
-    result = run(span=args.span, step=args.step, band=args.band, quiet=args.quiet)
-    if args.plot:
-        plot(result, args.plot)
-    if args.json:
-        json.dump(result, sys.stdout, default=str)
-        sys.stdout.write('\n')
-    else:
-        print(table(result))
-    return 0
+    def measure(args):
+        result = run(span=args.span, step=args.step, band=args.band, quiet=args.quiet)
+        if args.plot:
+            plot(result, args.plot)
+        return result
+    return bench_main(argv, __doc__.splitlines()[1], add, measure, lambda r: [table(r)])
 
 
 if __name__ == '__main__':

@@ -23,8 +23,6 @@ Run::
     .venv/bin/python benchmarks/streaming.py [--seconds 20] [--json]
 """
 
-import argparse
-import json
 import math
 import os
 from pathlib import Path
@@ -35,7 +33,7 @@ import threading
 import time
 
 from ascurve_ros.cli.output import markdown_table
-from bench_util import PAPER, percentiles, Progress
+from bench_util import bench_main, PAPER, percentiles, Progress
 import numpy as np
 
 #: Executables the benchmark starts.
@@ -433,38 +431,13 @@ def table(result):
 
 
 def main(argv=None):
-    """
-    Run the benchmark from the command line.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        Arguments (default ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        Exit status (2 when the nodes are not available).
-
-    """
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    ap.add_argument('--seconds', type=float, default=20.0, help='length of each measurement')
-    ap.add_argument('--json', action='store_true', help='print the result as JSON')
-    ap.add_argument('--quiet', action='store_true', help='no progress lines')
-    args = ap.parse_args(argv)
-    try:
-        result = run(seconds=args.seconds, quiet=args.quiet)
-    except StreamingUnavailable as exc:
-        print('streaming benchmark unavailable: %s' % exc, file=sys.stderr)
-        return 2
-    if args.json:
-        json.dump(result, sys.stdout)
-        sys.stdout.write('\n')
-    else:
-        print(describe(result))
-        print()
-        print(table(result))
-    return 0
+    """Run the benchmark from the command line (exit status 2 without the nodes)."""
+    def add(ap):
+        ap.add_argument('--seconds', type=float, default=20.0, help='length of each measurement')
+    return bench_main(argv, __doc__.splitlines()[1], add,
+                      lambda a: run(seconds=a.seconds, quiet=a.quiet),
+                      lambda r: [describe(r), table(r)], StreamingUnavailable,
+                      'streaming benchmark')
 
 
 if __name__ == '__main__':

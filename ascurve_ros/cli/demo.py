@@ -267,18 +267,9 @@ def _measure(session, progress, cases=CASES, true_fns=TRUE_FN):
 
 
 def _beyond_the_paper(session, progress, target):
-    """
-    Run the two additions to the paper on the beam with the 10 % error (true fn 14.28 Hz).
-
-    ``tuning: robust`` (+-10 % band, jerk <= 28 m/s^3), then crater moves with
-    ``adapt_frequency``: the first rings, the server takes the monitor's fit, the second settles.
-
-    Returns
-    -------
-    list of dict
-        One row per move.
-
-    """
+    """Run the two additions to the paper on the beam with the 10 % error (true fn 14.28 Hz)."""
+    # ``tuning: robust`` (+-10 % band, jerk <= 28 m/s^3), then crater moves with
+    # ``adapt_frequency``: the first rings, the server takes the monitor's fit, the second settles.
     from ascurve_ros.nodes.runtime import values_of
     rows = []
     fn_true = TRUE_FN[-1]

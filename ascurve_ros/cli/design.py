@@ -57,28 +57,12 @@ def profile_label(beta, gamma, fn_tau, tol=LABEL_TOL):
 
 
 def _add_json(parser):
-    """
-    Add the ``--json`` flag every command has.
-
-    Parameters
-    ----------
-    parser : argparse.ArgumentParser
-        The subcommand's parser.
-
-    """
+    """Add the ``--json`` flag every command has."""
     parser.add_argument('--json', action='store_true', help='print one JSON document')
 
 
 def _add_limits(parser):
-    """
-    Add ``--vmax`` and ``--amax``.
-
-    Parameters
-    ----------
-    parser : argparse.ArgumentParser
-        The subcommand's parser.
-
-    """
+    """Add ``--vmax`` and ``--amax``."""
     parser.add_argument('--vmax', type=float, required=True, metavar='V',
                         help='velocity limit [m/s] (paper: 0.14)')
     parser.add_argument('--amax', type=float, required=True, metavar='A',
@@ -86,15 +70,7 @@ def _add_limits(parser):
 
 
 def _tuning_modes():
-    """
-    Return the names of the registered tuning modes.
-
-    Returns
-    -------
-    list of str
-        Sorted mode names of :data:`ascurve_ros.core.tuning.TUNERS`.
-
-    """
+    """Return the names of the registered tuning modes."""
     from ascurve_ros.core.tuning import TUNERS
     return sorted(TUNERS)
 
@@ -453,22 +429,7 @@ def run_sensitivity(args):
 
 
 def _linspace(lo, hi, n):
-    """
-    Return ``n`` evenly spaced values from ``lo`` to ``hi`` (numpy imported on use).
-
-    Parameters
-    ----------
-    lo, hi : float
-        End points.
-    n : int
-        Number of values.
-
-    Returns
-    -------
-    numpy.ndarray
-        The values.
-
-    """
+    """Return ``n`` evenly spaced values from ``lo`` to ``hi`` (numpy imported on use)."""
     import numpy as np
     return np.linspace(lo, hi, n)
 

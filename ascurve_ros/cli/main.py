@@ -84,25 +84,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _load(command):
-    """
-    Import a command's module and return its ``(add, run)`` functions.
-
-    Parameters
-    ----------
-    command : Command
-        The table entry.
-
-    Returns
-    -------
-    tuple of callable
-        ``(add, run)``.
-
-    Raises
-    ------
-    UnavailableCommand
-        If the module or one of the functions is missing.
-
-    """
+    """Import a command's module and return its ``(add, run)`` functions."""
     try:
         module = importlib.import_module(command.module)
         return getattr(module, command.add), getattr(module, command.run)
@@ -111,20 +93,7 @@ def _load(command):
 
 
 def _selected(argv):
-    """
-    Return the command name ``argv`` invokes (its first non-option word), or None.
-
-    Parameters
-    ----------
-    argv : list of str
-        Command-line arguments without the program name.
-
-    Returns
-    -------
-    str or None
-        The first word not starting with ``-``.
-
-    """
+    """Return the command name ``argv`` invokes (its first non-option word), or None."""
     for word in argv:
         if not word.startswith('-'):
             return word
@@ -213,20 +182,7 @@ def main(argv=None):
 
 
 def _one_line(exc):
-    """
-    Return an exception's message on one line.
-
-    Parameters
-    ----------
-    exc : BaseException
-        The exception.
-
-    Returns
-    -------
-    str
-        Its text with line breaks replaced by spaces.
-
-    """
+    """Return an exception's message on one line."""
     return ' '.join(str(exc).split())
 
 

@@ -87,29 +87,9 @@ FN_TAU_RANGE = (1e-3, 1e3)
 
 
 def _edge(f, start, step, stop, chunk=2048):
-    """
-    Find where ``f`` first becomes >= 0 walking from ``start`` (f < 0) towards ``stop``.
-
-    The walk evaluates ``f`` on a grid of spacing ``|step|`` (vectorised, chunk by chunk); the
-    first grid interval with a sign change is refined with Brent's method.
-
-    Parameters
-    ----------
-    f : callable
-        Vectorised function, negative at ``start``.
-    start, stop : float
-        Walk from ``start`` to ``stop``.
-    step : float
-        Signed grid spacing (towards ``stop``).
-    chunk : int
-        Grid points evaluated per batch.
-
-    Returns
-    -------
-    float or None
-        The crossing, or ``None`` if ``f`` stays negative up to ``stop``.
-
-    """
+    """Find where ``f`` first becomes >= 0 walking from ``start`` (f < 0) towards ``stop``."""
+    # The walk evaluates ``f`` on a grid of spacing ``|step|`` (vectorised, chunk by chunk); the
+    # first grid interval with a sign change is refined with Brent's method.
     x0 = start
     while (stop - x0) * step > 0:
         n = int(min(chunk, math.ceil((stop - x0) / step)))

@@ -71,24 +71,7 @@ class Beam:
 
 
 def _free(beam, x0, v0, s):
-    """
-    Propagate the unforced beam by ``s`` seconds in closed form.
-
-    Parameters
-    ----------
-    beam : Beam
-        The beam.
-    x0, v0 : float
-        Relative position and velocity at ``s = 0``.
-    s : float
-        Elapsed time.
-
-    Returns
-    -------
-    tuple of float
-        ``(x, v)`` at ``s``.
-
-    """
+    """Propagate the unforced beam by ``s`` seconds in closed form."""
     sig, wd, wn = beam.sigma, beam.wd, beam.wn
     e = math.exp(-sig * s)
     c, sn = math.cos(wd * s), math.sin(wd * s)
@@ -98,22 +81,7 @@ def _free(beam, x0, v0, s):
 
 
 def _segments(profile, phase):
-    """
-    Return the base-acceleration segments of a move driving the beam in the given phase.
-
-    Parameters
-    ----------
-    profile : MoveProfile
-        Planned move (``t0, durations, a0, jerk`` arrays of 7 segments).
-    phase : str
-        One of :data:`PHASES`.
-
-    Returns
-    -------
-    tuple of numpy.ndarray
-        ``t0, durations, a0, jerk`` (inputs outside the phase set to zero).
-
-    """
+    """Return the base-acceleration segments of a move driving the beam in the given phase."""
     if phase not in PHASES:
         raise AscurveValueError('phase must be one of %s, got %r' % (', '.join(PHASES), phase))
     t0 = np.asarray(profile.t0, dtype=float)
@@ -339,30 +307,12 @@ class Settling:
 
 
 def _last_outside(resp, i, tol):
-    """
-    Return the last time into piece ``i`` at which ``|tip| >= tol``, or None.
-
-    The piece is ``f(s) = R exp(-sigma s) cos(wd s - phi)``. Its extrema are at
-    ``wd s - phi = n pi - psi`` with ``tan psi = sigma / wd`` and ``|f| = R cos(psi)
-    exp(-sigma s)`` there, decreasing with ``n``; from an extremum to the next zero ``|f|``
-    decreases monotonically, so the last crossing is bracketed exactly and found with Brent's
-    method (absolute tolerance 1e-13 s).
-
-    Parameters
-    ----------
-    resp : _Response
-        The response.
-    i : int
-        Piece index.
-    tol : float
-        Tolerance, > 0.
-
-    Returns
-    -------
-    float or None
-        Time into the piece (``inf`` if it never ends outside the band).
-
-    """
+    """Return the last time into piece ``i`` at which ``|tip| >= tol``, or None."""
+    # The piece is ``f(s) = R exp(-sigma s) cos(wd s - phi)``. Its extrema are at
+    # ``wd s - phi = n pi - psi`` with ``tan psi = sigma / wd`` and ``|f| = R cos(psi)
+    # exp(-sigma s)`` there, decreasing with ``n``; from an extremum to the next zero ``|f|``
+    # decreases monotonically, so the last crossing is bracketed exactly and found with Brent's
+    # method (absolute tolerance 1e-13 s).
     a, b = resp.coef_a[i], resp.coef_b[i]
     length = resp.lengths[i]
     sig, wd = resp.sigma, resp.wd

@@ -24,20 +24,7 @@ MIN_FIT_SAMPLES = 16
 
 
 def _as_signal(t, y):
-    """
-    Validate a sampled signal: equal-length finite 1-d arrays, times strictly increasing.
-
-    Parameters
-    ----------
-    t, y : array_like
-        Sample times [s] and values.
-
-    Returns
-    -------
-    tuple of numpy.ndarray
-        ``(t, y)`` as float arrays.
-
-    """
+    """Validate a sampled signal: equal-length finite 1-d arrays, times strictly increasing."""
     try:
         t = np.asarray(t, dtype=float).ravel()
         y = np.asarray(y, dtype=float).ravel()
@@ -90,20 +77,7 @@ _NO_FIT = RingFit(math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, 0)
 
 
 def _fft_peak(t, y):
-    """
-    Return the frequency of the largest spectral peak (Hann window, zero padding, parabola).
-
-    Parameters
-    ----------
-    t, y : numpy.ndarray
-        Samples (nearly uniform in time).
-
-    Returns
-    -------
-    float
-        Peak frequency [Hz].
-
-    """
+    """Return the frequency of the largest spectral peak (Hann window, zero padding, parabola)."""
     dt = float(np.median(np.diff(t)))
     n = y.size
     nfft = 1 << int(math.ceil(math.log2(16 * n)))

@@ -29,17 +29,7 @@ _CACHE_SIZE = 64
 
 
 class _ExpmCache:
-    """
-    Least-recently-used cache of discretisations keyed by the step length.
-
-    Parameters
-    ----------
-    build : callable
-        ``build(dt)`` returning the matrices for a step of ``dt`` seconds.
-    size : int
-        Number of step lengths kept.
-
-    """
+    """Least-recently-used cache of discretisations keyed by the step length."""
 
     def __init__(self, build, size=_CACHE_SIZE):
         self._build = build
@@ -76,22 +66,7 @@ class _ExpmCache:
 
 
 def _check_dt(name, dt):
-    """
-    Validate a step length.
-
-    Parameters
-    ----------
-    name : str
-        Parameter name used in the error message.
-    dt : float
-        Step length [s].
-
-    Returns
-    -------
-    float
-        ``float(dt)``, finite and > 0.
-
-    """
+    """Validate a step length."""
     return check_positive(name, dt)
 
 
@@ -128,23 +103,9 @@ class BeamPlant:
         self.reset()
 
     def _discretise(self, dt):
-        """
-        Return ``(Phi, G0, G1)`` of the first-order-hold step of length ``dt``.
-
-        ``z+ = Phi z + G0 u0 + G1 (u1 - u0) / dt`` from the augmented exponential of
-        ``[[A, B, 0], [0, 0, 1], [0, 0, 0]] dt``.
-
-        Parameters
-        ----------
-        dt : float
-            Step length [s].
-
-        Returns
-        -------
-        tuple of numpy.ndarray
-            ``Phi`` (2x2), ``G0`` (2,), ``G1`` (2,).
-
-        """
+        """Return ``(Phi, G0, G1)`` of the first-order-hold step of length ``dt``."""
+        # ``z+ = Phi z + G0 u0 + G1 (u1 - u0) / dt`` from the augmented exponential of
+        # ``[[A, B, 0], [0, 0, 1], [0, 0, 0]] dt``.
         m = np.zeros((4, 4))
         m[:2, :2] = self._a
         m[:2, 2] = [0.0, -1.0]
@@ -278,23 +239,9 @@ class StageModel:
         self.reset()
 
     def _discretise(self, dt):
-        """
-        Return the transition matrix of the loop and its cubic reference over ``dt``.
-
-        The augmented state is ``[x, x', p_r, v_r, a_r, j_r]`` with the reference a chain of
-        integrators driven by the constant jerk ``j_r``.
-
-        Parameters
-        ----------
-        dt : float
-            Step length [s].
-
-        Returns
-        -------
-        numpy.ndarray
-            The top two rows of ``expm(M dt)`` (2x6).
-
-        """
+        """Return the transition matrix of the loop and its cubic reference over ``dt``."""
+        # The augmented state is ``[x, x', p_r, v_r, a_r, j_r]`` with the reference a chain of
+        # integrators driven by the constant jerk ``j_r``.
         kp, kd = self._kp, self._kd
         m = np.zeros((6, 6))
         m[0, 1] = 1.0

@@ -91,40 +91,14 @@ def acceleration_threshold(vmax, amax, beta, gamma):
 
 
 def _thresholds(vmax, amax, beta, gamma):
-    """
-    Return ``(d_l, d_a)``, computed the one way the planner compares against.
-
-    Parameters
-    ----------
-    vmax, amax, beta, gamma : float
-        Validated limits and tuning.
-
-    Returns
-    -------
-    tuple of float
-        The long-distance and the full-acceleration thresholds [m].
-
-    """
+    """Return ``(d_l, d_a)``, computed the one way the planner compares against."""
     scale = (vmax / amax) * vmax
     return ((1.0 + beta) * (1.0 + gamma) * scale / 2.0,
             (1.0 + gamma) * beta * beta * scale)
 
 
 def _readonly(values):
-    """
-    Return a read-only float array of the given values.
-
-    Parameters
-    ----------
-    values : sequence of float
-        The values.
-
-    Returns
-    -------
-    numpy.ndarray
-        A new, non-writeable float64 array.
-
-    """
+    """Return a read-only float array of the given values."""
     arr = np.array(values, dtype=float)
     arr.setflags(write=False)
     return arr
@@ -293,20 +267,7 @@ class MoveProfile:
 
 
 def _json_float(x):
-    """
-    Return ``x`` as a float, or the string ``'inf'`` when it is infinite (JSON has no inf).
-
-    Parameters
-    ----------
-    x : float
-        The value.
-
-    Returns
-    -------
-    float or str
-        ``float(x)`` or ``'inf'``.
-
-    """
+    """Return ``x`` as a float, or the string ``'inf'`` when it is infinite (JSON has no inf)."""
     return 'inf' if math.isinf(x) else float(x)
 
 

@@ -75,22 +75,7 @@ class Shaper:
 
 
 def _damped_constants(frequency_hz, damping_ratio):
-    """
-    Validate a design point and return ``K`` and the damped period ``Td``.
-
-    Parameters
-    ----------
-    frequency_hz : float
-        Design natural frequency [Hz], > 0.
-    damping_ratio : float
-        Design damping ratio in [0, 0.99].
-
-    Returns
-    -------
-    tuple of float
-        ``(K, Td)``.
-
-    """
+    """Validate a design point and return ``K`` and the damped period ``Td``."""
     f = check_positive('frequency_hz', frequency_hz)
     z = check_damping('damping_ratio', damping_ratio)
     root = math.sqrt(1.0 - z * z)
@@ -98,28 +83,7 @@ def _damped_constants(frequency_hz, damping_ratio):
 
 
 def _make(name, raw_amplitudes, times, frequency_hz, damping_ratio):
-    """
-    Build a :class:`Shaper` with its amplitudes normalised to sum 1.
-
-    Parameters
-    ----------
-    name : str
-        Shaper name.
-    raw_amplitudes : sequence of float
-        Unnormalised amplitudes.
-    times : sequence of float
-        Impulse times [s].
-    frequency_hz : float
-        Design frequency [Hz].
-    damping_ratio : float
-        Design damping ratio.
-
-    Returns
-    -------
-    Shaper
-        The normalised shaper.
-
-    """
+    """Build a :class:`Shaper` with its amplitudes normalised to sum 1."""
     a = np.asarray(raw_amplitudes, dtype=float)
     return Shaper(name, a / a.sum(), np.asarray(times, dtype=float), float(frequency_hz),
                   float(damping_ratio))
@@ -478,15 +442,7 @@ class SegmentedMotion:
         return -1 if self.distance < 0 else 1
 
     def _ends(self):
-        """
-        Return the state at the end of every segment.
-
-        Returns
-        -------
-        tuple of numpy.ndarray
-            ``(p, v, a)`` at each segment end.
-
-        """
+        """Return the state at the end of every segment."""
         return _poly(self.p0, self.v0, self.a0, self.jerk, self.durations)[:3]
 
     @property
@@ -586,22 +542,7 @@ class SegmentedMotion:
 
 
 def _poly(p0, v0, a0, j, dt):
-    """
-    Advance a constant-jerk state by ``dt``.
-
-    Parameters
-    ----------
-    p0, v0, a0, j : float or numpy.ndarray
-        Initial position, velocity, acceleration and the jerk.
-    dt : float or numpy.ndarray
-        Elapsed time [s].
-
-    Returns
-    -------
-    tuple of numpy.ndarray
-        ``(p, v, a, j)`` after ``dt``.
-
-    """
+    """Advance a constant-jerk state by ``dt``."""
     dt = np.asarray(dt, dtype=float)
     p = p0 + dt * (v0 + dt * (a0 / 2.0 + dt * j / 6.0))
     v = v0 + dt * (a0 + dt * j / 2.0)

@@ -33,15 +33,7 @@ REST_S = 30.0
 
 
 def _domain_range():
-    """
-    Return the (first, last) domain ids to choose from.
-
-    Returns
-    -------
-    tuple of int
-        Closed range, from ``$ASCURVE_ROS_DOMAINS`` (``"lo-hi"``) or 1..100.
-
-    """
+    """Return the (first, last) domain ids to choose from."""
     spec = os.environ.get(DOMAIN_RANGE_ENV, '')
     if spec:
         lo, _, hi = spec.partition('-')
