@@ -669,4 +669,3 @@ def _dual_mode(fn, vmax, amax, beta=None, gamma=None, context=None):
                                 'context=MoveContext(..., modes=[mode1, mode2])')
     return tune_dual(context.modes, vmax, amax, context.distance, jmax=context.jmax,
                      tol=context.tol)
-
