@@ -102,16 +102,12 @@ def summary(data, rows, path):
 
 def write_json(data, rows, path, fileobj):
     """
-    Write the :func:`summary` of an analysis as indented JSON.
+    Write the :func:`summary` of an analysis (same arguments) as indented JSON to ``fileobj``.
 
     Parameters
     ----------
-    data : LoopData
-        Decoded bag.
-    rows : list of dict
-        Output of :func:`analyze`.
-    path : str
-        The bag path as given.
+    data, rows, path
+        As for :func:`summary`.
     fileobj : file
         Text file open for writing.
 

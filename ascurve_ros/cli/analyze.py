@@ -3,7 +3,8 @@
 
 Reads the bag with :mod:`ascurve_ros.bag`, prints its topics and one line per move beside the
 vibration monitor's report (or JSON with ``--json``), and writes a CSV table and per-move
-figures on request.
+figures on request.  :func:`run` returns 0, or 2 when the path holds no readable bag or an
+option is out of range (the reason in one line on ``err``).
 """
 
 import math
@@ -14,15 +15,7 @@ from ascurve_ros.bag import (analyze, BagError, compare, format_table, load_loop
 
 
 def add_arguments(parser):
-    """
-    Add the ``ascurve analyze`` arguments to an argparse parser.
-
-    Parameters
-    ----------
-    parser : argparse.ArgumentParser
-        The (sub)command parser.
-
-    """
+    """Add the ``ascurve analyze`` arguments to an argparse parser."""
     parser.add_argument('bag', metavar='BAG',
                         help='rosbag2 bag directory (mcap or sqlite3), or one .mcap/.db3 file')
     parser.add_argument('--json', action='store_true', help='print the result as JSON')
@@ -38,22 +31,7 @@ def add_arguments(parser):
 
 
 def run(args, out=None, err=None):
-    """
-    Run ``ascurve analyze`` on parsed arguments.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        From a parser set up by :func:`add_arguments`.
-    out, err : file, optional
-        Streams for results and messages (default stdout / stderr).
-
-    Returns
-    -------
-    int
-        0 on success, 2 when the path holds no readable bag or a bad option was given.
-
-    """
+    """Run ``ascurve analyze`` on parsed arguments."""
     out = sys.stdout if out is None else out
     err = sys.stderr if err is None else err
     if args.tolerance is not None and not (math.isfinite(args.tolerance) and args.tolerance > 0):

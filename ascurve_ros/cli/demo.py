@@ -52,15 +52,7 @@ class DemoError(RuntimeError):
 
 
 def add_arguments(parser):
-    """
-    Declare the options of ``ascurve demo``.
-
-    Parameters
-    ----------
-    parser : argparse.ArgumentParser
-        The subcommand's parser.
-
-    """
+    """Declare the options of ``ascurve demo``."""
     parser.add_argument('--out', default='out/demo', metavar='DIR',
                         help='directory for demo.json, demo_table.txt, demo_traces.png and '
                              'the node logs (default: %(default)s)')
@@ -424,21 +416,7 @@ def _figure(session, results, path):
 
 
 def run(args):
-    """
-    Run the demo (see the module docstring).
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        ``out``, ``bag``, ``cases`` and ``json`` from :func:`add_arguments`.
-
-    Returns
-    -------
-    int
-        0 on success, 1 on failure (with the reason on stderr), 2 for an unknown case, 130 on
-        Ctrl-C.
-
-    """
+    """Run the demo (see the module docstring)."""
     progress = _Progress(getattr(args, 'json', False))
     keys = [k.strip() for k in getattr(args, 'cases', '').split(',') if k.strip()] or \
         [c[0] for c in CASES]

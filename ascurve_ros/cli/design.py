@@ -2,7 +2,9 @@
 The design commands of ``ascurve``: tune, plan, residual, sensitivity (Fig. 9), map (Fig. 5).
 
 Each ``add_*_arguments(parser)`` declares a command's options and ``run_*(args)`` prints its
-result (human-readable, or one JSON document with ``--json``).
+result (human-readable, or one JSON document with ``--json``) and returns the exit code 0; bad
+values raise ``AscurveValueError`` or :class:`~ascurve_ros.cli.main.UsageError`, which
+:func:`ascurve_ros.cli.main.main` reports in one line with exit code 2.
 """
 
 import math
@@ -97,15 +99,7 @@ def check_output(path):
 
 
 def add_tune_arguments(parser):
-    """
-    Declare the arguments of ``ascurve tune``.
-
-    Parameters
-    ----------
-    parser : argparse.ArgumentParser
-        The subcommand's parser.
-
-    """
+    """Declare the arguments of ``ascurve tune``."""
     parser.add_argument('--fn', type=float, required=True, metavar='HZ',
                         help='model natural frequency [Hz] (paper: 15.87)')
     _add_limits(parser)
@@ -133,20 +127,7 @@ def add_tune_arguments(parser):
 
 
 def run_tune(args):
-    """
-    Tune beta and gamma and report the free-vibration conditions and eq. (12).
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed arguments of ``ascurve tune``.
-
-    Returns
-    -------
-    int
-        Exit code 0.
-
-    """
+    """Tune beta and gamma and report the free-vibration conditions and eq. (12)."""
     import time
 
     from ascurve_ros.core import analysis, robust, tuning
@@ -192,15 +173,7 @@ def run_tune(args):
 
 
 def add_plan_arguments(parser):
-    """
-    Declare the arguments of ``ascurve plan``.
-
-    Parameters
-    ----------
-    parser : argparse.ArgumentParser
-        The subcommand's parser.
-
-    """
+    """Declare the arguments of ``ascurve plan``."""
     parser.add_argument('--distance', type=float, required=True, metavar='D',
                         help='signed move distance [m] (paper: 0.27)')
     parser.add_argument('--start', type=float, default=0.0, metavar='P',
@@ -216,25 +189,7 @@ def add_plan_arguments(parser):
 
 
 def run_plan(args):
-    """
-    Plan a move and report its segments, peaks and distance case.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed arguments of ``ascurve plan``.
-
-    Returns
-    -------
-    int
-        Exit code 0.
-
-    Raises
-    ------
-    UsageError
-        When neither ``--fn`` nor both ``--beta`` and ``--gamma`` are given.
-
-    """
+    """Plan a move and report its segments, peaks and distance case."""
     from ascurve_ros.core import tuning
     from ascurve_ros.core.profile import plan_move
     t = None
@@ -265,15 +220,7 @@ def run_plan(args):
 
 
 def add_residual_arguments(parser):
-    """
-    Declare the arguments of ``ascurve residual``.
-
-    Parameters
-    ----------
-    parser : argparse.ArgumentParser
-        The subcommand's parser.
-
-    """
+    """Declare the arguments of ``ascurve residual``."""
     parser.add_argument('--beta', type=float, required=True, metavar='B',
                         help='smoothness in [0, 1]')
     parser.add_argument('--gamma', type=float, required=True, metavar='G', help='asymmetry > 0')
@@ -283,20 +230,7 @@ def add_residual_arguments(parser):
 
 
 def run_residual(args):
-    """
-    Report eq. (12) and the free-vibration conditions for one (beta, gamma).
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed arguments of ``ascurve residual``.
-
-    Returns
-    -------
-    int
-        Exit code 0.
-
-    """
+    """Report eq. (12) and the free-vibration conditions for one (beta, gamma)."""
     from ascurve_ros.core import tuning
     a = tuning.a_star(args.beta, args.gamma, args.fn_tau)
     cond = tuning.free_vibration_conditions(args.beta, args.gamma, args.fn_tau)
@@ -312,15 +246,7 @@ def run_residual(args):
 
 
 def add_sensitivity_arguments(parser):
-    """
-    Declare the arguments of ``ascurve sensitivity``.
-
-    Parameters
-    ----------
-    parser : argparse.ArgumentParser
-        The subcommand's parser.
-
-    """
+    """Declare the arguments of ``ascurve sensitivity``."""
     parser.add_argument('--beta', type=float, action='append', metavar='B',
                         help='smoothness; repeat with --gamma to compare several profiles')
     parser.add_argument('--gamma', type=float, action='append', metavar='G',
@@ -361,26 +287,7 @@ def reference_profiles(fn_tau):
 
 
 def run_sensitivity(args):
-    """
-    Report the insensitivity band of each profile and optionally plot Fig. 9.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed arguments of ``ascurve sensitivity``.
-
-    Returns
-    -------
-    int
-        Exit code 0.
-
-    Raises
-    ------
-    UsageError
-        When ``--beta`` and ``--gamma`` are not given the same number of times, or the plot
-        range is not increasing.
-
-    """
+    """Report the insensitivity band of each profile and optionally plot Fig. 9."""
     from ascurve_ros.core import analysis, tuning
     from ascurve_ros.core.validation import check_positive
     betas, gammas = args.beta or [], args.gamma or []
@@ -435,15 +342,7 @@ def _linspace(lo, hi, n):
 
 
 def add_map_arguments(parser):
-    """
-    Declare the arguments of ``ascurve map``.
-
-    Parameters
-    ----------
-    parser : argparse.ArgumentParser
-        The subcommand's parser.
-
-    """
+    """Declare the arguments of ``ascurve map``."""
     parser.add_argument('--fn-tau', type=float, required=True, metavar='X',
                         help='natural frequency times tau_m (paper: 1.587)')
     parser.add_argument('--png', metavar='FILE', required=True, help='write the map here')
@@ -459,25 +358,7 @@ def add_map_arguments(parser):
 
 
 def run_map(args):
-    """
-    Draw the a* contour map with the crater and chasm of S1-S3 marked.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed arguments of ``ascurve map``.
-
-    Returns
-    -------
-    int
-        Exit code 0.
-
-    Raises
-    ------
-    UsageError
-        For a resolution below 2 or decreasing axis ranges.
-
-    """
+    """Draw the a* contour map with the crater and chasm of S1-S3 marked."""
     from ascurve_ros.core.validation import check_positive, check_range
     fn_tau = check_positive('fn_tau', args.fn_tau)
     if not 2 <= args.resolution <= 4000:
