@@ -1,15 +1,15 @@
 """
 The one table of node parameters: type, default, range or choices, read-only flag, description.
 
-Every node declares its parameters from :data:`PARAMETERS` (:func:`declare`, which builds a
-``ParameterDescriptor`` with a ``FloatingPointRange`` / ``IntegerRange`` and installs a
-set-parameters callback running :func:`validate`), and the README's parameter table is
+Every node declares its parameters from :data:`PARAMETERS` (``nodes.runtime.NodeParameters``,
+which builds a ``ParameterDescriptor`` with a ``FloatingPointRange`` / ``IntegerRange`` and
+installs a set-parameters callback running :func:`validate`), and the README's parameter table is
 rendered from the same table (:func:`parameter_tables`).  Defaults are the paper's experimental
 setup (Table II and Section VI).
 
 To add a parameter, append a :class:`Param` to the node's list; to add a cross-check between
-parameters, append a function to :data:`CROSS_CHECKS`.  Nothing here needs rclpy except
-:func:`declare`, which imports it when called.
+parameters, append a function to :data:`CROSS_CHECKS`.  Pure Python: nothing here needs rclpy
+(the ROS side, descriptors and the set-parameters callbacks, is ``nodes.runtime``).
 """
 
 from dataclasses import dataclass
@@ -403,110 +403,3 @@ def parameter_tables(node=None):
                                    'description'], rows, align='lllll', pad=False))
         out.append('')
     return '\n'.join(out)
-
-
-def descriptor(p):
-    """
-    Build the ``rcl_interfaces/msg/ParameterDescriptor`` of a parameter.
-
-    Parameters
-    ----------
-    p : Param
-        The parameter.
-
-    Returns
-    -------
-    rcl_interfaces.msg.ParameterDescriptor
-        With type, description, read-only flag, range and choices (as a constraint text).
-
-    """
-    from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                    ParameterType)
-    kinds = {'double': ParameterType.PARAMETER_DOUBLE,
-             'integer': ParameterType.PARAMETER_INTEGER,
-             'string': ParameterType.PARAMETER_STRING,
-             'bool': ParameterType.PARAMETER_BOOL}
-    d = ParameterDescriptor(name=p.name, type=kinds[p.kind], description=p.description,
-                            read_only=p.read_only)
-    if p.bounds is not None and p.kind == 'double':
-        d.floating_point_range = [FloatingPointRange(from_value=float(p.bounds[0]),
-                                                     to_value=float(p.bounds[1]), step=0.0)]
-    elif p.bounds is not None and p.kind == 'integer':
-        d.integer_range = [IntegerRange(from_value=int(p.bounds[0]), to_value=int(p.bounds[1]),
-                                        step=1)]
-    if p.choices is not None:
-        d.additional_constraints = 'one of: ' + ', '.join(p.choices)
-    return d
-
-
-class InvalidParameters(ValueError):
-    """The parameters a node was started with are invalid (the message says which and why)."""
-
-
-class NodeParameters:
-    """
-    Declared parameters of a running node, validated on every set.
-
-    Parameters
-    ----------
-    node : rclpy.node.Node
-        The node.
-    table : str
-        Its key in :data:`PARAMETERS`.
-    on_change : callable, optional
-        ``on_change(names)`` called after an accepted set, with the changed names.
-
-    Attributes
-    ----------
-    values : dict
-        Current value of every parameter (updated after each accepted set).
-
-    Raises
-    ------
-    InvalidParameters
-        When the start-up values (defaults plus overrides) break a range, choice or
-        cross-check.
-
-    """
-
-    def __init__(self, node, table, on_change=None):
-        from rclpy.exceptions import (InvalidParameterTypeException,
-                                      InvalidParameterValueException)
-        self.node = node
-        self.table = table
-        self.on_change = on_change
-        self.values = {}
-        for p in specs(table):
-            try:
-                param = node.declare_parameter(p.name, p.default, descriptor(p))
-            except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
-                raise InvalidParameters(str(exc)) from None
-            self.values[p.name] = param.value
-        errors = validate(table, self.values)
-        if errors:
-            raise InvalidParameters('; '.join(errors))
-        node.add_on_set_parameters_callback(self._on_set)
-        node.add_post_set_parameters_callback(self._post_set)
-
-    def __getitem__(self, name):
-        return self.values[name]
-
-    def _on_set(self, params):
-        from rcl_interfaces.msg import SetParametersResult
-        proposed = dict(self.values)
-        for p in params:
-            proposed[p.name] = p.value
-        errors = validate(self.table, proposed, changed=[p.name for p in params])
-        if errors:
-            self.node.get_logger().warning('refused parameter change: ' + '; '.join(errors))
-            return SetParametersResult(successful=False, reason='; '.join(errors))
-        return SetParametersResult(successful=True)
-
-    def _post_set(self, params):
-        for p in params:
-            self.values[p.name] = p.value
-        names = [p.name for p in params]
-        self.node.get_logger().info('parameters set: ' + ', '.join(
-            '%s=%r' % (p.name, p.value) for p in params))
-        if self.on_change is not None:
-            self.on_change(names)

@@ -63,10 +63,11 @@ def test_parameter_tables_list_every_parameter_once():
 
 
 def test_descriptor_carries_range_and_read_only():
+    from ascurve_ros.nodes import runtime
     p = {q.name: q for q in params.specs('profile_server')}
-    d = params.descriptor(p['rate_hz'])
+    d = runtime.descriptor(p['rate_hz'])
     assert d.read_only and d.floating_point_range[0].from_value == 1.0
-    assert params.descriptor(p['tuning']).additional_constraints.startswith('one of: crater')
+    assert runtime.descriptor(p['tuning']).additional_constraints.startswith('one of: crater')
 
 
 @pytest.mark.parametrize('changes,want', [

@@ -27,9 +27,10 @@ from ascurve_ros.core.tuning import tau_m
 from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.messages import (MOVE_GOAL, MOVE_PLAN, MovePlan, RejectedGoal, SETPOINT,
                                   VIBRATION_REPORT, VibrationReport)
-from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, ERROR, key_values, OK, plan_qos,
-                                       reliable_qos, run, to_stamp, values_of, WARN)
-from ascurve_ros.params import NodeParameters, shape_parameters
+from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, ERROR, key_values, NodeParameters,
+                                       OK, plan_qos, reliable_qos, run, to_stamp, values_of,
+                                       WARN)
+from ascurve_ros.params import shape_parameters
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult

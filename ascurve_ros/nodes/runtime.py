@@ -8,6 +8,8 @@ What the nodes share at run time: the Jazzy ``main()`` shape, QoS, key/values, /
 - :func:`key_values` / :func:`values_of` build and read ``DiagnosticStatus.values`` (the
   records of :mod:`ascurve_ros.messages` give and take those dicts).
 - :func:`reliable_qos` is the QoS of the streams (reliable, keep-last, volatile).
+- :class:`NodeParameters` declares a node's parameters from :mod:`ascurve_ros.params` and
+  validates every set.
 - :class:`DiagnosticsPublisher` publishes the node's health on ``/diagnostics`` periodically.
 """
 
@@ -16,11 +18,15 @@ import numbers
 import signal
 import sys
 
+from ascurve_ros import params
 from ascurve_ros.messages import DIAGNOSTICS
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
 import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -297,3 +303,105 @@ def _close(node):
         rclpy.try_shutdown()
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def descriptor(p):
+    """
+    Build the ``rcl_interfaces/msg/ParameterDescriptor`` of a parameter.
+
+    Parameters
+    ----------
+    p : Param
+        The parameter.
+
+    Returns
+    -------
+    rcl_interfaces.msg.ParameterDescriptor
+        With type, description, read-only flag, range and choices (as a constraint text).
+
+    """
+    kinds = {'double': ParameterType.PARAMETER_DOUBLE,
+             'integer': ParameterType.PARAMETER_INTEGER,
+             'string': ParameterType.PARAMETER_STRING,
+             'bool': ParameterType.PARAMETER_BOOL}
+    d = ParameterDescriptor(name=p.name, type=kinds[p.kind], description=p.description,
+                            read_only=p.read_only)
+    if p.bounds is not None and p.kind == 'double':
+        d.floating_point_range = [FloatingPointRange(from_value=float(p.bounds[0]),
+                                                     to_value=float(p.bounds[1]), step=0.0)]
+    elif p.bounds is not None and p.kind == 'integer':
+        d.integer_range = [IntegerRange(from_value=int(p.bounds[0]), to_value=int(p.bounds[1]),
+                                        step=1)]
+    if p.choices is not None:
+        d.additional_constraints = 'one of: ' + ', '.join(p.choices)
+    return d
+
+
+class InvalidParameters(ValueError):
+    """The parameters a node was started with are invalid (the message says which and why)."""
+
+
+class NodeParameters:
+    """
+    Declared parameters of a running node, validated on every set.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node.
+    table : str
+        Its key in :data:`ascurve_ros.params.PARAMETERS`.
+    on_change : callable, optional
+        ``on_change(names)`` called after an accepted set, with the changed names.
+
+    Attributes
+    ----------
+    values : dict
+        Current value of every parameter (updated after each accepted set).
+
+    Raises
+    ------
+    InvalidParameters
+        When the start-up values (defaults plus overrides) break a range, choice or
+        cross-check.
+
+    """
+
+    def __init__(self, node, table, on_change=None):
+        self.node = node
+        self.table = table
+        self.on_change = on_change
+        self.values = {}
+        for p in params.specs(table):
+            try:
+                param = node.declare_parameter(p.name, p.default, descriptor(p))
+            except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+                raise InvalidParameters(str(exc)) from None
+            self.values[p.name] = param.value
+        errors = params.validate(table, self.values)
+        if errors:
+            raise InvalidParameters('; '.join(errors))
+        node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._post_set)
+
+    def __getitem__(self, name):
+        return self.values[name]
+
+    def _on_set(self, changes):
+        proposed = dict(self.values)
+        for p in changes:
+            proposed[p.name] = p.value
+        errors = params.validate(self.table, proposed, changed=[p.name for p in changes])
+        if errors:
+            self.node.get_logger().warning('refused parameter change: ' + '; '.join(errors))
+            return SetParametersResult(successful=False, reason='; '.join(errors))
+        return SetParametersResult(successful=True)
+
+    def _post_set(self, params):
+        for p in params:
+            self.values[p.name] = p.value
+        names = [p.name for p in params]
+        self.node.get_logger().info('parameters set: ' + ', '.join(
+            '%s=%r' % (p.name, p.value) for p in params))
+        if self.on_change is not None:
+            self.on_change(names)

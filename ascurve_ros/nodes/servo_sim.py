@@ -23,8 +23,8 @@ import time
 from ascurve_ros.core.plant import BeamPlant, ModalBeamPlant, StageModel
 from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.messages import JOINT_STATES, SETPOINT, TIP_ACCEL, to_ns
-from ascurve_ros.nodes.runtime import DiagnosticsPublisher, OK, reliable_qos, run, WARN
-from ascurve_ros.params import NodeParameters
+from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, NodeParameters, OK, reliable_qos,
+                                       run, WARN)
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from trajectory_msgs.msg import JointTrajectory

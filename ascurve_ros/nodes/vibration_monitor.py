@@ -25,9 +25,8 @@ from ascurve_ros.core.measure import observe_move
 from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.messages import (MOVE_PLAN, MovePlan, TIP_ACCEL, to_ns, VIBRATION_REPORT,
                                   VibrationReport)
-from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, key_values, OK, plan_qos,
-                                       reliable_qos, run, values_of, WARN)
-from ascurve_ros.params import NodeParameters
+from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, key_values, NodeParameters, OK,
+                                       plan_qos, reliable_qos, run, values_of, WARN)
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 from rclpy.node import Node
