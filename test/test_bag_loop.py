@@ -51,6 +51,10 @@ def test_recorded_run_agrees_with_monitor(launch, probe, ros_domain, tmp_path):
                          and g.count_subscribers('move_plan') >= 3, 20,
                          'the monitor and the recorder to match their topics')
         assert rec.wait_subscribed(TOPICS, timeout=20), rec.lines
+        # A subscription seen in the graph is not yet matched by the publisher: wait until the
+        # recorder has written samples of both streams, so the first move is recorded whole.
+        for topic in ('/setpoint', '/tip_accel'):
+            assert rec.wait_for_count(topic, 1, timeout=20), rec.lines[-3:]
         for move_id, target in ((1, 0.27), (2, 0.0)):
             if move_id == 2:
                 res = probe.set_parameters('profile_server', {'profile': 'scurve', 'beta': 0.5})
