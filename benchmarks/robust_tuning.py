@@ -26,11 +26,12 @@ from pathlib import Path
 import sys
 import time
 
+from ascurve_ros.cli.output import markdown_table
 from ascurve_ros.core import ringing, robust, tuning
 from ascurve_ros.core.beam import Beam, tip_response
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.ringing import Mode
-from bench_util import markdown_table, percentiles
+from bench_util import percentiles
 import numpy as np
 import robust_reference
 
@@ -128,17 +129,17 @@ def tables(ratios, tune_ms, crater_ms, modes_rows):
         ['plants', 'min', 'median', 'p90', 'max', '> 1.001', '< 0.9999'],
         [[str(ratios.size), '%.5f' % ratios.min(), '%.5f' % np.median(ratios),
           '%.5f' % np.percentile(ratios, 90), '%.5f' % ratios.max(),
-          str(int((ratios > 1.001).sum())), str(int((ratios < 0.9999).sum()))]])
+          str(int((ratios > 1.001).sum())), str(int((ratios < 0.9999).sum()))]], pad=False)
     text += '\n\n' + markdown_table(
         ['per goal', 'median [ms]', 'p90 [ms]', 'p99 [ms]', 'max [ms]'],
         [['tune_robust (from scratch)'] + ['%.1f' % np.percentile(tune_ms, x) for x in q],
-         ['tune crater'] + ['%.3f' % np.percentile(crater_ms, x) for x in q]])
+         ['tune crater'] + ['%.3f' % np.percentile(crater_ms, x) for x in q]], pad=False)
     text += '\n\n' + markdown_table(
         ['tuning', 'beta', 'gamma', 'move [s]', 'jerk [m/s^3]', 'worst, each mode [s]',
          'summed tip, model [s]', 'summed tip, worst [s]'],
         [[r['name'], '%.4f' % r['beta'], '%.4f' % r['gamma'], '%.4f' % r['duration_s'],
           '%.1f' % r['jerk'], '%.4f' % r['worst_per_mode_s'], '%.4f' % r['summed_model_s'],
-          '%.4f' % r['summed_worst_s']] for r in modes_rows])
+          '%.4f' % r['summed_worst_s']] for r in modes_rows], pad=False)
     return text
 
 
