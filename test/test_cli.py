@@ -170,6 +170,17 @@ def test_help_lists_every_command():
         assert name in proc.stdout
 
 
+#: Bad mode lists for ``tune --mode dual`` and the value each error must name.
+BAD_MODES = [
+    (['--modes', ''], 'empty list'),
+    (['--modes', '15.87,-3'], 'got -3.0'),
+    (['--modes', '15.87,nan'], 'got nan'),
+    (['--modes', '15.87,12.5', '--band', 1.0], 'band must be in [0, 1), got 1.0'),
+    (['--modes', '15.87,15.87'], 'got 15.87 Hz twice'),
+    (['--modes', '40,1'], 'needs beta = 2.5 > 1'),
+    (['--fn', 15.87], '--mode dual needs --modes'),
+]
+
 BAD = [
     ['tune', '--fn', -1, *PAPER],
     ['tune', '--fn', 'nan', *PAPER],
@@ -181,6 +192,7 @@ BAD = [
     ['tune', '--fn', 15.87, *PAPER, '--mode', 'robust'],  # robust needs the move's distance
     ['tune', '--fn', 15.87, *PAPER, '--mode', 'robust', '--distance', 0.27, '--jmax', 5],
     ['tune', '--fn', 15.87, *PAPER, '--mode', 'robust', '--distance', 0.27, '--band', 1.0],
+    *[['tune', *PAPER, '--mode', 'dual', '--distance', 0.27] + extra for extra, _ in BAD_MODES],
     ['plan', '--distance', 0.27, *PAPER],
     ['plan', '--distance', 0.27, *PAPER, '--beta', 1.5, '--gamma', 1],
     ['plan', '--distance', 0.27, *PAPER, '--beta', 0.5, '--gamma', 0],
@@ -298,3 +310,26 @@ def test_closed_pipe_is_not_an_error_message():
     proc.wait(timeout=60)
     proc.stderr.close()
     assert 'Traceback' not in err and 'Broken pipe' not in err, err
+
+
+@pytest.mark.parametrize('extra, named', BAD_MODES, ids=[n for _, n in BAD_MODES])
+def test_bad_modes_name_the_value(extra, named):
+    proc = ascurve('tune', *PAPER, '--mode', 'dual', '--distance', 0.27, *extra)
+    check_one_line_exit_2(proc)
+    assert named in proc.stderr
+
+
+def test_tune_dual_and_robust_over_two_modes():
+    args = ['--modes', '15.87,12.5', '--zetas', '0.015,0.01', '--band', 0.05, *PAPER,
+            '--distance', 0.27, '--jmax', 28]
+    dual = ascurve_json('tune', '--mode', 'dual', *args)
+    assert dual['mode'] == 'dual' and dual['k'] >= 1 and dual['m'] >= 1
+    assert dual['modes'] == [[15.87, 0.015, 0.05], [12.5, 0.01, 0.05]]
+    # C2 on one mode, C1 on the other, exactly.
+    c2 = [dual['gamma'] * f * 0.1 for f in (15.87, 12.5)]
+    c1 = [dual['beta'] * dual['gamma'] * f * 0.1 for f in (15.87, 12.5)]
+    assert min(abs(x - dual['m']) for x in c2) < 1e-9
+    assert min(abs(x - dual['k']) for x in c1) < 1e-9
+    robust = ascurve_json('tune', '--mode', 'robust', *args)
+    assert robust['worst_settled_at_s'] <= dual['worst_settled_at_s'] + 1e-9
+    assert dual['worst_settled_at_s'] < dual['crater_worst_settled_at_s']

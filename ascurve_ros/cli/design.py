@@ -100,12 +100,14 @@ def check_output(path):
 
 def add_tune_arguments(parser):
     """Declare the arguments of ``ascurve tune``."""
-    parser.add_argument('--fn', type=float, required=True, metavar='HZ',
-                        help='model natural frequency [Hz] (paper: 15.87)')
+    parser.add_argument('--fn', type=float, metavar='HZ',
+                        help='model natural frequency [Hz] (paper: 15.87; default: the first '
+                        'of --modes)')
     _add_limits(parser)
     parser.add_argument('--mode', choices=_tuning_modes(), default='crater',
                         help='tuning mode (default: crater, paper S1-S3; robust: minimise the '
-                        'worst settling instant over the frequency band, needs --distance)')
+                        'worst settling instant over the frequency band of every mode, needs '
+                        '--distance; dual: C2 on one of two --modes, C1 on the other)')
     parser.add_argument('--beta', type=float, metavar='B',
                         help='smoothness for chasm (default 0.75) and manual tuning')
     parser.add_argument('--gamma', type=float, metavar='G', help='asymmetry for manual tuning')
@@ -123,7 +125,39 @@ def add_tune_arguments(parser):
                       help='jerk limit [m/s^3] (default: none)')
     move.add_argument('--tol', type=float, default=0.1, metavar='T',
                       help='settling tolerance on the tip acceleration [m/s^2] (default 0.1)')
+    move.add_argument('--modes', metavar='F1,F2', help='model frequencies of several modes [Hz], '
+                      'comma-separated (robust covers all, dual needs two); each gets --band')
+    move.add_argument('--zetas', metavar='Z1,Z2',
+                      help='damping ratio of each of --modes (default: --zeta for all)')
     _add_json(parser)
+
+
+def _float_list(option, text):
+    """Parse a comma-separated list of numbers, or say which item is not one."""
+    items = [x.strip() for x in str(text).split(',')]
+    if not any(items):
+        raise AscurveValueError('%s must list at least one value, got an empty list' % option)
+    out = []
+    for x in items:
+        try:
+            out.append(float(x))
+        except ValueError:
+            raise AscurveValueError('%s must be comma-separated numbers, got %r' % (option, x)) \
+                from None
+    return out
+
+
+def _modes(args):
+    """Return the validated modes of ``--modes`` / ``--zetas`` / ``--band``."""
+    from ascurve_ros.core.robust import check_modes
+    freqs = _float_list('--modes', args.modes)
+    zetas = _float_list('--zetas', args.zetas) if args.zetas else [args.zeta]
+    if len(zetas) == 1:
+        zetas = zetas * len(freqs)
+    if len(zetas) != len(freqs):
+        raise AscurveValueError('--zetas must give one damping ratio or one per mode (%d), got %d'
+                                % (len(freqs), len(zetas)))
+    return check_modes([(f, z, args.band) for f, z in zip(freqs, zetas)])
 
 
 def run_tune(args):
@@ -132,18 +166,26 @@ def run_tune(args):
 
     from ascurve_ros.core import analysis, robust, tuning
     from ascurve_ros.core.profile import plan_move
+    modes = _modes(args) if args.modes is not None else None
+    fn = args.fn if args.fn is not None else (modes[0].frequency_hz if modes else None)
+    if fn is None:
+        raise AscurveValueError('tune needs --fn or --modes (the model frequency)')
+    if args.mode == 'dual' and modes is None:
+        raise AscurveValueError('--mode dual needs --modes F1,F2 (two mode frequencies)')
     context = None
     if args.distance is not None:
         context = tuning.MoveContext(distance=args.distance, band=args.band,
-                                     damping_ratio=args.zeta, jmax=args.jmax, tol=args.tol)
-    elif args.mode == 'robust':
-        raise AscurveValueError('--mode robust needs --distance (the length of the move)')
+                                     damping_ratio=args.zeta, jmax=args.jmax, tol=args.tol,
+                                     modes=modes)
+    elif args.mode in ('robust', 'dual'):
+        raise AscurveValueError('--mode %s needs --distance (the length of the move)'
+                                % args.mode)
     started = time.perf_counter()
-    t = tuning.tune(args.mode, args.fn, args.vmax, args.amax, beta=args.beta, gamma=args.gamma,
+    t = tuning.tune(args.mode, fn, args.vmax, args.amax, beta=args.beta, gamma=args.gamma,
                     context=context)
     elapsed = time.perf_counter() - started
     band = analysis.insensitivity(t.beta, t.gamma, t.fn_tau, tol=args.a_star_tol)
-    data = dict(t.as_dict(), fn=args.fn, vmax=args.vmax, amax=args.amax,
+    data = dict(t.as_dict(), fn=fn, vmax=args.vmax, amax=args.amax,
                 tau_m=tuning.tau_m(args.vmax, args.amax), tune_time_s=elapsed,
                 insensitivity={'width': band.width, 'low': band.low, 'high': band.high,
                                'tol': band.tol})
@@ -157,14 +199,18 @@ def run_tune(args):
     if context is not None:
         prof = plan_move(0.0, args.distance, vmax=args.vmax, amax=args.amax, beta=t.beta,
                          gamma=t.gamma)
-        worst, worst_f = robust.worst_case(prof, args.fn, args.band, args.zeta, args.tol)
+        worst, worst_f = robust.worst_case(prof, fn, args.band, args.zeta, args.tol,
+                                           modes=modes)
         data.update(distance=args.distance, band=args.band, zeta=args.zeta, jmax=args.jmax,
                     tol=args.tol, move_duration_s=prof.duration, worst_settled_at_s=worst,
-                    worst_frequency_hz=worst_f)
+                    worst_frequency_hz=worst_f,
+                    modes=None if modes is None else [[m.frequency_hz, m.damping_ratio, m.band]
+                                                      for m in modes])
         rows += [('move duration', prof.duration, 's'),
-                 ('worst settled at', worst, 's from the start, over fn x (1 +- %g), at %s Hz'
-                  % (args.band, fmt(worst_f)))]
-        if t.mode == 'robust':
+                 ('worst settled at', worst, 's from the start, over %s x (1 +- %g), at %s Hz'
+                  % ('fn' if modes is None else 'each of ' + ', '.join(
+                      fmt(m.frequency_hz) for m in modes) + ' Hz', args.band, fmt(worst_f)))]
+        if t.mode in ('robust', 'dual'):
             rows += [('crater worst', t.crater_worst_settled_at_s, 's (same move and band)'),
                      ('fallback', t.fallback or 'none'),
                      ('tuning time', elapsed * 1e3, 'ms (%d candidates)' % t.candidates)]
