@@ -38,7 +38,7 @@ GAMMA_MAX = 4.0
 #: Points per side of the first grid, points kept per level and levels of refinement.
 GRID = 16
 KEEP = 10
-LEVELS = 5
+LEVELS = 4
 #: Frequencies per mode while searching (exact instants; a lower bound of the worst case).
 N_SEARCH = 48
 #: Candidates given the continuous-band check at the end.
@@ -49,7 +49,7 @@ COMB = 5
 COMB_MARGIN = 0.25
 #: The final pattern search: rounds, steps per round, frequencies per window of a maximum.
 POLISH_ROUNDS = 1
-POLISH_STEPS = 12
+POLISH_STEPS = 8
 WINDOW = 15
 
 
