@@ -20,6 +20,9 @@ MOVE_GOAL = 'move_goal'
 SETPOINT = 'setpoint'
 #: One status per goal (``diagnostic_msgs/DiagnosticStatus``), profile_server ->.
 MOVE_PLAN = 'move_plan'
+#: Each accepted move once, and again when stopped, as a trajectory ros2_control's
+#: joint_trajectory_controller follows (``trajectory_msgs/JointTrajectory``), profile_server ->.
+JOINT_TRAJECTORY = 'joint_trajectory'
 #: Stage position and velocity (``sensor_msgs/JointState``), servo_sim ->.
 JOINT_STATES = 'joint_states'
 #: Beam tip acceleration relative to the base (``sensor_msgs/Imu``), servo_sim -> monitor.
@@ -35,6 +38,7 @@ TOPIC_TYPES = {
     MOVE_GOAL: 'std_msgs/msg/Float64',
     SETPOINT: 'trajectory_msgs/msg/JointTrajectory',
     MOVE_PLAN: 'diagnostic_msgs/msg/DiagnosticStatus',
+    JOINT_TRAJECTORY: 'trajectory_msgs/msg/JointTrajectory',
     JOINT_STATES: 'sensor_msgs/msg/JointState',
     TIP_ACCEL: 'sensor_msgs/msg/Imu',
     VIBRATION_REPORT: 'diagnostic_msgs/msg/DiagnosticStatus',
@@ -175,6 +179,18 @@ class MovePlan(_Record):
         Peak speed [m/s], model ``fn tau_m``, eq. (12) residual on the model beam.
     tuning_k, tuning_m : int or None
         C1 / C2 integers of the tuning, when they hold.
+    stopped : bool or None
+        True on the plan published again when the move is stopped (the same ``move_id``;
+        ``end_stamp_ns``, ``duration_s``, ``samples`` and ``predicted_residual`` are then the
+        stopped move's).
+    stop_stamp_ns : int or None
+        When the stop began [ns].
+    end_position : float or None
+        Where the stopped move comes to rest [m] (``target_position`` stays the goal).
+    stop_kind : str or None
+        ``deceleration``, ``rest_of_move`` (it was decelerating already) or ``at_rest``.
+    stop_residual : float or None
+        Predicted residual ``a*`` of the stop's deceleration alone on the model beam.
 
     Examples
     --------
@@ -210,6 +226,11 @@ class MovePlan(_Record):
     predicted_residual: Optional[float] = None
     tuning_k: Optional[int] = None
     tuning_m: Optional[int] = None
+    stopped: Optional[bool] = None
+    stop_stamp_ns: Optional[int] = None
+    end_position: Optional[float] = None
+    stop_kind: Optional[str] = None
+    stop_residual: Optional[float] = None
 
     def to_values(self):
         """
@@ -225,7 +246,8 @@ class MovePlan(_Record):
                  'gamma', 'vmax', 'amax', 'jerk', 'jerk_decel', 'natural_frequency_hz',
                  'damping_ratio', 'duration_s', 'start_stamp_ns', 'end_stamp_ns',
                  'last_sample_stamp_ns', 'samples', 'rate_hz', 'case', 'peak_velocity',
-                 'fn_tau', 'predicted_residual', 'tuning_k', 'tuning_m')
+                 'fn_tau', 'predicted_residual', 'tuning_k', 'tuning_m', 'stopped',
+                 'stop_stamp_ns', 'end_position', 'stop_kind', 'stop_residual')
         values = super().to_values()
         return {k: values[k] for k in order if k in values}
 
@@ -289,6 +311,10 @@ class VibrationReport(_Record):
         How long the tip was observed after the end, the largest sample gap [s].
     reason : str or None
         Why the move is incomplete or could not be measured.
+    stopped : bool or None
+        True for a move that was stopped (``end_stamp_ns`` is then the stopped move's end).
+    end_position : float or None
+        Where a stopped move came to rest [m].
 
     Examples
     --------
@@ -318,6 +344,8 @@ class VibrationReport(_Record):
     observed_after_end_s: Optional[float] = None
     max_gap_s: Optional[float] = None
     reason: Optional[str] = None
+    stopped: Optional[bool] = None
+    end_position: Optional[float] = None
 
 
 #: The metrics of a report that the bag analysis recomputes and compares.

@@ -167,8 +167,19 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('position_max', 'double', 0.5, 'Upper travel limit of the stage [m].',
               (-1000.0, 1000.0)),
         Param('initial_position', 'double', 0.0,
-              'Stage position held from start until the first move [m].', (-1000.0, 1000.0),
+              'Where the stage is taken to be when no joint_states of joint_name arrives '
+              'within start_position_timeout_s (a WARN says so) [m].', (-1000.0, 1000.0),
               read_only=True),
+        Param('start_position_timeout_s', 'double', 2.0,
+              'How long the server waits at start for the stage position on joint_states '
+              'before it starts from initial_position (0 = do not wait) [s].', (0.0, 3600.0),
+              read_only=True),
+        Param('goal_policy', 'string', 'reject',
+              'A goal that arrives while a move runs or is planned: reject (refused with the '
+              'reason) or queue (runs after the moves before it).', choices=('reject', 'queue')),
+        Param('queue_size', 'integer', 16,
+              'Goals waiting at most with goal_policy queue; one more is refused [-].',
+              (1, 10000)),
         _diagnostics_period(),
     ],
     'servo_sim': [

@@ -21,6 +21,7 @@ def test_backward_system_clock_step_neither_stalls_nor_rushes_the_stream(ros_dom
     rclpy.init(domain_id=ros_domain.domain_id)
     try:
         server = ProfileServer()
+        server._start_at(0.0, 'initial_position')  # (no joint_states to wait for)
         steady = FakeClock(0)
         server.steady, server.t0_steady_ns, server.next_index = steady, 0, 0
         sent0 = server.sent

@@ -58,8 +58,9 @@ def test_bad_goals_are_rejected_with_reason_then_a_good_one_runs(launch, probe):
                 'end_stamp_ns', 'predicted_residual'):
         assert key in v, key
     assert busy.level == DiagnosticStatus.ERROR
-    assert re.fullmatch(r'(move %s is still running \(\d\.\d+ s left\)|goal %s is still being '
-                        r'planned); preemption is not supported' % (v['move_id'], v['move_id']),
+    assert re.fullmatch(r'(move %s is still running \(\d\.\d+ s left; goal_policy reject\)|goal '
+                        r'%s is still being planned \(goal_policy reject\)); preemption is not '
+                        r'supported' % (v['move_id'], v['move_id']),
                         values_of(busy)['reason']), values_of(busy)['reason']
     assert server.running(), server.describe()
     assert server.stop() == 0, server.describe()

@@ -158,3 +158,20 @@ def test_random_moves_are_accepted_and_followed(start, distance, sign, vmax, ama
     m = plan_move(start, start + sign * distance, vmax=vmax, amax=amax, beta=beta, gamma=gamma)
     assert math.isfinite(m.duration)
     check_followed(m, trajectory_points(m))
+
+
+@pytest.mark.parametrize('move', [m for _, m in MOVES[::3]], ids=[i for i, _ in MOVES[::3]])
+def test_the_rest_of_a_running_move_is_followed_exactly(move):
+    for fraction in (0.0, 0.013, 0.2, 0.5, 0.77, 0.999, 1.0, 1.5):
+        since = fraction * move.duration
+        pts = trajectory_points(move, since=since)
+        traj = jtc.from_points(pts, JOINT)
+        assert jtc.rejection(traj, PARAMS) is None
+        assert pts.time_from_start_ns[0] == 0
+        np.testing.assert_allclose(
+            [pts.positions[0], pts.velocities[0]], move.sample(since)[:2], rtol=0, atol=1e-12)
+        end = int(pts.time_from_start_ns[-1])
+        grid = np.linspace(0, end + 1_000_000, 1001).astype(np.int64)
+        got = np.array([jtc.sample(traj, 0, int(t))[0] for t in grid])
+        np.testing.assert_allclose(got, move.sample(since + grid * 1e-9)[0], rtol=0,
+                                   atol=POSITION_TOL)

@@ -6,7 +6,8 @@ snapshot of its parameter values; the settings are keyed by the names of the par
 (``params.PARAMETERS['profile_server']``): ``profile``, ``tuning``, ``beta``, ``gamma``,
 ``chasm_beta``, ``vmax``, ``amax``, ``natural_frequency_hz``, ``damping_ratio``,
 ``mode2_frequency_hz`` and ``mode2_damping_ratio`` (a second mode when the frequency is > 0),
-``frequency_band``, ``jerk_max``, ``settling_tolerance``.
+``frequency_band``, ``jerk_max``, ``settling_tolerance``.  :func:`plan_goal_stop` plans the
+stop of a running move with the settings it was planned with.
 """
 
 from dataclasses import dataclass
@@ -14,6 +15,7 @@ from typing import Optional
 
 from .beam import Beam, Residual, residual
 from .profile import MoveProfile, plan_move
+from .stop import plan_stop, StoppedMove
 from .tuning import MoveContext, tune, Tuning
 
 
@@ -145,3 +147,63 @@ def plan_goal(settings, start, target):
     predicted = residual(profile, Beam(settings['natural_frequency_hz'],
                                        settings['damping_ratio']))
     return PlannedGoal(profile, shape, predicted)
+
+
+@dataclass(frozen=True)
+class PlannedStop:
+    """
+    The stop of a running move and what it leaves on the model beam.
+
+    Attributes
+    ----------
+    stopped : StoppedMove
+        The move up to the stop, then the stop.
+    predicted : Residual
+        Residual of the whole stopped move on the model beam.
+    pulse : Residual
+        Residual of the stop's deceleration alone (0 for a shaped pulse on an undamped beam).
+
+    """
+
+    stopped: StoppedMove
+    predicted: Residual
+    pulse: Residual
+
+
+def plan_goal_stop(settings, profile, t_stop):
+    """
+    Plan the stop of ``profile`` at ``t_stop`` with the settings the move was planned with.
+
+    An ``ascurve`` move stops with a deceleration shaped for the model beam
+    (``natural_frequency_hz``); a ``scurve`` or ``trapezoid`` move, which is not shaped for the
+    beam, with the time-optimal one.
+
+    Parameters
+    ----------
+    settings : mapping
+        The parameter values the move was planned with.
+    profile : MoveProfile
+        The running move.
+    t_stop : float
+        When the stop begins, from the move's start [s].
+
+    Returns
+    -------
+    PlannedStop
+        The stopped move and its predicted residuals.
+
+    Examples
+    --------
+    >>> from ascurve_ros.params import defaults
+    >>> settings = defaults('profile_server')
+    >>> goal = plan_goal(settings, 0.0, 0.27)
+    >>> stop = plan_goal_stop(settings, goal.profile, 1.0)
+    >>> stop.stopped.kind, round(stop.stopped.target, 4)
+    ('deceleration', 0.1427)
+
+    """
+    fn = settings['natural_frequency_hz'] if settings['profile'] == 'ascurve' else None
+    stopped = plan_stop(profile, t_stop, fn)
+    beam = Beam(settings['natural_frequency_hz'], settings['damping_ratio'])
+    return PlannedStop(stopped, residual(stopped, beam),
+                       residual(stopped.deceleration_only(), beam))

@@ -21,6 +21,7 @@ is reproduced exactly by one point per segment boundary.  Three details make it 
 
 from dataclasses import dataclass
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -65,22 +66,26 @@ def _segment_state(move, k, t):
     return p, v + s * (a + s * j / 2.0), a + s * j
 
 
-def trajectory_points(move):
+def trajectory_points(move, since=0.0):
     """
     Return the points from which JTC's spline interpolation reproduces ``move``.
 
     Parameters
     ----------
-    move : MoveProfile
+    move : MoveProfile or StoppedMove
         A move of constant-jerk segments: ``t0, durations, p0, v0, a0, jerk`` per segment,
         ``duration``, ``start`` and ``target`` (its end position).
+    since : float
+        Where the trajectory begins, from the move's start [s]: 0 for the whole move, later
+        for the rest of a running one (its first point is the move's state then, moving).
 
     Returns
     -------
     TrajectoryPoints
         One point at each boundary between segments of non-zero length (two across a step in
-        acceleration), from the start at rest at time 0 to the end at rest; strictly increasing
-        times.  An empty move gives the one point at its start.
+        acceleration), from the start (at rest, or the state at ``since``) at time 0 to the end
+        at rest; strictly increasing times from ``since``.  An empty move, or one that has
+        ended by ``since``, gives the one point where it rests.
 
     Examples
     --------
@@ -90,8 +95,14 @@ def trajectory_points(move):
     (8, 2098071429, 0.27)
 
     """
-    rest_start = (float(move.start), 0.0, 0.0)
     rest_end = (float(move.target), 0.0, 0.0)
+    if since > 0.0:
+        if since >= float(move.duration):
+            return _points([(0, rest_end)])
+        move = _tail(move, float(since))
+        rest_start = _segment_state(move, 0, 0.0)  # not at rest: where the move is then
+    else:
+        rest_start = (float(move.start), 0.0, 0.0)
     duration = float(move.duration)
     if duration <= 0.0:
         return _points([(0, rest_start)])
@@ -129,6 +140,22 @@ def trajectory_points(move):
         tau_next = max(tau_next, tau + STEP_GAP_NS)
         raw.append((tau_next, at(after, tau_next, rest_end)))
     return _points(_strictly_increasing(raw))
+
+
+def _tail(move, since):
+    """Return the segments of ``move`` after ``since``, re-based to start at time 0."""
+    ends = np.asarray(move.t0) + np.asarray(move.durations)
+    rows = []
+    for k in range(len(move.durations)):
+        if ends[k] <= since:
+            continue
+        t = max(float(move.t0[k]), since)
+        p, v, a = _segment_state(move, k, t)
+        rows.append((t - since, float(ends[k]) - t, p, v, a, float(move.jerk[k])))
+    t0, durations, p0, v0, a0, jerk = (np.array(c) for c in zip(*rows))
+    return SimpleNamespace(t0=t0, durations=durations, p0=p0, v0=v0, a0=a0, jerk=jerk,
+                           duration=float(move.duration) - since, start=p0[0],
+                           target=float(move.target))
 
 
 def _strictly_increasing(raw):

@@ -7,10 +7,22 @@ Topics (relative names):
 - out ``setpoint`` (``trajectory_msgs/JointTrajectory``, one point, stamped with the sample's
   time), streamed all the time, holding position when idle.
 - out ``move_plan`` (``diagnostic_msgs/DiagnosticStatus``): one per goal, OK with the plan or
-  ERROR with the reason.
+  ERROR with the reason; a stopped move's plan again, with ``stopped`` and where it ends.
+- out ``joint_trajectory`` (``trajectory_msgs/JointTrajectory``): each accepted move once, when
+  it is placed, as the few points from which joint_trajectory_controller's splines reproduce it
+  exactly (``core.trajectory``; zero stamp: "start now"); a stopped move's rest once more.
+- in ``joint_states`` (``sensor_msgs/JointState``): at start, the stage position to stream from
+  (waiting at most ``start_position_timeout_s``, then ``initial_position`` with a WARN).
+- service ``~/stop`` (``std_srvs/Trigger``): stop the running move as soon as the limits allow
+  (``core.stop``) and clear the queued goals.
 - out ``/diagnostics``.
 - in ``vibration_report`` (``diagnostic_msgs/DiagnosticStatus``): with ``adapt_frequency`` the
   monitor's fit of a move's ringing becomes the model frequency of the next move.
+
+Goals: with ``goal_policy: reject`` a goal that arrives while a move runs or is planned is
+refused; with ``queue`` it waits (at most ``queue_size`` goals) and runs after the moves before
+it.  Every goal is answered on ``move_plan`` exactly once: accepted, or refused with the reason
+(also when a stop clears it from the queue).
 
 Sample grid: sample ``n`` has the time ``t0 + n / rate_hz``.  Each timer tick sends every sample
 whose time has come and that has not been sent, in order, so a late tick neither drops nor
@@ -18,19 +30,23 @@ stretches the profile.  A move starts on the next unsent sample; its ``k``-th sa
 profile at ``k / rate_hz``, the last one the target at rest.
 """
 
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 import math
 
 from ascurve_ros.core.adapt import adapt_frequency
-from ascurve_ros.core.planning import plan_goal
+from ascurve_ros.core.planning import plan_goal, plan_goal_stop
+from ascurve_ros.core.trajectory import trajectory_points
 from ascurve_ros.core.tuning import tau_m
 from ascurve_ros.core.validation import AscurveValueError
-from ascurve_ros.messages import (MOVE_GOAL, MOVE_PLAN, MovePlan, RejectedGoal, SETPOINT,
-                                  VIBRATION_REPORT, VibrationReport)
+from ascurve_ros.messages import (JOINT_STATES, JOINT_TRAJECTORY, MOVE_GOAL, MOVE_PLAN, MovePlan,
+                                  RejectedGoal, SETPOINT, VIBRATION_REPORT, VibrationReport)
 from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, ERROR, key_values, NodeParameters,
                                        OK, plan_qos, reliable_qos, run, to_stamp, values_of,
                                        WARN)
 from ascurve_ros.params import shape_parameters
+from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -38,7 +54,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 
@@ -52,6 +70,43 @@ GOAL_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPol
 SAME_POSITION_M = 1e-9
 #: Parameters that shape the next move (a change applies from the next goal).
 SHAPE_PARAMETERS = frozenset(shape_parameters(NODE_NAME))
+#: The stage position is read best effort, which matches reliable publishers as well.
+JOINT_STATES_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+#: joint_trajectory is volatile: a controller that starts late must not run an old move.
+TRAJECTORY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: A problem with the joint_states input is logged at most this often [s].
+INPUT_LOG_PERIOD_S = 5.0
+
+
+def trajectory_message(points, joint_name, lead_ns=0):
+    """
+    Return a ``JointTrajectory`` of :class:`~ascurve_ros.core.trajectory.TrajectoryPoints`.
+
+    Parameters
+    ----------
+    points : TrajectoryPoints
+        The points.
+    joint_name : str
+        The one joint.
+    lead_ns : int
+        Added to every ``time_from_start`` [ns] (the first point's time from now).
+
+    Returns
+    -------
+    trajectory_msgs.msg.JointTrajectory
+        Zero ``header.stamp`` (JTC: start on receipt), every point with position, velocity and
+        acceleration.
+
+    """
+    msg = JointTrajectory()
+    msg.joint_names = [joint_name]
+    for t, p, v, a in zip(points.time_from_start_ns, points.positions, points.velocities,
+                          points.accelerations):
+        t = int(t) + int(lead_ns)
+        msg.points.append(JointTrajectoryPoint(
+            positions=[float(p)], velocities=[float(v)], accelerations=[float(a)],
+            time_from_start=Duration(sec=t // 1_000_000_000, nanosec=t % 1_000_000_000)))
+    return msg
 
 
 class Planning:
@@ -67,12 +122,20 @@ class Planning:
 class Move:
     """A planned move placed on the sample grid."""
 
-    def __init__(self, move_id, profile, first_index, rate_hz):
+    def __init__(self, move_id, profile, first_index, rate_hz, settings=None):
         self.move_id = move_id
-        self.profile = profile
         self.first_index = first_index
-        self.last_k = int(math.ceil(profile.duration * rate_hz - 1e-9))
-        self.last_index = first_index + self.last_k
+        self.rate_hz = rate_hz
+        self.settings = settings
+        self.plan = None
+        self.stopping = False
+        self.place(profile)
+
+    def place(self, profile):
+        """Take ``profile`` as the move's (the first sample stays; a stop shortens it)."""
+        self.profile = profile
+        self.last_k = int(math.ceil(profile.duration * self.rate_hz - 1e-9))
+        self.last_index = self.first_index + self.last_k
 
 
 class ProfileServer(Node):
@@ -87,15 +150,20 @@ class ProfileServer(Node):
         settings = self.params.values
         self.rate_hz = settings['rate_hz']
         self.joint_name = settings['joint_name']
-        self.position = settings['initial_position']
-        # The grid is paced by the steady clock (a step of the system clock must neither
-        # freeze nor rush the stream); stamps are ROS time: t0 plus the grid offset.
-        self.t0_ns = self.get_clock().now().nanoseconds
+        # None until the stage position is known (joint_states, or initial_position after
+        # start_position_timeout_s): nothing is streamed before, so nothing can jump.
+        self.position = None
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.t0_steady_ns = self.steady.now().nanoseconds
-        self.next_index = 0
+        self._start_grid()
+        self.start_deadline_ns = (self.t0_steady_ns
+                                  + int(settings['start_position_timeout_s'] * 1e9))
         self.move = None
         self.planning = None
+        self.queue = deque()
+        self.stops = 0
+        self.bad_joint_states = 0
+        self.start_source = None
+        self.input_logged = {}
         self.planner = ThreadPoolExecutor(max_workers=1, thread_name_prefix='planner')
         self.goals = 0
         self.accepted = 0
@@ -107,20 +175,97 @@ class ProfileServer(Node):
         self.skipped_idle = 0
         self.last_reason = ''
         self.setpoint_pub = self.create_publisher(JointTrajectory, SETPOINT, reliable_qos(1000))
+        self.trajectory_pub = self.create_publisher(JointTrajectory, JOINT_TRAJECTORY,
+                                                    TRAJECTORY_QOS)
         self.plan_pub = self.create_publisher(DiagnosticStatus, MOVE_PLAN, plan_qos())
         self.goal_sub = self.create_subscription(Float64, MOVE_GOAL, self._on_goal, GOAL_QOS)
+        self.stop_srv = self.create_service(Trigger, '~/stop', self._on_stop)
+        self.joint_sub = self.create_subscription(JointState, JOINT_STATES,
+                                                  self._on_joint_states, JOINT_STATES_QOS)
         self.report_sub = self.create_subscription(DiagnosticStatus, VIBRATION_REPORT,
                                                    self._on_report, reliable_qos(100))
         self.adaptations = 0
         self.timer = self.create_timer(1.0 / self.rate_hz, self._tick, clock=self.steady)
         self.diagnostics = DiagnosticsPublisher(self, settings['diagnostics_period_s'],
                                                 self._health, self.joint_name)
-        self.get_logger().info(
-            'streaming %s setpoints at %g Hz from %g m; limits [%g, %g] m; profile %s, '
-            'tuning %s, model fn %g Hz' % (self.joint_name, self.rate_hz, self.position,
-                                           settings['position_min'], settings['position_max'],
-                                           settings['profile'], settings['tuning'],
-                                           settings['natural_frequency_hz']))
+        if settings['start_position_timeout_s'] > 0.0:
+            self.get_logger().info('waiting up to %g s for the position of %s on joint_states'
+                                   % (settings['start_position_timeout_s'], self.joint_name))
+
+    # -- start position ----------------------------------------------------------------------
+
+    def _start_grid(self):
+        """Begin the sample grid now: sample 0 is the first one sent."""
+        # The grid is paced by the steady clock (a step of the system clock must neither
+        # freeze nor rush the stream); stamps are ROS time: t0 plus the grid offset.
+        self.t0_ns = self.get_clock().now().nanoseconds
+        self.t0_steady_ns = self.steady.now().nanoseconds
+        self.next_index = 0
+
+    def _start_at(self, position, source):
+        """Take the stage position and begin streaming from it."""
+        self.position = position
+        self.start_source = source
+        if self.joint_sub is not None:
+            self.destroy_subscription(self.joint_sub)
+            self.joint_sub = None
+        self._start_grid()
+        self._next_goal()
+        settings = self.params.values
+        text = ('streaming %s setpoints at %g Hz from %g m (%s); limits [%g, %g] m; profile %s, '
+                'tuning %s, model fn %g Hz' % (self.joint_name, self.rate_hz, position, source,
+                                               settings['position_min'],
+                                               settings['position_max'], settings['profile'],
+                                               settings['tuning'],
+                                               settings['natural_frequency_hz']))
+        self.get_logger().info(text)
+        lo, hi = settings['position_min'], settings['position_max']
+        if not lo <= position <= hi:
+            self.get_logger().warning('the stage is at %r m, outside the travel limits [%r, %r] '
+                                      'm; goals must still lie within them' % (position, lo, hi))
+
+    def _await_start(self):
+        """Return whether the position is known, falling back when the wait is over."""
+        if self.position is not None:
+            return True
+        if self.steady.now().nanoseconds < self.start_deadline_ns:
+            return False
+        settings = self.params.values
+        x0, timeout = settings['initial_position'], settings['start_position_timeout_s']
+        if timeout > 0.0:
+            self.get_logger().warning(
+                'no joint_states with the position of %s within %g s: starting from '
+                'initial_position %g m; if the stage is elsewhere, the first setpoint moves it '
+                'there at once' % (self.joint_name, timeout, x0))
+        self._start_at(x0, 'initial_position')
+        return True
+
+    def _on_joint_states(self, msg):
+        if self.position is not None:
+            return
+        names = list(msg.name)
+        if self.joint_name not in names:
+            return self._bad_joint_states('name', 'joint_states without %s (names %s): ignored'
+                                          % (self.joint_name, names))
+        i = names.index(self.joint_name)
+        if i >= len(msg.position):
+            return self._bad_joint_states('length', 'joint_states without a position for %s '
+                                          '(%d names, %d positions): ignored'
+                                          % (self.joint_name, len(names), len(msg.position)))
+        x = float(msg.position[i])
+        if not math.isfinite(x):
+            return self._bad_joint_states('value', 'joint_states position of %s is %r: ignored'
+                                          % (self.joint_name, x))
+        self._start_at(x, 'joint_states')
+
+    def _bad_joint_states(self, kind, reason):
+        # Logged once per kind of problem and period (joint_states may come at 100 Hz).
+        self.bad_joint_states += 1
+        self.last_reason = reason
+        now = self.steady.now().nanoseconds
+        if now - self.input_logged.get(kind, -math.inf) >= INPUT_LOG_PERIOD_S * 1e9:
+            self.input_logged[kind] = now
+            self.get_logger().warning(reason)
 
     # -- sample grid -------------------------------------------------------------------------
 
@@ -134,6 +279,8 @@ class ProfileServer(Node):
                               * self.rate_hz / 1e9))
 
     def _tick(self):
+        if not self._await_start():
+            return
         if self.planning is not None and self.planning.future.done():
             self._planned()
         due = self.due_index()
@@ -159,8 +306,10 @@ class ProfileServer(Node):
         self.next_index = due + 1
         if self.move is not None and self.next_index > self.move.last_index:
             self.position = self.move.profile.target
-            self.get_logger().info('move %d done at %g m' % (self.move.move_id, self.position))
+            self.get_logger().info('move %d %s at %g m' % (
+                self.move.move_id, 'stopped' if self.move.stopping else 'done', self.position))
             self.move = None
+            self._next_goal()
 
     def _move_samples(self, indices):
         move = self.move
@@ -189,9 +338,64 @@ class ProfileServer(Node):
         self.goals += 1
         move_id = self.goals
         target = msg.data
-        reason = self._check_goal(target)
+        reason = self._refusal(target)
+        if reason is None and self.position is None:
+            reason = self._hold(move_id, target)
+        elif reason is None and (self.planning is not None or self.move is not None):
+            reason = self._busy(move_id, target)
+        elif reason is None:
+            self._plan(move_id, target)
         if reason is not None:
             self._reject(move_id, target, reason)
+
+    def _refusal(self, target):
+        """Return why a goal can never run now, or None."""
+        lo, hi = self.params['position_min'], self.params['position_max']
+        if not math.isfinite(target):
+            return 'target must be finite, got %r' % target
+        if not lo <= target <= hi:
+            return ('target %r m is outside [position_min, position_max] = [%r, %r] m'
+                    % (target, lo, hi))
+        return None
+
+    def _hold(self, move_id, target):
+        """Keep a goal until the start position is known; return why not, or None."""
+        limit = self.params['queue_size'] if self.params['goal_policy'] == 'queue' else 1
+        if len(self.queue) >= limit:
+            return ('%d goal%s already wait for the stage position (goal_policy %s, queue_size '
+                    '%d)' % (len(self.queue), '' if len(self.queue) == 1 else 's',
+                             self.params['goal_policy'], self.params['queue_size']))
+        self.queue.append((move_id, target))
+        self.get_logger().info('goal %d (%r m) waits for the stage position' % (move_id, target))
+        return None
+
+    def _busy(self, move_id, target):
+        """Queue a goal that arrives during a move or its planning; return why not, or None."""
+        if self.move is not None and self.move.stopping:
+            return ('move %d is being stopped (at rest at %r m in %.3f s); send the goal after '
+                    'it' % (self.move.move_id, self.move.profile.target, self._time_left()))
+        if self.params['goal_policy'] == 'queue':
+            size = self.params['queue_size']
+            if len(self.queue) >= size:
+                return ('the goal queue is full: %d goals wait (queue_size %d)'
+                        % (len(self.queue), size))
+            self.queue.append((move_id, target))
+            self.get_logger().info('goal %d (%r m) queued: %d waiting'
+                                   % (move_id, target, len(self.queue)))
+            return None
+        if self.planning is not None:
+            return ('goal %d is still being planned (goal_policy reject); preemption is not '
+                    'supported' % self.planning.move_id)
+        return ('move %d is still running (%.3f s left; goal_policy reject); preemption is not '
+                'supported' % (self.move.move_id, self._time_left()))
+
+    def _time_left(self):
+        return (self.move.last_index - self.next_index + 1) / self.rate_hz
+
+    def _plan(self, move_id, target):
+        if abs(target - self.position) <= SAME_POSITION_M:
+            self._reject(move_id, target, 'target %r m equals the current position %r m'
+                         % (target, self.position))
             return
         # Plan off the executor thread (robust tuning searches for a while), so the stream
         # keeps its pace; the tick that sees the plan ready places it on the grid.
@@ -199,41 +403,36 @@ class ProfileServer(Node):
         future = self.planner.submit(plan_goal, settings, self.position, target)
         self.planning = Planning(move_id, target, settings, future)
 
+    def _next_goal(self):
+        """Plan the first queued goal that can run (answering those that cannot)."""
+        while self.queue and self.planning is None and self.move is None:
+            move_id, target = self.queue.popleft()
+            reason = self._refusal(target)
+            if reason is not None:
+                self._reject(move_id, target, reason)
+            else:
+                self._plan(move_id, target)
+
     def _planned(self):
         planning, self.planning = self.planning, None
         try:
             goal = planning.future.result()
         except AscurveValueError as exc:
             self._reject(planning.move_id, planning.target, 'cannot plan: %s' % exc)
+            self._next_goal()
             return
         except Exception as exc:  # noqa: B902 - a planning bug must not stop the stream
             self._reject(planning.move_id, planning.target, 'planning failed: %r' % (exc,))
+            self._next_goal()
             return
         self._accept(planning.move_id, planning.settings, goal)
-
-    def _check_goal(self, target):
-        lo, hi = self.params['position_min'], self.params['position_max']
-        if not math.isfinite(target):
-            return 'target must be finite, got %r' % target
-        if not lo <= target <= hi:
-            return ('target %r m is outside [position_min, position_max] = [%r, %r] m'
-                    % (target, lo, hi))
-        if self.planning is not None:
-            return ('goal %d is still being planned; preemption is not supported'
-                    % self.planning.move_id)
-        if self.move is not None:
-            left = (self.move.last_index - self.next_index + 1) / self.rate_hz
-            return ('move %d is still running (%.3f s left); preemption is not supported'
-                    % (self.move.move_id, left))
-        if abs(target - self.position) <= SAME_POSITION_M:
-            return 'target %r m equals the current position %r m' % (target, self.position)
-        return None
 
     def _accept(self, move_id, settings, goal):
         # Start on the grid sample of the moment the plan is ready; the samples sent while it
         # was planned held the start position.
         profile, shape, predicted = goal.profile, goal.shape, goal.predicted
-        move = Move(move_id, profile, max(self.next_index, self.due_index()), self.rate_hz)
+        move = Move(move_id, profile, max(self.next_index, self.due_index()), self.rate_hz,
+                    settings)
         start_ns = self.stamp_ns(move.first_index)
         tuning = shape.tuning
         plan = MovePlan(
@@ -251,6 +450,7 @@ class ProfileServer(Node):
             tuning_k=tuning.k if tuning is not None else None,
             tuning_m=tuning.m if tuning is not None else None)
         self.move = move
+        move.plan = plan
         self.accepted += 1
         self.accepted_id = move_id
         summary = ('move %d: %g -> %g m, %s/%s beta=%.4g gamma=%.4g, %s case, %.4g s, '
@@ -259,9 +459,86 @@ class ProfileServer(Node):
                       profile.beta, profile.gamma, profile.case, profile.duration,
                       profile.peak_velocity, predicted.a_star, settings['natural_frequency_hz']))
         self.get_logger().info(summary)
+        self._publish_plan(summary, plan)
+        # The controller starts it on receipt: the move's first sample is due now.
+        self.trajectory_pub.publish(trajectory_message(trajectory_points(profile),
+                                                       self.joint_name))
+
+    def _publish_plan(self, summary, plan):
         self.plan_pub.publish(DiagnosticStatus(level=OK, name=self.get_fully_qualified_name(),
                                                message=summary, hardware_id=self.joint_name,
                                                values=key_values(plan.to_values())))
+
+    # -- stop --------------------------------------------------------------------------------
+
+    def _on_stop(self, request, response):
+        response.success, response.message = self._stop()
+        # (rclpy refuses one call site logging at two severities.)
+        if response.success:
+            self.get_logger().info('stop: ' + response.message)
+        else:
+            self.get_logger().warning('stop refused: ' + response.message)
+        return response
+
+    def _stop(self):
+        """Stop whatever runs; return ``(success, what happened)``."""
+        if self.position is None and not self.queue:
+            return False, 'nothing to stop: the server waits for the stage position'
+        if self.move is not None and self.move.stopping:
+            return False, ('move %d is already stopping: at rest at %r m in %.3f s'
+                           % (self.move.move_id, self.move.profile.target, self._time_left()))
+        done = []
+        if self.move is not None:
+            done.append(self._stop_move())
+        if self.planning is not None:
+            planning, self.planning = self.planning, None  # its result is not used
+            self._reject(planning.move_id, planning.target,
+                         'cancelled by a stop before it started')
+            done.append('goal %d cancelled before it started' % planning.move_id)
+        cleared = len(self.queue)
+        while self.queue:
+            move_id, target = self.queue.popleft()
+            self._reject(move_id, target, 'cleared from the queue by a stop')
+        if not done and not cleared:
+            return False, 'no move is running: idle at %r m' % self.position
+        self.stops += 1
+        if cleared:
+            done.append('%d queued goal%s cleared' % (cleared, '' if cleared == 1 else 's'))
+        if self.move is None and self.position is not None:
+            done.append('at rest at %r m' % self.position)
+        return True, '; '.join(done)
+
+    def _stop_move(self):
+        """Replace the running move by its stop from the first sample not yet sent."""
+        move = self.move
+        k_stop = max(self.next_index - move.first_index, 0)
+        planned = plan_goal_stop(move.settings, move.profile, k_stop / self.rate_hz)
+        stopped = planned.stopped
+        move.place(stopped)
+        move.stopping = True
+        start_ns = self.stamp_ns(move.first_index)
+        stop_ns = self.stamp_ns(move.first_index + k_stop)
+        end_ns = start_ns + int(round(stopped.duration * 1e9))
+        move.plan = replace(
+            move.plan, stopped=True, stop_stamp_ns=stop_ns, end_position=stopped.target,
+            stop_kind=stopped.kind, end_stamp_ns=end_ns, duration_s=stopped.duration,
+            last_sample_stamp_ns=self.stamp_ns(move.last_index), samples=move.last_k + 1,
+            predicted_residual=planned.predicted.a_star, stop_residual=planned.pulse.a_star)
+        how = {'deceleration': 'decelerating now',
+               'rest_of_move': 'it was decelerating already',
+               'at_rest': 'it had not started'}[stopped.kind]
+        text = ('move %d stopped %.3f s after its start (%s): at rest at %r m, %.3f s after the '
+                'stop; predicted a* %.3g' % (move.move_id, k_stop / self.rate_hz, how,
+                                             stopped.target, (end_ns - stop_ns) * 1e-9,
+                                             planned.predicted.a_star))
+        self._publish_plan(text, move.plan)
+        if stopped.kind != 'rest_of_move':
+            # The rest from the first sample not sent yet, which is due lead_ns from now.
+            due_ns = self.t0_steady_ns + int(round(self.next_index * 1e9 / self.rate_hz))
+            lead_ns = max(due_ns - self.steady.now().nanoseconds, 0)
+            points = trajectory_points(stopped, since=k_stop / self.rate_hz)
+            self.trajectory_pub.publish(trajectory_message(points, self.joint_name, lead_ns))
+        return text
 
     def _reject(self, move_id, target, reason):
         self.rejected += 1
@@ -315,7 +592,7 @@ class ProfileServer(Node):
         if not (isinstance(lo, float) and isinstance(hi, float) and lo < hi):
             # Not a valid pair at all: the parameter table refuses it with its own reason.
             return SetParametersResult(successful=True)
-        keep = [('the current position', self.position)]
+        keep = [] if self.position is None else [('the current position', self.position)]
         if self.move is not None:
             keep.append(('the target of move %d' % self.move.move_id, self.move.profile.target))
         if self.planning is not None:
@@ -335,7 +612,13 @@ class ProfileServer(Node):
             self.get_logger().info('shape parameters changed: they apply from the next move')
 
     def _health(self):
-        state = 'moving (move %d)' % self.move.move_id if self.move else 'idle'
+        if self.position is None:
+            state = 'waiting for the stage position'
+        elif self.move is None:
+            state = 'idle'
+        else:
+            state = '%s (move %d)' % ('stopping' if self.move.stopping else 'moving',
+                                      self.move.move_id)
         level = OK
         message = state
         if self.rejected and self.last_reason:
@@ -348,7 +631,10 @@ class ProfileServer(Node):
             'accepted': self.accepted, 'rejected': self.rejected, 'samples_sent': self.sent,
             'late_ticks': self.late_ticks, 'max_backlog_samples': self.max_backlog,
             'skipped_idle_samples': self.skipped_idle, 'rate_hz': self.rate_hz,
-            'model_fn_hz': self.params['natural_frequency_hz'], 'adaptations': self.adaptations}
+            'model_fn_hz': self.params['natural_frequency_hz'], 'adaptations': self.adaptations,
+            'queued_goals': len(self.queue), 'stops': self.stops,
+            'start_position_from': self.start_source or 'not yet',
+            'ignored_joint_states': self.bad_joint_states}
 
     def destroy_node(self):
         """Stop the planner thread, then destroy the node."""

@@ -4,10 +4,12 @@ vibration_monitor: measures the residual vibration of every move from the tip ac
 Topics (relative names):
 
 - in ``tip_accel`` (``sensor_msgs/Imu``, ``linear_acceleration.x``) and ``move_plan``.
-- out ``vibration_report`` (``diagnostic_msgs/DiagnosticStatus``): one per accepted move, OK
+- out ``vibration_report`` (``diagnostic_msgs/DiagnosticStatus``, transient local: a late
+  ``ros2 topic echo`` still gets the recent reports): one per accepted move, OK
   with ``move_id, settling_time_s, settled_at_s, residual_peak, residual_a_star,
   fn_estimate_hz, tolerance`` (and more), WARN when the tip did not settle in the window or the
-  move's samples were incomplete (then without numbers).
+  move's samples were incomplete (then without numbers).  A stopped move (its plan published
+  again with ``stopped``) is measured against the stopped move's end and says where it ended.
 - out ``/diagnostics``.
 
 The tip samples are matched to a move by their stamps (the server's sample clock).  A move is
@@ -69,8 +71,9 @@ class VibrationMonitor(Node):
         self.warnings = 0
         self.out_of_order = 0
         self.last_report = ''
-        self.report_pub = self.create_publisher(DiagnosticStatus, VIBRATION_REPORT,
-                                                reliable_qos(100))
+        # Transient local, as move_plan: a subscriber that matches after a report still
+        # gets it (``ros2 topic echo`` started just after the goal).
+        self.report_pub = self.create_publisher(DiagnosticStatus, VIBRATION_REPORT, plan_qos())
         self.tip_sub = self.create_subscription(Imu, TIP_ACCEL, self._on_tip,
                                                 reliable_qos(1000))
         # Transient local: plans published before this node matched still arrive; those whose
@@ -102,6 +105,12 @@ class VibrationMonitor(Node):
         if move.end_ns + window_ns < self.start_ns:
             self.history_skipped += 1
             return
+        if move.plan.stopped:
+            for earlier in self.pending:
+                if earlier.move_id == move.move_id and earlier.start_ns == move.start_ns:
+                    # The same move, stopped: it now ends earlier, where the stop ends it.
+                    earlier.plan, earlier.end_ns = move.plan, move.end_ns
+                    return
         for earlier in list(self.pending):
             if earlier.start_ns < move.start_ns:
                 continue
@@ -168,7 +177,11 @@ class VibrationMonitor(Node):
         head = {'move_id': move.move_id, 'tolerance': settings['tolerance'],
                 'start_stamp_ns': move.start_ns, 'end_stamp_ns': move.end_ns,
                 'natural_frequency_hz': plan.natural_frequency_hz,
-                'predicted_residual': plan.predicted_residual}
+                'predicted_residual': plan.predicted_residual,
+                'stopped': True if plan.stopped else None,
+                'end_position': plan.end_position if plan.stopped else None}
+        what = ('move %s (stopped at %r m)' % (move.move_id, plan.end_position) if plan.stopped
+                else 'move %s' % move.move_id)
         if incomplete is not None:
             samples = int(np.count_nonzero(stamps >= move.start_ns))
         else:
@@ -181,14 +194,12 @@ class VibrationMonitor(Node):
                 inside = (stamps >= move.start_ns) & (stamps <= (limit_ns or stamps.max()))
                 report = VibrationReport(samples=int(np.count_nonzero(inside)), complete=False,
                                          reason=str(exc), **head)
-                self._finish_report(move, WARN, 'move %s not measurable: %s'
-                                    % (move.move_id, exc), report)
+                self._finish_report(move, WARN, '%s not measurable: %s' % (what, exc), report)
                 return
             incomplete, samples = seen.reason, seen.samples
         if incomplete is not None:
             report = VibrationReport(samples=samples, complete=False, reason=incomplete, **head)
-            self._finish_report(move, WARN, 'move %s incomplete: %s' % (move.move_id, incomplete),
-                                report)
+            self._finish_report(move, WARN, '%s incomplete: %s' % (what, incomplete), report)
             return
         m = seen.metrics
         report = VibrationReport(
@@ -200,14 +211,14 @@ class VibrationMonitor(Node):
             max_gap_s=seen.max_gap_s, **head)
         if m['settled']:
             level = OK
-            message = ('move %s settled %.3f s after its end (%.3f s after its start); '
+            message = ('%s settled %.3f s after its end (%.3f s after its start); '
                        'residual peak %.3g m/s^2 (a* %.3g), ringing at %.3g Hz'
-                       % (move.move_id, m['settling_time_s'], m['settled_at_s'],
+                       % (what, m['settling_time_s'], m['settled_at_s'],
                           m['residual_peak'], m['residual_a_star'], m['fn_estimate_hz']))
         else:
             level = WARN
-            message = ('move %s did not settle within %.3f s after its end (residual peak '
-                       '%.3g m/s^2)' % (move.move_id, seen.observed_after_end_s,
+            message = ('%s did not settle within %.3f s after its end (residual peak '
+                       '%.3g m/s^2)' % (what, seen.observed_after_end_s,
                                         m['residual_peak']))
         self._finish_report(move, level, message, report)
 

@@ -1,0 +1,227 @@
+"""
+The profile server driving a real machine: ``~/stop``, ``goal_policy: queue``, the start position.
+
+Real processes over DDS.  Checked:
+
+- a stop mid-move ends the stream as the core's stop of that move (sample by sample), at rest
+  where the stop service and the republished plan say, never reversing; a second stop and a
+  goal during the stop are refused with the reason; a stop while idle answers false;
+- the ``joint_trajectory`` messages (the move, then the rest of the stopped move) are accepted by
+  the JTC model with its defaults and reproduce what was streamed;
+- queued goals run in order from where the one before ended, an overflow is refused, every goal
+  is answered exactly once, and a stop clears the queue (each cleared goal answered);
+- the server streams from the first ``joint_states`` position of its joint (messages without
+  it, or with NaN, are ignored with a reason), or after the wait from ``initial_position`` with
+  a WARN saying so.
+"""
+
+from ascurve_ros.core.planning import plan_goal, plan_goal_stop
+from ascurve_ros.messages import MovePlan, to_ns
+from ascurve_ros.nodes.runtime import values_of
+from ascurve_ros.params import defaults
+from diagnostic_msgs.msg import DiagnosticStatus
+import jtc_model as jtc
+import numpy as np
+import pytest
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+pytestmark = pytest.mark.ros
+
+RATE_HZ = 333.0
+NO_WAIT = {'start_position_timeout_s': 0.0}
+
+
+def samples(messages):
+    """Return ``{stamp_ns: (p, v, a)}`` of setpoint messages (one point or a window each)."""
+    out = {}
+    for msg in messages:
+        base = to_ns(msg.header.stamp)
+        for pt in msg.points:
+            t = base + pt.time_from_start.sec * 1_000_000_000 + pt.time_from_start.nanosec
+            out.setdefault(t, (pt.positions[0], pt.velocities[0], pt.accelerations[0]))
+    return out
+
+
+def answers(recs):
+    """Return the move_plan messages by move_id (a list per id)."""
+    out = {}
+    for m in recs.snapshot():
+        out.setdefault(int(values_of(m)['move_id']), []).append(m)
+    return out
+
+
+def start_server(launch, probe, params):
+    server = launch('profile_server', params=params)
+    recs = {'plan': probe.subscribe(DiagnosticStatus, 'move_plan'),
+            'setpoint': probe.subscribe(JointTrajectory, 'setpoint'),
+            'trajectory': probe.subscribe(JointTrajectory, 'joint_trajectory')}
+    goal = probe.publisher(Float64, 'move_goal')
+    probe.wait_for_subscribers(goal, timeout=20)
+    probe.wait_for_publishers(recs['trajectory'], timeout=20)
+    recs['setpoint'].wait_for_count(5, timeout=20)
+    return server, recs, goal
+
+
+def stop(probe, timeout=10.0):
+    return probe.call(Trigger, '/profile_server/stop', Trigger.Request(), timeout=timeout)
+
+
+def test_stop_mid_move_ends_as_the_cores_stop(launch, probe):
+    server, recs, goal = start_server(launch, probe, NO_WAIT)
+    assert not stop(probe).success  # idle: nothing to stop
+    goal.publish(Float64(data=0.27))
+    plan = recs['plan'].wait_for(lambda m: m.level == DiagnosticStatus.OK, 10)
+    start_ns = int(values_of(plan)['start_stamp_ns'])
+    # Stop during the cruise: wait for samples 0.6 s into the move.
+    recs['setpoint'].wait_for(
+        lambda m: to_ns(m.header.stamp) > start_ns + 600_000_000, 10, 'cruise samples')
+    answer = stop(probe)
+    assert answer.success, answer.message
+    assert 'decelerating now' in answer.message and 'at rest at' in answer.message
+    again = stop(probe)
+    assert not again.success and 'already stopping' in again.message, again.message
+    goal.publish(Float64(data=0.1))
+    refused = recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '2', 10)
+    assert refused.level == DiagnosticStatus.ERROR
+    assert 'is being stopped' in values_of(refused)['reason']
+
+    stopped_msg = recs['plan'].wait_for(
+        lambda m: values_of(m).get('stopped') == 'True', 10, 'the stopped plan')
+    stopped = MovePlan.from_values(values_of(stopped_msg))
+    assert stopped.move_id == 1 and stopped.stop_kind == 'deceleration'
+    assert 0.0 < stopped.end_position < 0.27
+    assert repr(stopped.end_position) in answer.message
+    end_ns = int(values_of(stopped_msg)['last_sample_stamp_ns'])
+    recs['setpoint'].wait_for(lambda m: to_ns(m.header.stamp) > end_ns + 100_000_000, 10)
+
+    # The stream is the core's stop of the same move, sampled on the grid.
+    settings = dict(defaults('profile_server'))
+    move = plan_goal(settings, 0.0, 0.27).profile
+    t_stop = round((stopped.stop_stamp_ns - start_ns) * RATE_HZ / 1e9) / RATE_HZ  # a sample
+    core = plan_goal_stop(settings, move, t_stop).stopped
+    got = samples(recs['setpoint'].snapshot())
+    stamps = np.array(sorted(t for t in got if start_ns <= t <= end_ns))
+    k = np.round((stamps - start_ns) * RATE_HZ / 1e9)
+    assert np.array_equal(k, np.arange(len(k))), 'a sample of the move is missing or repeated'
+    p, v, a = (np.array([got[t][i] for t in stamps]) for i in range(3))
+    want = core.sample(np.minimum(k / RATE_HZ, core.duration))
+    np.testing.assert_allclose(p, want[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(v, want[1], rtol=0, atol=1e-12)
+    assert p[-1] == stopped.end_position and v[-1] == 0.0 and a[-1] == 0.0
+    assert np.all(v >= 0.0) and np.all(np.diff(p) >= 0.0)
+    assert np.all(np.abs(a) <= 1.4 * (1 + 1e-9))
+    after = [got[t] for t in sorted(got) if t > end_ns]
+    assert after and all(x == (stopped.end_position, 0.0, 0.0) for x in after)
+
+    # joint_trajectory: the move, then the rest of the stopped move; JTC accepts both and its
+    # splines give what was streamed.
+    trajs = recs['trajectory'].snapshot()
+    assert len(trajs) == 2, [len(t.points) for t in trajs]
+    params = jtc.Params(joints=['stage'])
+    whole, rest = (jtc.from_message(t) for t in trajs)
+    assert jtc.rejection(whole, params) is None and jtc.rejection(rest, params) is None
+    times = np.linspace(0, int(move.duration * 1e9), 400).astype(np.int64)
+    np.testing.assert_allclose([jtc.sample(whole, 0, int(t))[0] for t in times],
+                               move.sample(times * 1e-9)[0], rtol=0, atol=1e-6)
+    lead = rest.points[0].time_from_start_ns
+    assert 0 <= lead <= 100_000_000
+    first = rest.points[0]
+    np.testing.assert_allclose([first.positions[0], first.velocities[0]],
+                               core.sample(t_stop)[:2], rtol=0, atol=1e-12)
+    times = np.linspace(lead, rest.points[-1].time_from_start_ns, 200).astype(np.int64)
+    np.testing.assert_allclose([jtc.sample(rest, 0, int(t))[0] for t in times],
+                               core.sample(t_stop + (times - lead) * 1e-9)[0], rtol=0, atol=1e-6)
+    assert rest.points[-1].positions[0] == stopped.end_position
+
+    idle = stop(probe)
+    assert not idle.success and 'idle at %r m' % stopped.end_position in idle.message
+    assert server.stop() == 0, server.describe()
+    assert 'Traceback' not in server.log()
+
+
+def test_queued_goals_run_in_order_and_a_stop_clears_the_queue(launch, probe):
+    server, recs, goal = start_server(launch, probe,
+                                      dict(NO_WAIT, goal_policy='queue', queue_size=2))
+    for x in (0.1, 0.05, 0.12, 0.3):  # one runs, two wait, one too many
+        goal.publish(Float64(data=x))
+    recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '4', 10)
+    full = answers(recs['plan'])[4][0]
+    assert full.level == DiagnosticStatus.ERROR
+    assert 'the goal queue is full: 2 goals wait (queue_size 2)' in values_of(full)['reason']
+    recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '3', 20, 'the third goal')
+    got = answers(recs['plan'])
+    starts = [float(values_of(got[i][0])['start_position']) for i in (1, 2, 3)]
+    assert starts == [0.0, 0.1, 0.05]  # each from where the one before ended
+    assert all(got[i][0].level == DiagnosticStatus.OK for i in (1, 2, 3))
+
+    # Three more: one runs, two wait; a stop clears the two, each answered.
+    last_end = int(values_of(got[3][0])['last_sample_stamp_ns'])
+    recs['setpoint'].wait_for(lambda m: to_ns(m.header.stamp) > last_end, 10)
+    for x in (0.4, 0.2, 0.25):
+        goal.publish(Float64(data=x))
+    recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '5', 10)
+    probe.wait_until(lambda: 'goal 7 (0.25 m) queued: 2 waiting' in server.log(), 10,
+                     'goal 7 to be queued')
+    answer = stop(probe)
+    assert answer.success and '2 queued goals cleared' in answer.message, answer.message
+    recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '7', 10, 'the answer to goal 7')
+    recs['plan'].wait_for(lambda m: values_of(m).get('stopped') == 'True', 10, 'the stop')
+    got = answers(recs['plan'])
+    for i in (6, 7):
+        assert len(got[i]) == 1 and got[i][0].level == DiagnosticStatus.ERROR
+        assert values_of(got[i][0])['reason'] == 'cleared from the queue by a stop'
+    # Every goal answered exactly once (a stopped move's plan is published again, marked).
+    for i, msgs in got.items():
+        assert len([m for m in msgs if values_of(m).get('stopped') != 'True']) == 1, i
+    assert server.running() and 'Traceback' not in server.log()
+
+
+def test_start_from_joint_states_ignoring_bad_ones(launch, probe):
+    states = probe.publisher(JointState, 'joint_states')
+    server = launch('profile_server', params={'start_position_timeout_s': 30.0})
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    setpoints = probe.subscribe(JointTrajectory, 'setpoint')
+    goal = probe.publisher(Float64, 'move_goal')
+    probe.wait_for_subscribers(states, timeout=20)
+    probe.wait_for_subscribers(goal, timeout=20)
+    goal.publish(Float64(data=0.4))  # before the position is known: it waits
+
+    def published_until_logged(msg, text):
+        # joint_states is read best effort (as a sensor stream): the first messages after
+        # matching may be lost, so send them as a driver would, repeatedly.
+        def check():
+            states.publish(msg)
+            return text in server.log()
+        probe.wait_until(check, 10, text)
+
+    published_until_logged(JointState(name=['other'], position=[0.3]),
+                           "joint_states without stage (names ['other']): ignored")
+    published_until_logged(JointState(name=['stage'], position=[float('nan')]),
+                           'joint_states position of stage is nan: ignored')
+    published_until_logged(JointState(name=['stage'], position=[]),
+                           'joint_states without a position for stage (1 names, 0 positions)')
+    assert not setpoints.snapshot()  # nothing streamed before the position is known
+    assert server.running()
+    published_until_logged(JointState(name=['other', 'stage'], position=[9.0, 0.2]),
+                           'from 0.2 m (joint_states)')
+    first = setpoints.wait_for_count(1, timeout=10)[0]
+    assert first.points[0].positions[0] == 0.2 and first.points[0].velocities[0] == 0.0
+    plan = plans.wait_for(lambda m: True, 10)
+    assert plan.level == DiagnosticStatus.OK
+    assert float(values_of(plan)['start_position']) == 0.2
+    assert 'streaming stage setpoints at 333 Hz from 0.2 m (joint_states)' in server.log()
+    assert server.running() and 'Traceback' not in server.log()
+
+
+def test_without_joint_states_it_starts_from_initial_position_with_a_warning(launch, probe):
+    server = launch('profile_server', params={'start_position_timeout_s': 0.5,
+                                              'initial_position': 0.1})
+    setpoints = probe.subscribe(JointTrajectory, 'setpoint')
+    first = setpoints.wait_for_count(1, timeout=20)[0]
+    assert first.points[0].positions[0] == 0.1
+    log = server.log()
+    assert ('[WARN] [profile_server]: no joint_states with the position of stage within 0.5 s: '
+            'starting from initial_position 0.1 m' in log), log
