@@ -101,6 +101,20 @@ def test_model_rejects_a_one_point_setpoint_stamped_with_its_own_time():
     assert 'ends in the past' in jtc.rejection(hold, PARAMS, now_ns=sample_ns + 500_000)
 
 
+def test_model_window_of_upcoming_samples_needs_nonzero_end_velocity_allowed():
+    # A window of the samples from the one due now to 0.1 s ahead (MoveIt Servo's format):
+    # stamped with the first sample's time, it ends in the future; during a move its last
+    # point moves, which JTC's default refuses.
+    now = 1_000_000_000
+    window = jtc.Trajectory(now - 1_000_000, [JOINT], [
+        jtc.Point(k * 3_000_000, [0.1 + 0.14 * k * 0.003], [0.14], [0.0]) for k in range(34)])
+    assert 'not zero' in jtc.rejection(window, PARAMS, now_ns=now)
+    lenient = jtc.Params(joints=[JOINT], allow_nonzero_velocity_at_trajectory_end=True)
+    assert jtc.rejection(window, lenient, now_ns=now) is None
+    # Delivered later than its 0.1 s reach, it has ended in the past.
+    assert 'ends in the past' in jtc.rejection(window, lenient, now_ns=now + 100_000_000)
+
+
 # ---------------------------------------------------------------- the conversion
 
 @pytest.mark.parametrize('move', [m for _, m in MOVES], ids=[i for i, _ in MOVES])
