@@ -1,0 +1,56 @@
+"""
+A user's session with the real ``ros2`` tools: launch, a goal, a stop, a late echo, Ctrl-C.
+
+``ros2 launch`` the three nodes (slow moves, so the ``ros2`` commands, which take seconds to
+start here, come during the move), ``ros2 topic pub`` a goal, ``ros2 service call`` the stop
+during the move and again once idle, then ``ros2 topic echo --once --qos-durability
+transient_local --qos-reliability reliable vibration_report`` started after the report was
+published still prints it.
+"""
+
+import pytest
+from ros2_tools import interrupt, stop_group, wait_for_text
+
+pytestmark = pytest.mark.ros
+
+PARAMS = """/**:
+  ros__parameters:
+    vmax: 0.02
+"""
+
+
+def test_goal_stop_and_late_echo_with_the_ros2_cli(ros2, ros_domain, tmp_path):
+    params = tmp_path / 'slow.yaml'
+    params.write_text(PARAMS)
+    log = tmp_path / 'launch.log'
+    proc = ros2.start(ros_domain.env, log, 'launch', 'ascurve_ros', 'ascurve.launch.xml',
+                      'params_file:=%s' % params)
+    env = ros_domain.env
+    try:
+        wait_for_text(log, ['streaming', '[vibration_monitor]: '], timeout=90)
+        pub = ros2.run(env, 'topic', 'pub', '--once', '-w', '1', 'move_goal',
+                       'std_msgs/msg/Float64', '{data: 0.27}', timeout=90)
+        assert pub.returncode == 0, pub.stdout + pub.stderr
+        wait_for_text(log, ['move 1: 0 -> 0.27 m'], timeout=30)
+        call = ros2.run(env, 'service', 'call', '/profile_server/stop', 'std_srvs/srv/Trigger',
+                        timeout=90)
+        assert call.returncode == 0, call.stdout + call.stderr
+        assert 'success=True' in call.stdout, call.stdout
+        assert 'move 1 stopped' in call.stdout and 'at rest at' in call.stdout, call.stdout
+        text = wait_for_text(log, ['[vibration_monitor]: move 1 (stopped at'], timeout=60)
+        idle = ros2.run(env, 'service', 'call', '/profile_server/stop', 'std_srvs/srv/Trigger',
+                        timeout=90)
+        assert 'success=False' in idle.stdout and 'idle at' in idle.stdout, idle.stdout
+        # (With the type given, echo needs no publisher in its graph cache; transient-local
+        # durability is what brings the report published before it started.)
+        echo = ros2.run(env, 'topic', 'echo', '--once', '--qos-durability', 'transient_local',
+                        '--qos-reliability', 'reliable',
+                        'vibration_report', 'diagnostic_msgs/msg/DiagnosticStatus', timeout=90)
+        assert echo.returncode == 0, echo.stdout + echo.stderr
+        assert 'move 1 (stopped at' in echo.stdout, echo.stdout + text[-2000:]
+        interrupt(proc)
+        rc = proc.wait(timeout=60)
+    finally:
+        stop_group(proc)
+    out = log.read_text()
+    assert rc == 0 and 'Traceback' not in out, out
