@@ -16,7 +16,8 @@ from typing import Optional
 
 #: Absolute target of the stage (``std_msgs/Float64``), in -> profile_server.
 MOVE_GOAL = 'move_goal'
-#: One sample per message (``trajectory_msgs/JointTrajectory``), profile_server -> servo_sim.
+#: The samples from the one due to ``window_s`` ahead, or one sample, per message
+#: (``trajectory_msgs/JointTrajectory``), profile_server -> servo_sim.
 SETPOINT = 'setpoint'
 #: One status per goal (``diagnostic_msgs/DiagnosticStatus``), profile_server ->.
 MOVE_PLAN = 'move_plan'
@@ -25,8 +26,11 @@ MOVE_PLAN = 'move_plan'
 JOINT_TRAJECTORY = 'joint_trajectory'
 #: Stage position and velocity (``sensor_msgs/JointState``), servo_sim ->.
 JOINT_STATES = 'joint_states'
-#: Beam tip acceleration relative to the base (``sensor_msgs/Imu``), servo_sim -> monitor.
+#: Beam tip acceleration relative to the base (``sensor_msgs/Imu``, one per sample), servo_sim ->.
 TIP_ACCEL = 'tip_accel'
+#: The same tip samples, those played at one wake-up per message
+#: (``trajectory_msgs/JointTrajectory``), servo_sim -> monitor.
+TIP_ACCEL_BATCH = 'tip_accel_batch'
 #: One status per finished move (``diagnostic_msgs/DiagnosticStatus``), monitor ->.
 VIBRATION_REPORT = 'vibration_report'
 #: Node health (``diagnostic_msgs/DiagnosticArray``), the ROS convention (absolute).
@@ -41,6 +45,7 @@ TOPIC_TYPES = {
     JOINT_TRAJECTORY: 'trajectory_msgs/msg/JointTrajectory',
     JOINT_STATES: 'sensor_msgs/msg/JointState',
     TIP_ACCEL: 'sensor_msgs/msg/Imu',
+    TIP_ACCEL_BATCH: 'trajectory_msgs/msg/JointTrajectory',
     VIBRATION_REPORT: 'diagnostic_msgs/msg/DiagnosticStatus',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
@@ -68,6 +73,69 @@ def to_ns(stamp):
 
     """
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def window_of(msg, joint_name):
+    """
+    Read a ``JointTrajectory`` setpoint message as plain values.
+
+    Works on rclpy messages and on messages decoded from bags (attributes only).
+
+    Parameters
+    ----------
+    msg : trajectory_msgs.msg.JointTrajectory
+        The message.
+    joint_name : str
+        The joint whose values are taken.
+
+    Returns
+    -------
+    tuple
+        ``((stamp_ns, offsets_ns, positions, velocities, accelerations), None)``, or
+        ``(None, reason)`` when the message does not carry the joint's samples (the values
+        themselves are checked by ``core.stream.check_window``).
+
+    """
+    names = list(msg.joint_names)
+    if joint_name not in names:
+        return None, 'joint_names %s do not include %r' % (names, joint_name)
+    j = names.index(joint_name)
+    offsets, p, v, a = [], [], [], []
+    for k, pt in enumerate(msg.points):
+        try:
+            p.append(float(pt.positions[j]))
+            v.append(float(pt.velocities[j]) if len(pt.velocities) else 0.0)
+            a.append(float(pt.accelerations[j]) if len(pt.accelerations) else 0.0)
+        except IndexError:
+            return None, 'point %d: arrays are shorter than joint_names' % k
+        d = pt.time_from_start
+        offsets.append(int(d.sec) * 1_000_000_000 + int(d.nanosec))
+    return (to_ns(msg.header.stamp), offsets, p, v, a), None
+
+
+def tip_batch_of(msg):
+    """
+    Read a ``tip_accel_batch`` message: each point's time and tip acceleration.
+
+    Parameters
+    ----------
+    msg : trajectory_msgs.msg.JointTrajectory
+        ``header.stamp`` + ``time_from_start`` = each sample's time; the acceleration in
+        ``accelerations[0]`` (NaN when a point has none).
+
+    Returns
+    -------
+    list of tuple
+        ``(stamp_ns, acceleration)`` per point, in message order.
+
+    """
+    base = to_ns(msg.header.stamp)
+    out = []
+    for pt in msg.points:
+        d = pt.time_from_start
+        acc = float(pt.accelerations[0]) if len(pt.accelerations) else math.nan
+        out.append((base + int(d.sec) * 1_000_000_000 + int(d.nanosec), acc))
+    return out
 
 
 def _kind(annotation):

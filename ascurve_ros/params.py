@@ -104,6 +104,19 @@ def _diagnostics_period():
                  "Period of the node's /diagnostics status [s].", (0.05, 60.0))
 
 
+def _realtime_priority():
+    return Param('realtime_priority', 'integer', 0,
+                 "SCHED_FIFO priority for all of the node's threads, where permitted (root or "
+                 'CAP_SYS_NICE; logged either way); 0 = normal scheduling [-].', (0, 99),
+                 read_only=True)
+
+
+def _lag_warn(what):
+    return Param('lag_warn_s', 'double', 0.1,
+                 '/diagnostics turns WARN when %s lags real time by more than this [s].' % what,
+                 (0.001, 60.0))
+
+
 #: Parameters of each node, in declaration (and README) order.
 PARAMETERS: Dict[str, List[Param]] = {
     'profile_server': [
@@ -180,6 +193,19 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('queue_size', 'integer', 16,
               'Goals waiting at most with goal_policy queue; one more is refused [-].',
               (1, 10000)),
+        Param('setpoint_mode', 'string', 'window',
+              'window: each setpoint message carries the samples from the one due now to '
+              'window_s ahead, sent every send_period_s (the format MoveIt Servo streams); '
+              'point: one sample per message at rate_hz.', choices=('window', 'point'),
+              read_only=True),
+        Param('window_s', 'double', 0.1,
+              'How far ahead of the due sample a setpoint window reaches (window mode) [s].',
+              (0.006, 10.0), read_only=True),
+        Param('send_period_s', 'double', 0.03,
+              'Period of the setpoint windows (window mode) [s].', (0.003, 1.0),
+              read_only=True),
+        _realtime_priority(),
+        _lag_warn('the stream (a sample sent after its time)'),
         _diagnostics_period(),
     ],
     'servo_sim': [
@@ -202,9 +228,17 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('servo_damping', 'double', 0.9, 'Damping ratio of the servo loop [-].',
               (0.05, 5.0)),
         Param('setpoint_timeout_s', 'double', 0.1,
-              'A setpoint gap longer than this is logged once; the last setpoint is held [s].',
-              (0.005, 3600.0)),
+              'When the received samples have run out for longer than this, it is logged '
+              'once; the last setpoint is held [s].', (0.005, 3600.0)),
         Param('joint_name', 'string', 'stage', 'Joint name in joint_states.', read_only=True),
+        Param('initial_position', 'double', 0.0,
+              'Stage position reported on joint_states until the first setpoint places the '
+              'stage [m].', (-1000.0, 1000.0), read_only=True),
+        Param('joint_states_rate_hz', 'double', 100.0,
+              'Rate of joint_states, and of playing the received samples that are due [Hz].',
+              (1.0, 1000.0), read_only=True),
+        _realtime_priority(),
+        _lag_warn('playing the samples (a sample played after its time, or none left)'),
         _diagnostics_period(),
     ],
     'vibration_monitor': [
@@ -225,6 +259,11 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('buffer_s', 'double', 60.0,
               'Length of the tip-sample history kept in memory (bounds memory and the longest '
               'move reported) [s].', (1.0, 3600.0), read_only=True),
+        Param('tip_topic', 'string', 'tip_accel_batch',
+              "Where the tip samples come from: tip_accel_batch (servo_sim's samples, several "
+              'per message) or tip_accel (sensor_msgs/Imu, one per message, as a real sensor '
+              'publishes).', choices=('tip_accel_batch', 'tip_accel'), read_only=True),
+        _lag_warn('the newest tip sample'),
         _diagnostics_period(),
     ],
 }
@@ -257,6 +296,16 @@ def _dual_modes(values, changed=None):
     return []
 
 
+def _window_covers_period(values, changed=None):
+    window, period, rate = (values.get(k) for k in ('window_s', 'send_period_s', 'rate_hz'))
+    if None in (window, period, rate) or values.get('setpoint_mode') != 'window':
+        return []
+    if window < period + 2.0 / rate:
+        return ['window_s must be >= send_period_s + 2 samples (%r s), got %r'
+                % (period + 2.0 / rate, window)]
+    return []
+
+
 def _hold_within_window(values, changed=None):
     hold, window = values.get('settle_hold_s'), values.get('observation_window_s')
     if hold is not None and window is not None and hold > window:
@@ -267,7 +316,7 @@ def _hold_within_window(values, changed=None):
 #: Checks across parameters of one node: ``f(values, changed) -> list of error messages``
 #: (``changed``: the names being set, None when all are checked at start-up).
 CROSS_CHECKS: Dict[str, List[Callable[[dict], List[str]]]] = {
-    'profile_server': [_limits, _dual_modes],
+    'profile_server': [_limits, _dual_modes, _window_covers_period],
     'servo_sim': [],
     'vibration_monitor': [_hold_within_window],
 }

@@ -5,15 +5,15 @@ Streaming benchmark: the 333 Hz setpoint loop through DDS with the real nodes as
 ``DomainLease``, so a concurrent test run never shares it); this process subscribes to
 ``setpoint`` and ``tip_accel`` and sends move goals back and forth (0.27 m and back) for the
 whole measurement, once idle and once with both cores loaded by two bounded busy-loop
-processes of its own.  For every ``setpoint`` message it keeps the sample's stamp (its place on
-the sample grid), the middleware's source (publish) and reception timestamps.  Reported:
+processes of its own.  For every sample a ``setpoint`` message carries (a window of upcoming
+samples in the default mode, or one) it keeps the sample's stamp (its place on the sample
+grid) and the message's source (publish) and reception timestamps.  Reported:
 
-- samples expected (grid samples between the first and last received), received, missing and
-  duplicated;
-- publish period: time between consecutive publications (the timer's ticks; a late tick
-  publishes several samples at once, so its p99/max show skipped ticks);
-- arrival delay: reception time minus the sample's grid time (how late a setpoint reaches a
-  subscriber), p50/p99/max;
+- samples expected (grid samples between the first and last received), received (distinct),
+  missing, and how many messages carried each (copies, median);
+- publish period: time between consecutive messages (the timer's ticks);
+- arrival delay: a message's reception minus its stamp, and a sample's first reception minus
+  its own time (negative when it arrived ahead of its time), p50/p99/max;
 - ``tip_accel`` messages from the simulated servo for the recorded samples (it answers every
   setpoint with the tip acceleration stamped with the setpoint's time), and how many
   recorded samples got no answer.
@@ -120,6 +120,8 @@ class _Stream:
         self.lock = threading.Lock()
         self.probe = probe
         self.rows = []
+        self.msg_rows = []
+        self.messages = 0
         self.tip_stamps = []
         self.tip_total = 0
         self.tip_last = 0
@@ -133,11 +135,18 @@ class _Stream:
 
     def _on_setpoint(self, msg, info):
         stamp = self._to_ns(msg.header.stamp)
+        # Every sample the message carries (a window of upcoming ones, or one), with the
+        # message's middleware timestamps; a sample sent again in a later window is a copy.
+        stamps = [stamp + int(p.time_from_start.sec) * 1_000_000_000
+                  + int(p.time_from_start.nanosec) for p in msg.points]
         with self.probe.cond:
-            self.last_stamp = stamp
+            self.last_stamp = max(self.last_stamp, stamp)
+            self.messages += 1
             if self.recording:
-                self.rows.append((stamp, int(info['source_timestamp']),
-                                  int(info['received_timestamp'])))
+                src, rcv = int(info['source_timestamp']), int(info['received_timestamp'])
+                self.msg_rows.append((stamp, src, rcv))
+                for s in stamps:
+                    self.rows.append((s, src, rcv))
             self.probe.cond.notify_all()
 
     def _on_tip(self, msg):
@@ -153,6 +162,7 @@ class _Stream:
     def start(self):
         with self.probe.cond:
             self.rows = []
+            self.msg_rows = []
             self.tip_stamps = []
             self.recording = True
 
@@ -163,12 +173,14 @@ class _Stream:
         Returns
         -------
         tuple of numpy.ndarray
-            ``rows`` (n, 3) and the ``tip_accel`` stamps in the recorded setpoint range.
+            ``rows`` (n, 3) per sample carried, ``msg_rows`` (m, 3) per message, and the
+            ``tip_accel`` stamps in the recorded setpoint range.
 
         """
         with self.probe.cond:
             self.recording = False
             rows = np.array(self.rows, dtype=np.int64).reshape(-1, 3)
+            msg_rows = np.array(self.msg_rows, dtype=np.int64).reshape(-1, 3)
         if rows.shape[0]:
             first, last = int(rows[:, 0].min()), int(rows[:, 0].max())
             try:
@@ -181,7 +193,7 @@ class _Stream:
             tips = tips[(tips >= first) & (tips <= last)]
         else:
             tips = np.zeros(0, dtype=np.int64)
-        return rows, tips
+        return rows, msg_rows, tips
 
 
 def _measure(probe, stream, goal_pub, plans, seconds, setup, progress):
@@ -212,7 +224,7 @@ def _measure(probe, stream, goal_pub, plans, seconds, setup, progress):
     Returns
     -------
     tuple
-        ``(rows, tip_count, goals, rate_hz)``.
+        ``(rows, msg_rows, tips, goals, rate_hz)``.
 
     """
     from ascurve_ros.messages import MovePlan
@@ -250,44 +262,54 @@ def _measure(probe, stream, goal_pub, plans, seconds, setup, progress):
         except AssertionError:
             if time.monotonic() < end - 0.05:
                 raise
-    rows, tip = stream.stop()
-    return rows, tip, goals, rate_hz
+    rows, msg_rows, tip = stream.stop()
+    return rows, msg_rows, tip, goals, rate_hz
 
 
-def summarise(rows, tip, goals, rate_hz):
+def summarise(rows, tip, goals, rate_hz, msg_rows=None):
     """
     Turn recorded arrivals into the table's figures.
 
     Parameters
     ----------
     rows : numpy.ndarray, shape (n, 3)
-        ``(sample stamp, source timestamp, reception timestamp)`` [ns].
+        ``(sample stamp, source timestamp, reception timestamp)`` [ns], one row per sample
+        carried by a message (a sample in several overlapping windows has several rows).
     tip : numpy.ndarray
         Stamps of the ``tip_accel`` messages received for the recorded samples.
     goals : int
         Goals sent.
     rate_hz : float
         Rate of the sample grid [Hz] (the server's ``rate_hz``).
+    msg_rows : numpy.ndarray, shape (m, 3), optional
+        The same per message (its stamp: its first sample); default ``rows``.
 
     Returns
     -------
     dict
-        ``expected, received, missing, duplicates, period_ms, delay_ms`` (percentile dicts),
-        ``tip_received`` (distinct samples the servo answered), ``tip_missing``, ``goals``.
+        ``expected, received`` (distinct samples), ``missing``, ``copies`` (rows per distinct
+        sample, median), ``messages``, ``period_ms`` (between messages), ``delay_ms``
+        (reception of a message minus its stamp) and ``first_copy_ms`` (reception of a
+        sample's first copy minus the sample's time: negative when it arrived ahead),
+        percentile dicts; ``tip_received`` (distinct samples the servo answered),
+        ``tip_missing``, ``goals``.
 
     """
     if rows.shape[0] < 2:
         raise RuntimeError('too few setpoints received (%d) to measure' % rows.shape[0])
+    msg_rows = rows if msg_rows is None else msg_rows
     index = np.round((rows[:, 0] - rows[0, 0]) * rate_hz / 1e9).astype(np.int64)
-    unique = np.unique(index)
+    unique, first, copies = np.unique(index, return_index=True, return_counts=True)
     expected = int(index.max() - index.min() + 1)
-    order = np.argsort(rows[:, 1], kind='stable')
-    period = np.diff(rows[order, 1]) / 1e6
-    delay = (rows[:, 2] - rows[:, 0]) / 1e6
-    return {'expected': expected, 'received': int(rows.shape[0]),
+    order = np.argsort(msg_rows[:, 1], kind='stable')
+    period = np.diff(msg_rows[order, 1]) / 1e6
+    delay = (msg_rows[:, 2] - msg_rows[:, 0]) / 1e6
+    ahead = (rows[first, 2] - rows[first, 0]) / 1e6
+    return {'expected': expected, 'received': int(unique.size),
             'missing': int(expected - unique.size),
-            'duplicates': int(rows.shape[0] - unique.size),
+            'copies': float(np.median(copies)), 'messages': int(msg_rows.shape[0]),
             'period_ms': percentiles(period), 'delay_ms': percentiles(delay),
+            'first_copy_ms': percentiles(ahead),
             'tip_received': int(np.unique(tip).size),
             'tip_missing': int(unique.size - np.intersect1d(tip, rows[:, 0]).size),
             'goals': int(goals),
@@ -358,12 +380,12 @@ def run(seconds=20.0, setup=PAPER, quiet=False, log_dir=None, conditions=('idle'
             for cond in conditions:
                 if cond == 'loaded':
                     with Load(result['load_processes'], seconds + 10.0):
-                        rows, tip, goals, rate = _measure(probe, stream, goal_pub, plans,
-                                                          seconds, setup, progress)
+                        rows, msgs, tip, goals, rate = _measure(probe, stream, goal_pub, plans,
+                                                                seconds, setup, progress)
                 else:
-                    rows, tip, goals, rate = _measure(probe, stream, goal_pub, plans, seconds,
-                                                      setup, progress)
-                row = summarise(rows, tip, goals, rate)
+                    rows, msgs, tip, goals, rate = _measure(probe, stream, goal_pub, plans,
+                                                            seconds, setup, progress)
+                row = summarise(rows, tip, goals, rate, msgs)
                 row['condition'] = cond
                 # The machine may be shared: the load average shows what else was running.
                 row['loadavg_1min'] = os.getloadavg()[0]
@@ -392,12 +414,15 @@ def describe(result):
     """
     return ('profile_server and servo_sim ran as processes in ROS domain %d; this process '
             'subscribed to setpoint and tip_accel and, after one unrecorded warm-up move, sent '
-            '0.27 m moves back and forth for %g s per condition. "Loaded" adds %d busy-loop '
-            'Python processes (one per core). Publish period: time between consecutive '
-            'setpoint publications (source timestamps); arrival delay: reception timestamp '
-            "minus the sample's grid time. \"Idle\" means no load of our own: the 1-minute "
-            'load average at the end of each measurement shows what else the machine was '
-            'running.'
+            '0.27 m moves back and forth for %g s per condition, the server in its default '
+            'window mode (each message the samples from the one due to 0.1 s ahead, every '
+            '30 ms). "Loaded" adds %d busy-loop Python processes (one per core). Samples: '
+            'distinct grid samples carried; copies: how many messages carried each (median). '
+            'Publish period: time between consecutive setpoint messages (source timestamps); '
+            "arrival delay: a message's reception minus its stamp (its first sample's time); "
+            "first copy: a sample's first reception minus its own time (negative: it was there "
+            'ahead of its time). "Idle" means no load of our own: the 1-minute load average at '
+            'the end of each measurement shows what else the machine was running.'
             % (result['domain_id'], result['seconds'], result['load_processes']))
 
 
@@ -420,13 +445,15 @@ def table(result):
         return '%.3f / %.3f / %.3f' % (d['p50'], d['p99'], d['max'])
 
     rows = [[r['condition'], str(r['goals']), str(r['expected']), str(r['received']),
-             str(r['missing']), str(r['duplicates']), three(r['period_ms']),
-             three(r['delay_ms']), '%d (%d missing)' % (r['tip_received'], r['tip_missing']),
+             str(r['missing']), '%g' % r['copies'], str(r['messages']), three(r['period_ms']),
+             three(r['delay_ms']), three(r['first_copy_ms']),
+             '%d (%d missing)' % (r['tip_received'], r['tip_missing']),
              '%.2f' % r['loadavg_1min']]
             for r in result['rows']]
     return markdown_table(['condition', 'goals', 'samples expected', 'received', 'missing',
-                           'duplicates', 'publish period p50 / p99 / max [ms]',
-                           'arrival delay p50 / p99 / max [ms]', 'tip_accel answers',
+                           'copies', 'messages', 'publish period p50 / p99 / max [ms]',
+                           'arrival delay p50 / p99 / max [ms]',
+                           'first copy p50 / p99 / max [ms]', 'tip_accel answers',
                            'load avg (1 min) at end'], rows, pad=False)
 
 

@@ -20,7 +20,8 @@ import subprocess
 import sys
 import time
 
-from ascurve_ros.messages import to_ns
+from ascurve_ros.core.stream import flatten_windows
+from ascurve_ros.messages import window_of
 from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
@@ -117,15 +118,17 @@ def wait_matched(probe, goal, timeout=30.0):
     """
     g = probe.node
     probe.wait_for_subscribers(goal, timeout=timeout)
-    probe.wait_until(lambda: g.count_subscribers('tip_accel') >= 2
+    probe.wait_until(lambda: g.count_subscribers('tip_accel') >= 1
+                     and g.count_subscribers('tip_accel_batch') >= 1
                      and g.count_subscribers('move_plan') >= 2
                      and g.count_subscribers('setpoint') >= 2
                      and g.count_publishers('vibration_report') >= 1
                      and g.count_publishers('tip_accel') >= 1, timeout,
-                     lambda: 'the stack to match its topics (tip subs %d, plan subs %d, '
-                     'setpoint subs %d, report pubs %d)'
-                     % (g.count_subscribers('tip_accel'), g.count_subscribers('move_plan'),
-                        g.count_subscribers('setpoint'), g.count_publishers('vibration_report')))
+                     lambda: 'the stack to match its topics (tip subs %d, batch subs %d, plan '
+                     'subs %d, setpoint subs %d, report pubs %d)'
+                     % (g.count_subscribers('tip_accel'), g.count_subscribers('tip_accel_batch'),
+                        g.count_subscribers('move_plan'), g.count_subscribers('setpoint'),
+                        g.count_publishers('vibration_report')))
 
 
 def by_id(recorder, move_id, timeout):
@@ -151,9 +154,33 @@ def by_id(recorder, move_id, timeout):
                              'move_id %s on %s' % (move_id, recorder.topic))
 
 
+def samples_of(setpoints):
+    """
+    Return the samples a recorded setpoint stream carries, each once, copies checked equal.
+
+    Parameters
+    ----------
+    setpoints : list of JointTrajectory
+        Recorded messages (windows or single points) in arrival order.
+
+    Returns
+    -------
+    dict
+        As ``core.stream.flatten_windows`` (``stamp_ns``, ``p``, ``v``, ``a``, ``copies``,
+        ``first_message``); it raises when two copies of a sample differ.
+
+    """
+    return flatten_windows([window_of(m, 'stage')[0] for m in setpoints])
+
+
+def sample_stamps(setpoints):
+    """Return the stamps of every sample carried by ``setpoints``, each once, sorted [ns]."""
+    return samples_of(setpoints)['stamp_ns']
+
+
 def move_samples(plan, setpoints):
     """
-    Return the grid indices (from the move's start) of the setpoints inside a move, in order.
+    Return the grid indices (from the move's start) of the samples inside a move, in order.
 
     Parameters
     ----------
@@ -165,12 +192,12 @@ def move_samples(plan, setpoints):
     Returns
     -------
     numpy.ndarray of int
-        ``k`` of every setpoint stamped within the move, in arrival order.
+        ``k`` of every sample stamped within the move, in stamp order (each once).
 
     """
     start = int(plan['start_stamp_ns'])
     last = int(plan['last_sample_stamp_ns'])
-    stamps = np.array([to_ns(m.header.stamp) for m in setpoints], dtype=np.int64)
+    stamps = sample_stamps(setpoints)
     inside = (stamps >= start) & (stamps <= last)
     return np.rint((stamps[inside] - start) * RATE_HZ / 1e9).astype(int)
 

@@ -47,7 +47,8 @@ def test_recorded_run_agrees_with_monitor(launch, probe, ros_domain, tmp_path):
         goal = probe.publisher(Float64, 'move_goal')
         probe.wait_for_subscribers(goal, timeout=20)
         g = probe.node
-        probe.wait_until(lambda: g.count_subscribers('tip_accel') >= 2
+        probe.wait_until(lambda: g.count_subscribers('tip_accel') >= 1
+                         and g.count_subscribers('tip_accel_batch') >= 1
                          and g.count_subscribers('move_plan') >= 3, 20,
                          'the monitor and the recorder to match their topics')
         assert rec.wait_subscribed(TOPICS, timeout=20), rec.lines

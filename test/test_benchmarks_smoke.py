@@ -112,14 +112,15 @@ def test_run_all_regenerates_the_document(tmp_path):
     assert (tmp_path / 'img' / 'settling_vs_fn_error_smoke.png').exists()
 
 
-def test_streaming_summary_counts_gaps_and_duplicates():
+def test_streaming_summary_counts_gaps_and_copies():
     rate = 333.0
     stamps = np.round(np.array([0, 1, 2, 2, 4, 5]) * 1e9 / rate).astype(np.int64) + 10**12
     source = stamps + np.array([0, 1, 2, 3, 9, 9]) * 10**5
     received = source + 2 * 10**5
     tips = stamps[[0, 1, 4, 4]]
     res = streaming.summarise(np.stack([stamps, source, received], axis=1), tips, 1, rate)
-    assert (res['expected'], res['received'], res['missing'], res['duplicates']) == (6, 6, 1, 1)
+    assert (res['expected'], res['received'], res['missing'], res['messages']) == (6, 5, 1, 6)
+    assert res['copies'] == 1.0
     assert (res['tip_received'], res['tip_missing']) == (3, 2)
     delays_ms = [0.2, 0.3, 0.4, 0.5, 1.1, 1.1]
     np.testing.assert_allclose(res['delay_ms']['p50'], np.median(delays_ms))
@@ -134,9 +135,12 @@ def test_streaming_smoke_through_dds():
         pytest.skip('nodes not available: %s' % exc)
     (row,) = res['rows']
     assert row['goals'] >= 1
-    assert row['received'] >= 600 and row['missing'] == 0 and row['duplicates'] == 0
+    assert row['received'] >= 600 and row['missing'] == 0
     assert row['received'] == row['expected']
-    assert 2.0 < row['period_ms']['p50'] < 4.0
+    # Default window mode: a message every 30 ms, each sample in about three of them, there
+    # ahead of its time.
+    assert 25.0 < row['period_ms']['p50'] < 35.0
+    assert 2.5 <= row['copies'] <= 4.0 and row['first_copy_ms']['p50'] < 0
     assert 0 <= row['delay_ms']['p50'] < row['delay_ms']['max'] < 1000
     # The simulated servo answers every setpoint with a tip sample of the same stamp.
     assert row['tip_received'] == row['received'] and row['tip_missing'] == 0

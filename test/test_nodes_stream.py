@@ -4,9 +4,11 @@ Three node processes: a goal's setpoint stream is complete, the monitor agrees w
 One run of the paper's setup (``config/paper_setup.yaml``): a crater move 0 -> 0.27 m, then the
 server is switched to the S-curve (0.5, 1) by a parameter and moves back.  Checked:
 
-- the recorded setpoint stream has no gap or repeat anywhere (idle or moving): consecutive
-  stamps are one grid period apart, and it keeps up with its clock (median delay of arrival
-  after the stamp below ``MAX_MEDIAN_LAG_S``, so a late tick is caught up, not stretched);
+- the recorded setpoint stream, in either mode (windows of upcoming samples, the default, or
+  one sample per message), has no gap anywhere (idle or moving): the samples it carries are
+  one grid period apart, every copy of a sample in overlapping windows has the same value, and
+  it keeps up with its clock (median delay of a message's arrival after its stamp, its first
+  sample's time, below ``MAX_MEDIAN_LAG_S``, so a late tick is caught up, not stretched);
 - each move's samples are indices 0..K of its plan, each exactly once, equal to the core's
   profile sampled at ``k / rate_hz``, the last one the target at rest;
 - the monitor's settling figures equal ``core.beam.settling`` of the same move within
@@ -18,7 +20,8 @@ from pathlib import Path
 
 from ascurve_ros.core.beam import Beam, settling
 from ascurve_ros.core.profile import plan_move
-from ascurve_ros.messages import to_ns
+from ascurve_ros.core.stream import flatten_windows
+from ascurve_ros.messages import to_ns, window_of
 from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
@@ -52,7 +55,8 @@ def start_stack(launch, probe, params=None):
     probe.wait_for_subscribers(goal, timeout=20)
     # The monitor must hear move_plan and tip_accel before the first move (probe + monitor).
     g = probe.node
-    probe.wait_until(lambda: g.count_subscribers('tip_accel') >= 2
+    probe.wait_until(lambda: g.count_subscribers('tip_accel') >= 1
+                     and g.count_subscribers('tip_accel_batch') >= 1
                      and g.count_subscribers('move_plan') >= 2
                      and g.count_publishers('vibration_report') >= 1, 20,
                      'the monitor to match its topics')
@@ -68,10 +72,15 @@ def move(probe, recs, goal, target, move_id):
     return values_of(plan), report
 
 
-def check_samples(plan, setpoints):
+def samples_of(setpoints):
+    """Return the stream's samples: each once, copies checked equal (flatten_windows)."""
+    return flatten_windows([window_of(m, 'stage')[0] for m in setpoints])
+
+
+def check_samples(plan, samples):
     start = int(plan['start_stamp_ns'])
     last = int(plan['last_sample_stamp_ns'])
-    stamps = np.array([to_ns(m.header.stamp) for m in setpoints])
+    stamps = samples['stamp_ns']
     inside = (stamps >= start) & (stamps <= last)
     k = np.rint((stamps[inside] - start) * RATE_HZ / 1e9).astype(int)
     n = int(plan['samples'])
@@ -79,8 +88,7 @@ def check_samples(plan, setpoints):
     profile = plan_move(float(plan['start_position']), float(plan['target_position']),
                         vmax=float(plan['vmax']), amax=float(plan['amax']),
                         beta=float(plan['beta']), gamma=float(plan['gamma']))
-    pts = [m.points[0] for m in np.asarray(setpoints, dtype=object)[inside]]
-    got = np.array([[p.positions[0], p.velocities[0], p.accelerations[0]] for p in pts])
+    got = np.column_stack([samples['p'][inside], samples['v'][inside], samples['a'][inside]])
     p, v, a, _ = profile.sample(np.minimum(k / RATE_HZ, profile.duration))
     np.testing.assert_allclose(got[:-1], np.column_stack([p, v, a])[:-1], rtol=0, atol=1e-12)
     assert tuple(got[-1]) == (profile.target, 0.0, 0.0)
@@ -88,8 +96,9 @@ def check_samples(plan, setpoints):
 
 
 @pytest.mark.ros
-def test_stream_complete_and_monitor_matches_core(launch, probe):
-    nodes, recs, goal = start_stack(launch, probe)
+@pytest.mark.parametrize('mode', ['window', 'point'])
+def test_stream_complete_and_monitor_matches_core(launch, probe, mode):
+    nodes, recs, goal = start_stack(launch, probe, {'profile_server': {'setpoint_mode': mode}})
     plan1, rep1 = move(probe, recs, goal, 0.27, 1)
     res = probe.set_parameters('profile_server', {'profile': 'scurve', 'beta': 0.5})
     assert all(r.successful for r in res), [r.reason for r in res]
@@ -106,12 +115,21 @@ def test_stream_complete_and_monitor_matches_core(launch, probe):
     # time (the start-up, when three processes load at once, may lag and is caught up).
     lag = (arrived - stamps)[stamps >= int(plan1['start_stamp_ns'])] * 1e-9
     assert np.median(lag) < MAX_MEDIAN_LAG_S, (np.median(lag), lag.max())
-    steps = np.rint(np.diff(stamps) * RATE_HZ / 1e9).astype(int)
+    samples = samples_of(setpoints)
+    steps = np.rint(np.diff(samples['stamp_ns']) * RATE_HZ / 1e9).astype(int)
     assert steps.size > 1500 and np.all(steps == 1), 'stream gaps/repeats at %s' % (
         np.flatnonzero(steps != 1)[:10])
+    if mode == 'point':
+        assert all(len(m.points) == 1 for m in setpoints)
+        assert np.all(samples['copies'] == 1)
+    else:
+        # Windows reach about 0.1 s ahead and come every 30 ms: each sample about 3 times.
+        assert min(len(m.points) for m in setpoints[5:]) >= 30
+        assert 2.5 <= np.median(samples['copies']) <= 4.0
+        assert len(setpoints) < steps.size / 5
 
     for plan, rep in ((plan1, rep1), (plan2, rep2)):
-        profile = check_samples(plan, setpoints)
+        profile = check_samples(plan, samples)
         assert rep.level == DiagnosticStatus.OK, rep.message
         r = values_of(rep)
         want = settling(profile, BEAM, 0.1)

@@ -28,7 +28,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 from reliability_util import (by_id, CONFIG, endpoint_gids, move_samples, RATE_HZ,
-                              start_stack, wait_new_subscriptions)
+                              sample_stamps, start_stack, wait_new_subscriptions)
 from ros_harness import WaitTimeout
 from std_msgs.msg import Float64
 
@@ -42,7 +42,7 @@ QUIET = 0.02
 
 
 def gap_free(setpoints):
-    stamps = np.array([to_ns(m.header.stamp) for m in setpoints.snapshot()])
+    stamps = sample_stamps(setpoints.snapshot())
     steps = np.rint(np.diff(stamps) * RATE_HZ / 1e9).astype(int)
     assert steps.size and np.all(steps == 1), 'stream gaps/repeats at %s' % (
         np.flatnonzero(steps != 1)[:10])
@@ -242,7 +242,7 @@ def test_monitor_killed_and_restarted(launch, probe):
     nodes, recs, goal = start_stack(launch, probe)
     plan1 = send(recs, goal, 0.27)
     wait_samples_into(probe, recs, plan1, 0.3)
-    gids = endpoint_gids(probe, ['move_plan', 'tip_accel'])
+    gids = endpoint_gids(probe, ['move_plan', 'tip_accel_batch'])
     nodes['vibration_monitor'].proc.kill()
     nodes['vibration_monitor'].proc.wait(timeout=10)
     wait_move_sent(probe, recs, plan1)
@@ -250,6 +250,9 @@ def test_monitor_killed_and_restarted(launch, probe):
                      params={'diagnostics_period_s': 0.2})
     wait_new_subscriptions(probe, gids)
     wait_monitor_hears_plans(probe, recs, goal, 0)
+    # The graph shows the new reader before the servo's writer has matched it: the tip
+    # samples reach the monitor only from then on (seen: more than 2 s later under load).
+    wait_monitor_hears_tips(probe, recs)
     wait_quiet(probe, recs, to_ns(recs['setpoint'].messages[-1].header.stamp))
     plan2 = send(recs, goal, 0.0)
     assert_normal(by_id(recs['report'], plan2['move_id'], timeout=20), plan2)

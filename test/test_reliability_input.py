@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter
-from reliability_util import figures, RATE_HZ
+from reliability_util import figures, RATE_HZ, sample_stamps
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
@@ -101,7 +101,7 @@ def test_goal_flood_gets_exactly_one_plan_per_goal(launch, probe, n_goals):
     assert server.running(), server.describe()
 
     # The stream kept its pace through the flood: no gap, no repeat.
-    stamps = np.array([to_ns(m.header.stamp) for m in setpoints.snapshot()])
+    stamps = sample_stamps(setpoints.snapshot())
     steps = np.rint(np.diff(stamps) * RATE_HZ / 1e9).astype(int)
     assert np.all(steps == 1), 'stream gaps/repeats at %s' % np.flatnonzero(steps != 1)[:10]
 

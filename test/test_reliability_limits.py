@@ -2,9 +2,9 @@
 Promise: no setpoint ever leaves ``[position_min, position_max]``, whatever the goals and params.
 
 - Property test (hypothesis, derandomised) over the planner and the server's own sampling code
-  (``Move`` + ``ProfileServer._move_samples``): any limits, start and target inside them (often
-  exactly on a limit), any vmax/amax/beta/gamma the parameters allow: every grid sample lies
-  inside the limits, exactly (no rounding tolerance).
+  (``core.stream.Schedule``, what every window and point is built from): any limits, start
+  and target inside them (often exactly on a limit), any vmax/amax/beta/gamma the parameters
+  allow: every grid sample lies inside the limits, exactly (no rounding tolerance).
 - Process test: ``profile_server`` with limits ``[-0.29, 0.08]`` and a shape whose exact
   evaluation ends a few 1e-17 m beyond the target on both ends; both moves run, a flood of
   goals outside the limits is rejected meanwhile, limit changes that would leave the held
@@ -14,12 +14,11 @@ Promise: no setpoint ever leaves ``[position_min, position_max]``, whatever the 
 
 import math
 import re
-from types import SimpleNamespace
 
 from ascurve_ros.core.profile import plan_move
+from ascurve_ros.core.stream import Schedule
 from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.messages import to_ns
-from ascurve_ros.nodes.profile_server import Move, ProfileServer
 from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticStatus
 from hypothesis import assume, given, settings
@@ -55,9 +54,9 @@ def moves(draw):
 
 def server_samples(profile, indices):
     """Return the positions the server streams for a move starting at grid index 0."""
-    move = Move(1, profile, 0, RATE_HZ)
-    p, _, _ = ProfileServer._move_samples(SimpleNamespace(move=move, rate_hz=RATE_HZ), indices)
-    return move, p
+    schedule = Schedule(profile.start, RATE_HZ)
+    schedule.place(profile, 0)
+    return schedule, schedule.at(indices)[0]
 
 
 @settings(derandomize=True, max_examples=600, deadline=None)
@@ -148,7 +147,7 @@ def test_process_setpoints_stay_inside_the_limits(launch, probe):
     now = probe.get_parameters('profile_server', ['position_min', 'position_max'])
     assert (now['position_min'], now['position_max']) == LIMITS
 
-    pos = np.array([m.points[0].positions[0] for m in setpoints.snapshot()])
+    pos = np.array([pt.positions[0] for m in setpoints.snapshot() for pt in m.points])
     assert pos.size > 2 * 2.15 * RATE_HZ
     assert pos.min() >= LIMITS[0] and pos.max() <= LIMITS[1], (
         'setpoints outside %s: min %r max %r' % (LIMITS, pos.min(), pos.max()))

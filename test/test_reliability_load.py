@@ -12,13 +12,13 @@ The three nodes run with the paper's setup; moves of 0.27 m go out and back, eac
    (``chrt -a -f -p 50 <pid>``; the load stays ``SCHED_OTHER``).  Skipped when the scheduler
    refuses (no root / CAP_SYS_NICE).
 
-Checked in every phase: every sample of every move arrives exactly once and in order (arrival
-order at the probe), the servo answers each with its tip sample, the monitor reports each move
+Checked in every phase: every sample of every move arrives (in the stream's windows, every copy
+with the same value), the servo answers each with its tip sample, the monitor reports each move
 complete and settled, in agreement with the core's prediction; and over the whole run the tip
 samples equal an exact replay of the recorded setpoints through ``core.plant.BeamPlant`` (the
 physics depends on the samples only, not on when they arrived), so idle and loaded moves give
 the same settling figures.  Measured: setpoint inter-arrival interval and arrival delay (arrival
-minus the sample's grid time) at the probe, p50 / p99 / max per phase.
+minus the message's stamp, its first sample's time) at the probe, p50 / p99 / max per phase.
 
 A separate test checks the documented way to start a node under SCHED_FIFO
 (``chrt -f 50 profile_server --ros-args ...``): the process runs with policy FIFO and streams.
@@ -39,7 +39,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 from reliability_util import (by_id, figures, Load, move_samples, percentiles_ms, RATE_HZ,
-                              sched_policy, size, start_stack)
+                              samples_of, sched_policy, size, start_stack)
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
@@ -110,23 +110,21 @@ def jitter(recs, t_from, t_to, offset):
             'delay': percentiles_ms(delay)}
 
 
-def replay(setpoints):
-    """Tip acceleration of the exact plant driven by the recorded setpoints (from rest)."""
+def replay(stamps, accelerations):
+    """Tip acceleration of the exact plant driven by the recorded samples (from rest)."""
     beam = BeamPlant(15.87, 0.015, 3.003003e-3)
-    beam.reset(0.0, 0.0, setpoints[0].points[0].accelerations[0])
+    beam.reset(0.0, 0.0, accelerations[0])
     out = [beam.tip_acc]
-    prev = to_ns(setpoints[0].header.stamp)
-    for m in setpoints[1:]:
-        stamp = to_ns(m.header.stamp)
-        out.append(beam.step(m.points[0].accelerations[0], dt=(stamp - prev) * 1e-9))
-        prev = stamp
+    for k in range(1, len(stamps)):
+        out.append(beam.step(accelerations[k], dt=(stamps[k] - stamps[k - 1]) * 1e-9))
     return np.array(out)
 
 
 def check_moves(run):
     setpoints = run.recs['setpoint'].snapshot()
     tips = run.recs['tip'].snapshot()
-    sp_stamps = np.array([to_ns(m.header.stamp) for m in setpoints], dtype=np.int64)
+    samples = samples_of(setpoints)
+    sp_stamps = samples['stamp_ns']
     steps = np.rint(np.diff(sp_stamps) * RATE_HZ / 1e9).astype(int)
     assert np.all(steps == 1), 'setpoints missing/repeated/out of order at %s' % (
         np.flatnonzero(steps != 1)[:10])
@@ -138,7 +136,7 @@ def check_moves(run):
     common = common[np.isin(common, tip_stamps)]
     i0 = int(np.searchsorted(sp_stamps, common[0]))
     i1 = int(np.searchsorted(sp_stamps, common[-1]))
-    sim = replay(setpoints[i0:i1 + 1])
+    sim = replay(sp_stamps[i0:i1 + 1], samples['a'][i0:i1 + 1])
     got = np.array([m.linear_acceleration.x for m in tips])[np.isin(tip_stamps, common)]
     assert got.size == sim.size, (got.size, sim.size)
     err = float(np.max(np.abs(got - sim)))

@@ -36,7 +36,7 @@ def test_sigint_and_sigterm_end_every_node_cleanly_mid_move(launch, probe):
         goal = probe.publisher(Float64, '/%s/move_goal' % g)
         probe.wait_for_subscribers(goal, timeout=20)
         probe.wait_until(lambda: probe.node.count_subscribers('/%s/setpoint' % g) >= 1
-                         and probe.node.count_subscribers('/%s/tip_accel' % g) >= 1, 20,
+                         and probe.node.count_subscribers('/%s/tip_accel_batch' % g) >= 1, 20,
                          'the /%s stack to match' % g)
         goal.publish(Float64(data=0.27))
         assert plans.wait_for_count(1, 10)[0].level == DiagnosticStatus.OK

@@ -164,13 +164,21 @@ def load_loop(path):
         data.topics[base] = topic
     if data.topics[SETPOINT]:
         rows = _decode_all(store, raw, data.topics[SETPOINT], data.warnings)
-        pts = [(r, m, m.points[0] if len(m.points) else None) for r, m in rows]
-        pts = [(r, m, p) for r, m, p in pts if p is not None]
-        data.setpoint = Series(
-            [to_ns(m.header.stamp) for _, m, _ in pts], [r for r, _, _ in pts],
-            position=[_first(p.positions) for _, _, p in pts],
-            velocity=[_first(p.velocities) for _, _, p in pts],
-            acceleration=[_first(p.accelerations) for _, _, p in pts])
+        # One sample per message, or windows of upcoming samples that overlap: each sample
+        # once, at its stamp + time_from_start, received when its first copy was.
+        samples = {}
+        for r, m in rows:
+            base = to_ns(m.header.stamp)
+            for pt in m.points:
+                stamp = base + to_ns(pt.time_from_start)
+                if stamp not in samples:
+                    samples[stamp] = (r, _first(pt.positions), _first(pt.velocities),
+                                      _first(pt.accelerations))
+        stamps = sorted(samples)
+        data.setpoint = Series(stamps, [samples[t][0] for t in stamps],
+                               position=[samples[t][1] for t in stamps],
+                               velocity=[samples[t][2] for t in stamps],
+                               acceleration=[samples[t][3] for t in stamps])
     if data.topics[TIP_ACCEL]:
         rows = _decode_all(store, raw, data.topics[TIP_ACCEL], data.warnings)
         data.tip_accel = Series([to_ns(m.header.stamp) for _, m in rows], [r for r, _ in rows],

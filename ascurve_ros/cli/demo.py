@@ -20,9 +20,11 @@ import time
 
 from ascurve_ros.core.beam import Beam, settling, tip_response
 from ascurve_ros.core.profile import plan_move
+from ascurve_ros.core.stream import flatten_windows
 from ascurve_ros.launching.processes import DomainLease, node_env, NodeProcess, start_recorder
-from ascurve_ros.messages import (MOVE_GOAL, MOVE_PLAN, MovePlan, SETPOINT, TIP_ACCEL, to_ns,
-                                  VIBRATION_REPORT, VibrationReport)
+from ascurve_ros.messages import (DIAGNOSTICS, MOVE_GOAL, MOVE_PLAN, MovePlan, SETPOINT,
+                                  TIP_ACCEL, TIP_ACCEL_BATCH, tip_batch_of, VIBRATION_REPORT,
+                                  VibrationReport, window_of)
 import numpy as np
 
 NODES = ('profile_server', 'servo_sim', 'vibration_monitor')
@@ -115,8 +117,7 @@ class _Session:
 
     def __init__(self, domain_id, logs, progress):
         from ascurve_ros.launching.probe import Probe
-        from diagnostic_msgs.msg import DiagnosticStatus
-        from sensor_msgs.msg import Imu
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
         from std_msgs.msg import Float64
         from trajectory_msgs.msg import JointTrajectory
         self.Float64 = Float64
@@ -132,17 +133,31 @@ class _Session:
         self.plans = p.subscribe(DiagnosticStatus, MOVE_PLAN)
         self.reports = p.subscribe(DiagnosticStatus, VIBRATION_REPORT)
         self.setpoints = p.subscribe(JointTrajectory, SETPOINT)
-        self.tips = p.subscribe(Imu, TIP_ACCEL)
+        self.tips = p.subscribe(JointTrajectory, TIP_ACCEL_BATCH)
+        self.diagnostics = p.subscribe(DiagnosticArray, DIAGNOSTICS)
         self.goal = p.publisher(Float64, MOVE_GOAL)
+
+    def monitor_hears_tips(self):
+        """Return True once the monitor's /diagnostics count tip samples it received."""
+        from ascurve_ros.nodes.runtime import values_of
+        for arr in self.diagnostics.messages:
+            for s in arr.status:
+                if (s.name.endswith('/vibration_monitor')
+                        and int(values_of(s).get('samples_received', 0)) > 0):
+                    return True
+        return False
 
     def wait_ready(self, recorder=None):
         p, g = self.probe, self.probe.node
         self.check_alive()
         p.wait_until(lambda: (self.goal.get_subscription_count() >= 1
-                              and g.count_subscribers(TIP_ACCEL) >= 2
+                              and g.count_subscribers(TIP_ACCEL_BATCH) >= 2
                               and g.count_subscribers(MOVE_PLAN) >= 2
                               and g.count_publishers(VIBRATION_REPORT) >= 1
-                              and len(self.tips.messages) >= 10) or not self.alive(),
+                              and len(self.tips.messages) >= 10
+                              # The monitor's reader may match the servo after the graph
+                              # shows it: wait until it says it receives tip samples.
+                              and self.monitor_hears_tips()) or not self.alive(),
                      STARTUP_TIMEOUT_S, 'the three nodes to connect')
         self.check_alive()
         if recorder is not None:
@@ -151,7 +166,7 @@ class _Session:
                     topics, timeout=STARTUP_TIMEOUT_S):
                 raise DemoError('the bag recorder did not subscribe to %s' % ', '.join(topics))
             # One more subscriber on each topic than without the recorder, seen in the graph.
-            want = {MOVE_PLAN: 3, SETPOINT: 3, TIP_ACCEL: 3, VIBRATION_REPORT: 2}
+            want = {MOVE_PLAN: 3, SETPOINT: 3, TIP_ACCEL: 1, VIBRATION_REPORT: 2}
             p.wait_until(lambda: all(g.count_subscribers(t) >= n for t, n in want.items()),
                          STARTUP_TIMEOUT_S, 'the bag recorder to appear on the topics')
 
@@ -189,9 +204,10 @@ class _Session:
 
     def traces(self, start, until_ns):
         """Return the recorded base and tip accelerations from ``start`` to ``until_ns``."""
-        sp = [(to_ns(m.header.stamp), m.points[0].accelerations[0])
-              for m in self.setpoints.snapshot()]
-        tip = [(to_ns(m.header.stamp), m.linear_acceleration.x) for m in self.tips.snapshot()]
+        windows = [window_of(m, 'stage')[0] for m in self.setpoints.snapshot()]
+        flat = flatten_windows([w for w in windows if w is not None])
+        sp = list(zip(flat['stamp_ns'], flat['a']))
+        tip = [s for m in self.tips.snapshot() for s in tip_batch_of(m)]
         out = []
         for series in (sp, tip):
             a = np.array(series, dtype=float).reshape(-1, 2)

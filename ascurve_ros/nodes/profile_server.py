@@ -4,8 +4,11 @@ profile_server: plans each ``move_goal`` with the core and streams it as 333 Hz 
 Topics (relative names):
 
 - in ``move_goal`` (``std_msgs/Float64``): absolute target of the stage [m].
-- out ``setpoint`` (``trajectory_msgs/JointTrajectory``, one point, stamped with the sample's
-  time), streamed all the time, holding position when idle.
+- out ``setpoint`` (``trajectory_msgs/JointTrajectory``), streamed all the time, holding
+  position when idle: in ``window`` mode (the default) every ``send_period_s`` a window of the
+  samples from the one due now to ``window_s`` ahead (``header.stamp`` = the first sample's
+  time, ``time_from_start`` each sample's exact offset from it); in ``point`` mode one sample
+  per message, stamped with its time.
 - out ``move_plan`` (``diagnostic_msgs/DiagnosticStatus``): one per goal, OK with the plan or
   ERROR with the reason; a stopped move's plan again, with ``stopped`` and where it ends.
 - out ``joint_trajectory`` (``trajectory_msgs/JointTrajectory``): each accepted move once, when
@@ -24,10 +27,12 @@ refused; with ``queue`` it waits (at most ``queue_size`` goals) and runs after t
 it.  Every goal is answered on ``move_plan`` exactly once: accepted, or refused with the reason
 (also when a stop clears it from the queue).
 
-Sample grid: sample ``n`` has the time ``t0 + n / rate_hz``.  Each timer tick sends every sample
-whose time has come and that has not been sent, in order, so a late tick neither drops nor
-stretches the profile.  A move starts on the next unsent sample; its ``k``-th sample is the
-profile at ``k / rate_hz``, the last one the target at rest.
+Sample grid: sample ``n`` has the time ``t0 + n / rate_hz``.  Each tick sends every sample
+whose time has come (in window mode: up to ``window_s`` ahead) that has not been sent, in order,
+so a late tick neither drops nor stretches the profile; a window also repeats the samples sent
+before that are not yet due, with the same values (``core.stream.Schedule``).  A move (and a
+stop) starts on the first sample not yet sent; its ``k``-th sample is the profile at
+``k / rate_hz``, the last one the target at rest.
 """
 
 from collections import deque
@@ -37,18 +42,19 @@ import math
 
 from ascurve_ros.core.adapt import adapt_frequency
 from ascurve_ros.core.planning import plan_goal, plan_goal_stop
+from ascurve_ros.core.stream import Schedule
 from ascurve_ros.core.trajectory import trajectory_points
 from ascurve_ros.core.tuning import tau_m
 from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.messages import (JOINT_STATES, JOINT_TRAJECTORY, MOVE_GOAL, MOVE_PLAN, MovePlan,
                                   RejectedGoal, SETPOINT, VIBRATION_REPORT, VibrationReport)
+from ascurve_ros.nodes.realtime import raise_priority
 from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, ERROR, key_values, NodeParameters,
                                        OK, plan_qos, reliable_qos, run, to_stamp, values_of,
                                        WARN)
 from ascurve_ros.params import shape_parameters
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticStatus
-import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -153,6 +159,9 @@ class ProfileServer(Node):
         # None until the stage position is known (joint_states, or initial_position after
         # start_position_timeout_s): nothing is streamed before, so nothing can jump.
         self.position = None
+        self.schedule = None
+        self.window_mode = settings['setpoint_mode'] == 'window'
+        self.window_samples = max(int(round(settings['window_s'] * self.rate_hz)), 1)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._start_grid()
         self.start_deadline_ns = (self.t0_steady_ns
@@ -173,6 +182,9 @@ class ProfileServer(Node):
         self.late_ticks = 0
         self.max_backlog = 0
         self.skipped_idle = 0
+        self.late_samples = 0
+        self.max_lag_s = 0.0
+        self.messages = 0
         self.last_reason = ''
         self.setpoint_pub = self.create_publisher(JointTrajectory, SETPOINT, reliable_qos(1000))
         self.trajectory_pub = self.create_publisher(JointTrajectory, JOINT_TRAJECTORY,
@@ -185,9 +197,18 @@ class ProfileServer(Node):
         self.report_sub = self.create_subscription(DiagnosticStatus, VIBRATION_REPORT,
                                                    self._on_report, reliable_qos(100))
         self.adaptations = 0
-        self.timer = self.create_timer(1.0 / self.rate_hz, self._tick, clock=self.steady)
+        period = settings['send_period_s'] if self.window_mode else 1.0 / self.rate_hz
+        self.timer = self.create_timer(period, self._tick, clock=self.steady)
         self.diagnostics = DiagnosticsPublisher(self, settings['diagnostics_period_s'],
                                                 self._health, self.joint_name)
+        self.realtime, text = raise_priority(settings['realtime_priority'])
+        (self.get_logger().info if self.realtime or not settings['realtime_priority']
+         else self.get_logger().warning)(text)
+        if self.window_mode:
+            self.stream_text = ('windows of %d samples (%g s ahead) every %g s'
+                                % (self.window_samples, settings['window_s'], period))
+        else:
+            self.stream_text = 'one sample per message'
         if settings['start_position_timeout_s'] > 0.0:
             self.get_logger().info('waiting up to %g s for the position of %s on joint_states'
                                    % (settings['start_position_timeout_s'], self.joint_name))
@@ -200,11 +221,13 @@ class ProfileServer(Node):
         # freeze nor rush the stream); stamps are ROS time: t0 plus the grid offset.
         self.t0_ns = self.get_clock().now().nanoseconds
         self.t0_steady_ns = self.steady.now().nanoseconds
-        self.next_index = 0
+        self.next_index = 0  # the first sample not sent yet
+        self.last_due = -1
 
     def _start_at(self, position, source):
         """Take the stage position and begin streaming from it."""
         self.position = position
+        self.schedule = Schedule(position, self.rate_hz)
         self.start_source = source
         if self.joint_sub is not None:
             self.destroy_subscription(self.joint_sub)
@@ -212,12 +235,11 @@ class ProfileServer(Node):
         self._start_grid()
         self._next_goal()
         settings = self.params.values
-        text = ('streaming %s setpoints at %g Hz from %g m (%s); limits [%g, %g] m; profile %s, '
-                'tuning %s, model fn %g Hz' % (self.joint_name, self.rate_hz, position, source,
-                                               settings['position_min'],
-                                               settings['position_max'], settings['profile'],
-                                               settings['tuning'],
-                                               settings['natural_frequency_hz']))
+        text = ('streaming %s setpoints at %g Hz from %g m (%s), %s; limits [%g, %g] m; '
+                'profile %s, tuning %s, model fn %g Hz'
+                % (self.joint_name, self.rate_hz, position, source, self.stream_text,
+                   settings['position_min'], settings['position_max'], settings['profile'],
+                   settings['tuning'], settings['natural_frequency_hz']))
         self.get_logger().info(text)
         lo, hi = settings['position_min'], settings['position_max']
         if not lo <= position <= hi:
@@ -284,53 +306,60 @@ class ProfileServer(Node):
         if self.planning is not None and self.planning.future.done():
             self._planned()
         due = self.due_index()
-        count = due - self.next_index + 1
-        if count <= 0:
+        if due <= self.last_due:
             return
-        if count > 1:
+        self.last_due = due
+        overdue = due - self.next_index + 1  # samples whose time has come, not yet sent
+        if overdue > 1:
             self.late_ticks += 1
-            self.max_backlog = max(self.max_backlog, count - 1)
-        if self.move is None and count > MAX_IDLE_BACKLOG_S * self.rate_hz:
-            self.skipped_idle += count - 1
+            self.max_backlog = max(self.max_backlog, overdue - 1)
+        if self.move is None and overdue > MAX_IDLE_BACKLOG_S * self.rate_hz:
+            self.skipped_idle += overdue - 1
             self.next_index = due
-            count = 1
-        indices = np.arange(self.next_index, due + 1)
-        if self.move is None:
-            x = np.full(count, self.position)
-            v = np.zeros(count)
-            a = np.zeros(count)
+            overdue = 1
+        # How far behind real time the stream runs: the oldest sample sent now was due then.
+        self.max_lag_s = max(self.max_lag_s, max(overdue - 1, 0) / self.rate_hz)
+        self.late_samples += max(overdue - 1, 0)
+        if self.window_mode:
+            first = min(due, self.next_index)
+            last = max(due + self.window_samples - 1, self.next_index - 1)
+            self.schedule.forget_before(first)
+            self._publish_window(first, last)
+            self.sent += last - self.next_index + 1
+            self.next_index = last + 1
         else:
-            x, v, a = self._move_samples(indices)
-        for i, n in enumerate(indices):
-            self._publish(int(n), float(x[i]), float(v[i]), float(a[i]))
-        self.next_index = due + 1
+            if overdue <= 0:
+                return
+            first = self.next_index
+            p, v, a = self.schedule.samples(first, due)
+            for i in range(due - first + 1):
+                self._publish_window(first + i, first + i, (p[i:i + 1], v[i:i + 1], a[i:i + 1]))
+            self.sent += due - first + 1
+            self.next_index = due + 1
+            self.schedule.forget_before(due + 1)
         if self.move is not None and self.next_index > self.move.last_index:
             self.position = self.move.profile.target
-            self.get_logger().info('move %d %s at %g m' % (
+            self.get_logger().info('move %d %s at %g m (its last sample sent)' % (
                 self.move.move_id, 'stopped' if self.move.stopping else 'done', self.position))
             self.move = None
             self._next_goal()
 
-    def _move_samples(self, indices):
-        move = self.move
-        k = indices - move.first_index
-        t = np.clip(k, 0, move.last_k) / self.rate_hz
-        p, v, a, _ = move.profile.sample(t)
-        p, v, a = (np.array(x, dtype=float, copy=True) for x in (p, v, a))
-        after = k >= move.last_k
-        # (sample() keeps p within [start, target], a span inside the travel limits.)
-        p[after] = move.profile.target
-        v[after] = 0.0
-        a[after] = 0.0
-        return p, v, a
-
-    def _publish(self, index, p, v, a):
+    def _publish_window(self, first, last, values=None):
+        p, v, a = self.schedule.samples(first, last) if values is None else values
+        base = self.stamp_ns(first)
         msg = JointTrajectory()
-        msg.header.stamp = to_stamp(self.stamp_ns(index))
+        msg.header.stamp = to_stamp(base)
         msg.joint_names = [self.joint_name]
-        msg.points = [JointTrajectoryPoint(positions=[p], velocities=[v], accelerations=[a])]
+        points = []
+        for i in range(last - first + 1):
+            offset = self.stamp_ns(first + i) - base
+            points.append(JointTrajectoryPoint(
+                positions=[float(p[i])], velocities=[float(v[i])], accelerations=[float(a[i])],
+                time_from_start=Duration(sec=offset // 1_000_000_000,
+                                         nanosec=offset % 1_000_000_000)))
+        msg.points = points
         self.setpoint_pub.publish(msg)
-        self.sent += 1
+        self.messages += 1
 
     # -- goals -------------------------------------------------------------------------------
 
@@ -433,6 +462,7 @@ class ProfileServer(Node):
         profile, shape, predicted = goal.profile, goal.shape, goal.predicted
         move = Move(move_id, profile, max(self.next_index, self.due_index()), self.rate_hz,
                     settings)
+        self.schedule.place(profile, move.first_index)
         start_ns = self.stamp_ns(move.first_index)
         tuning = shape.tuning
         plan = MovePlan(
@@ -515,6 +545,8 @@ class ProfileServer(Node):
         planned = plan_goal_stop(move.settings, move.profile, k_stop / self.rate_hz)
         stopped = planned.stopped
         move.place(stopped)
+        # The samples already sent are the move's up to the stop, so they stay as they are.
+        self.schedule.replace_last(stopped)
         move.stopping = True
         start_ns = self.stamp_ns(move.first_index)
         stop_ns = self.stamp_ns(move.first_index + k_stop)
@@ -623,10 +655,17 @@ class ProfileServer(Node):
         message = state
         if self.rejected and self.last_reason:
             message += '; last rejection: ' + self.last_reason
+        lag, self.max_lag_s = self.max_lag_s, 0.0
+        if lag > self.params['lag_warn_s']:
+            level = WARN
+            message += ('; behind real time: a sample was sent %.3f s after its time (limit '
+                        '%g s)' % (lag, self.params['lag_warn_s']))
         if self.skipped_idle:
             level = WARN
             message += '; the stream lagged by more than %g s' % MAX_IDLE_BACKLOG_S
         return level, message, {
+            'setpoint_messages': self.messages, 'setpoint_mode': self.params['setpoint_mode'],
+            'lag_s': lag, 'late_samples': self.late_samples, 'realtime': self.realtime,
             'state': state, 'position': self.position, 'goals': self.goals,
             'accepted': self.accepted, 'rejected': self.rejected, 'samples_sent': self.sent,
             'late_ticks': self.late_ticks, 'max_backlog_samples': self.max_backlog,

@@ -3,31 +3,45 @@ servo_sim: the simulated belt stage and flexible beam, advanced by the setpoint 
 
 Topics (relative names):
 
-- in ``setpoint`` (``trajectory_msgs/JointTrajectory``, one point per message).
-- out ``joint_states`` (``sensor_msgs/JointState``): stage position and velocity.
-- out ``tip_accel`` (``sensor_msgs/Imu``): ``linear_acceleration.x`` = tip acceleration
-  relative to the base [m/s^2].
+- in ``setpoint`` (``trajectory_msgs/JointTrajectory``): a window of samples per message
+  (``header.stamp`` = the first sample's time, ``time_from_start`` each sample's offset from
+  it), or one sample per message.
+- out ``joint_states`` (``sensor_msgs/JointState``): stage position and velocity at
+  ``joint_states_rate_hz``, all the time: ``initial_position`` at rest until the first
+  setpoint, then the state after the last sample played, with that sample's stamp.
+- out ``tip_accel`` (``sensor_msgs/Imu``, one message per sample): ``linear_acceleration.x``
+  = tip acceleration relative to the base [m/s^2], stamped with the sample's time (published
+  while anyone subscribes).
+- out ``tip_accel_batch`` (``trajectory_msgs/JointTrajectory``): the same tip samples, those
+  played at one wake-up in one message (``joint_names = [joint_name + '_tip']``, the tip
+  acceleration in ``accelerations[0]``, ``header.stamp`` + ``time_from_start`` = each
+  sample's time); what the monitor reads.
 - out ``/diagnostics``.
 
-Both outputs carry the stamp of the setpoint sample they answer.  The plant is advanced from
-one sample stamp to the next (exact discretisation, core.plant), so the physics does not depend
-on when the samples arrive.  The first sample places the stage (beam at rest).  A stamp gap of
-more than 1.5 sample periods (lost samples, a restarted server) is bridged by holding the last
-position at rest; a wall-clock gap in the stream longer than ``setpoint_timeout_s`` is logged
-once per gap.
+Each received sample is played once, in order, when its time has come
+(``core.stream.Playback``, on the steady clock; a window's later samples wait, so a stall of
+the transport shorter than the window's lead costs nothing).  The plant is advanced from one
+sample stamp to the next (exact discretisation, core.plant), so the physics does not depend on
+when the samples arrive or are played.  The first sample places the stage (beam at rest).  A
+stamp gap of more than 1.5 sample periods (lost samples, a restarted server) is bridged by
+holding the last position at rest; a wall-clock gap in the stream longer than
+``setpoint_timeout_s`` is logged once per gap.  A malformed or out-of-order message is logged
+(once per distinct reason), counted, and changes nothing.
 """
 
-import math
 import time
 
 from ascurve_ros.core.plant import BeamPlant, ModalBeamPlant, StageModel
+from ascurve_ros.core.stream import Playback
 from ascurve_ros.core.validation import AscurveValueError
-from ascurve_ros.messages import JOINT_STATES, SETPOINT, TIP_ACCEL, to_ns
+from ascurve_ros.messages import JOINT_STATES, SETPOINT, TIP_ACCEL, TIP_ACCEL_BATCH, window_of
+from ascurve_ros.nodes.realtime import raise_priority
 from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, NodeParameters, OK, reliable_qos,
-                                       run, WARN)
+                                       run, to_stamp, WARN)
+from builtin_interfaces.msg import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
-from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 NODE_NAME = 'servo_sim'
 #: Sample period assumed until two consecutive stamps have been seen [ns] (1 / 333 Hz, the
@@ -40,6 +54,10 @@ BEAM_PARAMS = ('natural_frequency_hz', 'damping_ratio', 'mode2_frequency_hz',
                'mode2_damping_ratio')
 #: Gaps longer than this are not simulated step by step: the beam has long come to rest [s].
 MAX_BRIDGE_S = 30.0
+
+
+def _duration(ns):
+    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 class ServoSim(Node):
@@ -55,34 +73,43 @@ class ServoSim(Node):
         self.dt_ns = DEFAULT_DT_NS
         self.beam = self._make_beam()
         self.stage = self._make_stage()
+        self.stage.reset(p['initial_position'], 0.0, 0.0)
+        self.playback = Playback()
         self.last_ns = None
         self.last_setpoint = None
         self.last_arrival = None
         self.in_timeout = False
         self.samples = 0
+        self.messages = 0
         self.gaps = 0
         self.timeouts = 0
         self.dropped = 0
+        self.underruns = 0
+        self.starved = False
         self.last_problem = ''
         self.tip_pub = self.create_publisher(Imu, TIP_ACCEL, reliable_qos(1000))
+        self.batch_pub = self.create_publisher(JointTrajectory, TIP_ACCEL_BATCH,
+                                               reliable_qos(1000))
         self.joint_pub = self.create_publisher(JointState, JOINT_STATES, reliable_qos(100))
         self.sub = self.create_subscription(JointTrajectory, SETPOINT, self._on_setpoint,
                                             reliable_qos(1000))
-        self.watchdog = self.create_timer(self._watchdog_period(), self._check_timeout)
+        self.timer = self.create_timer(1.0 / p['joint_states_rate_hz'], self._on_timer)
         self.diagnostics = DiagnosticsPublisher(self, p['diagnostics_period_s'], self._health,
                                                 self.joint_name)
+        self.realtime, text = raise_priority(p['realtime_priority'])
+        (self.get_logger().info if self.realtime or not p['realtime_priority']
+         else self.get_logger().warning)(text)
         self.get_logger().info(
-            'simulating %s: beam fn %g Hz, zeta %g, %s tracking; setpoint timeout %g s'
-            % (self.joint_name, p['natural_frequency_hz'], p['damping_ratio'], p['tracking'],
-               p['setpoint_timeout_s']))
+            'simulating %s from %g m: beam fn %g Hz, zeta %g, %s tracking; setpoint timeout '
+            '%g s; joint_states at %g Hz'
+            % (self.joint_name, p['initial_position'], p['natural_frequency_hz'],
+               p['damping_ratio'], p['tracking'], p['setpoint_timeout_s'],
+               p['joint_states_rate_hz']))
 
     def _make_stage(self):
         p = self.params.values
         return StageModel(p['tracking'], self.dt_ns * 1e-9, p['servo_bandwidth_hz'],
                           p['servo_damping'])
-
-    def _watchdog_period(self):
-        return min(0.05, self.params['setpoint_timeout_s'] / 2.0)
 
     # -- stream ------------------------------------------------------------------------------
 
@@ -92,60 +119,75 @@ class ServoSim(Node):
             self.get_logger().warning('setpoint ignored: %s' % text)
             self.last_problem = text
 
-    def _parse(self, msg):
-        if self.joint_name not in msg.joint_names:
-            return None, 'joint_names %s do not include %r' % (list(msg.joint_names),
-                                                               self.joint_name)
-        j = list(msg.joint_names).index(self.joint_name)
-        if len(msg.points) != 1:
-            return None, 'expected one trajectory point, got %d' % len(msg.points)
-        pt = msg.points[0]
-        try:
-            p = pt.positions[j]
-            v = pt.velocities[j] if len(pt.velocities) else 0.0
-            a = pt.accelerations[j] if len(pt.accelerations) else 0.0
-        except IndexError:
-            return None, 'point arrays are shorter than joint_names'
-        if not all(math.isfinite(x) for x in (p, v, a)):
-            return None, 'non-finite setpoint p=%r v=%r a=%r' % (p, v, a)
-        return (float(p), float(v), float(a)), None
-
     def _on_setpoint(self, msg):
-        now = time.monotonic()
-        setpoint, problem = self._parse(msg)
+        now = time.monotonic_ns()
+        self.messages += 1
+        window, problem = window_of(msg, self.joint_name)
+        if problem is None:
+            problem = self.playback.add(*window, now_ns=now)
         if problem:
             self._problem(problem)
             return
-        stamp = to_ns(msg.header.stamp)
         if self.in_timeout:
-            self.get_logger().info('setpoint stream resumed after %.3f s'
-                                   % (now - self.last_arrival))
+            self.get_logger().info('setpoint stream resumed after %.3f s without a message'
+                                   % ((now - self.last_arrival) * 1e-9))
             self.in_timeout = False
         self.last_arrival = now
+        if len(msg.points) == 1:
+            self._play(now)  # one sample per message: play it on arrival, as it comes
+        # A window's samples are played by the timer, a few per wake-up.
+
+    def _on_timer(self):
+        now = time.monotonic_ns()
+        self._play(now)
+        self._publish_joint_state()
+        self._check_timeout(now)
+
+    def _play(self, now):
+        """Play the received samples whose time has come and publish their tip samples."""
+        due = self.playback.take_due(now)
+        if not due:
+            lead = self.playback.lead_ns(now)
+            if lead is not None and lead < -GAP_FACTOR * self.dt_ns and not self.starved:
+                self.starved = True  # behind: the samples due have not arrived
+                self.underruns += 1
+            return
+        self.starved = False
+        played = []
+        for stamp, p, v, a in due:
+            tip = self._step(stamp, (p, v, a))
+            if tip is not None:
+                played.append((stamp, tip))
+        if played:
+            self._publish_tips(played)
+
+    def _step(self, stamp, setpoint):
+        """Advance the plant to the sample at ``stamp``; return the tip acceleration or None."""
         try:
             if self.last_ns is None:
+                held = self.stage.state[0]
+                if abs(setpoint[0] - held) > 1e-9:
+                    self.get_logger().info('first setpoint at %g m, %g m from the held %g m: '
+                                           'the stage is placed there (beam at rest)'
+                                           % (setpoint[0], setpoint[0] - held, held))
                 self.stage.reset(*setpoint)
                 self.beam.reset(0.0, 0.0, setpoint[2])
                 tip = self.beam.tip_acc
             else:
                 step = stamp - self.last_ns
-                if step <= 0:
-                    self._problem('stamp %d ns is not after the previous one (%d ns)'
-                                  % (stamp, self.last_ns))
-                    return
                 if self.samples == 1 or step <= GAP_FACTOR * self.dt_ns:
                     self.dt_ns = step
                 else:
                     self._bridge(step)
-                pos, vel, acc = self.stage.step(*setpoint, dt=self.dt_ns * 1e-9)
+                _, _, acc = self.stage.step(*setpoint, dt=self.dt_ns * 1e-9)
                 tip = self.beam.step(acc, dt=self.dt_ns * 1e-9)
         except AscurveValueError as exc:
             self._problem(str(exc))
-            return
+            return None
         self.last_ns = stamp
         self.last_setpoint = setpoint
         self.samples += 1
-        self._publish(msg.header.stamp, tip)
+        return tip
 
     def _bridge(self, step):
         """Hold the last position at rest over a gap of ``step`` ns, up to the next sample."""
@@ -166,33 +208,54 @@ class ServoSim(Node):
             _, _, acc = self.stage.step(*held, dt=rest * 1e-9)
             self.beam.step(acc, dt=rest * 1e-9)
 
-    def _publish(self, stamp, tip):
-        pos, vel, acc = self.stage.state
-        imu = Imu()
-        imu.header.stamp = stamp
-        imu.header.frame_id = self.joint_name + '_tip'
-        imu.orientation_covariance[0] = -1.0
-        imu.angular_velocity_covariance[0] = -1.0
-        imu.linear_acceleration.x = float(tip)
-        self.tip_pub.publish(imu)
+    def _publish_tips(self, played):
+        """Publish the tip samples played at one wake-up: one batch, and one Imu each."""
+        base = played[0][0]
+        batch = JointTrajectory()
+        batch.header.stamp = to_stamp(base)
+        batch.header.frame_id = self.joint_name + '_tip'
+        batch.joint_names = [self.joint_name + '_tip']
+        batch.points = [JointTrajectoryPoint(accelerations=[float(tip)],
+                                             time_from_start=_duration(stamp - base))
+                        for stamp, tip in played]
+        self.batch_pub.publish(batch)
+        if self.tip_pub.get_subscription_count() == 0:
+            return  # an Imu per sample for nobody would be most of this node's work
+        for stamp, tip in played:
+            imu = Imu()
+            imu.header.stamp = to_stamp(stamp)
+            imu.header.frame_id = self.joint_name + '_tip'
+            imu.orientation_covariance[0] = -1.0
+            imu.angular_velocity_covariance[0] = -1.0
+            imu.linear_acceleration.x = float(tip)
+            self.tip_pub.publish(imu)
+
+    def _publish_joint_state(self):
+        pos, vel, _ = self.stage.state
         js = JointState()
-        js.header.stamp = stamp
+        if self.last_ns is None:
+            js.header.stamp = self.get_clock().now().to_msg()
+        else:
+            js.header.stamp = to_stamp(self.last_ns)
         js.name = [self.joint_name]
         js.position = [float(pos)]
         js.velocity = [float(vel)]
         self.joint_pub.publish(js)
 
-    def _check_timeout(self):
+    def _check_timeout(self, now):
         if self.last_arrival is None or self.in_timeout:
             return
-        idle = time.monotonic() - self.last_arrival
+        # How long the samples received so far have run out: a window's samples keep the
+        # stage going after its message, so a late message alone is no timeout.
+        lead = self.playback.lead_ns(now)
+        idle = 0.0 if lead is None else -lead * 1e-9
         if idle > self.params['setpoint_timeout_s']:
             self.in_timeout = True
             self.timeouts += 1
             held = self.last_setpoint[0] if self.last_setpoint else float('nan')
-            self.get_logger().warning('setpoint timeout: no setpoint for %.3f s (limit %g s); '
-                                      'holding %g m' % (idle, self.params['setpoint_timeout_s'],
-                                                        held))
+            self.get_logger().warning('setpoint timeout: no setpoint due for %.3f s (limit %g '
+                                      's); holding %g m'
+                                      % (idle, self.params['setpoint_timeout_s'], held))
 
     # -- parameters and health ---------------------------------------------------------------
 
@@ -219,26 +282,33 @@ class ServoSim(Node):
             state = self.stage.state
             self.stage = self._make_stage()
             self.stage.reset(*state)
-        if 'setpoint_timeout_s' in names:
-            self.watchdog.cancel()
-            self.destroy_timer(self.watchdog)
-            self.watchdog = self.create_timer(self._watchdog_period(), self._check_timeout)
         if 'diagnostics_period_s' in names:
             self.diagnostics.set_period(p['diagnostics_period_s'])
 
     def _health(self):
         p = self.params.values
+        now = time.monotonic_ns()
+        late = self.playback.max_late_ns * 1e-9
+        self.playback.reset_max_late()
+        lead = self.playback.lead_ns(now)
+        behind = max(late, 0.0 if lead is None else -lead * 1e-9)
         if self.last_arrival is None:
             level, message = WARN, 'waiting for setpoints'
         elif self.in_timeout:
             level, message = WARN, 'setpoint timeout: holding the last position'
         else:
             level, message = OK, 'tracking'
+        if behind > p['lag_warn_s']:
+            level = WARN
+            message += '; behind real time by %.3f s (limit %g s)' % (behind, p['lag_warn_s'])
         pos, vel, _ = self.stage.state
         return level, message, {
             'position': pos, 'velocity': vel, 'samples': self.samples,
-            'stamp_gaps': self.gaps, 'setpoint_timeouts': self.timeouts,
-            'ignored_setpoints': self.dropped, 'natural_frequency_hz': p['natural_frequency_hz'],
+            'setpoint_messages': self.messages, 'pending_samples': self.playback.pending(),
+            'lead_s': 'none' if lead is None else lead * 1e-9, 'lag_s': behind,
+            'underruns': self.underruns, 'stamp_gaps': self.gaps,
+            'setpoint_timeouts': self.timeouts, 'ignored_setpoints': self.dropped,
+            'realtime': self.realtime, 'natural_frequency_hz': p['natural_frequency_hz'],
             'damping_ratio': p['damping_ratio'], 'tracking': p['tracking']}
 
 

@@ -3,7 +3,10 @@ vibration_monitor: measures the residual vibration of every move from the tip ac
 
 Topics (relative names):
 
-- in ``tip_accel`` (``sensor_msgs/Imu``, ``linear_acceleration.x``) and ``move_plan``.
+- in ``tip_accel_batch`` (``trajectory_msgs/JointTrajectory``: servo_sim's tip samples, several
+  per message, the acceleration in ``accelerations[0]``, each at ``header.stamp +
+  time_from_start``), or with ``tip_topic: tip_accel`` one ``sensor_msgs/Imu`` per sample
+  (``linear_acceleration.x``), as a real sensor publishes; and ``move_plan``.
 - out ``vibration_report`` (``diagnostic_msgs/DiagnosticStatus``, transient local: a late
   ``ros2 topic echo`` still gets the recent reports): one per accepted move, OK
   with ``move_id, settling_time_s, settled_at_s, residual_peak, residual_a_star,
@@ -25,20 +28,23 @@ import time
 
 from ascurve_ros.core.measure import observe_move
 from ascurve_ros.core.validation import AscurveValueError
-from ascurve_ros.messages import (MOVE_PLAN, MovePlan, TIP_ACCEL, to_ns, VIBRATION_REPORT,
-                                  VibrationReport)
+from ascurve_ros.messages import (MOVE_PLAN, MovePlan, TIP_ACCEL, tip_batch_of, to_ns,
+                                  VIBRATION_REPORT, VibrationReport)
 from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, key_values, NodeParameters, OK,
                                        plan_qos, reliable_qos, run, values_of, WARN)
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
+from trajectory_msgs.msg import JointTrajectory
 
 NODE_NAME = 'vibration_monitor'
 #: Tip samples kept per second of ``buffer_s`` (above the 333 Hz stream, for other rates).
 BUFFER_RATE_HZ = 1000
 #: Moves waiting for their samples at most (older ones are reported incomplete).
 MAX_PENDING = 16
+#: Rate assumed for "samples behind" until a move_plan gives the stream's rate [Hz].
+DEFAULT_RATE_HZ = 333.0
 
 
 class PendingMove:
@@ -70,12 +76,22 @@ class VibrationMonitor(Node):
         self.plans_received = 0
         self.warnings = 0
         self.out_of_order = 0
+        self.samples_received = 0
+        self.tip_messages = 0
+        self.rate_hz = DEFAULT_RATE_HZ
+        self.anchor_ns = None
+        self.max_behind_ns = 0
         self.last_report = ''
         # Transient local, as move_plan: a subscriber that matches after a report still
-        # gets it (``ros2 topic echo`` started just after the goal).
+        # gets it (``ros2 topic echo`` started just after the goal, or a monitor started
+        # during a move, which reports that move at once).
         self.report_pub = self.create_publisher(DiagnosticStatus, VIBRATION_REPORT, plan_qos())
-        self.tip_sub = self.create_subscription(Imu, TIP_ACCEL, self._on_tip,
-                                                reliable_qos(1000))
+        if settings['tip_topic'] == TIP_ACCEL:
+            self.tip_sub = self.create_subscription(Imu, TIP_ACCEL, self._on_imu,
+                                                    reliable_qos(1000))
+        else:
+            self.tip_sub = self.create_subscription(JointTrajectory, settings['tip_topic'],
+                                                    self._on_batch, reliable_qos(1000))
         # Transient local: plans published before this node matched still arrive; those whose
         # observation ended before it started are history and skipped (see _on_plan).
         self.start_ns = self.get_clock().now().nanoseconds
@@ -85,10 +101,10 @@ class VibrationMonitor(Node):
         self.watchdog = self.create_timer(0.1, self._check_stream)
         self.diagnostics = DiagnosticsPublisher(self, settings['diagnostics_period_s'],
                                                 self._health)
-        self.get_logger().info('monitoring tip_accel: tolerance +-%g m/s^2, window %g s after '
+        self.get_logger().info('monitoring %s: tolerance +-%g m/s^2, window %g s after '
                                'each move, early report after %g s inside the band'
-                               % (settings['tolerance'], settings['observation_window_s'],
-                                  settings['settle_hold_s']))
+                               % (settings['tip_topic'], settings['tolerance'],
+                                  settings['observation_window_s'], settings['settle_hold_s']))
 
     # -- inputs ------------------------------------------------------------------------------
 
@@ -105,6 +121,8 @@ class VibrationMonitor(Node):
         if move.end_ns + window_ns < self.start_ns:
             self.history_skipped += 1
             return
+        if move.plan.rate_hz:
+            self.rate_hz = float(move.plan.rate_hz)
         if move.plan.stopped:
             for earlier in self.pending:
                 if earlier.move_id == move.move_id and earlier.start_ns == move.start_ns:
@@ -121,9 +139,18 @@ class VibrationMonitor(Node):
         while len(self.pending) > MAX_PENDING:
             self._finish(self.pending[0], None, 'too many moves pending')
 
-    def _on_tip(self, msg):
-        stamp = to_ns(msg.header.stamp)
-        acc = float(msg.linear_acceleration.x)
+    def _on_imu(self, msg):
+        self.tip_messages += 1
+        self._on_sample(to_ns(msg.header.stamp), float(msg.linear_acceleration.x),
+                        time.monotonic_ns())
+
+    def _on_batch(self, msg):
+        self.tip_messages += 1
+        now = time.monotonic_ns()
+        for stamp, acc in tip_batch_of(msg):
+            self._on_sample(stamp, acc, now)
+
+    def _on_sample(self, stamp, acc, now_ns):
         if self.last_stamp is not None and stamp <= self.last_stamp:
             self.out_of_order += 1
             return
@@ -131,7 +158,13 @@ class VibrationMonitor(Node):
             self.out_of_order += 1
             return
         self.last_stamp = stamp
-        now = time.monotonic()
+        self.samples_received += 1
+        # Map stamps to this node's steady clock by the earliest arrival seen (as the servo
+        # does), to say how far behind real time the newest sample is.
+        anchor = stamp - now_ns
+        if self.anchor_ns is None or anchor > self.anchor_ns:
+            self.anchor_ns = anchor
+        now = now_ns * 1e-9
         settings = self.params.values
         # A new move's samples end the observation of the moves before it.
         for move in list(self.pending):
@@ -155,13 +188,21 @@ class VibrationMonitor(Node):
                 if stamp - quiet_since >= hold_ns:
                     self._finish(move, stamp)
 
+    def _behind_ns(self):
+        """Return how far the newest tip sample is behind real time [ns]."""
+        if self.anchor_ns is None:
+            return 0
+        return max(0, time.monotonic_ns() + self.anchor_ns - self.last_stamp)
+
     def _check_stream(self):
+        self.max_behind_ns = max(self.max_behind_ns, self._behind_ns())
         timeout = self.params['stream_timeout_s']
         now = time.monotonic()
         for move in list(self.pending):
             if now - move.last_sample_wall > timeout:
-                self._finish(move, None, 'no tip_accel sample for %.3g s (the servo or the '
-                             'server stopped)' % (now - move.last_sample_wall))
+                self._finish(move, None, 'no %s sample for %.3g s (the servo or the server '
+                             'stopped)' % (self.params['tip_topic'],
+                                           now - move.last_sample_wall))
 
     # -- reports -----------------------------------------------------------------------------
 
@@ -244,7 +285,16 @@ class VibrationMonitor(Node):
     def _health(self):
         level = OK if self.warnings == 0 else WARN
         message = self.last_report or 'no move reported yet'
+        behind_ns, self.max_behind_ns = max(self.max_behind_ns, self._behind_ns()), 0
+        behind = int(round(behind_ns * 1e-9 * self.rate_hz))
+        if behind_ns * 1e-9 > self.params['lag_warn_s']:
+            level = WARN
+            message = ('%d samples (%.3f s) behind real time (limit %g s); %s'
+                       % (behind, behind_ns * 1e-9, self.params['lag_warn_s'], message))
         return level, message, {'pending_moves': len(self.pending), 'reports': self.reports,
+                                'samples_behind': behind, 'behind_s': behind_ns * 1e-9,
+                                'samples_received': self.samples_received,
+                                'tip_messages': self.tip_messages,
                                 'warnings': self.warnings, 'buffered_samples': len(self.buffer),
                                 'ignored_samples': self.out_of_order,
                                 # Whether it hears both streams; a (re)started monitor gets
