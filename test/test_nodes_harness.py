@@ -63,6 +63,8 @@ def test_node_process_stops_and_keeps_its_log(ros_domain, tmp_path):
     from ros_harness import Probe
     with Probe(ros_domain.domain_id) as p:
         p.wait_for_node('servo_sim', timeout=20)
+    # The node is in the graph as soon as it is constructed, before it logs its set-up.
+    node.wait_for_line(lambda line: 'simulating stage' in line, timeout=20)
     assert node.stop() == 0
     assert 'simulating stage' in node.log()
     assert 'servo_sim (exited 0)' in node.describe()

@@ -22,7 +22,9 @@ def test_monitor_started_late_reports_the_running_move_and_skips_history(launch,
     launch('profile_server', params_file=CONFIG)
     launch('servo_sim', params_file=CONFIG)
     plans = probe.subscribe(DiagnosticStatus, 'move_plan')
-    reports = probe.subscribe(DiagnosticStatus, 'vibration_report')
+    # The monitor started during move 2 may report it before its writer has matched this
+    # reader: its history (transient local) still brings the report.
+    reports = probe.subscribe(DiagnosticStatus, 'vibration_report', history=True)
     tips = probe.subscribe(Imu, 'tip_accel')
     goal = probe.publisher(Float64, 'move_goal')
     probe.wait_for_subscribers(goal, timeout=20)

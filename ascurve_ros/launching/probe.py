@@ -18,7 +18,7 @@ Parameters of other nodes are set and read through their standard services
 import threading
 import time
 
-from ascurve_ros.nodes.runtime import reliable_qos
+from ascurve_ros.nodes.runtime import plan_qos, reliable_qos
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -157,7 +157,7 @@ class Probe:
         except (ExternalShutdownException, rclpy.executors.ShutdownException):
             pass
 
-    def subscribe(self, msg_type, topic, depth=10000):
+    def subscribe(self, msg_type, topic, depth=10000, history=False):
         """
         Record every message on ``topic`` (reliable QoS).
 
@@ -169,6 +169,10 @@ class Probe:
             Topic name.
         depth : int
             History depth.
+        history : bool
+            Ask for transient-local durability: a publisher that keeps history
+            (``move_plan``, ``vibration_report``) also delivers what it published before the
+            two matched.
 
         Returns
         -------
@@ -177,8 +181,8 @@ class Probe:
 
         """
         rec = Recorder(self, topic)
-        rec.subscription = self.node.create_subscription(msg_type, topic, rec._callback,
-                                                         reliable_qos(depth))
+        qos = plan_qos(depth) if history else reliable_qos(depth)
+        rec.subscription = self.node.create_subscription(msg_type, topic, rec._callback, qos)
         return rec
 
     def publisher(self, msg_type, topic, depth=100):
