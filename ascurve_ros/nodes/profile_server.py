@@ -482,7 +482,9 @@ class ProfileServer(Node):
         self.move = move
         move.plan = plan
         self.accepted += 1
-        self.accepted_id = move_id
+        # Only a move planned with adapt_frequency on may retune the model: the report of one
+        # planned before it was switched on can arrive after the switch.
+        self.accepted_id = move_id if settings['adapt_frequency'] else None
         summary = ('move %d: %g -> %g m, %s/%s beta=%.4g gamma=%.4g, %s case, %.4g s, '
                    'peak v %.4g m/s, predicted a* %.3g at fn %g Hz'
                    % (move_id, profile.start, profile.target, settings['profile'], shape.label,
