@@ -163,6 +163,8 @@ class _Proc:
                                      stderr=subprocess.STDOUT, env=node_env(domain_id),
                                      start_new_session=True)
         self.pid = self.proc.pid
+        self._reader = None  # NodeProcess.stop joins its line reader; this one has none
+        self.returncode = None
 
     def text(self):
         if not self._log.closed:
