@@ -28,7 +28,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 from reliability_util import (by_id, CONFIG, endpoint_gids, move_samples, RATE_HZ,
-                              sample_stamps, start_stack, wait_new_subscriptions)
+                              sample_stamps, start_stack, wait_monitor_hears_tips,
+                              wait_new_subscriptions)
 from ros_harness import WaitTimeout
 from std_msgs.msg import Float64
 
@@ -196,17 +197,6 @@ def test_server_killed_mid_move(launch, probe):
     assert 'setpoint stream resumed' in nodes['servo_sim'].log()
     assert nodes['servo_sim'].running() and nodes['vibration_monitor'].running()
     assert server.running(), server.describe()
-
-
-def wait_monitor_hears_tips(probe, recs, timeout=20.0):
-    """Wait until the monitor's buffered tip samples grow between two /diagnostics."""
-    n = len(recs['diag'].messages)
-
-    def growing():
-        counts = [int(values_of(s)['buffered_samples'])
-                  for s in diag_of(recs, 'vibration_monitor', n)]
-        return len(counts) >= 2 and counts[-1] > counts[0]
-    probe.wait_until(growing, timeout, 'the monitor to receive tip samples')
 
 
 def monitor_plans(recs):

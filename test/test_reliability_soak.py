@@ -27,7 +27,7 @@ import pytest
 import rclpy
 from rclpy.parameter import Parameter
 from reliability_util import (figures, NODES, open_fds, proc_status, rss_kb, size,
-                              start_stack)
+                              start_stack, wait_monitor_hears_tips)
 from std_msgs.msg import Float64
 
 #: Allowed growth of a node's resident memory from the warm-up to the end [kB].  The monitor
@@ -67,6 +67,7 @@ def test_soak_every_move_reported_memory_flat(launch, probe, full):
     nodes, recs, goal = start_stack(launch, probe, monitor_params=MONITOR)
     for name in NODES:
         probe.wait_for_node(name, timeout=20)
+    wait_monitor_hears_tips(probe, recs)
     before_graph = graph(probe)
     plans, reports, setpoints = recs['plan'], recs['report'], recs['setpoint']
     warmup = max(12, n_moves // 10)   # about 3 s: the monitor's history is full
