@@ -381,3 +381,17 @@ def bench_main(argv, description, add_arguments, run, texts, unavailable=(), wha
     else:
         print('\n\n'.join(texts(result)))
     return 0
+
+
+def require_nodes(nodes, error):
+    """Raise ``error`` unless rclpy imports and every executable in ``nodes`` is installed."""
+    try:
+        from ascurve_ros.launching import processes
+        import rclpy  # noqa: F401
+    except ImportError as exc:
+        raise error('rclpy is not importable (%s)' % exc) from None
+    for exe in nodes:
+        try:
+            processes.executable(exe)
+        except FileNotFoundError as exc:
+            raise error(str(exc)) from None

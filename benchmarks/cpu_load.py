@@ -37,7 +37,7 @@ import tempfile
 import time
 
 from ascurve_ros.cli.output import markdown_table
-from bench_util import bench_main, PAPER, Progress
+from bench_util import bench_main, PAPER, Progress, require_nodes
 
 HERE = Path(__file__).resolve().parent
 #: The three nodes, in the table's order.
@@ -138,16 +138,7 @@ def measure(pids, seconds, during=None):
 def _check_available():
     if not Path('/proc/self/stat').exists():
         raise CpuUnavailable('/proc is not available')
-    try:
-        from ascurve_ros.launching import processes
-        import rclpy  # noqa: F401
-    except ImportError as exc:
-        raise CpuUnavailable('rclpy is not importable (%s)' % exc) from None
-    for exe in NODES:
-        try:
-            processes.executable(exe)
-        except FileNotFoundError as exc:
-            raise CpuUnavailable(str(exc)) from None
+    require_nodes(NODES, CpuUnavailable)
 
 
 class _Proc:

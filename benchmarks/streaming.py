@@ -33,7 +33,7 @@ import threading
 import time
 
 from ascurve_ros.cli.output import markdown_table
-from bench_util import bench_main, PAPER, percentiles, Progress
+from bench_util import bench_main, PAPER, percentiles, Progress, require_nodes
 import numpy as np
 
 #: Executables the benchmark starts.
@@ -57,16 +57,8 @@ def _check_available():
         Nothing; raises when something is missing.
 
     """
-    try:
-        from ascurve_ros.launching import processes
-        import rclpy  # noqa: F401
-    except ImportError as exc:
-        raise StreamingUnavailable('rclpy is not importable (%s)' % exc) from None
+    require_nodes(NODES, StreamingUnavailable)
     for exe in NODES:
-        try:
-            processes.executable(exe)
-        except FileNotFoundError as exc:
-            raise StreamingUnavailable(str(exc)) from None
         module = Path(__file__).resolve().parents[1] / 'ascurve_ros' / 'nodes' / (exe + '.py')
         if not module.exists():
             raise StreamingUnavailable('node module %s does not exist yet' % module.name)
