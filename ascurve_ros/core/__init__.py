@@ -33,7 +33,7 @@ from .adapt import adapt_frequency, Adaptation
 from .analysis import contour_map, Insensitivity, insensitivity, sensitivity_curve
 from .beam import Beam, Residual, residual, Settling, settling, tip_response
 from .measure import estimate_ring, Observation, observe_move, RingFit, settling_from_samples
-from .multiaxis import plan_sync_move, SyncMove
+from .multiaxis import plan_sync_move, predict_axes, SyncMove, SyncPlan, tune_sync_move
 from .planning import plan_goal, PlannedGoal, Shape, shape_for
 from .plant import BeamPlant, StageModel
 from .profile import MoveProfile, plan_move
@@ -57,6 +57,6 @@ __all__ = [
     'make_shaper', 'Shaper', 'shaper_insensitivity', 'SegmentedMotion', 'shape',
     'adapt_frequency', 'Adaptation',
     'plan_stop', 'StoppedMove', 'trajectory_points', 'TrajectoryPoints', 'plan_sync_move',
-    'SyncMove',
+    'SyncMove', 'tune_sync_move', 'SyncPlan', 'predict_axes',
     'AscurveValueError', 'DAMPING_MAX',
 ]

@@ -307,12 +307,21 @@ class Mode:
     band : float
         Relative half-width of the band the true frequency lies in, in [0, 1)
         (``0.1``: ``frequency_hz (1 +- 0.1)``).
+    gain : float
+        How strongly the move excites the mode, finite and > 0: its ringing is ``gain`` times
+        that of the move's own acceleration, so it is measured against ``tol / gain``
+        (:meth:`tolerance`). An axis carrying ``d_i`` of a normalized path has ``gain = |d_i|``.
 
     """
 
     frequency_hz: float
     damping_ratio: float = 0.0
     band: float = 0.0
+    gain: float = 1.0
+
+    def tolerance(self, tol):
+        """Return the band ``tol / gain`` on the ringing of the move's own acceleration."""
+        return tol / self.gain
 
     def grid(self, n):
         """Return ``(f0, df, n)``: ``n`` evenly spaced frequencies over the band."""
@@ -373,7 +382,8 @@ def sampled_worst(distance, vmax, amax, beta, gamma, modes, tol, n,
         f0, df, m = mode.grid(n)
         w = band_phasor(tm, gamma, f0, df, m, mode.damping_ratio)
         f = f0 + df * np.arange(m)
-        after, h, frac, _ = settle_after(w, f, mode.damping_ratio, tol, iterations, True)
+        after, h, frac, _ = settle_after(w, f, mode.damping_ratio, mode.tolerance(tol),
+                                         iterations, True)
         s = tm['duration'] + after
         j = np.argmax(s, axis=0)
         value = s[j, np.arange(s.shape[1])]
@@ -510,12 +520,12 @@ def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivision
 
     for mode in modes:
         f0, df, m = mode.grid(n)
-        zeta = mode.damping_ratio
+        zeta, mtol = mode.damping_ratio, mode.tolerance(tol)
         wdu = 2.0 * np.pi * math.sqrt(1.0 - zeta * zeta)
         while True:
             fr = np.broadcast_to((f0 + df * np.arange(m))[:, None], (m, beta.size))
             w = band_phasor(tm, gamma, f0, df, m, zeta)
-            after, h, frac, _ = settle_after(w, fr, zeta, tol, tangency=True)
+            after, h, frac, _ = settle_after(w, fr, zeta, mtol, tangency=True)
             # The phase of the ringing must be resolved (a small change per step), or a
             # wrap could hide between two samples: sweep finer until it is.
             step = _phase_step(frac, h, dur, dur + after)
@@ -542,7 +552,7 @@ def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivision
             fr = lo[None, :] + width * np.arange(subdivisions + 1)[:, None]
             sub = {key: val[c] for key, val in tm.items()}
             w = end_phasor(sub, gamma[c], fr, zeta)
-            after, h, frac, _ = settle_after(w, fr, zeta, tol, tangency=True)
+            after, h, frac, _ = settle_after(w, fr, zeta, mtol, tangency=True)
             s = dur[c] + after
             account(c, s, fr)
             if level == levels - 1:
@@ -592,7 +602,8 @@ def window_worst(distance, vmax, amax, beta, gamma, windows, tol, timing=None):
         f = np.concatenate(parts)
         inner = np.concatenate([np.arange(p.size) < p.size - 1 for p in parts])[:-1]
         w = end_phasor(tm, gamma, f, mode.damping_ratio)
-        after, h, frac, _ = settle_after(w, f, mode.damping_ratio, tol, tangency=True)
+        after, h, frac, _ = settle_after(w, f, mode.damping_ratio, mode.tolerance(tol),
+                                         tangency=True)
         worst = np.maximum(worst, tm['duration'] + after.max(axis=0))
         if f.size > 1:
             tv, _ = tangent_peaks(h, frac)
@@ -631,7 +642,8 @@ def peak_frequencies(distance, vmax, amax, beta, gamma, mode, tol, count=4, n=10
     tm = move_timing(distance, vmax, amax, b, g)
     f = f0 + df * np.arange(m)
     w = band_phasor(tm, g, f0, df, m, mode.damping_ratio)
-    after, h, frac, _ = settle_after(w, f, mode.damping_ratio, tol, tangency=True)
+    after, h, frac, _ = settle_after(w, f, mode.damping_ratio, mode.tolerance(tol),
+                                     tangency=True)
     s = after[:, 0]
     if m > 1:
         tv, tt = tangent_peaks(h, frac)

@@ -177,7 +177,7 @@ def check_modes(modes):
 
     Parameters
     ----------
-    modes : sequence of Mode or of (frequency_hz, damping_ratio, band)
+    modes : sequence of Mode or of (frequency_hz, damping_ratio, band[, gain])
         At least one mode.
 
     Returns
@@ -189,7 +189,7 @@ def check_modes(modes):
     ------
     AscurveValueError
         For an empty list, a frequency that is not finite and > 0, a damping ratio outside
-        [0, 0.99] or a band outside [0, 1).
+        [0, 0.99], a band outside [0, 1) or a gain that is not finite and > 0.
 
     """
     try:
@@ -204,14 +204,15 @@ def check_modes(modes):
             try:
                 m = Mode(*m)
             except TypeError:
-                raise AscurveValueError('mode %d must be (frequency_hz, damping_ratio, band), '
-                                        'got %r' % (i + 1, m)) from None
+                raise AscurveValueError('mode %d must be (frequency_hz, damping_ratio, band'
+                                        '[, gain]), got %r' % (i + 1, m)) from None
         f = check_positive('mode %d frequency_hz' % (i + 1), m.frequency_hz)
         z = check_damping('mode %d damping_ratio' % (i + 1), m.damping_ratio)
         b = check_range('mode %d band' % (i + 1), m.band, 0.0, 1.0)
         if b >= 1.0:
             raise AscurveValueError('mode %d band must be in [0, 1), got %r' % (i + 1, b))
-        out.append(Mode(f, z, b))
+        g = check_positive('mode %d gain' % (i + 1), m.gain)
+        out.append(Mode(f, z, b, g))
     return tuple(out)
 
 
