@@ -137,7 +137,8 @@ def estimate_ring(t, y):
     rms1 = math.sqrt(float(np.mean(y[:half] ** 2)))
     rms2 = math.sqrt(float(np.mean(y[half:] ** 2)))
     span = 0.5 * (s[-1] - s[0])
-    sigma0 = max(0.0, math.log(rms1 / rms2) / span) if rms2 > 0.0 and span > 0.0 else 0.0
+    sigma0 = (max(0.0, math.log(rms1 / rms2) / span) if rms1 > 0.0 and rms2 > 0.0 and span > 0.0
+              else 0.0)
     w0 = 2.0 * math.pi * f0
     basis = np.column_stack([np.exp(-sigma0 * s) * np.cos(w0 * s),
                              np.exp(-sigma0 * s) * np.sin(w0 * s), np.ones_like(s)])
@@ -378,3 +379,104 @@ def observe_move(stamps_ns, tip_acc, start_ns, end_ns, tol, *, stop_ns=None, ama
     if t[-1] - metrics['settled_at_s'] < period:
         metrics['settled'] = False
     return Observation(int(stamps.size), None, metrics, observed, max_gap)
+
+
+@dataclass(frozen=True)
+class AxesObservation:
+    """
+    One move of several joints observed on every joint's tip: per axis, and all together.
+
+    Attributes
+    ----------
+    axes : tuple of Observation
+        :func:`observe_move` of each joint's tip samples (in joint order).
+    reason : str or None
+        Why the samples do not cover the move (the first incomplete axis's reason, named).
+    metrics : dict or None
+        The move as a whole (None when incomplete): ``settled`` when every axis is,
+        ``settled_at_s`` and ``settling_time_s`` the latest axis's, ``residual_peak`` the
+        largest, ``axis`` the index of the axis that settles last, and ``tolerance``.
+
+    """
+
+    axes: tuple
+    reason: Optional[str]
+    metrics: Optional[dict]
+
+    @property
+    def complete(self):
+        """Return True when the samples of every axis cover the move."""
+        return self.reason is None
+
+
+def observe_axes(stamps_ns, tip_acc, start_ns, end_ns, tol, *, names=None, **kwargs):
+    """
+    Measure one move of several joints: each joint's tip on its own, settled when all are.
+
+    Parameters
+    ----------
+    stamps_ns : array_like of int
+        Sample stamps [ns], shape ``(N,)``, common to every axis.
+    tip_acc : array_like
+        Tip acceleration per sample and axis [m/s^2], shape ``(N, n)`` (``(N,)`` for one).
+    start_ns, end_ns : int
+        Commanded start and end of the move [ns].
+    tol : float
+        Settling band on every axis's ``|tip_acc|`` [m/s^2], > 0.
+    names : sequence of str, optional
+        The joints' names, for the reason of an incomplete axis.
+    **kwargs
+        ``stop_ns``, ``amax``, ``max_gap_s``, ``model_fn_hz`` of :func:`observe_move`, each a
+        scalar for every axis or a sequence of one per axis (``amax`` and ``model_fn_hz``).
+
+    Returns
+    -------
+    AxesObservation
+        The axes and the move as a whole.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> stamps = np.arange(0, 2_000_000_000, 3_000_000)
+    >>> tip = np.zeros((stamps.size, 2))
+    >>> tip[100, 1] = 0.5  # Y is outside the band at 0.3 s
+    >>> obs = observe_axes(stamps, tip, 0, 1_000_000_000, 0.1)
+    >>> obs.metrics['settled'], obs.metrics['axis'], round(obs.metrics['settled_at_s'], 4)
+    (True, 1, 0.3024)
+
+    """
+    acc = np.asarray(tip_acc, dtype=float)
+    acc = acc[:, None] if acc.ndim == 1 else acc
+    if acc.ndim != 2 or acc.shape[1] == 0:
+        raise AscurveValueError('tip_acc must have one column per axis, got shape %r'
+                                % (acc.shape,))
+    n = acc.shape[1]
+    names = list(names) if names is not None else ['axis %d' % i for i in range(n)]
+    if len(names) != n:
+        raise AscurveValueError('names must have %d entries (one per axis), got %d'
+                                % (n, len(names)))
+
+    def per_axis(key, i):
+        value = kwargs.get(key)
+        if isinstance(value, (list, tuple, np.ndarray)):
+            if len(value) != n:
+                raise AscurveValueError('%s must have %d entries (one per axis), got %d'
+                                        % (key, n, len(value)))
+            return value[i]
+        return value
+
+    axes = tuple(observe_move(stamps_ns, acc[:, i], start_ns, end_ns, tol,
+                              **{k: per_axis(k, i) for k in kwargs}) for i in range(n))
+    for name, obs in zip(names, axes):
+        if not obs.complete:
+            return AxesObservation(axes, '%s: %s' % (name, obs.reason), None)
+    k = max(range(n), key=lambda i: (axes[i].metrics['settled_at_s'], -i))
+    metrics = {
+        'settled': all(obs.metrics['settled'] for obs in axes),
+        'settled_at_s': axes[k].metrics['settled_at_s'],
+        'settling_time_s': axes[k].metrics['settling_time_s'],
+        'residual_peak': max(obs.metrics['residual_peak'] for obs in axes),
+        'axis': k,
+        'tolerance': axes[k].metrics['tolerance'],
+    }
+    return AxesObservation(axes, None, metrics)

@@ -395,3 +395,145 @@ class ModalBeamPlant:
     def simulate(self, base_acc):
         """Run the plant over base accelerations at the default sample time (tip acc)."""
         return np.array([self.step(u) for u in np.asarray(base_acc, dtype=float).ravel()])
+
+
+#: Most bending modes a joint's beam has in :class:`MultiAxisPlant`.
+MAX_AXIS_MODES = 2
+
+
+def axis_beam(modes, dt):
+    """
+    Return the beam of one joint: a :class:`BeamPlant`, or a :class:`ModalBeamPlant` for two.
+
+    Parameters
+    ----------
+    modes : sequence of (fn, zeta)
+        One or two modes.
+    dt : float
+        Default sample time [s], > 0.
+
+    Returns
+    -------
+    BeamPlant or ModalBeamPlant
+        The beam.
+
+    Examples
+    --------
+    >>> type(axis_beam([(15.87, 0.015)], 0.003)).__name__
+    'BeamPlant'
+
+    """
+    items = [tuple(m) for m in modes]
+    if not 1 <= len(items) <= MAX_AXIS_MODES:
+        raise AscurveValueError("a joint's beam has 1 to %d modes, got %d"
+                                % (MAX_AXIS_MODES, len(items)))
+    for i, m in enumerate(items):
+        if len(m) != 2:
+            raise AscurveValueError('mode %d must be (fn, zeta), got %r' % (i + 1, m))
+    if len(items) == 1:
+        return BeamPlant(items[0][0], items[0][1], dt)
+    return ModalBeamPlant(items, dt)
+
+
+class MultiAxisPlant:
+    """
+    Several joints, each a stage (:class:`StageModel`) carrying its own beam along its axis.
+
+    Joint ``i``'s beam is driven by that stage's acceleration alone (the axes are decoupled:
+    an XY stage whose tool tip bends along X and Y independently), so each axis is exactly the
+    one-joint plant; ``step`` advances all of them by one sample interval.
+
+    Parameters
+    ----------
+    joint_modes : sequence of sequences of (fn, zeta)
+        Per joint, one or two beam modes (see :func:`axis_beam`).
+    dt : float
+        Default sample time [s], > 0.
+    tracking, bandwidth_hz, damping
+        The stage model of every joint (see :class:`StageModel`).
+
+    Examples
+    --------
+    >>> plant = MultiAxisPlant([[(15.87, 0.015)], [(12.5, 0.015)]], 0.003)
+    >>> plant.step([0.0, 0.0], [0.0, 0.0], [1.0, 0.5]).round(6).tolist()
+    [-0.980745, -0.49364]
+
+    """
+
+    def __init__(self, joint_modes, dt, tracking='ideal', bandwidth_hz=20.0, damping=0.7):
+        per_joint = [list(m) for m in joint_modes]
+        if not per_joint:
+            raise AscurveValueError('joint_modes must name at least one joint, got none')
+        self.beams = []
+        for i, modes in enumerate(per_joint):
+            try:
+                self.beams.append(axis_beam(modes, dt))
+            except AscurveValueError as exc:
+                raise AscurveValueError('joint %d: %s' % (i, exc)) from None
+        self.stages = [StageModel(tracking, dt, bandwidth_hz, damping) for _ in per_joint]
+        self.dt = self.stages[0].dt
+
+    @property
+    def joints(self):
+        """Return the number of joints."""
+        return len(self.stages)
+
+    @property
+    def state(self):
+        """Return the stages' positions, velocities and accelerations (arrays)."""
+        return tuple(np.array(x) for x in zip(*(s.state for s in self.stages)))
+
+    @property
+    def tip_acc(self):
+        """Return each joint's tip acceleration relative to its base [m/s^2]."""
+        return np.array([b.tip_acc for b in self.beams])
+
+    def _vectors(self, p, v, a):
+        out = [np.atleast_1d(np.asarray(x, dtype=float)) for x in (p, v, a)]
+        for name, x in zip('pva', out):
+            if x.shape != (self.joints,):
+                raise AscurveValueError('setpoint %s must have %d entries (one per joint), '
+                                        'got %r' % (name, self.joints, x.tolist()))
+        return out
+
+    def place(self, p, v, a):
+        """Put every stage at the setpoint, its beam at rest under that acceleration."""
+        p, v, a = self._vectors(p, v, a)
+        for i, (stage, beam) in enumerate(zip(self.stages, self.beams)):
+            stage.reset(p[i], v[i], a[i])
+            beam.reset(0.0, 0.0, a[i])
+        return self.tip_acc
+
+    def reset(self, positions):
+        """Put every stage at rest at ``positions``, its beam at rest."""
+        n = self.joints
+        return self.place(positions, np.zeros(n), np.zeros(n))
+
+    def step(self, p, v, a, dt=None):
+        """
+        Advance every joint to its next setpoint; return the tip accelerations.
+
+        Parameters
+        ----------
+        p, v, a : array_like, shape (n,)
+            Setpoints per joint at the end of the interval.
+        dt : float or None
+            Interval [s]; default the model's ``dt``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Tip acceleration per joint, shape ``(n,)`` [m/s^2].
+
+        """
+        p, v, a = self._vectors(p, v, a)
+        tips = np.empty(self.joints)
+        for i, (stage, beam) in enumerate(zip(self.stages, self.beams)):
+            _, _, acc = stage.step(p[i], v[i], a[i], dt)
+            tips[i] = beam.step(acc, dt)
+        return tips
+
+    def simulate(self, p, v, a):
+        """Run the plant over setpoint rows ``(N, n)`` at the default sample time (tips)."""
+        rows = [np.asarray(x, dtype=float).reshape(-1, self.joints) for x in (p, v, a)]
+        return np.array([self.step(*r) for r in zip(*rows)])
