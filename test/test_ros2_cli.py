@@ -52,5 +52,8 @@ def test_goal_stop_and_late_echo_with_the_ros2_cli(ros2, ros_domain, tmp_path):
         rc = proc.wait(timeout=60)
     finally:
         stop_group(proc)
+        # The ros2 commands above started a ros2 daemon for this domain, as they would for a
+        # user; it outlives them, so end it here rather than leave it running after the suite.
+        ros2.run(env, 'daemon', 'stop', timeout=60)
     out = log.read_text()
     assert rc == 0 and 'Traceback' not in out, out
