@@ -38,6 +38,7 @@ GAMMA_MAX = 4.0
 #: Points per side of the first grid, points kept per level and levels of refinement.
 GRID = 16
 KEEP = 10
+KEEP_ZEROS = 6
 LEVELS = 4
 #: Frequencies per mode while searching (exact instants; a lower bound of the worst case).
 N_SEARCH = 48
@@ -51,6 +52,13 @@ COMB_MARGIN = 0.25
 POLISH_ROUNDS = 1
 POLISH_STEPS = 8
 WINDOW = 15
+#: Exact zeros of the ringing: grid of starts per side, Newton iterations from them and in
+#: the continuation across the band, largest step, frequencies per band.
+ZERO_GRID = 10
+ZERO_ITERATIONS = 10
+ZERO_CONTINUE = 4
+ZERO_STEP = 0.05
+ZERO_FREQUENCIES = 5
 
 
 @dataclass(frozen=True)
@@ -302,6 +310,84 @@ def _comb_candidates(problem, tm, b_hi, g_hi):
     return pts, steps
 
 
+def _zeros(problem, pts, freqs, zeta, iterations):
+    """
+    Return the shapes near ``pts`` where the ringing at ``freqs`` vanishes exactly (Newton).
+
+    With damping, a short move or the acceleration phase's ringing, the free-vibration
+    conditions no longer give exact zeros; the residual phasor ``w(beta, gamma)`` at one
+    frequency still has isolated exact zeros near them (two real equations, two unknowns).
+    Newton's method on ``(Re w, Im w)`` from each start (its own frequency), vectorised, steps
+    limited to :data:`ZERO_STEP`; points leave the iteration once converged. Returns the
+    converged, feasible shapes and their frequencies.
+    """
+    b, g = pts[:, 0].copy(), pts[:, 1].copy()
+    f = np.asarray(freqs, dtype=float)
+    lo = problem.beta_min
+    eps = 1e-7
+    tiny = 1e-10 * problem.amax
+    done = np.zeros(b.size, dtype=bool)
+    act = np.arange(b.size)
+
+    def phasor(bb, gg, ff):
+        tm = problem.timing(bb, gg)
+        return ringing.end_phasor(tm, gg, ff[None, :], zeta)[0]
+
+    for _ in range(iterations):
+        bb, gg, ff = b[act], g[act], f[act]
+        w0 = phasor(np.concatenate((bb, bb + eps, bb)), np.concatenate((gg, gg, gg + eps)),
+                    np.concatenate((ff, ff, ff)))
+        w0, wb, wg = w0[:act.size], w0[act.size:2 * act.size], w0[2 * act.size:]
+        conv = np.abs(w0) < tiny
+        done[act[conv]] = True
+        wb, wg = (wb - w0) / eps, (wg - w0) / eps
+        det = wb.real * wg.imag - wg.real * wb.imag
+        with np.errstate(divide='ignore', invalid='ignore'):
+            db = -(wg.imag * w0.real - wg.real * w0.imag) / det
+            dg = -(wb.real * w0.imag - wb.imag * w0.real) / det
+            scale = np.minimum(1.0, ZERO_STEP / np.maximum(np.abs(db), np.abs(dg)))
+        bad = ~np.isfinite(scale)
+        b[act] = np.clip(bb + np.where(bad | conv, 0.0, scale * db), lo - 0.1, 1.1)
+        g[act] = np.clip(gg + np.where(bad | conv, 0.0, scale * dg), 0.9, GAMMA_MAX + 0.1)
+        # Converged points stop; so do those that left the box far behind.
+        keep = ~conv & ~bad & (b[act] > lo - 0.1) & (b[act] < 1.1) & (g[act] > 0.9)
+        act = act[keep]
+        if act.size == 0:
+            break
+    ok = done & (b >= lo) & (b <= 1.0) & (g >= 1.0) & (g <= GAMMA_MAX)
+    return np.column_stack((b[ok], g[ok])), f[ok]
+
+
+def _zero_candidates(problem, b_hi, g_hi):
+    """
+    Return exact zeros of the ringing at frequencies spread over each mode's band.
+
+    Newton from a coarse grid over the box at the model frequency, then continued from those
+    zeros to :data:`ZERO_FREQUENCIES` frequencies across the band (a few steps each, the zero
+    moves little with the frequency).
+    """
+    b_lo = problem.beta_min
+    bb, gg = np.meshgrid(np.linspace(b_lo, b_hi, ZERO_GRID), np.linspace(1.0, g_hi, ZERO_GRID))
+    starts = np.column_stack((bb.ravel(), gg.ravel()))
+    out = []
+    for mode in problem.modes:
+        fn, zeta = mode.frequency_hz, mode.damping_ratio
+        z, _ = _zeros(problem, starts, np.full(len(starts), fn), zeta, ZERO_ITERATIONS)
+        if len(z) == 0:
+            continue
+        z = np.unique(np.round(z, 9), axis=0)
+        out.append(z)
+        lo, hi = mode.limits
+        if hi > lo:
+            others = np.linspace(lo, hi, ZERO_FREQUENCIES)
+            zs = np.tile(z, (others.size, 1))
+            zc, _ = _zeros(problem, zs, np.repeat(others, len(z)), zeta, ZERO_CONTINUE)
+            out.append(zc)
+    if not out:
+        return np.empty((0, 2))
+    return np.concatenate(out)
+
+
 def _box(problem, incumbent):
     """Return ``(beta_max, gamma_max)``: beyond them the move alone outlasts ``incumbent``."""
     gs = np.linspace(1.0, GAMMA_MAX, 513)
@@ -333,15 +419,23 @@ def _search(problem, seeds, tm, best_seed):
     b_hi, g_hi = _box(problem, best_seed)
     # A plain grid over the box and the comb teeth, screened with few frequencies.
     h = np.array([max((b_hi - b_lo) / (GRID - 1), 1e-6), max((g_hi - 1.0) / (GRID - 1), 1e-6)])
+    h0 = h
     bb, gg = np.meshgrid(b_lo + h[0] * np.arange(GRID), 1.0 + h[1] * np.arange(GRID))
     grid = np.column_stack((np.clip(bb.ravel(), b_lo, 1.0), gg.ravel()))
     comb, rel = _comb_candidates(problem, tm, b_hi, g_hi)
+    zeros = _zero_candidates(problem, b_hi, g_hi)
     pts = np.concatenate((seeds, grid, comb))
     step = np.concatenate((np.broadcast_to(h / 3.0, (len(seeds), 2)),
                            np.broadcast_to(h, (len(grid), 2)), rel * comb))
     lb = problem.bound(pts[:, 0], pts[:, 1], N_SCREEN)
     pick = _diverse(pts, lb, KEEP, step)
     centres, h = pts[pick], step[pick] / 2.0
+    if len(zeros):
+        z_step = np.broadcast_to(h0 / 10.0, zeros.shape)
+        z_lb = problem.bound(zeros[:, 0], zeros[:, 1], N_SCREEN)
+        zp = _diverse(zeros, z_lb, KEEP_ZEROS, z_step)
+        centres = np.concatenate((centres, zeros[zp]))
+        h = np.concatenate((h, z_step[zp] / 2.0))
     c_lb = problem.bound(centres[:, 0], centres[:, 1])
     pool_pts, pool_lb = [centres], [c_lb]
     offsets = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1) if (i, j) != (0, 0)],
