@@ -3,6 +3,7 @@
 from pathlib import Path
 import sys
 
+from ascurve_ros.core import ringing
 from ascurve_ros.core.ringing import Mode
 from ascurve_ros.core.robust import tune_robust
 import numpy as np
@@ -44,3 +45,32 @@ def test_random_plants_against_a_fresh_brute_force():
     ratios = np.array(ratios)
     assert ratios.min() > 0.995
     assert np.median(ratios) <= 1.001
+
+
+#: Random plants whose tuned worst case lies inside the band, not at one of its ends.
+INTERIOR = (2, 3, 4, 5, 6, 9, 11)
+
+
+@pytest.mark.parametrize('index', (None,) + INTERIOR)
+def test_reported_worst_case_is_the_sup_of_a_dense_sweep(index):
+    # worst_settled_at_s and worst_frequency_hz come from the final continuous-band check
+    # (ringing.band_worst): an exact sweep of 100001 frequencies over the band approaches the
+    # sup from below and must agree within 1e-6, and the instant near the reported frequency
+    # (a sweep of +-1e-4 of it) reaches the reported worst case.
+    plant = (robust_reference.PAPER_PLANT if index is None
+             else robust_reference.random_plants(12, seed=78)[index])
+    r = _tune(plant)
+    args = (plant.distance, plant.vmax, plant.amax, r.beta, r.gamma)
+    dense, _, _ = ringing.sampled_worst(*args, plant.modes, plant.tol, 100001)
+    assert r.worst_settled_at_s >= dense[0] * (1.0 - 1e-6)
+    assert r.worst_settled_at_s == pytest.approx(dense[0], rel=1e-6)
+    mode = plant.modes[0]
+    lo, hi = mode.limits
+    f = r.worst_frequency_hz
+    assert lo - 1e-9 <= f <= hi + 1e-9
+    freqs = np.clip(f * (1.0 + np.linspace(-1e-4, 1e-4, 20001)), lo, hi)
+    tm = ringing.move_timing(*args)
+    w = ringing.end_phasor(tm, r.gamma, freqs, mode.damping_ratio)
+    local = float(tm['duration'] + ringing.settle_after(w, freqs, mode.damping_ratio,
+                                                        plant.tol).max())
+    assert local == pytest.approx(r.worst_settled_at_s, rel=1e-6)

@@ -303,7 +303,9 @@ class Mode:
     frequency_hz : float
         Model natural frequency [Hz], > 0.
     damping_ratio : float
-        Damping ratio in [0, 1).
+        Damping ratio: the formulas hold in [0, 1); tuners accept [0, 0.99]
+        (:data:`ascurve_ros.core.validation.DAMPING_MAX`, checked by
+        :func:`ascurve_ros.core.robust.check_modes`).
     band : float
         Relative half-width of the band the true frequency lies in, in [0, 1)
         (``0.1``: ``frequency_hz (1 +- 0.1)``).
@@ -470,7 +472,9 @@ def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivision
     band, and there it reaches ``T + h`` (:func:`settle_after`). Every interval whose bound
     exceeds the worst instant found so far is swept again ``subdivisions`` times finer,
     ``levels`` times; on the finest intervals the touching extremum is located by the wrap of
-    the ringing's phase (:func:`tangent_peaks`). The result is the largest exact instant found.
+    the ringing's phase (:func:`tangent_peaks`). The result is the largest exact instant found
+    (with the located tangencies): a dense check, not a bound, so it can lie a hair below the
+    sup; the tests find it within 1e-6 relative of exact sweeps of 100001 frequencies.
 
     Parameters
     ----------

@@ -69,10 +69,14 @@ class RobustTuning(Tuning):
     Attributes
     ----------
     worst_settled_at_s : float
-        Worst settling instant from the move's start over the continuous bands (dense sweep
-        refined around its peaks, see :func:`ascurve_ros.core.ringing.band_worst`).
+        Worst settling instant from the move's start over the continuous bands, from a dense
+        final check of the chosen shape (:func:`ascurve_ros.core.ringing.band_worst`, a branch
+        and bound over frequency), not a bound: the largest instant it finds, which the tests
+        compare with exact sweeps of 100001 frequencies per band (agreement within 1e-6
+        relative).
     worst_frequency_hz : float
-        True frequency at which that worst case happens.
+        True frequency at which that worst case happens (an exact sweep of +-1e-4 around it
+        reaches the worst case within 1e-6).
     crater_worst_settled_at_s : float
         The same figure for the paper's crater on the first mode, on the same move and bands.
     move_duration_s : float
@@ -148,7 +152,7 @@ def worst_case(profile, fn, band, damping_ratio, tol, modes=None):
     band : float
         Relative half-width of the band.
     damping_ratio : float
-        Damping ratio in [0, 1).
+        Damping ratio in [0, 0.99] (:data:`ascurve_ros.core.validation.DAMPING_MAX`).
     tol : float
         Tolerance [m/s^2].
     modes : sequence of Mode or None
@@ -575,7 +579,7 @@ def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=N
     band : float
         Relative half-width of the uncertainty band of ``fn``, in [0, 1).
     damping_ratio : float
-        Model damping ratio in [0, 1).
+        Model damping ratio in [0, 0.99] (:data:`ascurve_ros.core.validation.DAMPING_MAX`).
     jmax : float or None
         Jerk limit [m/s^3], > 0, or None for none.
     tol : float
