@@ -5,6 +5,14 @@ Promise: a signal ends each node cleanly; a node that cannot start says why and 
   a move (streaming, simulating, monitoring).  Every node of ``/int`` gets SIGINT, every node of
   ``/term`` SIGTERM, all at once: each exits with code 0 within a bounded time and its output
   has no traceback.
+- SIGINT while a node converts a taken message (rclpy's ``take_message``): each node runs with
+  its takes slowed down (``test/slow_take_node.py``) and the server flooded with
+  vibration_reports to take, so that a signal lands inside one, and all three get SIGINT
+  together, several times.  Python's default SIGINT
+  handler raised ``KeyboardInterrupt`` there, which pybind11 turns into ``RuntimeError:
+  Unable to convert call argument '0'``, and on a busy machine the node exited 1 with that
+  traceback.  Each exits 0 without a traceback, and no ``KeyboardInterrupt`` is raised
+  inside a take at all.
 - Each node is started with bad start-up input, all concurrently: a parameter file that is not
   valid YAML, one with a value of the wrong type, one with a list for a number, one with a
   value out of range, a missing file, a ``-p`` override of the wrong type, an unknown
@@ -12,15 +20,19 @@ Promise: a signal ends each node cleanly; a node that cannot start says why and 
   ``error:`` line that names the cause.
 """
 
+import random
 import signal
 import subprocess
+import sys
 import time
 
-from ascurve_ros.launching.processes import executable
+from ascurve_ros.launching.processes import executable, NodeProcess
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
-from reliability_util import CONFIG, NODES
+from reliability_util import CONFIG, NODES, ROOT
+import slow_take_node
 from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory
 
 #: Seconds a signalled node may take to exit.
 EXIT_WITHIN_S = 5.0
@@ -53,6 +65,50 @@ def test_sigint_and_sigterm_end_every_node_cleanly_mid_move(launch, probe):
             out = node.log()
             assert code == 0, '%s /%s: exit %s\n%s' % (node.exe, g, code, out[-2000:])
             assert 'Traceback' not in out, out
+
+
+#: Times the three nodes are started with slow takes and interrupted together.
+TAKE_ROUNDS = 3
+
+
+@pytest.mark.ros
+def test_sigint_inside_a_message_take_exits_cleanly(ros_domain, probe, tmp_path):
+    rng = random.Random(11)
+    helper = str(ROOT / 'test' / 'slow_take_node.py')
+    batches = probe.subscribe(JointTrajectory, 'tip_accel_batch')
+    reports = probe.publisher(DiagnosticStatus, 'vibration_report')
+    failures = []
+    for r in range(TAKE_ROUNDS):
+        nodes = [NodeProcess([sys.executable, helper, n], ros_domain.domain_id,
+                             tmp_path / ('%s-%d.log' % (n, r)), params_file=CONFIG)
+                 for n in NODES]
+        try:
+            # servo_sim takes the setpoint windows and the monitor the tip batches; the
+            # server takes the reports of the burst below (and ignores them).
+            probe.wait_until(lambda: probe.node.count_subscribers('tip_accel_batch') >= 2
+                             and probe.node.count_subscribers('vibration_report') >= 1, 30,
+                             'round %d: the monitor and the server to match' % r)
+            batches.wait_for_count(len(batches.messages) + 20, 20)
+            for _ in range(20):
+                reports.publish(DiagnosticStatus(name='not a report'))
+            time.sleep(rng.uniform(0.1, 0.3))  # a different phase of the takes each round
+            for node in nodes:
+                node.proc.send_signal(signal.SIGINT)
+            deadline = time.monotonic() + EXIT_WITHIN_S
+            for node in nodes:
+                try:
+                    code = node.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    code = 'still running after %.0f s' % EXIT_WITHIN_S
+                out = node.log()
+                if (code != 0 or 'Traceback' in out
+                        or slow_take_node.INTERRUPTED in out):
+                    failures.append('round %d, %s: exit %s\n%s'
+                                    % (r, node.exe, code, out[-2000:]))
+        finally:
+            for node in nodes:
+                node.stop()
+    assert not failures, '\n\n'.join(failures)
 
 
 BAD_FILES = {

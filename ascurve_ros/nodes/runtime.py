@@ -252,14 +252,43 @@ def run(node_class, args=None):
         return 0
 
 
+def _sigint_sets_flag():
+    """
+    Make SIGINT record itself instead of raising ``KeyboardInterrupt``; return the record.
+
+    rclpy's own SIGINT handler shuts the context down from a thread of its own, which ends the
+    spin; it also calls the Python handler it found at ``rclpy.init``.  Python's default one
+    raises ``KeyboardInterrupt`` at whatever the main thread runs next, and when that is the
+    Python construction of a message inside rclpy's C++ ``take_message``, pybind11 turns it
+    into ``RuntimeError: Unable to convert call argument '0' to Python object``.  If rclpy's
+    thread has not shut the context down yet (a busy machine), nothing tells that error from a
+    real one, and the node exits 1 with a traceback.  Installed before ``rclpy.init``, this
+    handler is the one rclpy calls: SIGINT then ends the node only through the context, as
+    SIGTERM does, and no Python code is ever interrupted.
+
+    Returns
+    -------
+    list
+        The SIGINTs received (a signal before rclpy's handler is installed is seen here only).
+
+    """
+    received = []
+    signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
+    return received
+
+
 def _run(node_class, args):
     """Init, construct, spin and clean up (see :func:`run`)."""
+    interrupted = _sigint_sets_flag()
     try:
         rclpy.init(args=args)
     except Exception as exc:  # noqa: B902 - rcl reports bad arguments with several types
         print('error: cannot start: %s' % str(exc).strip().splitlines()[0], file=sys.stderr)
         return 2
     node = None
+    if interrupted:  # during rclpy.init, before its handler could shut the context down
+        _close(node)
+        return 0
     try:
         # The executor exists before the node, so a signal at any point after rclpy.init only
         # shuts the context down; spin (or the node's constructor) then ends, and we exit 0.
@@ -299,7 +328,7 @@ def _close(node):
     try:
         if node is not None:
             node.destroy_node()
-        # rcl puts back the SIGINT handler it found at init: Python's KeyboardInterrupt.
+        # rcl puts back the SIGINT handler it found at init (the flag of _sigint_sets_flag).
         rclpy.try_shutdown()
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
