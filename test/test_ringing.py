@@ -88,3 +88,26 @@ def test_band_worst_is_the_sup_of_a_very_dense_sweep(seed):
         sweep, _, _ = ringing.sampled_worst(d, vmax, amax, b, g, modes, tol, 100001)
         assert np.all(worst >= sweep * (1.0 - 1e-6))
         np.testing.assert_allclose(worst, sweep, rtol=1e-6)
+
+
+@pytest.mark.parametrize('seed', [0, 1])
+def test_band_worst_where_the_ringing_phase_turns_fast(seed):
+    # Light damping, long moves and tight bands: the ringing lasts tens of seconds, so its
+    # phase turns by thousands of half periods across the band and a wrap hides between any
+    # coarse samples; the branch and bound resolves it where it matters (from the phase's
+    # rate) and must still match a sweep of 200001 exact instants within 1e-6.
+    rng = np.random.default_rng(100 + seed)
+    for _ in range(4):
+        fn = rng.uniform(3.0, 8.0)
+        tau = rng.uniform(0.5, 0.8) / fn * 5.0
+        amax = rng.uniform(0.5, 5.0)
+        vmax = amax * tau
+        d = vmax * tau * rng.uniform(3.0, 15.0)
+        modes = [Mode(fn, rng.uniform(0.002, 0.004), rng.uniform(0.1, 0.22))]
+        tol = amax * 10 ** rng.uniform(-2.5, -2.0)
+        b, g = rng.uniform(0.2, 1.0, 3), rng.uniform(1.0, 4.0, 3)
+        worst, _ = ringing.band_worst(d, vmax, amax, b, g, modes, tol)
+        sweep, _, _ = ringing.sampled_worst(d, vmax, amax, b, g, modes, tol, 200001)
+        assert np.all(sweep - ringing.move_timing(d, vmax, amax, b, g)['duration'] > 5.0)
+        assert np.all(worst >= sweep * (1.0 - 1e-6))
+        np.testing.assert_allclose(worst, sweep, rtol=1e-6)

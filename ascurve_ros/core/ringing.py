@@ -26,10 +26,10 @@ import numpy as np
 
 #: Newton iterations of the last-exit solve: enough for 1e-12 s away from a tangency.
 NEWTON_ITERATIONS = 6
-#: Largest change of the ringing's phase between neighbouring frequencies of a band sweep
-#: (in half periods), and the most frequencies a sweep takes to get there.
+#: Largest change of the ringing's phase between neighbouring frequencies (in half periods)
+#: for an interval of a band sweep to count as resolved, and the safety factor on the rate.
 MAX_PHASE_STEP = 0.125
-MAX_SWEEP = 8193
+PHASE_RATE_MARGIN = 1.5
 
 
 def move_timing(distance, vmax, amax, beta, gamma):
@@ -405,22 +405,23 @@ def sampled_worst(distance, vmax, amax, beta, gamma, modes, tol, n,
     return worst, where, samples
 
 
-def _phase_step(frac, h, dur, s):
+def _phase_rate(w, w_next, eps, kappa):
     """
-    Return the largest change of the phase ``frac`` between neighbours (unwrapped).
+    Return how fast the phase of the last extremum reaching the band turns [half periods/Hz].
 
-    Only intervals where the instant could exceed the largest sampled one count (``T + h``
-    above it at an end): elsewhere, e.g. near a zero of the ringing, the phase may change fast
-    without consequence.
+    That phase is ``(ln(R cos psi / tol) / kappa + psi - phi) / pi`` (see :func:`settle_after`);
+    with ``w' / w`` the logarithmic derivative of the phasor along frequency (here a forward
+    difference over ``eps`` Hz, ``w_next`` the phasors there) its rate is
+    ``|Re(w' / w) / kappa + Im(w' / w)| / pi``, which no sampling of the band aliases (the
+    measured change between samples does once it exceeds half a half period). Scaled by
+    ``PHASE_RATE_MARGIN``; zero for an undamped mode (which never settles or never leaves).
     """
-    if frac.shape[0] < 2:
-        return 0.0
-    d = np.abs(frac[1:] - frac[:-1])
-    d = np.minimum(d, 1.0 - d)
-    hh = np.nan_to_num(h, nan=-np.inf)
-    relevant = dur + np.maximum(hh[1:], hh[:-1]) >= s.max(axis=0)
-    d = np.where(relevant, d, 0.0)
-    return float(np.nanmax(d)) if np.isfinite(d).any() else 0.0
+    if kappa == 0.0:
+        return np.zeros(w.shape)
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+        dl = (w_next - w) / (eps * w)
+        rate = np.abs(dl.real / kappa + dl.imag) * (PHASE_RATE_MARGIN / np.pi)
+    return np.nan_to_num(rate, nan=np.inf, posinf=np.inf)
 
 
 def _bulge(x):
@@ -432,7 +433,7 @@ def _bulge(x):
     return np.maximum(d2[:-1], d2[1:])
 
 
-def _potential(dur, s, h, frac, wd):
+def _potential(dur, s, h, frac, wd, unresolved=False):
     """
     Return, per interval of a sweep along axis 0, what the settling instant may reach inside.
 
@@ -442,7 +443,8 @@ def _potential(dur, s, h, frac, wd):
     follows one extremum: ``T`` plus the crossing after it, or, while that extremum is before
     the end (the move ends settled), the negative time ``h - frac pi / wd`` of it, which turns
     positive when the extremum moves past the end; that continuous quantity is at most its
-    larger end plus the bulge its second differences allow.
+    larger end plus the bulge its second differences allow. Intervals flagged ``unresolved``
+    (the phase may turn too far within them to tell) are bounded as if they wrapped.
     """
     after = s - dur
     z = np.where(after > 0.0, after, h - frac * np.pi / wd)
@@ -454,7 +456,7 @@ def _potential(dur, s, h, frac, wd):
         du = np.where(d > 0.5, d - 1.0, np.where(d < -0.5, d + 1.0, d))
         reach = np.abs(du) + _bulge(np.nan_to_num(frac, nan=0.5))
         margin = np.minimum(np.minimum(fl, 1.0 - fl), np.minimum(fu, 1.0 - fu))
-        wrap = (np.abs(d) > 0.5) | ~(margin > reach)
+        wrap = (np.abs(d) > 0.5) | ~(margin > reach) | unresolved
     jump = np.maximum(hh[:-1], hh[1:]) + _bulge(hh)
     smooth = np.maximum(z[:-1], z[1:]) + _bulge(z)
     return dur + np.maximum(np.where(wrap, np.maximum(jump, smooth), smooth), 0.0)
@@ -469,12 +471,16 @@ def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivision
     neighbouring frequencies the instant either stays on one branch (the same last extremum
     of the ringing leaves the band last), where it is smooth and at most its larger end plus
     the bulge its second differences allow, or it jumps where an extremum just touches the
-    band, and there it reaches ``T + h`` (:func:`settle_after`). Every interval whose bound
+    band, and there it reaches ``T + h`` (:func:`settle_after`). Which of the two holds is
+    read from the ringing's phase, which must not turn by more than :data:`MAX_PHASE_STEP`
+    within the interval; its rate comes from the phasor's derivative (:func:`_phase_rate`), and
+    an interval where it may turn further is bounded as a jump. Every interval whose bound
     exceeds the worst instant found so far is swept again ``subdivisions`` times finer,
     ``levels`` times; on the finest intervals the touching extremum is located by the wrap of
     the ringing's phase (:func:`tangent_peaks`). The result is the largest exact instant found
     (with the located tangencies): a dense check, not a bound, so it can lie a hair below the
-    sup; the tests find it within 1e-6 relative of exact sweeps of 100001 frequencies.
+    sup; the tests find it within 1e-6 relative of exact sweeps of 100001 and 200001
+    frequencies.
 
     Parameters
     ----------
@@ -526,26 +532,25 @@ def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivision
         f0, df, m = mode.grid(n)
         zeta, mtol = mode.damping_ratio, mode.tolerance(tol)
         wdu = 2.0 * np.pi * math.sqrt(1.0 - zeta * zeta)
-        while True:
-            fr = np.broadcast_to((f0 + df * np.arange(m))[:, None], (m, beta.size))
-            w = band_phasor(tm, gamma, f0, df, m, zeta)
-            after, h, frac, _ = settle_after(w, fr, zeta, mtol, tangency=True)
-            # The phase of the ringing must be resolved (a small change per step), or a
-            # wrap could hide between two samples: sweep finer until it is.
-            step = _phase_step(frac, h, dur, dur + after)
-            if m < 3 or step <= MAX_PHASE_STEP or m >= MAX_SWEEP:
-                break
-            f0, df, m = mode.grid(min(MAX_SWEEP, 1 + (m - 1) * int(math.ceil(
-                2.0 * step / MAX_PHASE_STEP))))
+        kappa = zeta / math.sqrt(1.0 - zeta * zeta)
+        fr = np.broadcast_to((f0 + df * np.arange(m))[:, None], (m, beta.size))
+        w = band_phasor(tm, gamma, f0, df, m, zeta)
+        after, h, frac, _ = settle_after(w, fr, zeta, mtol, tangency=True)
+        eps = 1e-7 * f0
+        # How fast the ringing's phase turns, from the phasor's derivative (no aliasing).
+        rate = _phase_rate(w, band_phasor(tm, gamma, f0 + eps, df, m, zeta), eps, kappa)
         s = dur + after
         account(cols, s, fr)
         c, width = cols, df
-        for level in range(levels + 1):
+        for level in range(levels):
             if fr.shape[0] < 2:
                 break
-            pot = _potential(dur[c], s, h, frac, wdu * fr)  # (q - 1, M)
+            # Where the phase may turn by more than MAX_PHASE_STEP within an interval a wrap
+            # can hide in it: there the instant is bounded by the jump, T + h.
+            unresolved = np.maximum(rate[1:], rate[:-1]) * width > MAX_PHASE_STEP
+            pot = _potential(dur[c], s, h, frac, wdu * fr, unresolved)  # (q - 1, M)
             iv = np.nonzero((pot > worst[c] * (1.0 + 1e-9)).T)  # (column, interval) pairs
-            if iv[0].size == 0 or level == levels:
+            if iv[0].size == 0:
                 break
             if iv[0].size > budget * beta.size:
                 keep = np.argsort(-pot[iv[1], iv[0]])[:budget * beta.size]
@@ -557,6 +562,8 @@ def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivision
             sub = {key: val[c] for key, val in tm.items()}
             w = end_phasor(sub, gamma[c], fr, zeta)
             after, h, frac, _ = settle_after(w, fr, zeta, mtol, tangency=True)
+            if level < levels - 1:
+                rate = _phase_rate(w, end_phasor(sub, gamma[c], fr + eps, zeta), eps, kappa)
             s = dur[c] + after
             account(c, s, fr)
             if level == levels - 1:
