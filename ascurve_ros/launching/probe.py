@@ -23,9 +23,6 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-#: A service request without an answer after this long is sent again [s].
-CALL_RETRY_S = 2.0
-
 
 class WaitTimeout(AssertionError):
     """A bounded wait ended before its condition held."""
@@ -311,27 +308,25 @@ class Probe:
         client = self.node.create_client(srv_type, service)
         deadline = time.monotonic() + timeout
         try:
+            # Sent once: a service need not be idempotent (a second ~/stop could stop the next
+            # move).  Once the client is ready the request cannot be lost: with rmw_fastrtps
+            # (Jazzy) "ready" means this client's request writer and response reader are both
+            # matched, and the server holds a response until its writer has matched the
+            # reader named in the request.
             self.wait_until(client.service_is_ready, timeout, 'service %s' % service)
-            # A request sent right after discovery can be lost (the server's response writer
-            # may not match our reader yet): repeat it, the services used here are idempotent.
-            while True:
-                future = client.call_async(request)
+            future = client.call_async(request)
 
-                def done(_):
-                    with self.cond:
-                        self.cond.notify_all()
+            def done(_):
+                with self.cond:
+                    self.cond.notify_all()
 
-                future.add_done_callback(done)
-                left = deadline - time.monotonic()
-                try:
-                    self.wait_until(future.done, min(CALL_RETRY_S, max(left, 0.0)),
-                                    'response of %s' % service)
-                    break
-                except WaitTimeout:
-                    client.remove_pending_request(future)
-                    if time.monotonic() >= deadline:
-                        raise WaitTimeout('timed out after %.1f s waiting for the response of '
-                                          '%s' % (timeout, service)) from None
+            future.add_done_callback(done)
+            try:
+                self.wait_until(future.done, max(deadline - time.monotonic(), 0.0),
+                                'the response of %s (sent once)' % service)
+            except WaitTimeout:
+                client.remove_pending_request(future)
+                raise
             if future.exception() is not None:
                 raise future.exception()
             return future.result()
