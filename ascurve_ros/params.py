@@ -183,7 +183,9 @@ PARAMETERS: Dict[str, List[Param]] = {
               'Where the stage is taken to be when no joint_states of joint_name arrives '
               'within start_position_timeout_s (a WARN says so) [m].', (-1000.0, 1000.0),
               read_only=True),
-        Param('start_position_timeout_s', 'double', 2.0,
+        # Longer than Fast DDS's participant announcement period (3 s): a server started
+        # next to running nodes was measured to hear joint_states 0.05-3.0 s after it was up.
+        Param('start_position_timeout_s', 'double', 5.0,
               'How long the server waits at start for the stage position on joint_states '
               'before it starts from initial_position (0 = do not wait) [s].', (0.0, 3600.0),
               read_only=True),
