@@ -103,17 +103,24 @@ def _exp_grid(pu, f0, df, n, x):
 
 def _combine(pu, f, timing, gamma, e_t, e_tj, e_t1, e_gtj, e_gt1):
     """Return the phasor ``w`` from the exponentials of the move's instants (see module)."""
-    p = pu * f
+    # With q = 1 / (p tj): E(p tj) = (1 - e_tj) q and E(p gamma tj) e_gtj = (e_gtj - 1) q /
+    # gamma, and the factor i A p / wd times 1 / p is i A / wd: per column A / tj, per row
+    # i / wd. Columns with (nearly) no jerk time take the limit E -> 1 - p tj / 2.
     tj = np.atleast_1d(timing['tj'])
+    peak = np.atleast_1d(timing['peak'])
+    p = pu * f
+    wd = np.abs(p.imag)
     small = tj * np.max(np.abs(p)) < 1e-7
+    acc = e_t * (1.0 - e_tj) * (1.0 - e_t1)
+    dec = (e_gtj - 1.0) * (e_gt1 - 1.0)
     with np.errstate(divide='ignore', invalid='ignore'):
-        inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, tj))
-        e_acc = np.where(small, 1.0 - p * tj / 2.0, (1.0 - e_tj) / p * inv)
-        e_dec = np.where(small, e_gtj * (1.0 - p * gamma * tj / 2.0),
-                         (e_gtj - 1.0) / (p * gamma) * inv)
-    acc = e_t * e_acc * (1.0 - e_t1)
-    dec = e_dec * (e_gt1 - 1.0) / gamma
-    return 1j * np.atleast_1d(timing['peak']) * (p / np.abs(p.imag)) * (acc - dec)
+        w = (acc - dec / gamma ** 2) * (peak / tj)
+    if small.any():
+        ps = p * np.ones_like(tj)
+        acc0 = e_t * (1.0 - ps * tj / 2.0) * (1.0 - e_t1)
+        dec0 = e_gtj * (1.0 - ps * gamma * tj / 2.0) * (e_gt1 - 1.0) / gamma
+        w = np.where(small, ps * (acc0 - dec0) * peak, w)
+    return w * (1j / wd)
 
 
 def band_phasor(timing, gamma, f0, df, n, zeta):
@@ -371,7 +378,9 @@ def sampled_worst(distance, vmax, amax, beta, gamma, modes, tol, n,
     -------
     (worst, frequency, samples) : tuple
         Worst instant per move from its start [s] (``K``), the frequency of it [Hz] and the
-        list of ``(frequencies, instants (n, K))`` per mode.
+        list of ``(frequencies, instants (n, K))`` per mode (without ``tangents`` only the
+        instants that can be the largest of their move are solved exactly, the others are
+        lower bounds of theirs).
 
     """
     beta = np.atleast_1d(np.asarray(beta, dtype=float))
@@ -384,8 +393,11 @@ def sampled_worst(distance, vmax, amax, beta, gamma, modes, tol, n,
         f0, df, m = mode.grid(n)
         w = band_phasor(tm, gamma, f0, df, m, mode.damping_ratio)
         f = f0 + df * np.arange(m)
-        after, h, frac, _ = settle_after(w, f, mode.damping_ratio, mode.tolerance(tol),
-                                         iterations, True)
+        if tangents:
+            after, h, frac, _ = settle_after(w, f, mode.damping_ratio, mode.tolerance(tol),
+                                             iterations, True)
+        else:
+            after = _largest_after(w, f, mode.damping_ratio, mode.tolerance(tol), iterations)
         s = tm['duration'] + after
         j = np.argmax(s, axis=0)
         value = s[j, np.arange(s.shape[1])]
@@ -403,6 +415,41 @@ def sampled_worst(distance, vmax, amax, beta, gamma, modes, tol, n,
         where = np.where(better, fj, where)
         samples.append((f, s))
     return worst, where, samples
+
+
+def _largest_after(w, f, zeta, tol, iterations):
+    """
+    Return :func:`settle_after` where it can be the largest of its column, else a lower bound.
+
+    The instant after the end lies between the last extremum at or above ``tol`` (or the end,
+    when the ringing leaves the band in the half period the end falls in) and a quarter
+    period plus ``psi / wd`` after it; only the frequencies whose upper end reaches the
+    column's largest lower end are solved exactly, so each column's maximum is exact.
+    """
+    kappa = zeta / math.sqrt(1.0 - zeta * zeta)
+    if kappa == 0.0 or w.ndim != 2:
+        return settle_after(w, f, zeta, tol, iterations)
+    ff = np.broadcast_to(f[:, None] if f.ndim == 1 else f, w.shape)
+    wd = 2.0 * np.pi * math.sqrt(1.0 - zeta * zeta) * ff
+    psi = math.atan(kappa)
+    r = np.abs(w)
+    phi = -np.angle(w)
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+        n_hi = np.floor((np.log(r * math.cos(psi) / tol) / kappa + psi - phi) / np.pi)
+        n_hi = np.where(np.isfinite(n_hi), n_hi, 0.0)
+        t_peak = n_hi * np.pi - psi + phi
+        from_peak = t_peak >= 0.0
+        out = from_peak | (np.abs(w.real) >= tol)
+        n0 = np.floor(0.5 - phi / np.pi)
+        lo = np.where(from_peak, t_peak / wd, 0.0)
+        hi = np.where(from_peak, (t_peak + psi + np.pi / 2.0) / wd,
+                      (np.pi / 2.0 + n0 * np.pi + phi) / wd)
+    lo = np.where(out, lo, 0.0)
+    hi = np.where(out, hi, 0.0)
+    need = hi >= lo.max(axis=0)
+    exact = settle_after(w[need], ff[need], zeta, tol, iterations)
+    lo[need] = exact
+    return lo
 
 
 def _phase_rate(w, w_next, eps, kappa):
