@@ -273,26 +273,25 @@ def _comb_candidates(problem, tm, b_hi, g_hi):
             w1, w2 = max(hi1 - lo1, 1e-3 * hi1), max(hi2 - lo2, 1e-3 * hi2)
             u1 = np.linspace(lo1 - COMB_MARGIN * w1, hi1 + COMB_MARGIN * w1, COMB)
             u2 = np.linspace(lo2 - COMB_MARGIN * w2, hi2 + COMB_MARGIN * w2, COMB)
+            rel = np.array([(u1[1] - u1[0]) / u1.mean(), (u2[1] - u2[0]) / u2.mean()])
             u1, u2 = u1[u1 > 0.0], u2[u2 > 0.0]
             if u1.size == 0 or u2.size == 0:
                 continue
             m_lo = max(1, math.ceil(u2.min() * tm))
             m_hi = int(math.floor(u2.max() * tm * g_hi))
-            for m in range(m_lo, m_hi + 1):
-                g = m / (u2 * tm)
-                g_ok = (g >= 1.0) & (g <= g_hi)
-                if not g_ok.any():
-                    continue
-                k_lo = max(1, math.floor(problem.beta_min * m * u1.min() / u2.max()))
-                k_hi = math.ceil(b_hi * m * u1.max() / u2.min())
-                for k in range(k_lo, k_hi + 1):
-                    bb = k * u2[None, :] / (m * u1[:, None])
-                    gg = np.broadcast_to(g[None, :], bb.shape)
-                    ok = g_ok[None, :] & (bb >= problem.beta_min) & (bb <= b_hi)
-                    if ok.any():
-                        out.append(np.column_stack((bb[ok], gg[ok])))
-                        rel = np.array([(u1[1] - u1[0]) / u1.mean(), (u2[1] - u2[0]) / u2.mean()])
-                        steps.append(np.broadcast_to(rel, (int(ok.sum()), 2)))
+            if m_hi < m_lo:
+                continue
+            # Every (m, k, u1, u2) at once, in that order; the box keeps the feasible ones.
+            m = np.arange(m_lo, m_hi + 1, dtype=float)[:, None, None, None]
+            k = np.arange(1, math.ceil(b_hi * m_hi * u1.max() / u2.min()) + 1,
+                          dtype=float)[None, :, None, None]
+            g = m / (u2[None, None, None, :] * tm)
+            bb = k * u2[None, None, None, :] / (m * u1[None, None, :, None])
+            gg = np.broadcast_to(g, bb.shape)
+            ok = (gg >= 1.0) & (gg <= g_hi) & (bb >= problem.beta_min) & (bb <= b_hi)
+            if ok.any():
+                out.append(np.column_stack((bb[ok], gg[ok])))
+                steps.append(np.broadcast_to(rel, (int(ok.sum()), 2)))
     if not out:
         return np.empty((0, 2)), np.empty((0, 2))
     pts, steps = np.concatenate(out), np.concatenate(steps)
@@ -407,12 +406,20 @@ def _box(problem, incumbent):
 
 def _diverse(points, scores, count, spacing):
     """Return indices of up to ``count`` best points at least ``spacing`` apart (greedy)."""
+    order = np.argsort(scores, kind='stable')
+    pts, sp = points[order], spacing[order]
+    alive = np.ones(len(order), dtype=bool)
     chosen = []
-    for i in np.argsort(scores, kind='stable'):
-        if all(np.max(np.abs((points[i] - points[j]) / spacing[j])) >= 1.0 for j in chosen):
-            chosen.append(i)
-            if len(chosen) == count:
-                break
+    start = 0
+    while len(chosen) < count:
+        rest = np.flatnonzero(alive[start:])
+        if rest.size == 0:
+            break
+        i = start + int(rest[0])
+        chosen.append(order[i])
+        # Every later point within the chosen one's spacing (max norm) is out.
+        alive &= np.max(np.abs((pts - pts[i]) / sp[i]), axis=1) >= 1.0
+        start = i + 1
     return np.array(chosen, dtype=int)
 
 
