@@ -116,6 +116,30 @@ def test_a_newer_window_stands_for_its_span_and_played_samples_never_change():
     rest = play.take_due(grid.stamp_ns(20))
     assert [s for s, *_ in rest] == [grid.stamp_ns(n) for n in range(4, 12)]
     assert {p for _, p, _, _ in rest} == {2.0}
+    # Counted: samples 2, 3 (played, kept as played) and 4..9 (pending, replaced).
+    assert (play.changed, play.changed_played, play.last_changed) == (8, 2, (8, 2))
+    # An overlap with the same values changes nothing.
+    assert play.add(*window(grid, 12, 10, lambda n: 2.0), now_ns=grid.stamp_ns(12)) is None
+    assert play.add(*window(grid, 14, 10, lambda n: 2.0), now_ns=grid.stamp_ns(14)) is None
+    assert play.last_changed == (0, 0) and play.changed == 8
+
+
+def test_a_window_far_ahead_of_the_due_sample_is_refused_and_the_stream_goes_on():
+    from ascurve_ros.core.stream import MAX_AHEAD_NS
+    grid = SampleGrid(0, 333.0)
+    play = Playback()
+    assert play.add(*window(grid, 0, 34), now_ns=0) is None
+    stray = window(grid, 10 * 3600 * 333, 34)  # an hour ahead: a wrong clock
+    assert 's ahead of the sample due now (limit 1 s)' in play.add(*stray, now_ns=MS)
+    # Just inside the limit is taken (a sender may start a window a little ahead).
+    near = grid.stamp_ns(5) + MAX_AHEAD_NS - MS
+    assert play.add(near, [0], [0.0], [0.0], [0.0], now_ns=grid.stamp_ns(5)) is None
+    play2 = Playback()
+    assert play2.add(*window(grid, 0, 34), now_ns=0) is None
+    assert play2.add(*stray, now_ns=MS) is not None
+    assert play2.add(*window(grid, 10, 34), now_ns=grid.stamp_ns(10)) is None
+    played = play2.take_due(grid.stamp_ns(43))
+    assert [s for s, *_ in played] == [grid.stamp_ns(n) for n in range(44)]
 
 
 @settings(max_examples=200, deadline=None, derandomize=True)

@@ -227,9 +227,23 @@ def check_window(offsets_ns, positions, velocities, accelerations):
     return None
 
 
+#: How far ahead of the sample due now a window may start [ns]: a sender sends each window
+#: when its first sample is due, so a stamp much later than that is a wrong clock or a stray
+#: message, and taking it would leave every later (correct) window "not after" it.
+MAX_AHEAD_NS = 1_000_000_000
+
+#: Played samples kept to compare a repeated copy with [samples].
+PLAYED_HISTORY = 256
+
+
 class Playback:
     """
     Samples received ahead of their time, each played once, in order, when it is due.
+
+    A newer window stands for its own span: the pending samples it carries again are replaced
+    by its values (as joint_trajectory_controller replaces a trajectory), played ones are
+    never changed.  A copy whose value differs from the one received before is counted in
+    :attr:`changed` (the server never sends one: a sample's value is fixed once sent).
 
     Attributes
     ----------
@@ -238,6 +252,11 @@ class Playback:
     windows, samples_received, repeated : int
         Windows accepted; new samples taken from them; samples already received or played
         that arrived again (the overlap of consecutive windows).
+    changed, changed_played : int
+        Samples that arrived again with another value; of those, the ones already played
+        (kept as played).
+    last_changed : tuple
+        ``(changed, changed_played)`` of the last accepted window.
     late_ns : int
         How late the last played sample was, on the receiver's clock [ns] (0 when on time).
     max_late_ns : int
@@ -256,6 +275,11 @@ class Playback:
         self.repeated = 0
         self.late_ns = 0
         self.max_late_ns = 0
+        self.changed = 0
+        self.changed_played = 0
+        self.last_changed = (0, 0)
+        self._played_stamps = []
+        self._played_values = []
 
     def add(self, stamp_ns, offsets_ns, positions, velocities, accelerations, now_ns):
         """
@@ -275,7 +299,8 @@ class Playback:
         Returns
         -------
         str or None
-            Why the window was refused (malformed, or not after the previous one), or None.
+            Why the window was refused (malformed, not after the previous one, or starting
+            more than :data:`MAX_AHEAD_NS` after the sample due now), or None.
 
         """
         problem = check_window(offsets_ns, positions, velocities, accelerations)
@@ -285,27 +310,55 @@ class Playback:
         if self.last_first_ns is not None and stamp_ns <= self.last_first_ns:
             return ('stamp %d ns is not after the previous one (%d ns)'
                     % (stamp_ns, self.last_first_ns))
+        due = self.due_ns(now_ns)
+        if due is not None and stamp_ns - due > MAX_AHEAD_NS:
+            return ('stamp %d ns is %.3f s ahead of the sample due now (limit %g s)'
+                    % (stamp_ns, (stamp_ns - due) * 1e-9, MAX_AHEAD_NS * 1e-9))
         self.last_first_ns = stamp_ns
         self.windows += 1
         anchor = stamp_ns - int(now_ns)
         if self.anchor_ns is None or anchor > self.anchor_ns:
             self.anchor_ns = anchor
         stamps = [stamp_ns + int(o) for o in offsets_ns]
+        values = list(zip(positions, velocities, accelerations))
         after = self.last_played_ns
         k0 = 0 if after is None else bisect.bisect_right(stamps, after)
         self.repeated += k0
+        played_changed = 0
+        if k0:
+            h = bisect.bisect_left(self._played_stamps, stamps[0])
+            played_changed = self._count_changed(stamps[:k0], values[:k0],
+                                                 self._played_stamps[h:],
+                                                 self._played_values[h:])
         if k0 == len(stamps):
+            self._note_changed(played_changed, played_changed)
             return None
         # The newer window stands for its own time span; what was pending before it stays.
         cut = bisect.bisect_left(self.stamps, stamps[k0])
+        pending_changed = self._count_changed(stamps[k0:], values[k0:], self.stamps[cut:],
+                                              self.values[cut:])
+        self._note_changed(played_changed + pending_changed, played_changed)
         self.repeated += len(self.stamps) - cut
         new = len(stamps) - k0 - (len(self.stamps) - cut)
         self.samples_received += max(new, 0)
         del self.stamps[cut:]
         del self.values[cut:]
         self.stamps.extend(stamps[k0:])
-        self.values.extend(zip(positions[k0:], velocities[k0:], accelerations[k0:]))
+        self.values.extend(values[k0:])
         return None
+
+    @staticmethod
+    def _count_changed(stamps, values, old_stamps, old_values):
+        """Count the samples of ``stamps`` whose value differs from their copy in ``old``."""
+        if not stamps or not old_stamps:
+            return 0
+        old = dict(zip(old_stamps, old_values))
+        return sum(1 for s, v in zip(stamps, values) if s in old and tuple(old[s]) != v)
+
+    def _note_changed(self, changed, played):
+        self.changed += changed
+        self.changed_played += played
+        self.last_changed = (changed, played)
 
     def due_ns(self, now_ns):
         """Return the stamp whose time has come at ``now_ns`` (None before any window)."""
@@ -334,6 +387,11 @@ class Playback:
         del self.stamps[:k]
         del self.values[:k]
         self.last_played_ns = out[-1][0]
+        self._played_stamps.extend(o[0] for o in out)
+        self._played_values.extend(tuple(o[1:]) for o in out)
+        if len(self._played_stamps) > 2 * PLAYED_HISTORY:
+            del self._played_stamps[:-PLAYED_HISTORY]
+            del self._played_values[:-PLAYED_HISTORY]
         self.late_ns = max(0, due - out[0][0])
         self.max_late_ns = max(self.max_late_ns, self.late_ns)
         return out

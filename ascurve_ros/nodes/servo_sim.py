@@ -128,6 +128,12 @@ class ServoSim(Node):
         if problem:
             self._problem(problem)
             return
+        changed, played = self.playback.last_changed
+        if changed:
+            self.get_logger().warning(
+                'setpoint window at %d ns changes %d samples received before (%d of them '
+                'already played, kept as played; the pending ones take the new values)'
+                % (window[0], changed, played), throttle_duration_sec=1.0)
         if self.in_timeout:
             self.get_logger().info('setpoint stream resumed after %.3f s without a message'
                                    % ((now - self.last_arrival) * 1e-9))
@@ -308,6 +314,9 @@ class ServoSim(Node):
             'lead_s': 'none' if lead is None else lead * 1e-9, 'lag_s': behind,
             'underruns': self.underruns, 'stamp_gaps': self.gaps,
             'setpoint_timeouts': self.timeouts, 'ignored_setpoints': self.dropped,
+            'last_ignored': self.last_problem or 'none',
+            'changed_samples': self.playback.changed,
+            'changed_played_samples': self.playback.changed_played,
             'realtime': self.realtime, 'natural_frequency_hz': p['natural_frequency_hz'],
             'damping_ratio': p['damping_ratio'], 'tracking': p['tracking']}
 
