@@ -21,6 +21,11 @@ Rules modelled (``JointTrajectoryController::validate_trajectory_msg`` and
   accelerations); before the first point's time the controller interpolates from the state it
   had when the message arrived; after the last, it holds the last point.
 
+- over time (:class:`Controller`, ``JointTrajectoryController::update`` with
+  ``Trajectory::set_point_before_trajectory_msg``): every accepted message replaces the
+  trajectory being followed (``topic_callback`` always stores the newest); the state it starts
+  from is the measured one, or the last command with ``interpolate_from_desired_state``.
+
 Times are integer nanoseconds, as in ``builtin_interfaces/Duration`` and ``rclcpp::Time``.
 The model works on plain Python data (no rclpy), see :func:`from_message` for a message.
 """
@@ -223,3 +228,107 @@ def sample(traj, start_ns, t_ns, before=None, j=0):
     last = pts[-1]
     return (last.positions[j], last.velocities[j] if last.velocities else 0.0,
             last.accelerations[j] if last.accelerations else 0.0)
+
+
+class Controller:
+    """
+    JTC's update loop, for messages arriving over time (``update`` in the controller).
+
+    - An accepted message replaces the trajectory being followed, always (the topic callback
+      stores it; the next update takes it in place of the current one, which is dropped).
+    - On the first update with a new trajectory, the state it starts from ("the point before
+      the trajectory") is the measured state at that update, or, with
+      ``interpolate_from_desired_state``, the last command and the time of the update that
+      computed it.  A missing acceleration in that state counts as zero when the trajectory
+      gives accelerations.  That state matters only while the first point lies in the future.
+    - A zero stamp starts the trajectory at that first update.  The trajectory's clock starts
+      at that update's time and then advances by the update period.
+    - Each update samples the desired state at the trajectory's clock and the command sent to
+      the hardware one period later.
+
+    Parameters
+    ----------
+    params : Params
+        What decides acceptance.
+    interpolate_from_desired_state : bool
+        JTC's parameter of that name (default false: start from the measured state).
+
+    Attributes
+    ----------
+    rejections : list of str
+        The reason for each refused message.
+    accepted : int
+        Messages accepted.
+
+    """
+
+    def __init__(self, params, interpolate_from_desired_state=False):
+        self.params = params
+        self.from_desired = interpolate_from_desired_state
+        self.pending = None
+        self.current = None
+        self.first_sample = True
+        self.start_ns = None
+        self.before = None
+        self.clock_ns = None
+        self.last_command = None
+        self.last_command_ns = None
+        self.rejections = []
+        self.accepted = 0
+
+    def receive(self, traj, now_ns):
+        """Take a message arriving at ``now_ns``; return why it was refused, or None."""
+        reason = rejection(traj, self.params, now_ns)
+        if reason is None:
+            self.pending = traj
+            self.accepted += 1
+        else:
+            self.rejections.append(reason)
+        return reason
+
+    def update(self, time_ns, period_ns, measured):
+        """
+        Run one update.
+
+        Parameters
+        ----------
+        time_ns : int
+            The update's time [ns].
+        period_ns : int
+            The update period [ns].
+        measured : Point
+            The joint's measured state (positions, and velocities if the hardware has them).
+
+        Returns
+        -------
+        tuple or None
+            ``(desired, command)``, each ``(p, v, a)``, or None without a trajectory.
+
+        """
+        if self.pending is not None:
+            self.current, self.pending = self.pending, None
+            self.first_sample = True
+        if self.current is None:
+            return None
+        if self.first_sample:
+            self.first_sample = False
+            if self.from_desired and self.last_command is not None:
+                p, v, a = self.last_command
+                before = Point(self.last_command_ns, [p], [v], [a])
+            else:
+                before = Point(time_ns, list(measured.positions), list(measured.velocities),
+                               list(measured.accelerations))
+            first = self.current.points[0]
+            if not before.velocities and first.velocities:
+                before.velocities = [0.0] * len(before.positions)
+            if not before.accelerations and first.accelerations:
+                before.accelerations = [0.0] * len(before.positions)
+            self.before = before
+            self.start_ns = self.current.stamp_ns or time_ns
+            self.clock_ns = time_ns
+        else:
+            self.clock_ns += period_ns
+        desired = sample(self.current, self.start_ns, self.clock_ns, self.before)
+        command = sample(self.current, self.start_ns, self.clock_ns + period_ns, self.before)
+        self.last_command, self.last_command_ns = command, time_ns
+        return desired, command
