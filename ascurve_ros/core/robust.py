@@ -49,7 +49,7 @@ N_SCREEN = 16
 COMB = 5
 COMB_MARGIN = 0.25
 #: The final pattern search: rounds, steps per round, frequencies per window of a maximum.
-POLISH_ROUNDS = 1
+POLISH_ROUNDS = 4
 POLISH_STEPS = 8
 WINDOW = 15
 #: Exact zeros of the ringing: grid of starts per side, Newton iterations from them and in
@@ -465,18 +465,9 @@ def _search(problem, seeds, tm, best_seed):
         h = np.where(better[:, None], h, h / 2.5)
     allp = np.concatenate(pool_pts)
     i, worst, where = _least_worst(problem, allp, np.concatenate(pool_lb))
-    best = (worst, allp[i], where)
     h = np.maximum(step[pick].min(axis=0), 1e-4) / 2.0
-    for _ in range(POLISH_ROUNDS):
-        point, estimate = _polish(problem, best[1], h)
-        if np.allclose(point, best[1]):
-            break
-        w, f = problem.worst(point[0], point[1])
-        if float(w[0]) < best[0]:
-            best = (float(w[0]), point, float(f[0]))
-        else:
-            break
-    return best[1], best[0], best[2]
+    point, worst, where = _polish(problem, allp[i], h, worst, where)
+    return point, worst, where
 
 
 def _windows(problem, point):
@@ -496,8 +487,23 @@ def _windows(problem, point):
     return windows
 
 
-def _polish(problem, start, h):
-    """Return a pattern search's best shape near ``start`` on the windows of its maxima."""
+def _window_at(problem, mode, frequency):
+    """Return a fine window of the band of ``mode`` around ``frequency``."""
+    f0, df, m = mode.grid(1025)
+    lo, hi = mode.limits
+    return mode, np.clip(frequency + df * np.linspace(-3.0, 3.0, WINDOW), lo, hi)
+
+
+def _polish(problem, start, h, worst, where):
+    """
+    Return a pattern search's best shape near ``start``, its exact worst case and frequency.
+
+    The pattern search runs on fine windows around the maxima of the start's settling instant
+    (cheap, exact instants); its result is checked over the continuous bands. Where that finds
+    a worse frequency than the windows saw, a window goes there and the search runs again
+    from the best shape so far (the exchange of a minimax search), at most
+    :data:`POLISH_ROUNDS` times.
+    """
     windows = _windows(problem, start)
     lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_MAX])
     offsets = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1) if (i, j) != (0, 0)],
@@ -508,17 +514,29 @@ def _polish(problem, start, h):
         return ringing.window_worst(problem.distance, problem.vmax, problem.amax, pts[:, 0],
                                     pts[:, 1], windows, problem.tol)
 
-    centre = np.asarray(start, dtype=float)
-    best = float(value(centre[None])[0])
-    for _ in range(POLISH_STEPS):
-        pts = np.clip(centre + offsets * h, lo, hi)
-        v = value(pts)
-        j = int(np.argmin(v))
-        if v[j] < best:
-            centre, best = pts[j], float(v[j])
-        else:
-            h = h / 2.0
-    return centre, best
+    best = (worst, np.asarray(start, dtype=float), where)
+    for _ in range(POLISH_ROUNDS):
+        centre, step = best[1], h
+        estimate = float(value(centre[None])[0])
+        for _ in range(POLISH_STEPS):
+            pts = np.clip(centre + offsets * step, lo, hi)
+            v = value(pts)
+            j = int(np.argmin(v))
+            if v[j] < estimate:
+                centre, estimate = pts[j], float(v[j])
+            else:
+                step = step / 2.0
+        if np.allclose(centre, best[1]):
+            break
+        w, f = problem.worst(centre[0], centre[1])
+        w, f = float(w[0]), float(f[0])
+        if w < best[0]:
+            best = (w, centre, f)
+        if w <= estimate * (1.0 + 1e-9):
+            break
+        mode = min(problem.modes, key=lambda m: abs(m.frequency_hz - f) / m.frequency_hz)
+        windows.append(_window_at(problem, mode, f))
+    return best[1], best[0], best[2]
 
 
 def _least_worst(problem, points, bound, batches=1):
