@@ -206,6 +206,12 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('send_period_s', 'double', 0.03,
               'Period of the setpoint windows (window mode) [s].', (0.003, 1.0),
               read_only=True),
+        Param('stall_timeout_s', 'double', 0.3,
+              'A setpoint stream with no message for this long is a stall: a watchdog thread '
+              'logs it at ERROR and restarts the stream timer [s].', (0.01, 60.0)),
+        Param('test_cancel_stream_timer', 'bool', False,
+              'Test only: set true to cancel the setpoint timer once, as if it had stopped '
+              'firing (the stall watchdog then restarts it).'),
         _realtime_priority(),
         _lag_warn('the stream (a sample sent after its time)'),
         _diagnostics_period(),

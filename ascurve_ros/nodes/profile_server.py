@@ -52,6 +52,7 @@ from ascurve_ros.nodes.realtime import raise_priority
 from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, ERROR, key_values, NodeParameters,
                                        OK, plan_qos, reliable_qos, run, to_stamp, values_of,
                                        WARN)
+from ascurve_ros.nodes.watchdog import StreamWatchdog
 from ascurve_ros.params import shape_parameters
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -199,6 +200,10 @@ class ProfileServer(Node):
         self.adaptations = 0
         period = settings['send_period_s'] if self.window_mode else 1.0 / self.rate_hz
         self.timer = self.create_timer(period, self._tick, clock=self.steady)
+        self.timer_period = period
+        self.stalls_seen = 0
+        self.watchdog = StreamWatchdog(self, settings['stall_timeout_s'], self._stream_state,
+                                       self._restart_timer)
         self.diagnostics = DiagnosticsPublisher(self, settings['diagnostics_period_s'],
                                                 self._health, self.joint_name)
         self.realtime, text = raise_priority(settings['realtime_priority'])
@@ -360,6 +365,22 @@ class ProfileServer(Node):
         msg.points = points
         self.setpoint_pub.publish(msg)
         self.messages += 1
+        self.watchdog.sent()
+
+    def _stream_state(self):
+        """Say what the stream is doing (for the stall watchdog's log line, from its thread)."""
+        move = self.move
+        if move is None:
+            return 'idle at %g m (%d setpoint messages sent)' % (self.position, self.messages)
+        return 'move %d runs (%.3f s of it not sent yet)' % (move.move_id, self._time_left())
+
+    def _restart_timer(self):
+        """Recreate the stream timer and send what is due now (after a stall)."""
+        self.timer.cancel()
+        self.destroy_timer(self.timer)
+        self.timer = self.create_timer(self.timer_period, self._tick, clock=self.steady)
+        self.get_logger().info('setpoint timer recreated (restart %d)' % self.watchdog.restarts)
+        self._tick()
 
     # -- goals -------------------------------------------------------------------------------
 
@@ -642,6 +663,11 @@ class ProfileServer(Node):
     def _on_params(self, names):
         if 'diagnostics_period_s' in names:
             self.diagnostics.set_period(self.params['diagnostics_period_s'])
+        if 'stall_timeout_s' in names:
+            self.watchdog.set_limit(self.params['stall_timeout_s'])
+        if 'test_cancel_stream_timer' in names and self.params['test_cancel_stream_timer']:
+            self.timer.cancel()
+            self.get_logger().warning('test_cancel_stream_timer: the setpoint timer is cancelled')
         if set(names) & SHAPE_PARAMETERS:
             self.get_logger().info('shape parameters changed: they apply from the next move')
 
@@ -665,6 +691,11 @@ class ProfileServer(Node):
         if self.skipped_idle:
             level = WARN
             message += '; the stream lagged by more than %g s' % MAX_IDLE_BACKLOG_S
+        stalls, self.stalls_seen = self.watchdog.stalls - self.stalls_seen, self.watchdog.stalls
+        if stalls:
+            level = WARN
+            message += ('; the stream stalled %d time%s since the last status (longest gap '
+                        '%.3f s)' % (stalls, '' if stalls == 1 else 's', self.watchdog.max_gap_s))
         return level, message, {
             'setpoint_messages': self.messages, 'setpoint_mode': self.params['setpoint_mode'],
             'lag_s': lag, 'late_samples': self.late_samples, 'realtime': self.realtime,
@@ -675,11 +706,14 @@ class ProfileServer(Node):
             'model_fn_hz': self.params['natural_frequency_hz'], 'adaptations': self.adaptations,
             'queued_goals': len(self.queue), 'stops': self.stops,
             'start_position_from': self.start_source or 'not yet',
-            'ignored_joint_states': self.bad_joint_states}
+            'ignored_joint_states': self.bad_joint_states,
+            'stream_stalls': self.watchdog.stalls, 'timer_restarts': self.watchdog.restarts,
+            'max_send_gap_s': self.watchdog.max_gap_s}
 
     def destroy_node(self):
-        """Stop the planner thread, then destroy the node."""
+        """Stop the planner and watchdog threads, then destroy the node."""
         self.planner.shutdown(wait=False, cancel_futures=True)
+        self.watchdog.close()
         return super().destroy_node()
 
 
