@@ -417,25 +417,29 @@ def sampled_worst(distance, vmax, amax, beta, gamma, modes, tol, n,
     return worst, where, samples
 
 
-def _largest_after(w, f, zeta, tol, iterations):
+def _largest_after(w, f, zeta, tol, iterations, tangency=False):
     """
     Return :func:`settle_after` where it can be the largest of its column, else a lower bound.
 
     The instant after the end lies between the last extremum at or above ``tol`` (or the end,
     when the ringing leaves the band in the half period the end falls in) and a quarter
     period plus ``psi / wd`` after it; only the frequencies whose upper end reaches the
-    column's largest lower end are solved exactly, so each column's maximum is exact.
+    column's largest lower end are solved exactly, so each column's maximum is exact. With
+    ``tangency``, also ``(h, frac)`` as :func:`settle_after` gives them (for every frequency).
     """
     kappa = zeta / math.sqrt(1.0 - zeta * zeta)
     if kappa == 0.0 or w.ndim != 2:
-        return settle_after(w, f, zeta, tol, iterations)
+        out = settle_after(w, f, zeta, tol, iterations, tangency)
+        return out[:3] if tangency else out
     ff = np.broadcast_to(f[:, None] if f.ndim == 1 else f, w.shape)
     wd = 2.0 * np.pi * math.sqrt(1.0 - zeta * zeta) * ff
     psi = math.atan(kappa)
     r = np.abs(w)
     phi = -np.angle(w)
     with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
-        n_hi = np.floor((np.log(r * math.cos(psi) / tol) / kappa + psi - phi) / np.pi)
+        log_peak = np.log(r * math.cos(psi) / tol)
+        g_phase = (log_peak / kappa + psi - phi) / np.pi
+        n_hi = np.floor(g_phase)
         n_hi = np.where(np.isfinite(n_hi), n_hi, 0.0)
         t_peak = n_hi * np.pi - psi + phi
         from_peak = t_peak >= 0.0
@@ -449,7 +453,12 @@ def _largest_after(w, f, zeta, tol, iterations):
     need = hi >= lo.max(axis=0)
     exact = settle_after(w[need], ff[need], zeta, tol, iterations)
     lo[need] = exact
-    return lo
+    if not tangency:
+        return lo
+    with np.errstate(divide='ignore', invalid='ignore'):
+        h = log_peak / (kappa * wd)
+        frac = g_phase - np.floor(g_phase)
+    return lo, h, frac
 
 
 def _phase_rate(w, w_next, eps, kappa):
@@ -660,8 +669,8 @@ def window_worst(distance, vmax, amax, beta, gamma, windows, tol, timing=None):
         f = np.concatenate(parts)
         inner = np.concatenate([np.arange(p.size) < p.size - 1 for p in parts])[:-1]
         w = end_phasor(tm, gamma, f, mode.damping_ratio)
-        after, h, frac, _ = settle_after(w, f, mode.damping_ratio, mode.tolerance(tol),
-                                         tangency=True)
+        after, h, frac = _largest_after(w, f, mode.damping_ratio, mode.tolerance(tol),
+                                        NEWTON_ITERATIONS, tangency=True)
         worst = np.maximum(worst, tm['duration'] + after.max(axis=0))
         if f.size > 1:
             tv, _ = tangent_peaks(h, frac)

@@ -48,10 +48,16 @@ N_CHECK = 5
 N_SCREEN = 16
 COMB = 5
 COMB_MARGIN = 0.25
-#: The final pattern search: rounds, steps per round, frequencies per window of a maximum.
+#: The final pattern search: rounds, steps per round, frequencies per window of a maximum
+#: and of the sweep over each band beside those windows.
 POLISH_ROUNDS = 4
 POLISH_STEPS = 8
-WINDOW = 15
+WINDOW = 11
+N_WINDOWS = 24
+#: Its directions: the eight neighbours and the eight knight's moves between them, so that
+#: it can follow a narrow valley that runs obliquely.
+POLISH_OFFSETS = np.array([(i, j) for i in (-2, -1, 0, 1, 2) for j in (-2, -1, 0, 1, 2)
+                           if max(abs(i), abs(j)) == 1 or abs(i) + abs(j) == 3], dtype=float)
 #: Exact zeros of the ringing: grid of starts per side, Newton iterations from them and in
 #: the continuation across the band, largest step, frequencies per band.
 ZERO_GRID = 10
@@ -474,7 +480,7 @@ def _windows(problem, point):
     """Return fine frequency windows around the highest maxima of a shape's settling."""
     windows = []
     for mode in problem.modes:
-        f0, df, m = mode.grid(N_SEARCH)
+        f0, df, m = mode.grid(N_WINDOWS)
         windows.append((mode, f0 + df * np.arange(m)))
         if m < 2:
             continue
@@ -506,8 +512,7 @@ def _polish(problem, start, h, worst, where):
     """
     windows = _windows(problem, start)
     lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_MAX])
-    offsets = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1) if (i, j) != (0, 0)],
-                       dtype=float)
+    offsets = POLISH_OFFSETS
 
     def value(pts):
         problem.evaluated += len(pts)
