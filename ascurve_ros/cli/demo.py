@@ -47,6 +47,9 @@ PAPER = {
 }
 STARTUP_TIMEOUT_S = 30.0
 MOVE_TIMEOUT_S = 20.0
+#: Times a case whose move came back incomplete is run again (a busy machine can delay or
+#: drop tip samples; the physics does not change, so a repeat measures the same case).
+MOVE_RETRIES = 2
 
 
 class DemoError(RuntimeError):
@@ -224,8 +227,60 @@ class _Session:
         return codes
 
 
-def _measure(session, progress, cases=CASES, true_fns=TRUE_FN):
+def _other(target):
+    """Return the other end of the back-and-forth moves."""
+    return 0.0 if target == DISTANCE else DISTANCE
+
+
+def complete_move(move, target, what, progress, retries=MOVE_RETRIES):
+    """
+    Run a move; run it again (the other way) while its report says it is incomplete.
+
+    Parameters
+    ----------
+    move : callable
+        ``move(target) -> (MovePlan, report message)`` (as ``_Session.move``).
+    target : float
+        Where the first attempt goes [m]; a retry goes back to where the one before started.
+    what : str
+        The case, for the messages.
+    progress : callable
+        Prints one line: each retry is announced with the incomplete report's reason.
+    retries : int
+        Incomplete moves run again at most this many times.
+
+    Returns
+    -------
+    plan : MovePlan
+        The plan of the complete move.
+    report : message
+        Its report.
+    values : VibrationReport
+        The report's values.
+    target : float
+        Where the next move goes (the other end).
+
+    Raises
+    ------
+    DemoError
+        When the move was still incomplete after ``retries`` retries, with the last reason.
+
+    """
     from ascurve_ros.nodes.runtime import values_of
+    for attempt in range(retries + 1):
+        plan, report = move(target)
+        target = _other(target)
+        rv = VibrationReport.from_values(values_of(report))
+        if rv.complete is True:
+            return plan, report, rv, target
+        if attempt == retries:
+            raise DemoError('move %s (%s) incomplete: %s (the case was run %d times)'
+                            % (plan.move_id, what, report.message, retries + 1))
+        progress('move %s (%s) came back incomplete: %s; running the case again (retry %d of '
+                 '%d)' % (plan.move_id, what, report.message, attempt + 1, retries))
+
+
+def _measure(session, progress, cases=CASES, true_fns=TRUE_FN):
     results = []
     target = DISTANCE
     total = len(cases) * len(true_fns)
@@ -233,14 +288,11 @@ def _measure(session, progress, cases=CASES, true_fns=TRUE_FN):
         session.set_params('servo_sim', {'natural_frequency_hz': fn})
         for key, label, server_params in cases:
             session.set_params('profile_server', server_params)
-            plan, report = session.move(target)
-            rv = VibrationReport.from_values(values_of(report))
+            what = '%s, true fn %g Hz' % (label, fn)
+            plan, report, rv, target = complete_move(session.move, target, what, progress)
             profile = plan_move(plan.start_position, plan.target_position, vmax=plan.vmax,
                                 amax=plan.amax, beta=plan.beta, gamma=plan.gamma)
             core = settling(profile, Beam(fn, DAMPING), TOLERANCE)
-            if rv.complete is not True:
-                raise DemoError('move %s (%s, true fn %g Hz) incomplete: %s'
-                                % (plan.move_id, label, fn, report.message))
             if rv.settled is not True:
                 raise DemoError("move %s (%s, true fn %g Hz) did not settle in the monitor's "
                                 'window: %s' % (plan.move_id, label, fn, report.message))
@@ -270,7 +322,6 @@ def _measure(session, progress, cases=CASES, true_fns=TRUE_FN):
                         row['settling_time_s'], core.settling_time_s, row['settled_at_s'],
                         core.settled_at_s))
             row['_until_ns'] = plan.start_stamp_ns + int((rv.settled_at_s + 1.0) * 1e9)
-            target = 0.0 if target == DISTANCE else DISTANCE
     return results
 
 
@@ -278,7 +329,7 @@ def _beyond_the_paper(session, progress, target):
     """Run the two additions to the paper on the beam with the 10 % error (true fn 14.28 Hz)."""
     # ``tuning: robust`` (+-10 % band, jerk <= 28 m/s^3), then crater moves with
     # ``adapt_frequency``: the first rings, the server takes the monitor's fit, the second settles.
-    from ascurve_ros.nodes.runtime import values_of
+    # An incomplete move is run again: the server adapts only from complete reports.
     rows = []
     fn_true = TRUE_FN[-1]
     session.set_params('servo_sim', {'natural_frequency_hz': fn_true})
@@ -290,8 +341,9 @@ def _beyond_the_paper(session, progress, target):
     for label, params in runs:
         if params:
             session.set_params('profile_server', params)
-        plan, report = session.move(target)
-        rv = VibrationReport.from_values(values_of(report))
+        plan, report, rv, target = complete_move(session.move, target,
+                                                 '%s, true fn %g Hz' % (label, fn_true),
+                                                 progress)
         rows.append({'label': label, 'true_fn_hz': fn_true,
                      'model_fn_hz': plan.natural_frequency_hz,
                      'beta': plan.beta, 'gamma': plan.gamma, 'duration_s': plan.duration_s,
@@ -299,7 +351,6 @@ def _beyond_the_paper(session, progress, target):
                      'fn_estimate_hz': rv.fn_estimate_hz})
         progress('[+] %-27s model fn %5.2f Hz, true %5.2f Hz: settled %.3f s after the end'
                  % (label, rows[-1]['model_fn_hz'], fn_true, rows[-1]['settling_time_s']))
-        target = 0.0 if target == DISTANCE else DISTANCE
         if label.endswith('move 1'):
             # The server adopts the fit when the report arrives: wait for it (bounded).
             session.probe.wait_until(
@@ -465,7 +516,7 @@ def run(args):
         beyond = []
         if getattr(args, 'beyond', True):
             last = results[-1]['target_position'] if results else 0.0
-            beyond = _beyond_the_paper(session, progress, 0.0 if last == DISTANCE else DISTANCE)
+            beyond = _beyond_the_paper(session, progress, _other(last))
             table += format_beyond(beyond)
         (out / 'demo_table.txt').write_text(table)
         png = _figure(session, results, out / 'demo_traces.png')
