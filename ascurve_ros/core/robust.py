@@ -45,7 +45,7 @@ N_SEARCH = 48
 #: Candidates given the continuous-band check at the end.
 N_CHECK = 5
 #: Frequencies per mode of the first screening, teeth positions per band and margin.
-N_SCREEN = 16
+N_SCREEN = 10
 COMB = 5
 COMB_MARGIN = 0.25
 #: The final pattern search: rounds, steps per round, frequencies per window of a maximum
