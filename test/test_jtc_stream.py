@@ -13,6 +13,7 @@ import math
 
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.stream import Schedule
+from ascurve_ros.core.trajectory import schedule_points, trajectory_points
 from ascurve_ros.core.tuning import tune
 from ascurve_ros.params import defaults
 import jtc_model as jtc
@@ -152,7 +153,7 @@ def test_windows_during_a_move_are_refused_with_jtcs_defaults():
     assert all('not zero' in r for r in ctl.rejections)
     assert error(move, times, desired) > 0.1  # most of the move is skipped, then a step
     steps = np.abs(np.diff(desired))
-    assert steps.max() > 0.05  # [m] in one 1 ms update
+    assert steps.max() > 0.265  # [m] in one 1 ms update (0.268 m)
 
 
 @pytest.mark.parametrize('from_desired', [False, True])
@@ -181,6 +182,21 @@ def test_a_window_may_be_late_until_the_one_before_runs_out(from_desired):
     assert error(move, times, desired) > 1e-3
 
 
+def test_when_the_stream_stops_the_controller_keeps_the_last_point_velocity_included():
+    move = MOVES[0][1]
+    msgs = [(t, m) for t, m in stream(move) if t < stamp(MOVE_AT + 200)]  # stops mid-cruise
+    last = msgs[-1][1]
+    ctl = jtc.Controller(LENIENT)
+    ctl.receive(last, msgs[-1][0])
+    end = last.stamp_ns + last.points[-1].time_from_start_ns
+    ctl.update(msgs[-1][0], UPDATE_NS, jtc.Point(0, [0.0], [0.0]))
+    for t in range(msgs[-1][0] + UPDATE_NS, end + 500_000_000, UPDATE_NS):
+        desired, _ = ctl.update(t, UPDATE_NS, jtc.Point(0, [0.0], [0.0]))
+    assert desired == (last.points[-1].positions[0], last.points[-1].velocities[0],
+                       last.points[-1].accelerations[0])
+    assert desired[1] == pytest.approx(0.14)  # still commanding the cruise velocity
+
+
 @pytest.mark.parametrize('params', [DEFAULT, LENIENT], ids=['default', 'nonzero_end_allowed'])
 def test_point_mode_is_refused_whatever_the_parameters(params):
     # One sample per message at time_from_start 0, stamped with its own time: it has ended
@@ -205,3 +221,65 @@ def test_a_controller_clock_ahead_by_more_than_the_reach_refuses_every_window():
     for send_ns, msg in msgs:
         ctl.receive(msg, send_ns + reach_ns + 1_000_000)
     assert ctl.accepted == 0 and all('ends in the past' in r for r in ctl.rejections)
+
+
+# ---------------------------------------------------------------- joint_trajectory messages
+
+def trajectory_message(schedule, due):
+    """Return the joint_trajectory message the server sends when sample ``due`` is due."""
+    return jtc.from_points(schedule_points(schedule, due), JOINT, stamp_ns=stamp(due))
+
+
+def reference(parts, times):
+    """Return the exact positions of moves ``[(first_index, profile)]`` run one after another."""
+    out = np.full(times.shape, parts[0][1].start, dtype=float)
+    for first, profile in parts:
+        after = times >= stamp(first)
+        out[after] = profile.sample((times[after] - stamp(first)) * 1e-9)[0]
+    return out
+
+
+@pytest.mark.parametrize('from_desired', [False, True])
+@pytest.mark.parametrize('delay_ms', [0.0, 4.0, 25.0])
+def test_a_queued_move_replaces_the_running_one_without_a_seam(from_desired, delay_ms):
+    # In window mode the next move is placed when the one before has been sent, about a
+    # window before it ends: the new message carries that move's rest, then the next one.
+    a = MOVES[0][1]
+    b = plan_move(0.27, 0.1, vmax=0.14, amax=1.4, beta=0.5, gamma=1.0)
+    schedule = Schedule(a.start, RATE_HZ)
+    last_a = schedule.place(a, MOVE_AT)
+    first_msg = trajectory_message(schedule, MOVE_AT - WINDOW)
+    due = last_a - WINDOW + 2
+    schedule.place(b, last_a + 1)
+    second_msg = trajectory_message(schedule, due)
+    msgs = [(stamp(MOVE_AT - WINDOW), first_msg), (stamp(due), second_msg)]
+    times, desired, ctl = follow(msgs, DEFAULT, [delay_ms * 1e6] * 2, from_desired)
+    assert ctl.rejections == [] and ctl.accepted == 2
+    got = np.max(np.abs(desired - reference([(MOVE_AT, a), (last_a + 1, b)], times)))
+    assert got < 1e-6
+    # A message of the next move alone, with a zero stamp ("start now", as the server sent
+    # it before): the controller drops the running move's last ~0.1 s and steps to its end.
+    only_b = jtc.from_points(trajectory_points(b), JOINT, stamp_ns=0)
+    times, desired, ctl = follow([msgs[0], (stamp(due), only_b)], DEFAULT,
+                                 [delay_ms * 1e6] * 2, from_desired)
+    assert np.max(np.abs(desired - reference([(MOVE_AT, a), (last_a + 1, b)], times))) > 9e-3
+
+
+@pytest.mark.parametrize('from_desired', [False, True])
+@pytest.mark.parametrize('fraction', [0.05, 0.3, 0.6, 0.9])
+def test_a_stop_replaces_the_running_move_without_a_seam(from_desired, fraction):
+    # The stop acts from the first sample not sent yet (a window ahead of the one due); its
+    # message begins at the sample due, with the part of the move before the stop.
+    from ascurve_ros.core.planning import plan_goal_stop
+    a = MOVES[0][1]
+    schedule = Schedule(a.start, RATE_HZ)
+    schedule.place(a, MOVE_AT)
+    first_msg = trajectory_message(schedule, MOVE_AT - WINDOW)
+    due = MOVE_AT + int(fraction * a.duration * RATE_HZ)
+    k_stop = due + WINDOW - MOVE_AT
+    stopped = plan_goal_stop(SETTINGS, a, k_stop / RATE_HZ).stopped
+    schedule.replace_last(stopped)
+    msgs = [(stamp(MOVE_AT - WINDOW), first_msg), (stamp(due), trajectory_message(schedule, due))]
+    times, desired, ctl = follow(msgs, DEFAULT, [3e6, 3e6], from_desired)
+    assert ctl.rejections == []
+    assert np.max(np.abs(desired - reference([(MOVE_AT, stopped)], times))) < 1e-6

@@ -6,8 +6,9 @@ Real processes over DDS.  Checked:
 - a stop mid-move ends the stream as the core's stop of that move (sample by sample), at rest
   where the stop service and the republished plan say, never reversing; a second stop and a
   goal during the stop are refused with the reason; a stop while idle answers false;
-- the ``joint_trajectory`` messages (the move, then the rest of the stopped move) are accepted by
-  the JTC model with its defaults and reproduce what was streamed;
+- the ``joint_trajectory`` messages (the move, then the rest of the stopped move, each stamped
+  with a sample already due) are accepted by the JTC model with its defaults and reproduce what
+  was streamed;
 - queued goals run in order from where the one before ended, an overflow is refused, every goal
   is answered exactly once, and a stop clears the queue (each cleared goal answered);
 - the server streams from the first ``joint_states`` position of its joint (messages without
@@ -116,24 +117,27 @@ def test_stop_mid_move_ends_as_the_cores_stop(launch, probe):
     after = [got[t] for t in sorted(got) if t > end_ns]
     assert after and all(x == (stopped.end_position, 0.0, 0.0) for x in after)
 
-    # joint_trajectory: the move, then the rest of the stopped move; JTC accepts both and its
-    # splines give what was streamed.
+    # joint_trajectory: the move, then the rest of the stopped move, each stamped with a sample
+    # already due when it arrives and beginning with the motion before the change; JTC's model
+    # (defaults) accepts both and its splines give what was streamed.
     trajs = recs['trajectory'].snapshot()
     assert len(trajs) == 2, [len(t.points) for t in trajs]
+    arrivals = recs['trajectory'].arrivals_ns[:2]
     params = jtc.Params(joints=['stage'])
     whole, rest = (jtc.from_message(t) for t in trajs)
-    assert jtc.rejection(whole, params) is None and jtc.rejection(rest, params) is None
-    times = np.linspace(0, int(move.duration * 1e9), 400).astype(np.int64)
-    np.testing.assert_allclose([jtc.sample(whole, 0, int(t))[0] for t in times],
-                               move.sample(times * 1e-9)[0], rtol=0, atol=1e-6)
-    lead = rest.points[0].time_from_start_ns
-    assert 0 <= lead <= 100_000_000
-    first = rest.points[0]
-    np.testing.assert_allclose([first.positions[0], first.velocities[0]],
-                               core.sample(t_stop)[:2], rtol=0, atol=1e-12)
-    times = np.linspace(lead, rest.points[-1].time_from_start_ns, 200).astype(np.int64)
-    np.testing.assert_allclose([jtc.sample(rest, 0, int(t))[0] for t in times],
-                               core.sample(t_stop + (times - lead) * 1e-9)[0], rtol=0, atol=1e-6)
+    for traj, now in zip((whole, rest), arrivals):
+        assert jtc.rejection(traj, params, now_ns=now) is None
+        assert 0 < traj.stamp_ns <= now and traj.points[0].time_from_start_ns == 0
+    assert whole.stamp_ns <= start_ns and whole.stamp_ns < rest.stamp_ns <= stopped.stop_stamp_ns
+
+    def followed(traj, want):
+        times = np.arange(traj.stamp_ns, traj.stamp_ns + traj.points[-1].time_from_start_ns,
+                          1_000_000)
+        np.testing.assert_allclose([jtc.sample(traj, traj.stamp_ns, int(t))[0] for t in times],
+                                   want((times - start_ns) * 1e-9), rtol=0, atol=1e-6)
+
+    followed(whole, lambda t: move.sample(t)[0])
+    followed(rest, lambda t: core.sample(np.minimum(t, core.duration))[0])
     assert rest.points[-1].positions[0] == stopped.end_position
 
     idle = stop(probe)
@@ -160,6 +164,20 @@ def test_queued_goals_run_in_order_and_a_stop_clears_the_queue(launch, probe):
     # Three more: one runs, two wait; a stop clears the two, each answered.
     last_end = int(values_of(got[3][0])['last_sample_stamp_ns'])
     recs['setpoint'].wait_for(lambda m: to_ns(m.header.stamp) > last_end, 10)
+    # joint_trajectory: one message per move, each placed while the one before still runs
+    # and beginning with its rest; JTC's model (defaults) accepts each on arrival and its
+    # splines give the streamed samples, across every change of message.
+    trajs = [jtc.from_message(t) for t in recs['trajectory'].snapshot()]
+    assert len(trajs) == 3
+    streamed = samples(recs['setpoint'].snapshot())
+    params = jtc.Params(joints=['stage'])
+    for i, (traj, now) in enumerate(zip(trajs, recs['trajectory'].arrivals_ns)):
+        assert jtc.rejection(traj, params, now_ns=now) is None and traj.stamp_ns <= now
+        until = trajs[i + 1].stamp_ns if i + 1 < len(trajs) else last_end
+        stamps = [t for t in sorted(streamed) if traj.stamp_ns <= t <= until]
+        assert len(stamps) > 100
+        np.testing.assert_allclose([jtc.sample(traj, traj.stamp_ns, t)[0] for t in stamps],
+                                   [streamed[t][0] for t in stamps], rtol=0, atol=1e-6)
     for x in (0.4, 0.2, 0.25):
         goal.publish(Float64(data=x))
     recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '5', 10)

@@ -85,6 +85,8 @@ def test_model_quintic_reproduces_a_cubic_and_rejects_what_jtc_rejects():
     assert 'ends in the past' in jtc.rejection(past, PARAMS, now_ns=101)
     assert jtc.rejection(past, PARAMS, now_ns=100) is None
     assert "doesn't match" in jtc.rejection(jtc.Trajectory(0, ['other'], ok.points), PARAMS)
+    two_joints = jtc.Params(joints=[JOINT, 'other'])  # allow_partial_joints_goal false
+    assert "don't match the controller joints" in jtc.rejection(ok, two_joints)
     assert 'Mismatch' in jtc.rejection(
         jtc.Trajectory(0, [JOINT], [jtc.Point(0, [0.0], [0.0, 1.0])]), PARAMS)
 
@@ -189,3 +191,27 @@ def test_the_rest_of_a_running_move_is_followed_exactly(move):
         got = np.array([jtc.sample(traj, 0, int(t))[0] for t in grid])
         np.testing.assert_allclose(got, move.sample(since + grid * 1e-9)[0], rtol=0,
                                    atol=POSITION_TOL)
+
+
+@pytest.mark.parametrize('index', [0, 40, 150, 400, 700, 5000])
+def test_schedule_points_reproduce_the_streamed_samples_from_any_sample(index):
+    # Two moves on a 333 Hz grid (a trapezoid, then a crater back), from any first sample:
+    # before, inside and between the moves, and after both.
+    from ascurve_ros.core.stream import Schedule
+    from ascurve_ros.core.trajectory import schedule_points
+    rate = 333.0
+    schedule = Schedule(0.05, rate)
+    a = plan_move(0.05, 0.3, vmax=VMAX, amax=AMAX, beta=0.0, gamma=1.0)
+    crater = tune('crater', FN, VMAX, AMAX)
+    b = plan_move(0.3, 0.1, vmax=VMAX, amax=AMAX, beta=crater.beta, gamma=crater.gamma)
+    last_b = schedule.place(b, schedule.place(a, 100) + 1)
+    pts = schedule_points(schedule, index)
+    traj = jtc.from_points(pts, JOINT)
+    assert jtc.rejection(traj, PARAMS) is None
+    n = np.arange(index, max(last_b, index) + 50)
+    offsets = np.round(n * 1e9 / rate).astype(np.int64) - int(round(index * 1e9 / rate))
+    got = np.array([jtc.sample(traj, 0, int(t)) for t in offsets])
+    p, v, _ = schedule.at(n)
+    np.testing.assert_allclose(got[:, 0], p, rtol=0, atol=POSITION_TOL)
+    np.testing.assert_allclose(got[:, 1], v, rtol=0, atol=VELOCITY_TOL)
+    assert pts.positions[-1] == 0.1 and pts.velocities[-1] == 0.0

@@ -179,3 +179,62 @@ def _points(pairs):
     for arr in arrays:
         arr.setflags(write=False)
     return TrajectoryPoints(*arrays)
+
+
+def schedule_points(schedule, index):
+    """
+    Return the points of what a sample schedule streams from grid sample ``index`` on.
+
+    The trajectory begins at sample ``index`` (time 0) with the state the stream has there,
+    the rest of a move running then or the position held, and goes on through every move
+    placed after it, to the last one's end at rest.  Sent with ``header.stamp`` = sample
+    ``index``'s time, no later than that sample is due, it replaces the trajectory a
+    controller follows without a seam: up to the first change (a new move, a stop) it is
+    the same motion.
+
+    Parameters
+    ----------
+    schedule : Schedule
+        The stream's :class:`~ascurve_ros.core.stream.Schedule` (``hold``, ``rate_hz`` and
+        ``moves`` as ``(first_index, last_index, profile)``).
+    index : int
+        The first grid sample of the trajectory.
+
+    Returns
+    -------
+    TrajectoryPoints
+        Times from sample ``index``'s time [ns], exact grid offsets (sample ``n`` at
+        ``round(n * 1e9 / rate_hz)``).
+
+    Examples
+    --------
+    >>> from ascurve_ros.core.profile import plan_move
+    >>> from ascurve_ros.core.stream import Schedule
+    >>> s = Schedule(0.0, 333.0)
+    >>> _ = s.place(plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.26), 40)
+    >>> pts = schedule_points(s, 7)  # 33 samples of holding at 0, then the move
+    >>> int(pts.time_from_start_ns[1]), float(pts.positions[1]), float(pts.positions[-1])
+    (99099099, 0.0, 0.27)
+
+    """
+    index = int(index)
+    rate = float(schedule.rate_hz)
+
+    def grid_ns(n):
+        return int(round(n * 1e9 / rate))
+
+    pairs = []
+    moves = [(first, profile) for first, last, profile in schedule.moves if last >= index]
+    if not moves or moves[0][0] > index:
+        held = schedule.at([index])[0][0]
+        pairs.append((0, (float(held), 0.0, 0.0)))
+    for first, profile in moves:
+        if first < index:
+            pts, offset = trajectory_points(profile, since=(index - first) / rate), 0
+        else:
+            pts, offset = trajectory_points(profile), grid_ns(first) - grid_ns(index)
+        for t, p, v, a in zip(pts.time_from_start_ns, pts.positions, pts.velocities,
+                              pts.accelerations):
+            if not pairs or int(t) + offset > pairs[-1][0]:
+                pairs.append((int(t) + offset, (float(p), float(v), float(a))))
+    return _points(pairs)

@@ -13,7 +13,9 @@ Topics (relative names):
   ERROR with the reason; a stopped move's plan again, with ``stopped`` and where it ends.
 - out ``joint_trajectory`` (``trajectory_msgs/JointTrajectory``): each accepted move once, when
   it is placed, as the few points from which joint_trajectory_controller's splines reproduce it
-  exactly (``core.trajectory``; zero stamp: "start now"); a stopped move's rest once more.
+  exactly (``core.trajectory.schedule_points``), stamped with the sample due then and carrying
+  what runs before the move (the rest of the move before it, or the hold), so that replacing
+  the controller's trajectory leaves no seam; after a stop, the same once more.
 - in ``joint_states`` (``sensor_msgs/JointState``): at start, the stage position to stream from
   (waiting at most ``start_position_timeout_s``, then ``initial_position`` with a WARN).
 - service ``~/stop`` (``std_srvs/Trigger``): stop the running move as soon as the limits allow
@@ -43,7 +45,7 @@ import math
 from ascurve_ros.core.adapt import adapt_frequency
 from ascurve_ros.core.planning import plan_goal, plan_goal_stop
 from ascurve_ros.core.stream import Schedule
-from ascurve_ros.core.trajectory import trajectory_points
+from ascurve_ros.core.trajectory import schedule_points
 from ascurve_ros.core.tuning import tau_m
 from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.messages import (JOINT_STATES, JOINT_TRAJECTORY, MOVE_GOAL, MOVE_PLAN, MovePlan,
@@ -85,7 +87,7 @@ TRAJECTORY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 INPUT_LOG_PERIOD_S = 5.0
 
 
-def trajectory_message(points, joint_name, lead_ns=0):
+def trajectory_message(points, joint_name, stamp_ns=0):
     """
     Return a ``JointTrajectory`` of :class:`~ascurve_ros.core.trajectory.TrajectoryPoints`.
 
@@ -95,21 +97,21 @@ def trajectory_message(points, joint_name, lead_ns=0):
         The points.
     joint_name : str
         The one joint.
-    lead_ns : int
-        Added to every ``time_from_start`` [ns] (the first point's time from now).
+    stamp_ns : int
+        ``header.stamp``: the time of the first point [ns] (0: JTC starts it on receipt).
 
     Returns
     -------
     trajectory_msgs.msg.JointTrajectory
-        Zero ``header.stamp`` (JTC: start on receipt), every point with position, velocity and
-        acceleration.
+        Every point with position, velocity and acceleration.
 
     """
     msg = JointTrajectory()
+    msg.header.stamp = to_stamp(int(stamp_ns))
     msg.joint_names = [joint_name]
     for t, p, v, a in zip(points.time_from_start_ns, points.positions, points.velocities,
                           points.accelerations):
-        t = int(t) + int(lead_ns)
+        t = int(t)
         msg.points.append(JointTrajectoryPoint(
             positions=[float(p)], velocities=[float(v)], accelerations=[float(a)],
             time_from_start=Duration(sec=t // 1_000_000_000, nanosec=t % 1_000_000_000)))
@@ -513,9 +515,7 @@ class ProfileServer(Node):
                       profile.peak_velocity, predicted.a_star, settings['natural_frequency_hz']))
         self.get_logger().info(summary)
         self._publish_plan(summary, plan)
-        # The controller starts it on receipt: the move's first sample is due now.
-        self.trajectory_pub.publish(trajectory_message(trajectory_points(profile),
-                                                       self.joint_name))
+        self._publish_trajectory()
 
     def _publish_plan(self, summary, plan):
         self.plan_pub.publish(DiagnosticStatus(level=OK, name=self.get_fully_qualified_name(),
@@ -588,12 +588,18 @@ class ProfileServer(Node):
                                              planned.predicted.a_star))
         self._publish_plan(text, move.plan)
         if stopped.kind != 'rest_of_move':
-            # The rest from the first sample not sent yet, which is due lead_ns from now.
-            due_ns = self.t0_steady_ns + int(round(self.next_index * 1e9 / self.rate_hz))
-            lead_ns = max(due_ns - self.steady.now().nanoseconds, 0)
-            points = trajectory_points(stopped, since=k_stop / self.rate_hz)
-            self.trajectory_pub.publish(trajectory_message(points, self.joint_name, lead_ns))
+            self._publish_trajectory()
         return text
+
+    def _publish_trajectory(self):
+        """Publish what the stream sends from the sample due now on, as JTC's trajectory."""
+        # Stamped with a sample already due, so JTC starts inside it (never interpolating
+        # from its own state) and, the motion being the same up to the change, without a
+        # seam; it begins with the move still running in window mode (placed a window ahead).
+        due = self.due_index()
+        points = schedule_points(self.schedule, due)
+        self.trajectory_pub.publish(trajectory_message(points, self.joint_name,
+                                                       self.stamp_ns(due)))
 
     def _reject(self, move_id, target, reason):
         self.rejected += 1
