@@ -7,14 +7,21 @@ in which a better shape can lie (``gamma`` and ``beta`` are bounded because the 
 duration grows with both and the settling instant is never before the end of the move),
 each grid point ranked by an exact lower bound (its worst over 129 sampled frequencies) and
 checked with :func:`ascurve_ros.core.ringing.band_worst` in that order until no unchecked
-point can win, then the same on finer grids around the best forty, ten and five, and last a
-pattern search on that continuous worst case itself from the best five shapes at least two
-grid steps apart, down to steps of 1e-7. Every
+point can win, then the same on finer grids around the best forty, ten and five and on the
+exact zeros of the ringing at nine band frequencies (Newton from a 30 x 90 grid; with no band
+the best shapes are islands around them, smaller than any grid), and last a pattern search
+in sixteen directions on that continuous worst case itself from the best ten shapes at least
+two grid steps apart, down to steps of 1e-7. Every
 settling instant is exact (the last exit of ``|x2''|`` from the band, in closed form, which
 the tests check against :mod:`ascurve_ros.core.beam`). It takes seconds to minutes per plant.
 Run::
 
     .venv/bin/python benchmarks/robust_reference.py [--plants 40] [--seed 13] [--json]
+
+The stored reference of the benchmark is
+``robust_reference.py --plants 60 --seed 13 --json > benchmarks/robust_reference_seed13.json``.
+It is not proven optimal: on a few plants the tuner finds a thin pocket it misses (ratio
+below 1 in docs/BENCHMARKS.md).
 """
 
 import argparse
@@ -37,7 +44,10 @@ LOCAL = ((40, 3.0, 12), (10, 0.5, 8), (5, 0.1, 8))
 #: Frequencies per mode of the lower bound used to order and prune the grid.
 N_BOUND = 129
 #: Starts of the final pattern search on the exact worst case.
-PATTERN_STARTS = 5
+PATTERN_STARTS = 10
+#: Exact zeros of the ringing: band frequencies, grid of Newton starts (beta, gamma).
+ZERO_FREQUENCIES = 9
+ZERO_GRID = (30, 90)
 
 
 @dataclass(frozen=True)
@@ -147,6 +157,46 @@ def _search(plant, beta, gamma, best):
     return best, sorted(checked)
 
 
+def _zeros(plant, b_max, g_max):
+    """
+    Return the shapes where the ringing vanishes exactly at a band frequency of the first mode.
+
+    Newton's method on the real and imaginary part of the residual phasor at each of
+    ``ZERO_FREQUENCIES`` frequencies, from every point of a ``ZERO_GRID`` grid over the box.
+    """
+    mode = plant.modes[0]
+    lo, hi = mode.limits
+    freqs = np.linspace(lo, hi, ZERO_FREQUENCIES) if hi > lo else np.array([lo])
+    bb, gg = np.meshgrid(np.linspace(plant.beta_min, b_max, ZERO_GRID[0]),
+                         np.linspace(1.0, g_max, ZERO_GRID[1]))
+    out_b, out_g = [], []
+    for f in freqs:
+        b, g = bb.ravel().copy(), gg.ravel().copy()
+
+        def phasor(b, g):
+            tm = ringing.move_timing(plant.distance, plant.vmax, plant.amax, b, g)
+            return ringing.end_phasor(tm, g, np.array([f]), mode.damping_ratio)[0]
+
+        for _ in range(30):
+            w0 = phasor(b, g)
+            wb, wg = (phasor(b + 1e-7, g) - w0) / 1e-7, (phasor(b, g + 1e-7) - w0) / 1e-7
+            det = wb.real * wg.imag - wg.real * wb.imag
+            with np.errstate(divide='ignore', invalid='ignore'):
+                db = -(wg.imag * w0.real - wg.real * w0.imag) / det
+                dg = -(wb.real * w0.imag - wb.imag * w0.real) / det
+                scale = np.nan_to_num(np.minimum(1.0, 0.05 / np.maximum(np.abs(db),
+                                                                        np.abs(dg))))
+            b = np.clip(b + scale * np.nan_to_num(db), plant.beta_min - 0.1, 1.1)
+            g = np.clip(g + scale * np.nan_to_num(dg), 0.9, GAMMA_MAX + 0.1)
+        ok = ((np.abs(phasor(b, g)) < 1e-9 * plant.amax) & (b >= plant.beta_min) & (b <= 1.0)
+              & (g >= 1.0) & (g <= GAMMA_MAX))
+        out_b.append(b[ok])
+        out_g.append(g[ok])
+    pts = np.unique(np.round(np.column_stack((np.concatenate(out_b), np.concatenate(out_g))),
+                             10), axis=0)
+    return pts[:, 0], pts[:, 1]
+
+
 def brute_force(plant, step=STEP):
     """
     Return the exact optimum of robust tuning for a plant (seconds to minutes).
@@ -192,11 +242,19 @@ def brute_force(plant, step=STEP):
         n_checked += len(checked)
         everything += checked
         step = h / sub
-    # Last, a pattern search on the continuous-band worst case itself from the best few.
+    # The exact zeros of the ringing at frequencies across the band: with no band (or a
+    # narrow one) the best shapes are islands around them, smaller than any grid.
+    zb, zg = _zeros(plant, b_max, g_max)
+    if zb.size:
+        best, checked = _search(plant, zb, zg, best)
+        n_checked += len(checked)
+        everything += checked
+    # Last, a pattern search on the continuous-band worst case itself from the best few, in
+    # sixteen directions (the neighbours and the knight's moves: valleys run obliquely).
     b_lo = np.array([b_min, 1.0])
     b_hi = np.array([1.0, GAMMA_MAX])
-    offsets = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1) if (i, j) != (0, 0)],
-                       dtype=float)
+    offsets = np.array([(i, j) for i in (-2, -1, 0, 1, 2) for j in (-2, -1, 0, 1, 2)
+                        if max(abs(i), abs(j)) == 1 or abs(i) + abs(j) == 3], dtype=float)
     starts = [(best[1], best[2])]
     for c in sorted(everything):
         if len(starts) == PATTERN_STARTS:

@@ -145,9 +145,10 @@ def tables(ratios, tune_ms, crater_ms, modes_rows):
 
 def run():
     """Run the benchmark on the saved reference; return its results as plain values."""
-    ratios, tune_ms, crater_ms = against_reference(reference_rows())
+    rows = reference_rows()
+    ratios, tune_ms, crater_ms = against_reference(rows)
     return {'ratios': ratios.tolist(), 'tune_ms': tune_ms.tolist(),
-            'crater_ms': crater_ms.tolist(), 'two_modes': two_mode_rows()}
+            'crater_ms': crater_ms.tolist(), 'two_modes': two_mode_rows(), 'rows': rows}
 
 
 def describe(result):
@@ -155,23 +156,36 @@ def describe(result):
     ratios = np.array(result['ratios'])
     tune_ms, crater_ms = np.array(result['tune_ms']), np.array(result['crater_ms'])
     hist = np.histogram(ratios, bins=[0.0, 0.9999, 1.0001, 1.001, 1.01, 1.1, np.inf])[0]
+    plants = [r['plant'] for r in result.get('rows', [])]
+    over = [(i, r) for i, r in enumerate(ratios) if r > 1.001]
+    if plants:
+        detail = ', '.join('%d (band %.3f, %.4f)' % (i, plants[i]['modes'][0][2], r)
+                           for i, r in over) or 'none'
+    else:
+        detail = ', '.join('%d (%.4f)' % (i, r) for i, r in over) or 'none'
+    below = [(i, r) for i, r in enumerate(ratios) if r < 0.9999]
     lines = [
         'The worst settling instant over the continuous band of `tune_robust` divided by that '
         'of the exhaustive brute force of `benchmarks/robust_reference.py` (a 0.005 grid over '
         'the whole box where a better shape can lie, pruned by exact lower bounds, finer grids '
-        'around the best, then a pattern search on the continuous-band worst case; stored in '
-        '`benchmarks/robust_reference_seed13.json`), on the plant of the paper and %d seeded '
-        'random plants (fn 3-50 Hz, band 0-25 %%, zeta 0.002-0.05, fn tau_m 0.3-5, tolerance '
-        'and jerk limit binding or not, moves from a tenth to 30 times vmax tau_m). Both sides '
-        'use the '
-        'same exact evaluation (closed-form ringing, checked against `core.beam` to 1e-10 s; '
-        'the band worst case against 100k-point sweeps to 1e-6).' % (ratios.size - 1), '',
+        'around the best, the exact zeros of the ringing at nine band frequencies, then a '
+        'pattern search in sixteen directions on the continuous-band worst case from the best '
+        'ten; stored in `benchmarks/robust_reference_seed13.json`), on the plant of the paper '
+        'and %d seeded random plants (fn 3-50 Hz, band 0-25 %%, zeta 0.002-0.05, fn tau_m '
+        '0.3-5, tolerance and jerk limit binding or not, moves from a tenth to 30 times vmax '
+        'tau_m). Both sides use the same exact evaluation (closed-form ringing, checked against '
+        '`core.beam` to 1e-10 s; the band worst case against 100k- and 200k-point sweeps to '
+        '1e-6). Tuning times: one goal per plant from scratch (the cache cleared), after one '
+        'warm-up call on the same plant, wall clock in this process.' % (ratios.size - 1), '',
         tables(ratios, tune_ms, crater_ms, result['two_modes']), '',
         'Ratios by range: below 0.9999 (the tuner found a pocket the reference missed) %d, '
-        '0.9999-1.0001 %d, 1.0001-1.001 %d, 1.001-1.01 %d, 1.01-1.1 %d, above 1.1 %d. The '
-        'largest gaps are plants with no frequency band (one exact frequency), where the best '
-        'shapes are islands smaller than the search grid around exact residual zeros.'
-        % tuple(hist), '',
+        '0.9999-1.0001 %d, 1.0001-1.001 %d, 1.001-1.01 %d, 1.01-1.1 %d, above 1.1 %d. '
+        "Plants above 1.001 (index in the stored reference, 0 = the paper's): %s. "
+        'Below 0.9999: %s; the best shapes of such plants lie at the edge of a cliff of the '
+        'worst case (where one more extremum of the ringing reaches the band), in pockets '
+        "thinner than the reference's grids."
+        % (tuple(hist) + (detail, ', '.join('%d (%.4f)' % (i, r) for i, r in below)
+                          or 'none')), '',
         'Two-mode plant: "worst, each mode" judges the ringing of each mode on its own over its '
         '+-5 % band (what `robust` minimises and `dual` is ranked by, as for an XY stage with '
         'one mode per axis); "summed tip" adds the exact responses of both modes, at the model '
@@ -188,13 +202,14 @@ def main(argv=None):
     ap.add_argument('--json', action='store_true')
     ap.add_argument('--markdown', action='store_true', help='print the document section')
     args = ap.parse_args(argv)
-    ratios, tune_ms, crater_ms = against_reference(reference_rows(args.recompute))
+    rows = reference_rows(args.recompute)
+    ratios, tune_ms, crater_ms = against_reference(rows)
     result = {'ratios': ratios.tolist(), 'tune_ms': tune_ms.tolist(),
               'crater_ms': crater_ms.tolist(), 'two_modes': two_mode_rows()}
     if args.json:
         json.dump(dict(result, timing_us=percentiles(tune_ms * 1e3)), sys.stdout)
     elif args.markdown:
-        print(describe(result))
+        print(describe(dict(result, rows=rows)))
     else:
         print(tables(ratios, tune_ms, crater_ms, result['two_modes']))
     return 0
