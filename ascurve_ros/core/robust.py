@@ -48,10 +48,12 @@ N_CHECK = 5
 N_SCREEN = 10
 COMB = 5
 COMB_MARGIN = 0.25
-#: The final pattern search: rounds, steps per round, frequencies per window of a maximum
-#: and of the sweep over each band beside those windows.
+#: The final pattern search: rounds, steps per round, how much smaller each round's first
+#: step is than the one before, frequencies per window of a maximum and of the sweep over
+#: each band beside those windows.
 POLISH_ROUNDS = 4
 POLISH_STEPS = 8
+POLISH_SHRINK = 2.0
 WINDOW = 11
 N_WINDOWS = 24
 #: Its directions: the eight neighbours and the eight knight's moves between them, so that
@@ -520,8 +522,8 @@ def _polish(problem, start, h, worst, where):
                                     pts[:, 1], windows, problem.tol)
 
     best = (worst, np.asarray(start, dtype=float), where)
-    for _ in range(POLISH_ROUNDS):
-        centre, step = best[1], h
+    for n in range(POLISH_ROUNDS):
+        centre, step = best[1], h / POLISH_SHRINK ** n
         estimate = float(value(centre[None])[0])
         for _ in range(POLISH_STEPS):
             pts = np.clip(centre + offsets * step, lo, hi)
