@@ -16,6 +16,8 @@ from typing import Optional
 
 #: Absolute target of the stage (``std_msgs/Float64``), in -> profile_server.
 MOVE_GOAL = 'move_goal'
+#: Targets of named joints (``sensor_msgs/JointState``: names + positions), in -> profile_server.
+JOINT_GOAL = 'joint_goal'
 #: The samples from the one due to ``window_s`` ahead, or one sample, per message
 #: (``trajectory_msgs/JointTrajectory``), profile_server -> servo_sim.
 SETPOINT = 'setpoint'
@@ -40,6 +42,7 @@ LOOP_TOPICS = (SETPOINT, TIP_ACCEL, JOINT_STATES, MOVE_PLAN, VIBRATION_REPORT, D
 #: Message type of each loop topic (rosbag2 type names).
 TOPIC_TYPES = {
     MOVE_GOAL: 'std_msgs/msg/Float64',
+    JOINT_GOAL: 'sensor_msgs/msg/JointState',
     SETPOINT: 'trajectory_msgs/msg/JointTrajectory',
     MOVE_PLAN: 'diagnostic_msgs/msg/DiagnosticStatus',
     JOINT_TRAJECTORY: 'trajectory_msgs/msg/JointTrajectory',
@@ -111,6 +114,137 @@ def window_of(msg, joint_name):
         d = pt.time_from_start
         offsets.append(int(d.sec) * 1_000_000_000 + int(d.nanosec))
     return (to_ns(msg.header.stamp), offsets, p, v, a), None
+
+
+def joints_window_of(msg, joint_names):
+    """
+    Read a ``JointTrajectory`` setpoint message of several joints as plain values.
+
+    Parameters
+    ----------
+    msg : trajectory_msgs.msg.JointTrajectory
+        The message; its ``joint_names`` must include every one of ``joint_names``.
+    joint_names : sequence of str
+        The joints whose values are taken, in this order.
+
+    Returns
+    -------
+    tuple
+        ``((stamp_ns, offsets_ns, positions, velocities, accelerations), None)`` with one
+        tuple of values per point (one value per joint), or ``(None, reason)``.
+
+    """
+    names = list(msg.joint_names)
+    missing = [j for j in joint_names if j not in names]
+    if missing:
+        return None, 'joint_names %s do not include %s' % (names, missing)
+    cols = [names.index(j) for j in joint_names]
+    offsets, p, v, a = [], [], [], []
+    for k, pt in enumerate(msg.points):
+        try:
+            p.append(tuple(float(pt.positions[j]) for j in cols))
+            v.append(tuple(float(pt.velocities[j]) for j in cols) if len(pt.velocities)
+                     else (0.0,) * len(cols))
+            a.append(tuple(float(pt.accelerations[j]) for j in cols) if len(pt.accelerations)
+                     else (0.0,) * len(cols))
+        except IndexError:
+            return None, 'point %d: arrays are shorter than joint_names' % k
+        d = pt.time_from_start
+        offsets.append(int(d.sec) * 1_000_000_000 + int(d.nanosec))
+    return (to_ns(msg.header.stamp), offsets, p, v, a), None
+
+
+def axis_values(per_joint):
+    """
+    Return per-joint values as flat ``<joint>.<key>`` key/values (``move_plan``, reports).
+
+    Parameters
+    ----------
+    per_joint : dict
+        Joint name to a dict of key to value (None values are left out).
+
+    Returns
+    -------
+    dict
+        ``{'<joint>.<key>': value}`` in joint order.
+
+    Examples
+    --------
+    >>> axis_values({'x': {'target_position': 0.2}, 'y': {'target_position': 0.1}})
+    {'x.target_position': 0.2, 'y.target_position': 0.1}
+
+    """
+    return {'%s.%s' % (j, k): v for j, d in per_joint.items() for k, v in d.items()
+            if v is not None}
+
+
+def axes_of(values, joint_names, kinds):
+    """
+    Read the ``<joint>.<key>`` values of :func:`axis_values` back.
+
+    Parameters
+    ----------
+    values : dict
+        Key/values (text or numbers).
+    joint_names : sequence of str
+        The joints.
+    kinds : dict
+        Key to type (``float``, ``int``, ``bool``, ``str``); absent keys are None.
+
+    Returns
+    -------
+    dict
+        Joint name to ``{key: value}``.
+
+    Raises
+    ------
+    ValueError
+        When a value does not read as its type.
+
+    """
+    out = {}
+    for j in joint_names:
+        row = {}
+        for key, kind in kinds.items():
+            raw = values.get('%s.%s' % (j, key))
+            try:
+                row[key] = _parse(kind, raw)
+            except (TypeError, ValueError):
+                raise ValueError('%s.%s=%r is not a %s' % (j, key, raw, kind.__name__)) from None
+        out[j] = row
+    return out
+
+
+def names_of(text):
+    """Return the joint names of a ``joint_names`` value (comma-separated), [] for None."""
+    return [x for x in (text or '').split(',') if x]
+
+
+def tip_rows_of(msg):
+    """
+    Read a ``tip_accel_batch`` message of one or several axes: each point's time and values.
+
+    Parameters
+    ----------
+    msg : trajectory_msgs.msg.JointTrajectory
+        ``joint_names`` the tips (``<joint>_tip``), ``accelerations`` one value per tip.
+
+    Returns
+    -------
+    list of tuple
+        ``(stamp_ns, (acceleration, ...))`` per point, in message order (NaN for a missing
+        value).
+
+    """
+    base = to_ns(msg.header.stamp)
+    n = max(len(msg.joint_names), 1)
+    out = []
+    for pt in msg.points:
+        d = pt.time_from_start
+        acc = [float(x) for x in pt.accelerations][:n]
+        acc += [math.nan] * (n - len(acc))
+        out.append((base + int(d.sec) * 1_000_000_000 + int(d.nanosec), tuple(acc)))
+    return out
 
 
 def tip_batch_of(msg):
@@ -259,6 +393,10 @@ class MovePlan(_Record):
         ``deceleration``, ``rest_of_move`` (it was decelerating already) or ``at_rest``.
     stop_residual : float or None
         Predicted residual ``a*`` of the stop's deceleration alone on the model beam.
+    joint_names : str or None
+        A synchronized move of several joints: their names, comma-separated.  The per-joint
+        values are then ``<joint>.<key>`` entries beside these (:func:`axis_values`), the
+        position fields are None and ``beta, gamma, jerk, ...`` are those of the path.
 
     Examples
     --------
@@ -299,6 +437,7 @@ class MovePlan(_Record):
     end_position: Optional[float] = None
     stop_kind: Optional[str] = None
     stop_residual: Optional[float] = None
+    joint_names: Optional[str] = None
 
     def to_values(self):
         """
@@ -315,7 +454,8 @@ class MovePlan(_Record):
                  'damping_ratio', 'duration_s', 'start_stamp_ns', 'end_stamp_ns',
                  'last_sample_stamp_ns', 'samples', 'rate_hz', 'case', 'peak_velocity',
                  'fn_tau', 'predicted_residual', 'tuning_k', 'tuning_m', 'stopped',
-                 'stop_stamp_ns', 'end_position', 'stop_kind', 'stop_residual')
+                 'stop_stamp_ns', 'end_position', 'stop_kind', 'stop_residual',
+                 'joint_names')
         values = super().to_values()
         return {k: values[k] for k in order if k in values}
 
@@ -383,6 +523,11 @@ class VibrationReport(_Record):
         True for a move that was stopped (``end_stamp_ns`` is then the stopped move's end).
     end_position : float or None
         Where a stopped move came to rest [m].
+    joint_names : str or None
+        A move of several joints: their names, comma-separated; the fields above are then
+        the move as a whole (settled when every axis is, the latest axis's instants, the
+        largest residual) and ``<joint>.<key>`` entries give each axis
+        (:data:`AXIS_REPORT_KEYS`).
 
     Examples
     --------
@@ -414,6 +559,17 @@ class VibrationReport(_Record):
     reason: Optional[str] = None
     stopped: Optional[bool] = None
     end_position: Optional[float] = None
+    joint_names: Optional[str] = None
+
+
+#: Per-axis keys of a report of several joints (``<joint>.<key>``).
+AXIS_REPORT_KEYS = {'settled_at_s': float, 'settling_time_s': float, 'residual_peak': float,
+                    'residual_a_star': float, 'fn_estimate_hz': float, 'settled': bool}
+#: Per-axis keys of a plan of several joints.
+AXIS_PLAN_KEYS = {'start_position': float, 'target_position': float, 'end_position': float,
+                  'vmax': float, 'amax': float, 'natural_frequency_hz': float,
+                  'damping_ratio': float, 'predicted_residual': float,
+                  'predicted_settled_at_s': float}
 
 
 #: The metrics of a report that the bag analysis recomputes and compares.

@@ -19,7 +19,7 @@ from ascurve_ros.core.tuning import TUNERS
 from ascurve_ros.core.validation import AscurveValueError, check_finite, check_range, DAMPING_MAX
 
 #: ROS parameter types used here (names as in ``rcl_interfaces/msg/ParameterType``).
-TYPES = ('double', 'integer', 'string', 'bool')
+TYPES = ('double', 'integer', 'string', 'bool', 'string_array')
 
 
 @dataclass(frozen=True)
@@ -90,6 +90,10 @@ class Param:
                 return '%s must be a string, got %r' % (self.name, value)
         elif self.kind == 'bool' and not isinstance(value, bool):
             return '%s must be a bool, got %r' % (self.name, value)
+        elif self.kind == 'string_array':
+            if isinstance(value, str) or not all(isinstance(x, str) for x in value):
+                return '%s must be a list of strings, got %r' % (self.name, value)
+            return _check_joint_names(self.name, list(value))
         if self.kind != 'double' and self.bounds is not None and \
                 not self.bounds[0] <= value <= self.bounds[1]:
             lo, hi = self.bounds
@@ -97,6 +101,26 @@ class Param:
         if self.choices is not None and value not in self.choices:
             return '%s must be one of %s, got %r' % (self.name, ', '.join(self.choices), value)
         return None
+
+
+def _check_joint_names(name, names):
+    """Return what is wrong with a list of joint names, or None."""
+    if not names:
+        return '%s must name at least one joint, got []' % name
+    for j in names:
+        if not j or not all(c.isalnum() or c == '_' for c in j) or j[0].isdigit():
+            return ('%s: joint name %r must be letters, digits and _ (not starting with a '
+                    'digit), as it prefixes its parameters' % (name, j))
+    if len(set(names)) != len(names):
+        return '%s names a joint twice: %r' % (name, names)
+    return None
+
+
+def _joint_names():
+    return Param('joint_names', 'string_array', ['stage'],
+                 'The joints, moved together on straight lines when there are several (each '
+                 'with its <joint>.<setting> parameters below); one name is the single-joint '
+                 'node of joint_name, which it must equal.', read_only=True)
 
 
 def _diagnostics_period():
@@ -175,6 +199,7 @@ PARAMETERS: Dict[str, List[Param]] = {
               'Setpoint rate (the paper samples at 3 ms) [Hz].', (1.0, 10000.0), read_only=True),
         Param('joint_name', 'string', 'stage',
               'Joint name in the setpoint trajectories.', read_only=True),
+        _joint_names(),
         Param('position_min', 'double', 0.0, 'Lower travel limit of the stage [m].',
               (-1000.0, 1000.0)),
         Param('position_max', 'double', 0.5, 'Upper travel limit of the stage [m].',
@@ -239,6 +264,7 @@ PARAMETERS: Dict[str, List[Param]] = {
               'When the received samples have run out for longer than this, it is logged '
               'once; the last setpoint is held [s].', (0.005, 3600.0)),
         Param('joint_name', 'string', 'stage', 'Joint name in joint_states.', read_only=True),
+        _joint_names(),
         Param('initial_position', 'double', 0.0,
               'Stage position reported on joint_states until the first setpoint places the '
               'stage [m].', (-1000.0, 1000.0), read_only=True),
@@ -277,6 +303,129 @@ PARAMETERS: Dict[str, List[Param]] = {
 }
 
 
+#: Per-joint settings of a node with several ``joint_names``, declared as
+#: ``<joint>.<setting>`` (the ros2_control convention: ``joint_limits.<joint>.max_velocity``,
+#: JTC's ``gains.<joint>.p``); each defaults to the node-wide parameter named second, so a
+#: setting common to all joints is set once.  Read-only: fixed at launch.
+JOINT_PARAMETERS: Dict[str, List[Tuple[Param, str]]] = {
+    'profile_server': [
+        (Param('max_velocity', 'double', 0.14, "The joint's velocity limit [m/s].",
+               (1e-4, 100.0), read_only=True), 'vmax'),
+        (Param('max_acceleration', 'double', 1.4, "The joint's acceleration limit [m/s^2].",
+               (1e-4, 1000.0), read_only=True), 'amax'),
+        (Param('max_jerk', 'double', 0.0, "The joint's jerk limit (0 = none) [m/s^3].",
+               (0.0, 1e9), read_only=True), 'jerk_max'),
+        (Param('min_position', 'double', 0.0, "The joint's lower travel limit [m].",
+               (-1000.0, 1000.0), read_only=True), 'position_min'),
+        (Param('max_position', 'double', 0.5, "The joint's upper travel limit [m].",
+               (-1000.0, 1000.0), read_only=True), 'position_max'),
+        (Param('initial_position', 'double', 0.0,
+               'Where the joint is taken to be without joint_states [m].', (-1000.0, 1000.0),
+               read_only=True), 'initial_position'),
+        (Param('natural_frequency_hz', 'double', 15.87,
+               "Model frequency of the beam on the joint's axis [Hz].", (0.01, 1000.0),
+               read_only=True), 'natural_frequency_hz'),
+        (Param('damping_ratio', 'double', 0.015, 'Model damping ratio of that beam [-].',
+               (0.0, DAMPING_MAX), read_only=True), 'damping_ratio'),
+        (Param('mode2_frequency_hz', 'double', 0.0,
+               'Model frequency of its second mode (0 = none) [Hz].', (0.0, 1000.0),
+               read_only=True), 'mode2_frequency_hz'),
+        (Param('mode2_damping_ratio', 'double', 0.015,
+               'Model damping ratio of the second mode [-].', (0.0, DAMPING_MAX),
+               read_only=True), 'mode2_damping_ratio'),
+    ],
+    'servo_sim': [
+        (Param('natural_frequency_hz', 'double', 15.87,
+               "True frequency of the beam on the joint's axis [Hz].", (0.01, 1000.0),
+               read_only=True), 'natural_frequency_hz'),
+        (Param('damping_ratio', 'double', 0.015, 'True damping ratio of that beam [-].',
+               (0.0, DAMPING_MAX), read_only=True), 'damping_ratio'),
+        (Param('mode2_frequency_hz', 'double', 0.0,
+               'True frequency of its second mode (0 = none) [Hz].', (0.0, 1000.0),
+               read_only=True), 'mode2_frequency_hz'),
+        (Param('mode2_damping_ratio', 'double', 0.015,
+               'True damping ratio of the second mode [-].', (0.0, DAMPING_MAX),
+               read_only=True), 'mode2_damping_ratio'),
+        (Param('initial_position', 'double', 0.0,
+               'Position reported until the first setpoint [m].', (-1000.0, 1000.0),
+               read_only=True), 'initial_position'),
+    ],
+}
+
+
+def joint_names(values):
+    """Return the joints of a node's values: ``joint_names``, or ``[joint_name]``."""
+    names = list(values.get('joint_names') or [])
+    return names if len(names) > 1 else [values.get('joint_name', 'stage')]
+
+
+def joint_specs(node, values):
+    """
+    Return the ``<joint>.<setting>`` parameters of a node with several joints.
+
+    Parameters
+    ----------
+    node : str
+        Node name.
+    values : dict
+        The node-wide values (``joint_names`` and the defaults of the per-joint settings).
+
+    Returns
+    -------
+    list of Param
+        Empty for a single joint; else one per joint and setting, the default the node-wide
+        value.
+
+    Examples
+    --------
+    >>> specs = joint_specs('profile_server', dict(defaults('profile_server'),
+    ...                                             joint_names=['x', 'y'], vmax=0.2))
+    >>> [(p.name, p.default) for p in specs[:2]]
+    [('x.max_velocity', 0.2), ('x.max_acceleration', 1.4)]
+
+    """
+    names = joint_names(values)
+    if len(names) < 2 or node not in JOINT_PARAMETERS:
+        return []
+    out = []
+    for j in names:
+        for p, wide in JOINT_PARAMETERS.get(node, []):
+            out.append(Param('%s.%s' % (j, p.name), p.kind, values.get(wide, p.default),
+                             p.description, p.bounds, p.choices, p.read_only, p.shape))
+    return out
+
+
+def joint_settings(node, values):
+    """Return ``{joint: {setting: value}}`` from a node's values (several joints)."""
+    out = {}
+    for j in joint_names(values):
+        out[j] = {p.name: values.get('%s.%s' % (j, p.name), values.get(wide, p.default))
+                  for p, wide in JOINT_PARAMETERS.get(node, [])}
+    return out
+
+
+def _one_joint(values, changed=None):
+    names = list(values.get('joint_names') or [])
+    if len(names) == 1 and 'joint_name' in values and names[0] != values['joint_name']:
+        return ['joint_names %r has one joint, which must be joint_name %r (set joint_name for '
+                'a single joint, or name several joints)' % (names, values['joint_name'])]
+    return []
+
+
+def _joint_limits(values, changed=None):
+    if len(joint_names(values)) < 2:
+        return []
+    errors = []
+    for j, s in joint_settings('profile_server', values).items():
+        lo, hi, x0 = s['min_position'], s['max_position'], s['initial_position']
+        if not lo < hi:
+            errors.append('%s.min_position must be < %s.max_position, got %r >= %r'
+                          % (j, j, lo, hi))
+        elif changed is None and not lo <= x0 <= hi:
+            errors.append('%s.initial_position must be in [%r, %r], got %r' % (j, lo, hi, x0))
+    return errors
+
+
 def _limits(values, changed=None):
     lo, hi = values.get('position_min'), values.get('position_max')
     errors = []
@@ -295,6 +444,8 @@ def _limits(values, changed=None):
 def _dual_modes(values, changed=None):
     if values.get('tuning') != 'dual' or values.get('profile', 'ascurve') != 'ascurve':
         return []
+    if len(joint_names(values)) > 1:
+        return []  # several joints: the modes of the moving joints, per goal
     f1, f2 = values.get('natural_frequency_hz'), values.get('mode2_frequency_hz')
     if f2 is not None and f2 <= 0.0:
         return ['tuning dual needs a second mode: mode2_frequency_hz must be > 0, got %r' % f2]
@@ -324,8 +475,9 @@ def _hold_within_window(values, changed=None):
 #: Checks across parameters of one node: ``f(values, changed) -> list of error messages``
 #: (``changed``: the names being set, None when all are checked at start-up).
 CROSS_CHECKS: Dict[str, List[Callable[[dict], List[str]]]] = {
-    'profile_server': [_limits, _dual_modes, _window_covers_period],
-    'servo_sim': [],
+    'profile_server': [_limits, _dual_modes, _window_covers_period, _one_joint,
+                       _joint_limits],
+    'servo_sim': [_one_joint],
     'vibration_monitor': [_hold_within_window],
 }
 
@@ -387,7 +539,7 @@ def defaults(node):
     return {p.name: p.default for p in specs(node)}
 
 
-def validate(node, values, changed=None):
+def validate(node, values, changed=None, extra=()):
     """
     Check a full set of parameter values of a node.
 
@@ -400,6 +552,8 @@ def validate(node, values, changed=None):
     changed : iterable of str, optional
         Names being changed; only these get the single-parameter checks (all when None).
         Cross-checks always run on the whole set.
+    extra : sequence of Param
+        Further parameters of the node (its :func:`joint_specs`).
 
     Returns
     -------
@@ -407,7 +561,7 @@ def validate(node, values, changed=None):
         Error messages; empty when the set is valid.
 
     """
-    table = {p.name: p for p in specs(node)}
+    table = {p.name: p for p in list(specs(node)) + list(extra)}
     names = list(values) if changed is None else list(changed)
     errors = []
     for name in names:
@@ -436,6 +590,8 @@ def _default_text(p):
         return '`%s`' % p.default
     if p.kind == 'bool':
         return 'true' if p.default else 'false'
+    if p.kind == 'string_array':
+        return '`[%s]`' % ', '.join(p.default)
     return '%g' % p.default
 
 
@@ -470,4 +626,14 @@ def parameter_tables(node=None):
         out.append(markdown_table(['parameter', 'type', 'default', 'range / choices',
                                    'description'], rows, align='lllll', pad=False))
         out.append('')
+        if JOINT_PARAMETERS.get(name):
+            out.append('Per joint, with several `joint_names` (`<joint>.<setting>`, e.g. '
+                       '`x.%s`; the default is the node-wide parameter named):\n'
+                       % JOINT_PARAMETERS[name][0][0].name)
+            rows = [('`<joint>.%s`' % p.name, p.kind, '`%s`' % wide, _range_text(p),
+                     p.description + (' Read-only.' if p.read_only else ''))
+                    for p, wide in JOINT_PARAMETERS[name]]
+            out.append(markdown_table(['parameter', 'type', 'default', 'range / choices',
+                                       'description'], rows, align='lllll', pad=False))
+            out.append('')
     return '\n'.join(out)

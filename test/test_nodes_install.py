@@ -89,10 +89,19 @@ def test_launch_file_names_existing_executables_and_files():
             assert n.get('pkg') == PKG and n.get('exec') in scripts
         files = [a.get('default') for a in root.findall('arg') if a.get('name') == 'params_file']
         assert files, 'no params_file argument'
+        # The setup argument picks config/<setup>.yaml; its default and each setup it names
+        # in its description must be a file.
+        setups = {a.get('name'): a for a in root.findall('arg')}.get('setup')
+        choices = []
+        if setups is not None:
+            choices = [setups.get('default')] + re.findall(r'(\w+)(?:,|$)',
+                                                           setups.get('description'))
         for f in files:
             m = re.fullmatch(r'\$\(find-pkg-share ascurve_ros\)/(.+)', f)
             assert m, f
-            assert (ROOT / m.group(1)).is_file(), f
+            for setup in choices or [None]:
+                rel = m.group(1).replace('$(var setup)', setup) if setup else m.group(1)
+                assert (ROOT / rel).is_file(), (f, setup)
         for p in root.findall('.//param'):
             assert p.get('from') == '$(var params_file)'
 

@@ -57,7 +57,11 @@ def test_parameter_tables_list_every_parameter_once():
         assert '#### `%s`' % node in text
         section = params.parameter_tables(node)
         rows = [line for line in section.splitlines() if line.startswith('| `')]
+        per_joint = [r for r in rows if r.startswith('| `<joint>.')]
+        rows = [r for r in rows if r not in per_joint]
         assert [r.split('`')[1] for r in rows] == [p.name for p in table]
+        assert [r.split('`')[1] for r in per_joint] == [
+            '<joint>.' + p.name for p, _ in params.JOINT_PARAMETERS.get(node, [])]
     assert '| `rate_hz` | double | 333 | [1, 10000] |' in text
     assert 'Read-only.' in params.parameter_tables('profile_server')
 

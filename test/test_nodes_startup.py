@@ -22,23 +22,34 @@ NODES = ('profile_server', 'servo_sim', 'vibration_monitor')
 
 def file_values(path, node):
     data = yaml.safe_load(path.read_text())
-    return data['/**/%s' % node]['ros__parameters']
+    out = {}
+    for key, value in data['/**/%s' % node]['ros__parameters'].items():
+        if isinstance(value, dict):  # a joint's <joint>.<setting> values
+            out.update({'%s.%s' % (key, k): v for k, v in value.items()})
+        else:
+            out[key] = value
+    return out
 
 
 @pytest.mark.ros
 def test_params_files_set_every_value_they_list(launch, probe):
-    assert [c.name for c in CONFIGS] == ['paper_setup.yaml', 'paper_setup_fn_error.yaml']
+    assert [c.name for c in CONFIGS] == ['paper_setup.yaml', 'paper_setup_fn_error.yaml',
+                                         'xy_stage.yaml']
     for i, cfg in enumerate(CONFIGS):
         for node in NODES:
             launch(node, params_file=cfg, extra=['-r', '__ns:=/cfg%d' % i])
     for i, cfg in enumerate(CONFIGS):
         for node in NODES:
             want = file_values(cfg, node)
-            assert set(want) <= {p.name for p in params.specs(node)}, (cfg.name, node)
+            values = dict(params.defaults(node), **want)
+            known = params.specs(node) + params.joint_specs(node, values)
+            assert set(want) <= {p.name for p in known}, (cfg.name, node)
             got = probe.get_parameters('/cfg%d/%s' % (i, node), list(want), timeout=20)
             assert got == want, (cfg.name, node)
     assert file_values(CONFIGS[1], 'servo_sim')['natural_frequency_hz'] == 14.28
     assert file_values(CONFIGS[1], 'profile_server')['natural_frequency_hz'] == 15.87
+    assert file_values(CONFIGS[2], 'servo_sim')['joint_names'] == ['x', 'y']
+    assert file_values(CONFIGS[2], 'servo_sim')['y.natural_frequency_hz'] == 12.5
 
 
 @pytest.mark.ros

@@ -169,6 +169,27 @@ class SyncMove:
         """Return the move's duration [s] (the same for every joint)."""
         return self.path.duration
 
+    def with_path(self, path):
+        """
+        Return the move along the same line with another path profile (e.g. a stop).
+
+        Parameters
+        ----------
+        path : MoveProfile or StoppedMove
+            A profile of ``s`` from 0 that ends at rest at ``path.target`` (1 for the whole
+            line, less for a stop).
+
+        Returns
+        -------
+        SyncMove
+            ``target`` is where that path ends on the line; ``distance`` stays the line's.
+
+        """
+        end = np.where(path.target >= 1.0, self.target, self.start + path.target * self.distance)
+        end.setflags(write=False)
+        return SyncMove(start=self.start, target=end, distance=self.distance,
+                        limits=self.limits, path=path)
+
     def sample(self, t):
         """
         Evaluate every joint at time(s) ``t`` from the move's start.
@@ -187,7 +208,7 @@ class SyncMove:
         """
         s, sv, sa, sj = self.path.sample(t)
         s = np.asarray(s, dtype=float)[..., None]
-        p = np.where(s >= 1.0, self.target, self.start + s * self.distance)
+        p = np.where(s >= self.path.target, self.target, self.start + s * self.distance)
         p = np.clip(p, np.minimum(self.start, self.target), np.maximum(self.start, self.target))
         d = self.distance
         return (p, np.asarray(sv)[..., None] * d, np.asarray(sa)[..., None] * d,

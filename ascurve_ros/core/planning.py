@@ -7,13 +7,17 @@ snapshot of its parameter values; the settings are keyed by the names of the par
 ``chasm_beta``, ``vmax``, ``amax``, ``natural_frequency_hz``, ``damping_ratio``,
 ``mode2_frequency_hz`` and ``mode2_damping_ratio`` (a second mode when the frequency is > 0),
 ``frequency_band``, ``jerk_max``, ``settling_tolerance``.  :func:`plan_goal_stop` plans the
-stop of a running move with the settings it was planned with.
+stop of a running move with the settings it was planned with.  A server of several joints
+plans with :func:`plan_sync_goal` (and stops with :func:`plan_sync_stop`), from the same
+settings and each joint's ``<joint>.<setting>`` values (``params.joint_settings``).
 """
 
 from dataclasses import dataclass
+import math
 from typing import Optional
 
 from .beam import Beam, Residual, residual
+from .multiaxis import plan_sync_move, predict_axes, SyncMove, tune_sync_move
 from .profile import MoveProfile, plan_move
 from .stop import plan_stop, StoppedMove
 from .tuning import MoveContext, tune, Tuning
@@ -207,3 +211,134 @@ def plan_goal_stop(settings, profile, t_stop):
     beam = Beam(settings['natural_frequency_hz'], settings['damping_ratio'])
     return PlannedStop(stopped, residual(stopped, beam),
                        residual(stopped.deceleration_only(), beam))
+
+
+def joint_modes(joints):
+    """Return each joint's model modes ``[(fn, zeta, band)...]`` from its settings."""
+    out = []
+    for s in joints:
+        modes = [(s['natural_frequency_hz'], s['damping_ratio'], s.get('frequency_band', 0.0))]
+        if s.get('mode2_frequency_hz', 0.0) > 0.0:
+            modes.append((s['mode2_frequency_hz'], s['mode2_damping_ratio'],
+                          s.get('frequency_band', 0.0)))
+        out.append(modes)
+    return out
+
+
+@dataclass(frozen=True)
+class PlannedSyncGoal:
+    """
+    A planned goal of several joints: the synchronized move, its shape, each axis's prediction.
+
+    Attributes
+    ----------
+    move : SyncMove
+        The move.
+    shape : Shape
+        Its shape (the tuning on the path, for an ascurve).
+    predicted : list of AxisPrediction
+        Residual and settling of each joint's model beam(s) (``core.multiaxis.predict_axes``).
+    primary_hz : float
+        The model frequency a stop is shaped for (the mode the tuning refers to).
+    note : str or None
+        What the tuning did instead of the label, when it did.
+
+    """
+
+    move: SyncMove
+    shape: Shape
+    predicted: list
+    primary_hz: float
+    note: Optional[str] = None
+
+
+def plan_sync_goal(settings, joints, start, target):
+    """
+    Plan a synchronized straight-line move of several joints with a server's settings.
+
+    Parameters
+    ----------
+    settings : mapping
+        The server's node-wide values: ``profile``, ``tuning``, ``beta``, ``gamma``,
+        ``chasm_beta``, ``frequency_band``, ``settling_tolerance``.
+    joints : sequence of mapping
+        Per joint (in order), its ``max_velocity``, ``max_acceleration``, ``max_jerk`` (0 =
+        none), ``natural_frequency_hz``, ``damping_ratio``, ``mode2_frequency_hz``,
+        ``mode2_damping_ratio``.
+    start, target : array_like
+        Start and target of each joint [m].
+
+    Returns
+    -------
+    PlannedSyncGoal
+        The move, its shape and the per-axis prediction.
+
+    Raises
+    ------
+    AscurveValueError
+        When the positions, limits or tuning do not make a valid move.
+
+    Examples
+    --------
+    >>> from ascurve_ros.params import defaults
+    >>> x = {'max_velocity': 0.14, 'max_acceleration': 1.4, 'max_jerk': 28.0,
+    ...      'natural_frequency_hz': 15.87, 'damping_ratio': 0.015, 'mode2_frequency_hz': 0.0,
+    ...      'mode2_damping_ratio': 0.015}
+    >>> y = dict(x, natural_frequency_hz=12.5)
+    >>> goal = plan_sync_goal(dict(defaults('profile_server'), tuning='dual',
+    ...                            frequency_band=0.0), [x, y], [0.0, 0.0], [0.2, 0.1])
+    >>> goal.shape.label, round(goal.move.duration, 3)
+    ('dual', 1.613)
+
+    """
+    vmax = [j['max_velocity'] for j in joints]
+    amax = [j['max_acceleration'] for j in joints]
+    jmax = [j['max_jerk'] or math.inf for j in joints]
+    band = settings['frequency_band']
+    modes = joint_modes([dict(j, frequency_band=band) for j in joints])
+    plain = [[(f, z) for f, z, _ in m] for m in modes]
+    profile = settings['profile']
+    if profile in ('trapezoid', 'scurve'):
+        beta = 0.0 if profile == 'trapezoid' else settings['beta']
+        move = plan_sync_move(start, target, vmax=vmax, amax=amax, beta=beta, gamma=1.0,
+                              jmax=None if profile == 'trapezoid' else jmax)
+        shape = Shape(beta, 1.0, 'none', None)
+        primary, note = joints[0]['natural_frequency_hz'], None
+    else:
+        mode = settings['tuning']
+        beta = settings['chasm_beta'] if mode == 'chasm' else settings['beta']
+        plan = tune_sync_move(start, target, vmax=vmax, amax=amax, jmax=jmax, joint_modes=modes,
+                              tuning=mode, tol=settings['settling_tolerance'], beta=beta,
+                              gamma=settings['gamma'])
+        move = plan.move
+        shape = Shape(plan.tuning.beta, plan.tuning.gamma, mode, plan.tuning)
+        primary, note = plan.modes[plan.primary].frequency_hz, plan.note
+    return PlannedSyncGoal(move, shape, predict_axes(move, plain,
+                                                     settings['settling_tolerance']),
+                           primary, note)
+
+
+def plan_sync_stop(settings, goal, t_stop):
+    """
+    Plan the stop of a running synchronized move at ``t_stop``, on its line.
+
+    The path is stopped as one move (``core.stop``), shaped for ``goal.primary_hz`` for an
+    ascurve, so every joint stops together on the line, within its limits.
+
+    Parameters
+    ----------
+    settings : mapping
+        The settings the move was planned with.
+    goal : PlannedSyncGoal
+        The running move.
+    t_stop : float
+        When the stop begins, from the move's start [s].
+
+    Returns
+    -------
+    SyncMove
+        The move up to the stop, then the stop (``target`` where it comes to rest).
+
+    """
+    fn = goal.primary_hz if settings['profile'] == 'ascurve' else None
+    return goal.move.with_path(plan_stop(goal.move.path, t_stop, fn))

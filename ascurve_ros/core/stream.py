@@ -65,8 +65,9 @@ class Schedule:
 
     Parameters
     ----------
-    position : float
-        Position held before the first move [m].
+    position : float or array_like
+        Position held before the first move [m]; one per joint for moves of several joints
+        (``SyncMove``), whose samples then have one value per joint.
     rate_hz : float
         Samples per second.
 
@@ -74,7 +75,7 @@ class Schedule:
 
     def __init__(self, position, rate_hz):
         self.rate_hz = float(rate_hz)
-        self.hold = float(position)
+        self.hold = float(position) if np.ndim(position) == 0 else np.array(position, float)
         self.moves = []  # (first_index, last_index, profile), in grid order
 
     @staticmethod
@@ -169,9 +170,10 @@ class Schedule:
 
         """
         n = np.asarray(indices, dtype=np.int64)
-        p = np.full(n.shape, self.hold)
-        v = np.zeros(n.shape)
-        a = np.zeros(n.shape)
+        shape = n.shape + np.shape(self.hold)
+        p = np.full(shape, self.hold)
+        v = np.zeros(shape)
+        a = np.zeros(shape)
         for start, end, profile in self.moves:
             p[n > end] = profile.target
             inside = (n >= start) & (n <= end)
@@ -222,7 +224,8 @@ def check_window(offsets_ns, positions, velocities, accelerations):
     for name, values in (('position', positions), ('velocity', velocities),
                          ('acceleration', accelerations)):
         for k, x in enumerate(values):
-            if not math.isfinite(x):
+            # One value per point, or one per joint (a tuple) for several joints.
+            if not all(math.isfinite(y) for y in (x if isinstance(x, tuple) else (x,))):
                 return 'non-finite %s %r at point %d' % (name, x, k)
     return None
 

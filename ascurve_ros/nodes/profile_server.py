@@ -3,7 +3,12 @@ profile_server: plans each ``move_goal`` with the core and streams it as 333 Hz 
 
 Topics (relative names):
 
-- in ``move_goal`` (``std_msgs/Float64``): absolute target of the stage [m].
+- in ``move_goal`` (``std_msgs/Float64``): absolute target of the stage [m] (a server of one
+  joint).
+- in ``joint_goal`` (``sensor_msgs/JointState``): targets of named joints (names +
+  positions); joints not named stay where they are.  With several ``joint_names`` all joints
+  move together on the straight line to the target (``core.multiaxis``), and the setpoints,
+  ``joint_trajectory`` and ``move_plan`` carry every joint (``<joint>.<key>`` values).
 - out ``setpoint`` (``trajectory_msgs/JointTrajectory``), streamed all the time, holding
   position when idle: in ``window`` mode (the default) every ``send_period_s`` a window of the
   samples from the one due now to ``window_s`` ahead (``header.stamp`` = the first sample's
@@ -43,21 +48,25 @@ from dataclasses import replace
 import math
 
 from ascurve_ros.core.adapt import adapt_frequency
-from ascurve_ros.core.planning import plan_goal, plan_goal_stop
+from ascurve_ros.core.multiaxis import predict_axes
+from ascurve_ros.core.planning import (joint_modes, plan_goal, plan_goal_stop, plan_sync_goal,
+                                       plan_sync_stop)
 from ascurve_ros.core.stream import Schedule
-from ascurve_ros.core.trajectory import schedule_points
+from ascurve_ros.core.trajectory import schedule_points, trajectory_points
 from ascurve_ros.core.tuning import tau_m
 from ascurve_ros.core.validation import AscurveValueError
-from ascurve_ros.messages import (JOINT_STATES, JOINT_TRAJECTORY, MOVE_GOAL, MOVE_PLAN, MovePlan,
-                                  RejectedGoal, SETPOINT, VIBRATION_REPORT, VibrationReport)
+from ascurve_ros.messages import (axis_values, JOINT_GOAL, JOINT_STATES, JOINT_TRAJECTORY,
+                                  MOVE_GOAL, MOVE_PLAN, MovePlan, RejectedGoal, SETPOINT,
+                                  VIBRATION_REPORT, VibrationReport)
 from ascurve_ros.nodes.realtime import raise_priority
 from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, ERROR, key_values, NodeParameters,
                                        OK, plan_qos, reliable_qos, run, to_stamp, values_of,
                                        WARN)
 from ascurve_ros.nodes.watchdog import StreamWatchdog
-from ascurve_ros.params import shape_parameters
+from ascurve_ros.params import joint_names, joint_settings, shape_parameters
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticStatus
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -118,6 +127,71 @@ def trajectory_message(points, joint_name, stamp_ns=0):
     return msg
 
 
+def joints_schedule_message(schedule, index, joint_names, stamp_ns):
+    """
+    Return the ``JointTrajectory`` a schedule of synchronized moves streams from ``index`` on.
+
+    The counterpart of ``core.trajectory.schedule_points`` for several joints: the position
+    held (or the rest of the move running) at sample ``index``, then every move placed after
+    it, each the points of its path ``s(t)`` (``core.trajectory.trajectory_points``) mapped to
+    the joints (``start + s * distance``, velocities and accelerations scaled likewise), which
+    JTC's quintic splines reproduce exactly on every joint.
+
+    Parameters
+    ----------
+    schedule : Schedule
+        The stream's schedule of ``SyncMove`` moves (vector ``hold``).
+    index : int
+        The first grid sample of the trajectory (time 0).
+    joint_names : sequence of str
+        The joints, in the moves' order.
+    stamp_ns : int
+        ``header.stamp``: sample ``index``'s time [ns].
+
+    Returns
+    -------
+    trajectory_msgs.msg.JointTrajectory
+        Every point with every joint's position, velocity and acceleration.
+
+    """
+    rate = float(schedule.rate_hz)
+
+    def grid_ns(n):
+        return int(round(n * 1e9 / rate))
+
+    pairs = []
+    moves = [(first, m) for first, last, m in schedule.moves if last >= index]
+    if not moves or moves[0][0] > index:
+        held = np.atleast_1d(schedule.at([index])[0][0])
+        pairs.append((0, held, np.zeros(held.size), np.zeros(held.size)))
+    for first, move in moves:
+        if first < index:
+            pts, offset = trajectory_points(move.path, since=(index - first) / rate), 0
+        else:
+            pts, offset = trajectory_points(move.path), grid_ns(first) - grid_ns(index)
+        d = move.distance
+        for t, u, uv, ua in zip(pts.time_from_start_ns, pts.positions, pts.velocities,
+                                pts.accelerations):
+            if pairs and int(t) + offset <= pairs[-1][0]:
+                continue
+            p = move.target if u >= move.path.target else move.start + u * d
+            pairs.append((int(t) + offset, p, uv * d, ua * d))
+    msg = JointTrajectory()
+    msg.header.stamp = to_stamp(int(stamp_ns))
+    msg.joint_names = list(joint_names)
+    for t, p, v, a in pairs:
+        msg.points.append(JointTrajectoryPoint(
+            positions=[float(x) for x in p], velocities=[float(x) for x in v],
+            accelerations=[float(x) for x in a],
+            time_from_start=Duration(sec=t // 1_000_000_000, nanosec=t % 1_000_000_000)))
+    return msg
+
+
+def _fmt(x):
+    """Format a position (one joint) or positions (several) for the log [m]."""
+    return '%r' % x if np.ndim(x) == 0 else '[%s]' % ', '.join('%.6g' % v for v in x)
+
+
 class Planning:
     """A goal being planned on the planner thread."""
 
@@ -137,6 +211,7 @@ class Move:
         self.rate_hz = rate_hz
         self.settings = settings
         self.plan = None
+        self.goal = None  # the PlannedSyncGoal of a move of several joints
         self.stopping = False
         self.place(profile)
 
@@ -158,7 +233,11 @@ class ProfileServer(Node):
         self.add_on_set_parameters_callback(self._check_limits)
         settings = self.params.values
         self.rate_hz = settings['rate_hz']
-        self.joint_name = settings['joint_name']
+        self.joint_names = joint_names(settings)
+        self.multi = len(self.joint_names) > 1
+        self.joints = joint_settings(NODE_NAME, settings) if self.multi else None
+        self.joint_name = ','.join(self.joint_names) if self.multi else settings['joint_name']
+        self.known = {}  # joint positions seen on joint_states before the start (several)
         # None until the stage position is known (joint_states, or initial_position after
         # start_position_timeout_s): nothing is streamed before, so nothing can jump.
         self.position = None
@@ -194,6 +273,8 @@ class ProfileServer(Node):
                                                     TRAJECTORY_QOS)
         self.plan_pub = self.create_publisher(DiagnosticStatus, MOVE_PLAN, plan_qos())
         self.goal_sub = self.create_subscription(Float64, MOVE_GOAL, self._on_goal, GOAL_QOS)
+        self.joint_goal_sub = self.create_subscription(JointState, JOINT_GOAL,
+                                                       self._on_joint_goal, GOAL_QOS)
         self.stop_srv = self.create_service(Trigger, '~/stop', self._on_stop)
         self.joint_sub = self.create_subscription(JointState, JOINT_STATES,
                                                   self._on_joint_states, JOINT_STATES_QOS)
@@ -242,6 +323,22 @@ class ProfileServer(Node):
         self._start_grid()
         self._next_goal()
         settings = self.params.values
+        if self.multi:
+            self.get_logger().info(
+                'streaming %s setpoints at %g Hz from %s m (%s), %s; synchronized straight-line '
+                'moves, profile %s, tuning %s; %s' % (
+                    self.joint_name, self.rate_hz, _fmt(position), source, self.stream_text,
+                    settings['profile'], settings['tuning'], '; '.join(
+                        '%s: [%g, %g] m, %g m/s, %g m/s^2, model fn %g Hz'
+                        % (j, s['min_position'], s['max_position'], s['max_velocity'],
+                           s['max_acceleration'], s['natural_frequency_hz'])
+                        for j, s in self.joints.items())))
+            for j, x in zip(self.joint_names, position):
+                lo, hi = self.joints[j]['min_position'], self.joints[j]['max_position']
+                if not lo <= x <= hi:
+                    self.get_logger().warning('%s is at %r m, outside its travel limits [%r, '
+                                              '%r] m' % (j, x, lo, hi))
+            return
         text = ('streaming %s setpoints at %g Hz from %g m (%s), %s; limits [%g, %g] m; '
                 'profile %s, tuning %s, model fn %g Hz'
                 % (self.joint_name, self.rate_hz, position, source, self.stream_text,
@@ -261,6 +358,16 @@ class ProfileServer(Node):
             return False
         settings = self.params.values
         x0, timeout = settings['initial_position'], settings['start_position_timeout_s']
+        if self.multi:
+            x0 = np.array([self.joints[j]['initial_position'] for j in self.joint_names])
+            x0 = np.array([self.known.get(j, x) for j, x in zip(self.joint_names, x0)])
+            if timeout > 0.0:
+                self.get_logger().warning(
+                    'no joint_states with the positions of all of %s within %g s (seen: %s): '
+                    'starting from %s m' % (self.joint_name, timeout,
+                                            sorted(self.known) or 'none', _fmt(x0)))
+            self._start_at(x0, 'initial_position')
+            return True
         if timeout > 0.0:
             self.get_logger().warning(
                 'no joint_states with the position of %s within %g s: starting from '
@@ -272,6 +379,8 @@ class ProfileServer(Node):
     def _on_joint_states(self, msg):
         if self.position is not None:
             return
+        if self.multi:
+            return self._on_joints_states(msg)
         names = list(msg.name)
         if self.joint_name not in names:
             return self._bad_joint_states('name', 'joint_states without %s (names %s): ignored'
@@ -286,6 +395,22 @@ class ProfileServer(Node):
             return self._bad_joint_states('value', 'joint_states position of %s is %r: ignored'
                                           % (self.joint_name, x))
         self._start_at(x, 'joint_states')
+
+    def _on_joints_states(self, msg):
+        """Collect the start positions of several joints; start once all are known."""
+        names = list(msg.name)
+        for j in self.joint_names:
+            if j not in names:
+                continue
+            i = names.index(j)
+            x = float(msg.position[i]) if i < len(msg.position) else math.nan
+            if not math.isfinite(x):
+                self._bad_joint_states('value', 'joint_states position of %s is %r: ignored'
+                                       % (j, x))
+                continue
+            self.known[j] = x
+        if all(j in self.known for j in self.joint_names):
+            self._start_at(np.array([self.known[j] for j in self.joint_names]), 'joint_states')
 
     def _bad_joint_states(self, kind, reason):
         # Logged once per kind of problem and period (joint_states may come at 100 Hz).
@@ -346,8 +471,9 @@ class ProfileServer(Node):
             self.schedule.forget_before(due + 1)
         if self.move is not None and self.next_index > self.move.last_index:
             self.position = self.move.profile.target
-            self.get_logger().info('move %d %s at %g m (its last sample sent)' % (
-                self.move.move_id, 'stopped' if self.move.stopping else 'done', self.position))
+            self.get_logger().info('move %d %s at %s m (its last sample sent)' % (
+                self.move.move_id, 'stopped' if self.move.stopping else 'done',
+                ('%g' % self.position) if not self.multi else _fmt(self.position)))
             self.move = None
             self._next_goal()
 
@@ -356,12 +482,13 @@ class ProfileServer(Node):
         base = self.stamp_ns(first)
         msg = JointTrajectory()
         msg.header.stamp = to_stamp(base)
-        msg.joint_names = [self.joint_name]
+        msg.joint_names = list(self.joint_names) if self.multi else [self.joint_name]
         points = []
         for i in range(last - first + 1):
             offset = self.stamp_ns(first + i) - base
             points.append(JointTrajectoryPoint(
-                positions=[float(p[i])], velocities=[float(v[i])], accelerations=[float(a[i])],
+                positions=np.atleast_1d(p[i]).tolist(), velocities=np.atleast_1d(v[i]).tolist(),
+                accelerations=np.atleast_1d(a[i]).tolist(),
                 time_from_start=Duration(sec=offset // 1_000_000_000,
                                          nanosec=offset % 1_000_000_000)))
         msg.points = points
@@ -390,6 +517,43 @@ class ProfileServer(Node):
         self.goals += 1
         move_id = self.goals
         target = msg.data
+        if self.multi:
+            self._reject(move_id, target, 'move_goal is the goal of a single joint; this server '
+                         'moves %s: send their targets on joint_goal' % self.joint_name)
+            return
+        self._goal(move_id, target)
+
+    def _on_joint_goal(self, msg):
+        self.goals += 1
+        move_id = self.goals
+        names, positions = list(msg.name), [float(x) for x in msg.position]
+        target, reason = self._joint_target(names, positions)
+        if reason is not None:
+            self._reject(move_id, target, reason)
+            return
+        self._goal(move_id, target)
+
+    def _joint_target(self, names, positions):
+        """Return the goal of a joint_goal (a float, or {joint: target}), or why it is bad."""
+        goal = dict(zip(names, positions))
+        if not names:
+            return goal, 'joint_goal names no joint'
+        if len(positions) != len(names):
+            return goal, ('joint_goal has %d names but %d positions'
+                          % (len(names), len(positions)))
+        unknown = [j for j in names if j not in self.joint_names]
+        if unknown:
+            return goal, ('joint_goal names %s, not joints of this server (%s)'
+                          % (', '.join(unknown), ', '.join(self.joint_names)))
+        twice = sorted({j for j in names if names.count(j) > 1})
+        if twice:
+            return goal, 'joint_goal names %s twice' % ', '.join(twice)
+        for j, x in goal.items():
+            if not math.isfinite(x):
+                return goal, 'target of %s must be finite, got %r' % (j, x)
+        return (goal if self.multi else goal[self.joint_name]), None
+
+    def _goal(self, move_id, target):
         reason = self._refusal(target)
         if reason is None and self.position is None:
             reason = self._hold(move_id, target)
@@ -402,6 +566,13 @@ class ProfileServer(Node):
 
     def _refusal(self, target):
         """Return why a goal can never run now, or None."""
+        if self.multi:
+            for j, x in target.items():
+                lo, hi = self.joints[j]['min_position'], self.joints[j]['max_position']
+                if not lo <= x <= hi:
+                    return ('target %r m of %s is outside [%s.min_position, %s.max_position] = '
+                            '[%r, %r] m' % (x, j, j, j, lo, hi))
+            return None
         lo, hi = self.params['position_min'], self.params['position_max']
         if not math.isfinite(target):
             return 'target must be finite, got %r' % target
@@ -424,8 +595,8 @@ class ProfileServer(Node):
     def _busy(self, move_id, target):
         """Queue a goal that arrives during a move or its planning; return why not, or None."""
         if self.move is not None and self.move.stopping:
-            return ('move %d is being stopped (at rest at %r m in %.3f s); send the goal after '
-                    'it' % (self.move.move_id, self.move.profile.target, self._time_left()))
+            return ('move %d is being stopped (at rest at %s m in %.3f s); send the goal after '
+                    'it' % (self.move.move_id, _fmt(self.move.profile.target), self._time_left()))
         if self.params['goal_policy'] == 'queue':
             size = self.params['queue_size']
             if len(self.queue) >= size:
@@ -445,6 +616,8 @@ class ProfileServer(Node):
         return (self.move.last_index - self.next_index + 1) / self.rate_hz
 
     def _plan(self, move_id, target):
+        if self.multi:
+            return self._plan_joints(move_id, target)
         if abs(target - self.position) <= SAME_POSITION_M:
             self._reject(move_id, target, 'target %r m equals the current position %r m'
                          % (target, self.position))
@@ -454,6 +627,18 @@ class ProfileServer(Node):
         settings = dict(self.params.values)
         future = self.planner.submit(plan_goal, settings, self.position, target)
         self.planning = Planning(move_id, target, settings, future)
+
+    def _plan_joints(self, move_id, goal):
+        # Joints the goal does not name stay where they are when the move starts.
+        target = np.array([goal.get(j, x) for j, x in zip(self.joint_names, self.position)])
+        if np.all(np.abs(target - self.position) <= SAME_POSITION_M):
+            self._reject(move_id, goal, 'target %s m equals the current position %s m'
+                         % (_fmt(target), _fmt(self.position)))
+            return
+        settings = dict(self.params.values)
+        joints = [self.joints[j] for j in self.joint_names]
+        future = self.planner.submit(plan_sync_goal, settings, joints, self.position, target)
+        self.planning = Planning(move_id, goal, settings, future)
 
     def _next_goal(self):
         """Plan the first queued goal that can run (answering those that cannot)."""
@@ -477,7 +662,68 @@ class ProfileServer(Node):
             self._reject(planning.move_id, planning.target, 'planning failed: %r' % (exc,))
             self._next_goal()
             return
-        self._accept(planning.move_id, planning.settings, goal)
+        if self.multi:
+            self._accept_joints(planning.move_id, planning.settings, goal)
+        else:
+            self._accept(planning.move_id, planning.settings, goal)
+
+    def _joint_plan_values(self, move, goal):
+        """Return the ``<joint>.<key>`` values of a synchronized move's plan."""
+        path = goal.move.path  # the planned path (a stopped move's a* is against its peak)
+        per = {}
+        for i, j in enumerate(self.joint_names):
+            s, pr = self.joints[j], goal.predicted[i]
+            d = abs(move.distance[i])
+            amp = max(pr.amplitudes) if pr.amplitudes else 0.0
+            peak = d * path.peak_accel
+            per[j] = {'start_position': float(move.start[i]),
+                      'target_position': float(goal.move.target[i]),
+                      'end_position': float(move.target[i]) if move is not goal.move else None,
+                      'vmax': s['max_velocity'], 'amax': s['max_acceleration'],
+                      'natural_frequency_hz': s['natural_frequency_hz'],
+                      'damping_ratio': s['damping_ratio'],
+                      'predicted_residual': amp / peak if peak > 0.0 else 0.0,
+                      'predicted_settled_at_s': pr.settled_at_s}
+        return axis_values(per)
+
+    def _accept_joints(self, move_id, settings, goal):
+        sync = goal.move
+        path = sync.path
+        move = Move(move_id, sync, max(self.next_index, self.due_index()), self.rate_hz,
+                    settings)
+        move.goal = goal
+        self.schedule.place(sync, move.first_index)
+        start_ns = self.stamp_ns(move.first_index)
+        tuning = goal.shape.tuning
+        d = np.abs(sync.distance)
+        a_stars = [max(p.amplitudes, default=0.0) / (di * path.peak_accel) if di > 0 else 0.0
+                   for p, di in zip(goal.predicted, d)]
+        plan = MovePlan(
+            move_id=move_id, profile=settings['profile'], tuning=goal.shape.label,
+            beta=path.beta, gamma=path.gamma, vmax=float(np.max(d) * path.peak_velocity),
+            amax=float(np.max(d) * path.peak_accel), jerk=path.jerk_accel,
+            jerk_decel=path.jerk_decel, natural_frequency_hz=goal.primary_hz,
+            duration_s=path.duration, start_stamp_ns=start_ns,
+            end_stamp_ns=start_ns + int(round(path.duration * 1e9)),
+            last_sample_stamp_ns=self.stamp_ns(move.last_index), samples=move.last_k + 1,
+            rate_hz=self.rate_hz, case=path.case, fn_tau=goal.primary_hz * sync.limits.tau_m,
+            predicted_residual=float(max(a_stars)),
+            tuning_k=tuning.k if tuning is not None else None,
+            tuning_m=tuning.m if tuning is not None else None,
+            joint_names=','.join(self.joint_names))
+        self.move = move
+        move.plan = plan
+        self.accepted += 1
+        self.accepted_id = None  # adapt_frequency is for a single joint
+        summary = ('move %d: %s -> %s m (%s), %s/%s beta=%.4g gamma=%.4g, %.4g s; predicted '
+                   'settled at %s s' % (
+                       move_id, _fmt(sync.start), _fmt(sync.target), self.joint_name,
+                       settings['profile'], goal.shape.label, path.beta, path.gamma,
+                       path.duration, _fmt([p.settled_at_s for p in goal.predicted]))
+                   + ('; ' + goal.note if goal.note else ''))
+        self.get_logger().info(summary)
+        self._publish_plan(summary, plan, self._joint_plan_values(sync, goal))
+        self._publish_trajectory()
 
     def _accept(self, move_id, settings, goal):
         # Start on the grid sample of the moment the plan is ready; the samples sent while it
@@ -517,10 +763,11 @@ class ProfileServer(Node):
         self._publish_plan(summary, plan)
         self._publish_trajectory()
 
-    def _publish_plan(self, summary, plan):
+    def _publish_plan(self, summary, plan, extra=None):
+        values = dict(plan.to_values(), **(extra or {}))
         self.plan_pub.publish(DiagnosticStatus(level=OK, name=self.get_fully_qualified_name(),
                                                message=summary, hardware_id=self.joint_name,
-                                               values=key_values(plan.to_values())))
+                                               values=key_values(values)))
 
     # -- stop --------------------------------------------------------------------------------
 
@@ -538,8 +785,9 @@ class ProfileServer(Node):
         if self.position is None and not self.queue:
             return False, 'nothing to stop: the server waits for the stage position'
         if self.move is not None and self.move.stopping:
-            return False, ('move %d is already stopping: at rest at %r m in %.3f s'
-                           % (self.move.move_id, self.move.profile.target, self._time_left()))
+            return False, ('move %d is already stopping: at rest at %s m in %.3f s'
+                           % (self.move.move_id, _fmt(self.move.profile.target),
+                              self._time_left()))
         done = []
         if self.move is not None:
             done.append(self._stop_move())
@@ -553,18 +801,45 @@ class ProfileServer(Node):
             move_id, target = self.queue.popleft()
             self._reject(move_id, target, 'cleared from the queue by a stop')
         if not done and not cleared:
-            return False, 'no move is running: idle at %r m' % self.position
+            return False, 'no move is running: idle at %s m' % _fmt(self.position)
         self.stops += 1
         if cleared:
             done.append('%d queued goal%s cleared' % (cleared, '' if cleared == 1 else 's'))
         if self.move is None and self.position is not None:
-            done.append('at rest at %r m' % self.position)
+            done.append('at rest at %s m' % _fmt(self.position))
         return True, '; '.join(done)
+
+    def _stop_joints(self, move, k_stop):
+        """Stop a synchronized move on its line (``_stop_move`` for several joints)."""
+        stopped = plan_sync_stop(move.settings, move.goal, k_stop / self.rate_hz)
+        move.place(stopped)
+        self.schedule.replace_last(stopped)
+        move.stopping = True
+        start_ns = self.stamp_ns(move.first_index)
+        stop_ns = self.stamp_ns(move.first_index + k_stop)
+        end_ns = start_ns + int(round(stopped.duration * 1e9))
+        modes = joint_modes([self.joints[j] for j in self.joint_names])
+        predicted = predict_axes(stopped, [[(f, z) for f, z, _ in m] for m in modes],
+                                 move.settings['settling_tolerance'])
+        goal = replace(move.goal, predicted=predicted)
+        move.plan = replace(
+            move.plan, stopped=True, stop_stamp_ns=stop_ns, stop_kind=stopped.path.kind,
+            end_stamp_ns=end_ns, duration_s=stopped.duration,
+            last_sample_stamp_ns=self.stamp_ns(move.last_index), samples=move.last_k + 1)
+        text = ('move %d stopped %.3f s after its start: at rest at %s m, %.3f s after the '
+                'stop' % (move.move_id, k_stop / self.rate_hz, _fmt(stopped.target),
+                          (end_ns - stop_ns) * 1e-9))
+        self._publish_plan(text, move.plan, self._joint_plan_values(stopped, goal))
+        if stopped.path.kind != 'rest_of_move':
+            self._publish_trajectory()
+        return text
 
     def _stop_move(self):
         """Replace the running move by its stop from the first sample not yet sent."""
         move = self.move
         k_stop = max(self.next_index - move.first_index, 0)
+        if self.multi:
+            return self._stop_joints(move, k_stop)
         planned = plan_goal_stop(move.settings, move.profile, k_stop / self.rate_hz)
         stopped = planned.stopped
         move.place(stopped)
@@ -597,6 +872,10 @@ class ProfileServer(Node):
         # from its own state) and, the motion being the same up to the change, without a
         # seam; it begins with the move still running in window mode (placed a window ahead).
         due = self.due_index()
+        if self.multi:
+            self.trajectory_pub.publish(joints_schedule_message(
+                self.schedule, due, self.joint_names, self.stamp_ns(due)))
+            return
         points = schedule_points(self.schedule, due)
         self.trajectory_pub.publish(trajectory_message(points, self.joint_name,
                                                        self.stamp_ns(due)))
@@ -605,17 +884,30 @@ class ProfileServer(Node):
         self.rejected += 1
         self.last_reason = reason
         self.get_logger().warning('goal %d rejected: %s' % (move_id, reason))
+        extra = {}
+        if isinstance(target, dict):  # a joint_goal: {joint: target}
+            extra = axis_values({j: {'target_position': x} for j, x in target.items()})
+            if self.multi and self.position is not None:
+                extra.update(axis_values({j: {'start_position': float(x)} for j, x in
+                                          zip(self.joint_names, self.position)}))
+            target = math.nan
+        start = self.position
+        if start is not None and np.ndim(start) > 0:
+            start = math.nan
         rejected = RejectedGoal(move_id=move_id, target_position=target,
-                                start_position=self.position, reason=reason)
+                                start_position=start, reason=reason)
+        values = dict(rejected.to_values(), **extra)
+        if self.multi:
+            values['joint_names'] = self.joint_name
         self.plan_pub.publish(DiagnosticStatus(level=ERROR, name=self.get_fully_qualified_name(),
                                                message='rejected: ' + reason,
                                                hardware_id=self.joint_name,
-                                               values=key_values(rejected.to_values())))
+                                               values=key_values(values)))
 
     def _on_report(self, msg):
         """With ``adapt_frequency``, retune the model from the last move's fitted ringing."""
         settings = self.params.values
-        if not settings['adapt_frequency']:
+        if not settings['adapt_frequency'] or self.multi:
             return
         try:
             report = VibrationReport.from_values(values_of(msg))
@@ -646,7 +938,7 @@ class ProfileServer(Node):
     def _check_limits(self, params):
         """Refuse travel limits that would leave the stage or a move outside them."""
         proposed = {param.name: param.value for param in params}
-        if not {'position_min', 'position_max'} & set(proposed):
+        if self.multi or not {'position_min', 'position_max'} & set(proposed):
             return SetParametersResult(successful=True)
         lo = proposed.get('position_min', self.params['position_min'])
         hi = proposed.get('position_max', self.params['position_max'])
@@ -705,7 +997,9 @@ class ProfileServer(Node):
         return level, message, {
             'setpoint_messages': self.messages, 'setpoint_mode': self.params['setpoint_mode'],
             'lag_s': lag, 'late_samples': self.late_samples, 'realtime': self.realtime,
-            'state': state, 'position': self.position, 'goals': self.goals,
+            'state': state,
+            'position': _fmt(self.position) if self.multi and self.position is not None
+            else self.position, 'goals': self.goals,
             'accepted': self.accepted, 'rejected': self.rejected, 'samples_sent': self.sent,
             'late_ticks': self.late_ticks, 'max_backlog_samples': self.max_backlog,
             'skipped_idle_samples': self.skipped_idle, 'rate_hz': self.rate_hz,

@@ -352,7 +352,8 @@ def descriptor(p):
     kinds = {'double': ParameterType.PARAMETER_DOUBLE,
              'integer': ParameterType.PARAMETER_INTEGER,
              'string': ParameterType.PARAMETER_STRING,
-             'bool': ParameterType.PARAMETER_BOOL}
+             'bool': ParameterType.PARAMETER_BOOL,
+             'string_array': ParameterType.PARAMETER_STRING_ARRAY}
     d = ParameterDescriptor(name=p.name, type=kinds[p.kind], description=p.description,
                             read_only=p.read_only)
     if p.bounds is not None and p.kind == 'double':
@@ -401,17 +402,26 @@ class NodeParameters:
         self.table = table
         self.on_change = on_change
         self.values = {}
-        for p in params.specs(table):
-            try:
-                param = node.declare_parameter(p.name, p.default, descriptor(p))
-            except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
-                raise InvalidParameters(str(exc)) from None
-            self.values[p.name] = param.value
-        errors = params.validate(table, self.values)
+        self._declare(params.specs(table))
+        # With several joint_names, the <joint>.<setting> parameters, defaulting to the
+        # node-wide values just declared.
+        self.extra = params.joint_specs(table, self.values) if not params.validate(
+            table, self.values) else []
+        self._declare(self.extra)
+        errors = params.validate(table, self.values, extra=self.extra)
         if errors:
             raise InvalidParameters('; '.join(errors))
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
+
+    def _declare(self, specs):
+        for p in specs:
+            try:
+                param = self.node.declare_parameter(p.name, p.default, descriptor(p))
+            except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+                raise InvalidParameters(str(exc)) from None
+            value = param.value
+            self.values[p.name] = list(value) if p.kind == 'string_array' else value
 
     def __getitem__(self, name):
         return self.values[name]
@@ -420,7 +430,8 @@ class NodeParameters:
         proposed = dict(self.values)
         for p in changes:
             proposed[p.name] = p.value
-        errors = params.validate(self.table, proposed, changed=[p.name for p in changes])
+        errors = params.validate(self.table, proposed, changed=[p.name for p in changes],
+                                 extra=self.extra)
         if errors:
             self.node.get_logger().warning('refused parameter change: ' + '; '.join(errors))
             return SetParametersResult(successful=False, reason='; '.join(errors))

@@ -18,6 +18,13 @@ Topics (relative names):
   sample's time); what the monitor reads.
 - out ``/diagnostics``.
 
+With several ``joint_names`` the plant is one stage and one beam per joint
+(``core.plant.MultiAxisPlant``, each beam from its ``<joint>.natural_frequency_hz`` ...
+parameters), the setpoints must carry every joint, ``joint_states`` carries all of them,
+``tip_accel`` has each joint's tip acceleration in ``linear_acceleration.x``, ``.y``, ``.z``
+(in ``joint_names`` order, at most three) and ``tip_accel_batch`` one ``<joint>_tip`` column per
+joint.
+
 Each received sample is played once, in order, when its time has come
 (``core.stream.Playback``, on the steady clock; a window's later samples wait, so a stall of
 the transport shorter than the window's lead costs nothing).  The plant is advanced from one
@@ -31,13 +38,15 @@ holding the last position at rest; a wall-clock gap in the stream longer than
 
 import time
 
-from ascurve_ros.core.plant import BeamPlant, ModalBeamPlant, StageModel
+from ascurve_ros.core.plant import BeamPlant, ModalBeamPlant, MultiAxisPlant, StageModel
 from ascurve_ros.core.stream import Playback
 from ascurve_ros.core.validation import AscurveValueError
-from ascurve_ros.messages import JOINT_STATES, SETPOINT, TIP_ACCEL, TIP_ACCEL_BATCH, window_of
+from ascurve_ros.messages import (JOINT_STATES, joints_window_of, SETPOINT, TIP_ACCEL,
+                                  TIP_ACCEL_BATCH, window_of)
 from ascurve_ros.nodes.realtime import raise_priority
 from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, NodeParameters, OK, reliable_qos,
                                        run, to_stamp, WARN)
+from ascurve_ros.params import joint_names, joint_settings
 from builtin_interfaces.msg import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
@@ -54,6 +63,8 @@ BEAM_PARAMS = ('natural_frequency_hz', 'damping_ratio', 'mode2_frequency_hz',
                'mode2_damping_ratio')
 #: Gaps longer than this are not simulated step by step: the beam has long come to rest [s].
 MAX_BRIDGE_S = 30.0
+#: Axes of the Imu's linear_acceleration, for the joints in order.
+IMU_AXES = ('x', 'y', 'z')
 
 
 def _duration(ns):
@@ -69,11 +80,29 @@ class ServoSim(Node):
         super().__init__(NODE_NAME)
         self.params = NodeParameters(self, NODE_NAME, on_change=self._on_params)
         p = self.params.values
-        self.joint_name = p['joint_name']
+        self.joint_names = joint_names(p)
+        self.multi = len(self.joint_names) > 1
+        self.joint_name = ','.join(self.joint_names) if self.multi else p['joint_name']
         self.dt_ns = DEFAULT_DT_NS
-        self.beam = self._make_beam()
-        self.stage = self._make_stage()
-        self.stage.reset(p['initial_position'], 0.0, 0.0)
+        if self.multi:
+            joints = joint_settings(NODE_NAME, p)
+            modes = []
+            for j in self.joint_names:
+                s = joints[j]
+                modes.append([(s['natural_frequency_hz'], s['damping_ratio'])]
+                             + ([(s['mode2_frequency_hz'], s['mode2_damping_ratio'])]
+                                if s['mode2_frequency_hz'] > 0.0 else []))
+            self.beam_text = '; '.join('%s beam %s Hz' % (j, ' + '.join('%g' % f for f, _ in m))
+                                       for j, m in zip(self.joint_names, modes))
+            self.plant = MultiAxisPlant(modes, self.dt_ns * 1e-9, p['tracking'],
+                                        p['servo_bandwidth_hz'], p['servo_damping'])
+            self.plant.reset([joints[j]['initial_position'] for j in self.joint_names])
+            self.stage = self.beam = None
+        else:
+            self.plant = None
+            self.beam = self._make_beam()
+            self.stage = self._make_stage()
+            self.stage.reset(p['initial_position'], 0.0, 0.0)
         self.playback = Playback()
         self.last_ns = None
         self.last_setpoint = None
@@ -99,6 +128,13 @@ class ServoSim(Node):
         self.realtime, text = raise_priority(p['realtime_priority'])
         (self.get_logger().info if self.realtime or not p['realtime_priority']
          else self.get_logger().warning)(text)
+        if self.multi:
+            self.get_logger().info('simulating %s from %s m: %s, zeta per joint, %s tracking; '
+                                   'setpoint timeout %g s; joint_states at %g Hz'
+                                   % (self.joint_name, self._held_text(), self.beam_text,
+                                      p['tracking'], p['setpoint_timeout_s'],
+                                      p['joint_states_rate_hz']))
+            return
         self.get_logger().info(
             'simulating %s from %g m: beam fn %g Hz, zeta %g, %s tracking; setpoint timeout '
             '%g s; joint_states at %g Hz'
@@ -119,10 +155,17 @@ class ServoSim(Node):
             self.get_logger().warning('setpoint ignored: %s' % text)
             self.last_problem = text
 
+    def _held_text(self):
+        pos = self.plant.state[0]
+        return '[%s]' % ', '.join('%.6g' % x for x in pos)
+
     def _on_setpoint(self, msg):
         now = time.monotonic_ns()
         self.messages += 1
-        window, problem = window_of(msg, self.joint_name)
+        if self.multi:
+            window, problem = joints_window_of(msg, self.joint_names)
+        else:
+            window, problem = window_of(msg, self.joint_name)
         if problem is None:
             problem = self.playback.add(*window, now_ns=now)
         if problem:
@@ -169,6 +212,8 @@ class ServoSim(Node):
 
     def _step(self, stamp, setpoint):
         """Advance the plant to the sample at ``stamp``; return the tip acceleration or None."""
+        if self.multi:
+            return self._step_joints(stamp, setpoint)
         try:
             if self.last_ns is None:
                 held = self.stage.state[0]
@@ -195,9 +240,48 @@ class ServoSim(Node):
         self.samples += 1
         return tip
 
+    def _step_joints(self, stamp, setpoint):
+        """``_step`` for several joints: the tip acceleration of each (an array)."""
+        try:
+            if self.last_ns is None:
+                self.get_logger().info('first setpoint at %s m: the stages are placed there '
+                                       '(beams at rest)'
+                                       % ('[%s]' % ', '.join('%.6g' % x for x in setpoint[0])))
+                tip = self.plant.place(*setpoint)
+            else:
+                step = stamp - self.last_ns
+                if self.samples == 1 or step <= GAP_FACTOR * self.dt_ns:
+                    self.dt_ns = step
+                else:
+                    self._bridge(step)
+                tip = self.plant.step(*setpoint, dt=self.dt_ns * 1e-9)
+        except AscurveValueError as exc:
+            self._problem(str(exc))
+            return None
+        self.last_ns = stamp
+        self.last_setpoint = setpoint
+        self.samples += 1
+        return tip
+
+    def _bridge_joints(self, step):
+        held = self.last_setpoint[0]
+        rest = [0.0] * len(held)
+        hold_ns = step - self.dt_ns
+        if hold_ns * 1e-9 > MAX_BRIDGE_S:
+            self.plant.reset(held)
+            return
+        first = min(self.dt_ns, hold_ns)
+        self.plant.step(held, rest, rest, dt=first * 1e-9)
+        if hold_ns - first > 0:
+            self.plant.step(held, rest, rest, dt=(hold_ns - first) * 1e-9)
+
     def _bridge(self, step):
         """Hold the last position at rest over a gap of ``step`` ns, up to the next sample."""
         self.gaps += 1
+        if self.multi:
+            self.get_logger().warning('setpoint gap of %.3f s in sample time: holding %s m'
+                                      % (step * 1e-9, self._held_text()))
+            return self._bridge_joints(step)
         held = (self.last_setpoint[0], 0.0, 0.0)
         hold_ns = step - self.dt_ns
         self.get_logger().warning('setpoint gap of %.3f s in sample time: holding %g m'
@@ -219,9 +303,11 @@ class ServoSim(Node):
         base = played[0][0]
         batch = JointTrajectory()
         batch.header.stamp = to_stamp(base)
-        batch.header.frame_id = self.joint_name + '_tip'
-        batch.joint_names = [self.joint_name + '_tip']
-        batch.points = [JointTrajectoryPoint(accelerations=[float(tip)],
+        tips = [j + '_tip' for j in self.joint_names] if self.multi else [self.joint_name + '_tip']
+        batch.header.frame_id = tips[0]
+        batch.joint_names = tips
+        batch.points = [JointTrajectoryPoint(accelerations=[float(x) for x in
+                                                            (tip if self.multi else [tip])],
                                              time_from_start=_duration(stamp - base))
                         for stamp, tip in played]
         self.batch_pub.publish(batch)
@@ -233,10 +319,24 @@ class ServoSim(Node):
             imu.header.frame_id = self.joint_name + '_tip'
             imu.orientation_covariance[0] = -1.0
             imu.angular_velocity_covariance[0] = -1.0
-            imu.linear_acceleration.x = float(tip)
+            if self.multi:
+                for axis, x in zip(IMU_AXES, tip):
+                    setattr(imu.linear_acceleration, axis, float(x))
+            else:
+                imu.linear_acceleration.x = float(tip)
             self.tip_pub.publish(imu)
 
     def _publish_joint_state(self):
+        if self.multi:
+            pos, vel, _ = self.plant.state
+            js = JointState()
+            js.header.stamp = (self.get_clock().now().to_msg() if self.last_ns is None
+                               else to_stamp(self.last_ns))
+            js.name = list(self.joint_names)
+            js.position = [float(x) for x in pos]
+            js.velocity = [float(x) for x in vel]
+            self.joint_pub.publish(js)
+            return
         pos, vel, _ = self.stage.state
         js = JointState()
         if self.last_ns is None:
@@ -259,8 +359,9 @@ class ServoSim(Node):
             self.in_timeout = True
             self.timeouts += 1
             held = self.last_setpoint[0] if self.last_setpoint else float('nan')
+            held = self._held_text() if self.multi else '%g' % held
             self.get_logger().warning('setpoint timeout: no setpoint due for %.3f s (limit %g '
-                                      's); holding %g m'
+                                      's); holding %s m'
                                       % (idle, self.params['setpoint_timeout_s'], held))
 
     # -- parameters and health ---------------------------------------------------------------
@@ -276,6 +377,11 @@ class ServoSim(Node):
 
     def _on_params(self, names):
         p = self.params.values
+        if self.multi and set(names) & (set(BEAM_PARAMS) | {'tracking', 'servo_bandwidth_hz',
+                                                            'servo_damping'}):
+            self.get_logger().warning('with several joints the plant is fixed at start (the '
+                                      '<joint>.* parameters): %s not applied' % ', '.join(names))
+            names = [n for n in names if n == 'diagnostics_period_s']
         if set(names) & set(BEAM_PARAMS):
             states = getattr(self.beam, 'states', [self.beam.state])
             u = self.beam.base_acc
@@ -307,7 +413,11 @@ class ServoSim(Node):
         if behind > p['lag_warn_s']:
             level = WARN
             message += '; behind real time by %.3f s (limit %g s)' % (behind, p['lag_warn_s'])
-        pos, vel, _ = self.stage.state
+        if self.multi:
+            pos, vel, _ = self.plant.state
+            pos, vel = ', '.join('%.6g' % x for x in pos), ', '.join('%.6g' % x for x in vel)
+        else:
+            pos, vel, _ = self.stage.state
         return level, message, {
             'position': pos, 'velocity': vel, 'samples': self.samples,
             'setpoint_messages': self.messages, 'pending_samples': self.playback.pending(),

@@ -15,6 +15,12 @@ Topics (relative names):
   again with ``stopped``) is measured against the stopped move's end and says where it ended.
 - out ``/diagnostics``.
 
+A plan of several joints (``joint_names`` in ``move_plan``) is measured on every joint's tip
+(the columns of ``tip_accel_batch``, or ``linear_acceleration.x, .y, .z`` of ``tip_accel``,
+in ``joint_names`` order): each axis as a move of its own (``core.measure.observe_axes``), the
+move settled when every axis is; the report gives the move as a whole and ``<joint>.<key>``
+per axis.
+
 The tip samples are matched to a move by their stamps (the server's sample clock).  A move is
 reported ``observation_window_s`` after its commanded end, or earlier once the tip has stayed
 inside the band for ``settle_hold_s`` after the end (the free vibration of a damped mode only
@@ -26,10 +32,11 @@ from collections import deque
 import math
 import time
 
-from ascurve_ros.core.measure import observe_move
+from ascurve_ros.core.measure import observe_axes, observe_move
 from ascurve_ros.core.validation import AscurveValueError
-from ascurve_ros.messages import (MOVE_PLAN, MovePlan, TIP_ACCEL, tip_batch_of, to_ns,
-                                  VIBRATION_REPORT, VibrationReport)
+from ascurve_ros.messages import (axes_of, AXIS_PLAN_KEYS, axis_values, MOVE_PLAN, MovePlan,
+                                  names_of, TIP_ACCEL, tip_rows_of, to_ns, VIBRATION_REPORT,
+                                  VibrationReport)
 from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, key_values, NodeParameters, OK,
                                        plan_qos, reliable_qos, run, values_of, WARN)
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -50,9 +57,11 @@ DEFAULT_RATE_HZ = 333.0
 class PendingMove:
     """An accepted move waiting for its samples."""
 
-    def __init__(self, msg, plan, now):
+    def __init__(self, msg, plan, now, axes=None):
         self.hardware_id = msg.hardware_id
         self.plan = plan
+        self.joints = names_of(plan.joint_names)
+        self.axes = axes or {}  # the plan's <joint>.<key> values, several joints
         self.move_id = plan.move_id
         self.start_ns = plan.start_stamp_ns
         self.end_ns = plan.end_stamp_ns
@@ -113,7 +122,10 @@ class VibrationMonitor(Node):
         if msg.level != OK:
             return
         try:
-            move = PendingMove(msg, MovePlan.from_values(values_of(msg)), time.monotonic())
+            values = values_of(msg)
+            plan = MovePlan.from_values(values)
+            axes = axes_of(values, names_of(plan.joint_names), AXIS_PLAN_KEYS)
+            move = PendingMove(msg, plan, time.monotonic(), axes)
         except ValueError as exc:
             self.get_logger().warning('move_plan without usable stamps ignored: %s' % exc)
             return
@@ -128,6 +140,7 @@ class VibrationMonitor(Node):
                 if earlier.move_id == move.move_id and earlier.start_ns == move.start_ns:
                     # The same move, stopped: it now ends earlier, where the stop ends it.
                     earlier.plan, earlier.end_ns = move.plan, move.end_ns
+                    earlier.axes = move.axes
                     return
         for earlier in list(self.pending):
             if earlier.start_ns < move.start_ns:
@@ -141,20 +154,22 @@ class VibrationMonitor(Node):
 
     def _on_imu(self, msg):
         self.tip_messages += 1
-        self._on_sample(to_ns(msg.header.stamp), float(msg.linear_acceleration.x),
+        a = msg.linear_acceleration
+        self._on_sample(to_ns(msg.header.stamp), (float(a.x), float(a.y), float(a.z)),
                         time.monotonic_ns())
 
     def _on_batch(self, msg):
         self.tip_messages += 1
         now = time.monotonic_ns()
-        for stamp, acc in tip_batch_of(msg):
+        for stamp, acc in tip_rows_of(msg):
             self._on_sample(stamp, acc, now)
 
     def _on_sample(self, stamp, acc, now_ns):
+        """Take one tip sample: ``acc`` holds one value per axis (the first for one joint)."""
         if self.last_stamp is not None and stamp <= self.last_stamp:
             self.out_of_order += 1
             return
-        if not math.isfinite(acc):
+        if not all(math.isfinite(x) for x in acc):
             self.out_of_order += 1
             return
         self.last_stamp = stamp
@@ -179,7 +194,7 @@ class VibrationMonitor(Node):
             if stamp < move.start_ns:
                 continue
             move.last_sample_wall = now
-            if abs(acc) >= tol:
+            if max(abs(x) for x in acc[:max(len(move.joints), 1)]) >= tol:
                 move.last_outside_ns = stamp
             if stamp >= move.end_ns + window_ns:
                 self._finish(move, move.end_ns + window_ns)
@@ -211,7 +226,9 @@ class VibrationMonitor(Node):
             self.pending.remove(move)
         settings = self.params.values
         stamps = np.fromiter((s for s, _ in self.buffer), dtype=np.int64, count=len(self.buffer))
-        accs = np.fromiter((a for _, a in self.buffer), dtype=float, count=len(self.buffer))
+        if move.joints:
+            return self._finish_joints(move, stamps, limit_ns, incomplete)
+        accs = np.fromiter((a[0] for _, a in self.buffer), dtype=float, count=len(self.buffer))
         if incomplete is None and self.buffer and self.buffer[0][0] > move.start_ns:
             incomplete = 'the move is longer than the sample history (buffer_s)'
         plan = move.plan
@@ -263,7 +280,74 @@ class VibrationMonitor(Node):
                                         m['residual_peak']))
         self._finish_report(move, level, message, report)
 
-    def _finish_report(self, move, level, message, report):
+    def _finish_joints(self, move, stamps, limit_ns, incomplete):
+        """Report a move of several joints: per axis, settled when every axis is."""
+        settings = self.params.values
+        names, plan = move.joints, move.plan
+        n = len(names)
+        accs = np.full((len(self.buffer), n), np.nan)
+        for i, (_, a) in enumerate(self.buffer):
+            k = min(len(a), n)
+            accs[i, :k] = a[:k]
+        if incomplete is None and self.buffer and self.buffer[0][0] > move.start_ns:
+            incomplete = 'the move is longer than the sample history (buffer_s)'
+        head = {'move_id': move.move_id, 'tolerance': settings['tolerance'],
+                'start_stamp_ns': move.start_ns, 'end_stamp_ns': move.end_ns,
+                'natural_frequency_hz': plan.natural_frequency_hz,
+                'predicted_residual': plan.predicted_residual,
+                'stopped': True if plan.stopped else None, 'joint_names': plan.joint_names}
+        what = 'move %s (%s%s)' % (move.move_id, plan.joint_names,
+                                   ', stopped' if plan.stopped else '')
+        end = limit_ns if limit_ns is not None else (stamps.max() if stamps.size else 0)
+        inside = (stamps >= move.start_ns) & (stamps <= end)
+        if incomplete is None:
+            try:
+                amax = [move.axes[j]['amax'] or None for j in names]
+                fn = [move.axes[j]['natural_frequency_hz'] for j in names]
+                seen = observe_axes(stamps, accs, move.start_ns, move.end_ns,
+                                    settings['tolerance'], names=names, stop_ns=limit_ns,
+                                    amax=amax, max_gap_s=settings['max_sample_gap_s'],
+                                    model_fn_hz=fn)
+                incomplete = seen.reason
+            except AscurveValueError as exc:
+                incomplete = 'not measurable: %s' % exc
+        if incomplete is not None:
+            report = VibrationReport(samples=int(np.count_nonzero(inside)), complete=False,
+                                     reason=incomplete, **head)
+            self._finish_report(move, WARN, '%s incomplete: %s' % (what, incomplete), report)
+            return
+        m = seen.metrics
+        last = seen.axes[m['axis']]
+        per = {j: {key: obs.metrics[key] for key in ('settled_at_s', 'settling_time_s',
+                                                     'residual_peak', 'residual_a_star',
+                                                     'fn_estimate_hz', 'settled')}
+               for j, obs in zip(names, seen.axes)}
+        a_star = [x['residual_a_star'] for x in per.values()
+                  if x['residual_a_star'] is not None and math.isfinite(x['residual_a_star'])]
+        report = VibrationReport(
+            samples=last.samples, settling_time_s=m['settling_time_s'],
+            settled_at_s=m['settled_at_s'], residual_peak=m['residual_peak'],
+            residual_a_star=max(a_star) if a_star else None,
+            fn_estimate_hz=last.metrics['fn_estimate_hz'], settled=m['settled'], complete=True,
+            observed_after_end_s=last.observed_after_end_s,
+            max_gap_s=max(o.max_gap_s for o in seen.axes), **head)
+        axes_text = ', '.join('%s %.3f s' % (j, per[j]['settled_at_s']) for j in names)
+        if m['settled']:
+            level = OK
+            message = ('%s settled %.3f s after its end (%.3f s after its start, when %s did); '
+                       'per axis settled at %s after the start; residual peak %.3g m/s^2'
+                       % (what, m['settling_time_s'], m['settled_at_s'], names[m['axis']],
+                          axes_text, m['residual_peak']))
+        else:
+            level = WARN
+            message = ('%s did not settle within %.3f s after its end (%s not settled; '
+                       'residual peak %.3g m/s^2)'
+                       % (what, last.observed_after_end_s,
+                          ', '.join(j for j in names if not per[j]['settled']),
+                          m['residual_peak']))
+        self._finish_report(move, level, message, report, axis_values(per))
+
+    def _finish_report(self, move, level, message, report, extra=None):
         self.reports += 1
         if level != OK:
             self.warnings += 1
@@ -274,7 +358,8 @@ class VibrationMonitor(Node):
         self.report_pub.publish(DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
                                                  message=message,
                                                  hardware_id=move.hardware_id,
-                                                 values=key_values(report.to_values())))
+                                                 values=key_values(dict(report.to_values(),
+                                                                        **(extra or {})))))
 
     # -- parameters and health ---------------------------------------------------------------
 
