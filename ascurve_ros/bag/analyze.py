@@ -4,17 +4,23 @@ Find the moves of a recorded run and recompute their settling from the raw tip s
 :func:`find_moves` takes the moves from ``move_plan``, or from the ``setpoint`` stream when the
 plans were not recorded; :func:`analyze` observes each move as the vibration monitor does
 (:func:`ascurve_ros.core.measure.observe_move`) and puts the monitor's ``vibration_report``
-beside it; :func:`compare` gives the largest difference of each metric.
+beside it; :func:`compare` gives the largest difference of each metric.  A move of several
+joints (``joint_names`` in its plan) is observed on each joint's tip (``tip_accel``'s
+``linear_acceleration.x, .y, .z`` in ``joint_names`` order) with
+:func:`ascurve_ros.core.measure.observe_axes`: the row is the move as a whole, settled when
+every axis is, and ``<joint>.<metric>`` keys give each axis (the monitor's too).
 """
 
 import math
 
-from ascurve_ros.core.measure import observe_move
-from ascurve_ros.messages import MovePlan, REPORT_METRICS
+from ascurve_ros.core.measure import observe_axes, observe_move
+from ascurve_ros.messages import AXIS_REPORT_KEYS, MovePlan, names_of, REPORT_METRICS
 import numpy as np
 
 #: Settling band used when neither the caller nor a recorded report gives one [m/s^2].
 DEFAULT_TOLERANCE = 0.1
+#: The Imu axes that carry the joints of a move of several, in order.
+TIP_AXES = ('x', 'y', 'z')
 
 
 def _plan_window(plan):
@@ -137,11 +143,20 @@ def analyze(data, tolerance=None, window_s=None):
                     'duration_s'):
             if key in plan_values:
                 row[key] = plan_values[key]
+        names = names_of(plan_values.get('joint_names'))
         row['start_position'] = move.get('start_position')
         row['target_position'] = move.get('target_position')
+        if names:
+            row['joint_names'] = ','.join(names)
+            for key in ('start_position', 'target_position'):
+                row[key] = ','.join('%.6g' % plan_values.get('%s.%s' % (j, key), math.nan)
+                                    for j in names)
         report = reports.get(str(move['move_id']))
         row['monitor'] = ({k: report['values'].get(k) for k in REPORT_METRICS + ('tolerance',)}
                           if report else {})
+        if report and names:
+            row['monitor'].update({'%s.%s' % (j, k): report['values'].get('%s.%s' % (j, k))
+                                   for j in names for k in AXIS_REPORT_KEYS})
         if report:
             row['monitor']['level'] = report['level']
         if move.get('rejected'):
@@ -165,6 +180,10 @@ def analyze(data, tolerance=None, window_s=None):
             row['status'] = 'no tip_accel'
             rows.append(row)
             continue
+        if names:
+            _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move)
+            rows.append(row)
+            continue
         amax = plan_values.get('amax')
         amax = float(amax) if isinstance(amax, (int, float)) and amax > 0 else None
         fn = plan_values.get('natural_frequency_hz')
@@ -182,6 +201,35 @@ def analyze(data, tolerance=None, window_s=None):
             row['status'] = 'incomplete'
         rows.append(row)
     return rows
+
+
+def _number(value):
+    return float(value) if isinstance(value, (int, float)) and value > 0 else None
+
+
+def _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move):
+    """Fill ``row`` with the per-axis observation of a move of several joints."""
+    if len(names) > len(TIP_AXES):
+        row['status'] = 'more joints (%d) than tip_accel axes' % len(names)
+        return
+    columns = np.column_stack([tip[a] for a in TIP_AXES[:len(names)]])
+    seen = observe_axes(tip.stamp_ns, columns, start, end, tol, names=names, stop_ns=stop,
+                        amax=[_number(plan_values.get(j + '.amax')) for j in names],
+                        model_fn_hz=[_number(plan_values.get(j + '.natural_frequency_hz'))
+                                     for j in names])
+    row['samples'] = seen.axes[0].samples
+    if not seen.complete:
+        row['status'] = 'incomplete'
+        return
+    last = seen.axes[seen.metrics['axis']]
+    row.update({k: plain(v) for k, v in seen.metrics.items() if k != 'axis'})
+    row['fn_estimate_hz'] = plain(last.metrics['fn_estimate_hz'])
+    row['observed_s'] = last.observed_after_end_s
+    for j, obs in zip(names, seen.axes):
+        for k in AXIS_REPORT_KEYS:
+            row['%s.%s' % (j, k)] = plain(obs.metrics[k])
+    if move.get('truncated') or not row['settled']:
+        row['status'] = 'incomplete'
 
 
 def plain(value):

@@ -85,7 +85,8 @@ class LoopData:
     topics : dict
         Loop topic base name -> bag topic name (or None when absent).
     setpoint, tip_accel, joint_states : Series or None
-        ``setpoint``: position / velocity / acceleration; ``tip_accel``: ``x``;
+        ``setpoint``: position / velocity / acceleration (of the first joint); ``tip_accel``:
+        ``x`` (and ``y``, ``z``: the further joints of a move of several);
         ``joint_states``: position / velocity.
     move_plan, vibration_report : list of dict
         Each status as ``{level, name, message, recv_ns, values}``.
@@ -181,8 +182,11 @@ def load_loop(path):
                                acceleration=[samples[t][3] for t in stamps])
     if data.topics[TIP_ACCEL]:
         rows = _decode_all(store, raw, data.topics[TIP_ACCEL], data.warnings)
+        # x for one joint; x, y, z are the joints of a move of several, in order.
         data.tip_accel = Series([to_ns(m.header.stamp) for _, m in rows], [r for r, _ in rows],
-                                x=[m.linear_acceleration.x for _, m in rows])
+                                x=[m.linear_acceleration.x for _, m in rows],
+                                y=[m.linear_acceleration.y for _, m in rows],
+                                z=[m.linear_acceleration.z for _, m in rows])
     if data.topics[JOINT_STATES]:
         rows = _decode_all(store, raw, data.topics[JOINT_STATES], data.warnings)
         data.joint_states = Series([to_ns(m.header.stamp) for _, m in rows], [r for r, _ in rows],

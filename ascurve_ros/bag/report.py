@@ -44,7 +44,20 @@ def format_table(rows):
     for row in rows:
         cells.append([_cell(row, key, fmt) for _, key, fmt in TABLE_COLUMNS])
     widths = [max(len(r[i]) for r in cells) for i in range(len(TABLE_COLUMNS))]
-    return '\n'.join('  '.join(c.rjust(w) for c, w in zip(r, widths)) for r in cells)
+    lines = ['  '.join(c.rjust(w) for c, w in zip(r, widths)) for r in cells]
+    # A move of several joints: one line per axis below the table.
+    for row in rows:
+        for j in (row.get('joint_names') or '').split(','):
+            if j and ('%s.settled_at_s' % j) in row:
+                mon = row.get('monitor', {}).get('%s.settled_at_s' % j)
+                lines.append('move %s %s: settled at %s s after the start (monitor %s), peak %s, '
+                             'ring %s Hz%s' % (
+                                 row['move_id'], j, _cell(row, j + '.settled_at_s', '{:.3f}'),
+                                 '-' if mon is None else _cell({'v': mon}, 'v', '{:.3f}'),
+                                 _cell(row, j + '.residual_peak', '{:.4f}'),
+                                 _cell(row, j + '.fn_estimate_hz', '{:.2f}'),
+                                 '' if row.get(j + '.settled') else ', not settled'))
+    return '\n'.join(lines)
 
 
 CSV_FIELDS = ('move_id', 'source', 'status', 'profile', 'tuning', 'beta', 'gamma',

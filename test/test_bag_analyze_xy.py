@@ -1,0 +1,104 @@
+"""``ascurve analyze`` on a bag of XY moves: each joint's tip, the move settled when all are."""
+
+from ascurve_ros.bag import analyze, load_loop
+from ascurve_ros.core.multiaxis import predict_axes, tune_sync_move
+from ascurve_ros.core.plant import MultiAxisPlant
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Writer
+from test_bag_analyze import _header, _status, analyze_cli, STORE, T
+
+DT_NS = 3_000_000
+T0_NS = 1_700_000_000 * 1_000_000_000
+MODES = [[(15.87, 0.015)], [(12.5, 0.015)]]
+LIMITS = {'vmax': [0.14, 0.14], 'amax': [1.4, 1.4], 'jmax': [28.0, 28.0]}
+# Two diagonal moves: the X crater (Y rings on) and the dual tuning, 3.5 s apart.
+GOALS = [([0.0, 0.0], [0.2, 0.1], 'crater'), ([0.2, 0.1], [0.0, 0.0], 'dual')]
+
+
+def write_xy_bag(path):
+    """Write the run; return each move's SyncMove and first grid sample."""
+    moves, starts, k = [], [], 100
+    for start, target, tuning in GOALS:
+        plan = tune_sync_move(start, target, joint_modes=MODES, tuning=tuning, **LIMITS)
+        moves.append(plan.move)
+        starts.append(k)
+        k += int(np.ceil(plan.move.duration / 3e-3)) + int(3.5 / 3e-3)
+    n = k
+    t = np.arange(n) * 3e-3
+    p = np.tile(np.array(GOALS[0][0]), (n, 1))
+    v, a = np.zeros((n, 2)), np.zeros((n, 2))
+    for move, k0 in zip(moves, starts):
+        s = t - k0 * 3e-3
+        live = s >= 0
+        p[live], v[live], a[live], _ = move.sample(s[live])
+    plant = MultiAxisPlant(MODES, 3e-3)
+    tips = np.vstack([plant.place(p[0], v[0], a[0]), plant.simulate(p[1:], v[1:], a[1:])])
+    with Writer(path, version=8) as w:
+        c_tip = w.add_connection('/tip_accel', 'sensor_msgs/msg/Imu', typestore=STORE)
+        c_plan = w.add_connection('/move_plan', 'diagnostic_msgs/msg/DiagnosticStatus',
+                                  typestore=STORE)
+        c_rep = w.add_connection('/vibration_report', 'diagnostic_msgs/msg/DiagnosticStatus',
+                                 typestore=STORE)
+        vec = T['geometry_msgs/msg/Vector3']
+        quat = T['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0)
+        events = []
+        for i, (move, k0) in enumerate(zip(moves, starts), start=1):
+            start_ns = T0_NS + k0 * DT_NS
+            end_ns = start_ns + int(round(move.duration * 1e9))
+            values = {'move_id': i, 'profile': 'ascurve', 'tuning': GOALS[i - 1][2],
+                      'beta': move.path.beta, 'gamma': move.path.gamma, 'amax': 1.4,
+                      'duration_s': move.duration, 'start_stamp_ns': start_ns,
+                      'end_stamp_ns': end_ns, 'joint_names': 'x,y'}
+            for j, name in enumerate('xy'):
+                values.update({name + '.start_position': move.start[j],
+                               name + '.target_position': move.target[j],
+                               name + '.amax': 1.4,
+                               name + '.natural_frequency_hz': MODES[j][0][0]})
+            events.append((start_ns - DT_NS, c_plan, _status(0, 'profile_server', 'ok', values)))
+            events.append((end_ns + int(3e9), c_rep, _status(0, 'vibration_monitor', 'ok', {
+                'move_id': i, 'tolerance': 0.1, 'joint_names': 'x,y',
+                'x.settled_at_s': 1.25, 'y.settled_at_s': 2.5})))
+        for j in range(n):
+            stamp = T0_NS + j * DT_NS
+            imu = T['sensor_msgs/msg/Imu'](
+                header=_header(stamp), orientation=quat, orientation_covariance=np.zeros(9),
+                angular_velocity=vec(x=0.0, y=0.0, z=0.0), angular_velocity_covariance=np.zeros(9),
+                linear_acceleration=vec(x=float(tips[j, 0]), y=float(tips[j, 1]), z=0.0),
+                linear_acceleration_covariance=np.zeros(9))
+            events.append((stamp + 700_000, c_tip, imu))
+        events.sort(key=lambda e: e[0])
+        for stamp, conn, msg in events:
+            w.write(conn, stamp, STORE.serialize_cdr(msg, conn.msgtype))
+    return moves
+
+
+@pytest.fixture(scope='module')
+def xy_bag(tmp_path_factory):
+    path = tmp_path_factory.mktemp('xy') / 'bag'
+    return path, write_xy_bag(path)
+
+
+def test_each_axis_is_measured_and_the_move_settles_when_both_have(xy_bag):
+    path, moves = xy_bag
+    rows = analyze(load_loop(path))
+    assert [r['status'] for r in rows] == ['ok', 'ok']
+    for row, move in zip(rows, moves):
+        assert row['joint_names'] == 'x,y'
+        predicted = predict_axes(move, MODES, 0.1)
+        for name, pred in zip('xy', predicted):
+            assert row[name + '.settled']
+            assert row[name + '.settled_at_s'] == pytest.approx(pred.settled_at_s, abs=3e-3)
+        assert row['settled_at_s'] == max(row['x.settled_at_s'], row['y.settled_at_s'])
+        assert row['monitor']['x.settled_at_s'] == 1.25  # the recorded report, passed on
+    # The X crater leaves Y ringing: Y settles last, long after X.
+    assert rows[0]['y.settled_at_s'] > rows[0]['x.settled_at_s'] + 0.3
+    assert rows[0]['target_position'] == '0.2,0.1'
+
+
+def test_the_cli_prints_a_line_per_axis(xy_bag):
+    path, _ = xy_bag
+    code, out, err = analyze_cli(path)
+    assert code == 0, err
+    assert 'move 1 x: settled at 1.59' in out and 'move 1 y: settled at 2.16' in out
+    assert '(monitor 1.250)' in out
