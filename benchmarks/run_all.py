@@ -12,6 +12,7 @@ import argparse
 import datetime
 import json
 import math
+import os
 from pathlib import Path
 import sys
 import time
@@ -162,6 +163,71 @@ def _notes(sres, pres):
     return '\n'.join(notes)
 
 
+def streaming_section(stres, settings, note=None):
+    """Return the lines of section 3 (streaming through DDS)."""
+    out = ['## 3. Streaming through DDS', ''] + ([note, ''] if note else [])
+    if stres is None:
+        return out + ['Not measured in this run: %s.'
+                      % settings.get('streaming_skipped', 'skipped'), '']
+    return out + [streaming.describe(stres), '', streaming.table(stres), '',
+                  'Command: `.venv/bin/python benchmarks/streaming.py --seconds %g`'
+                  % settings['stream_seconds'], '']
+
+
+def cpu_section(cres, settings, note=None):
+    """Return the lines of section 4 (CPU per node)."""
+    out = ['## 4. CPU per node, against a bare rclpy chain', ''] + ([note, ''] if note else [])
+    if cres is None:
+        return out + ['Not measured in this run: %s.' % settings.get('cpu_skipped', 'skipped'),
+                      '']
+    out += [cpu_load.describe(cres), '', cpu_load.table(cres), '']
+    if 'profile' in cres:
+        out += [cpu_load.describe_profile(cres), '', cpu_load.profile_table(cres), '']
+    return out + ['Command: `.venv/bin/python benchmarks/cpu_load.py --seconds %g%s`'
+                  % (settings['cpu_seconds'], ' --profile' if 'profile' in cres else ''), '']
+
+
+#: Sections ``--only`` can regenerate alone: name -> (heading number, builder).
+SECTIONS = {'streaming': (3, streaming_section), 'cpu': (4, cpu_section)}
+
+
+def replace_sections(text, blocks):
+    """
+    Put regenerated sections into an existing document, keeping every other section as it is.
+
+    Parameters
+    ----------
+    text : str
+        The document.
+    blocks : dict
+        Heading number -> the section's lines (starting with its ``## N.`` heading).
+
+    Returns
+    -------
+    str
+        The document with each section replaced, or inserted before the first section with a
+        larger number (at the end when there is none).
+
+    """
+    lines = text.rstrip('\n').split('\n')
+    for number, block in sorted(blocks.items()):
+        heads = [(i, int(ln[3:].split('.')[0])) for i, ln in enumerate(lines)
+                 if ln.startswith('## ') and ln[3:4].isdigit()]
+        mine = [i for i, n in heads if n == number]
+        if mine:
+            start = mine[0]
+            after = [i for i, _ in heads if i > start]
+            end = after[0] if after else len(lines)
+        else:
+            later = [i for i, n in heads if n > number]
+            start = end = later[0] if later else len(lines)
+            if not later and lines[-1]:
+                lines.append('')
+                start = end = len(lines)
+        lines[start:end] = list(block)
+    return '\n'.join(lines)
+
+
 def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke, cres=None,
                    rres=None):
     """
@@ -220,23 +286,7 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
            planning_cost.table(pres), '',
            'Command: `.venv/bin/python benchmarks/planning_cost.py --goals %d`'
            % settings['goals'], '',
-           '## 3. Streaming through DDS', '']
-    if stres is None:
-        out += ['Not measured in this run: %s.' % settings.get('streaming_skipped', 'skipped'),
-                '']
-    else:
-        out += [streaming.describe(stres), '', streaming.table(stres), '',
-                'Command: `.venv/bin/python benchmarks/streaming.py --seconds %g`'
-                % settings['stream_seconds'], '']
-    out += ['## 4. CPU per node, against a bare rclpy chain', '']
-    if cres is None:
-        out += ['Not measured in this run: %s.' % settings.get('cpu_skipped', 'skipped'), '']
-    else:
-        out += [cpu_load.describe(cres), '', cpu_load.table(cres), '']
-        if 'profile' in cres:
-            out += [cpu_load.describe_profile(cres), '', cpu_load.profile_table(cres), '']
-        out += ['Command: `.venv/bin/python benchmarks/cpu_load.py --seconds %g%s`'
-                % (settings['cpu_seconds'], ' --profile' if 'profile' in cres else ''), '']
+           ] + streaming_section(stres, settings) + cpu_section(cres, settings)
     if rres is not None:
         out += ['## 5. Robust tuning against the exact brute force', '',
                 robust_tuning.describe(rres), '']
@@ -265,9 +315,14 @@ def main(argv=None):
                     help='no DDS parts (streaming, CPU)')
     ap.add_argument('--json', default='', help='also write the raw results to this file')
     ap.add_argument('--quiet', action='store_true', help='no progress lines')
+    ap.add_argument('--only', default='',
+                    help='regenerate only these sections of the existing document (comma '
+                    'separated: %s), keeping the others as they are' % ', '.join(SECTIONS))
     args = ap.parse_args(argv)
     settings = dict(SMOKE if args.smoke else FULL)
     out = Path(args.out)
+    if args.only:
+        return only(args, settings, out)
     img = out.parent / 'img' / ('settling_vs_fn_error%s.png' % ('_smoke' if args.smoke else ''))
     info = machine()
     t0 = time.monotonic()
@@ -305,6 +360,39 @@ def main(argv=None):
              'robust': rres, 'settings': settings,
              'machine': info}, default=str))
     print('wrote %s and %s' % (out, img))
+    return 0
+
+
+def only(args, settings, out):
+    """Regenerate the sections named by ``--only`` in the existing document ``out``."""
+    names = [n.strip() for n in args.only.split(',') if n.strip()]
+    unknown = [n for n in names if n not in SECTIONS]
+    if unknown or not out.exists():
+        why = ('unknown section(s) %s; choose from %s' % (', '.join(unknown), ', '.join(SECTIONS))
+               if unknown else '%s does not exist' % out)
+        print('run_all.py: error: %s' % why, file=sys.stderr)
+        return 2
+    blocks = {}
+    for name in names:
+        load = '%.2f / %.2f / %.2f' % os.getloadavg()
+        t0 = time.monotonic()
+        result = None
+        try:
+            if name == 'streaming':
+                result = streaming.run(seconds=settings['stream_seconds'], quiet=args.quiet)
+            else:
+                result = cpu_load.run(seconds=settings['cpu_seconds'], do_profile=not args.smoke,
+                                      quiet=args.quiet)
+        except (streaming.StreamingUnavailable, cpu_load.CpuUnavailable) as exc:
+            settings['%s_skipped' % name] = str(exc)
+        note = ('Measured %s UTC in %.0f s on its own (`run_all.py --only %s`), load average '
+                '(1/5/15 min) at its start %s.'
+                % (datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M'),
+                   time.monotonic() - t0, name, load))
+        number, build = SECTIONS[name]
+        blocks[number] = build(result, settings, note)
+    out.write_text(replace_sections(out.read_text(), blocks) + '\n')
+    print('wrote %s (sections %s)' % (out, ', '.join(names)))
     return 0
 
 

@@ -178,3 +178,14 @@ def test_cpu_profile_categories_take_the_innermost_known_frame():
     assert cpu_load._category([spin], wait) == 'executor (wait set, dispatch)'
     assert cpu_load._category(['_worker (concurrent/futures/thread.py:81)'], wait) == 'other'
     assert cpu_load._wait_line()[0] == 'rclpy/executors.py'
+
+
+def test_only_replaces_the_named_sections_and_keeps_the_others():
+    from run_all import replace_sections
+    doc = '# B\n\n## 1. One\n\nkept 1\n\n## 3. Three\n\nold 3\n\n## 5. Five\n\nkept 5\n'
+    new = replace_sections(doc, {3: ['## 3. Three', '', 'new 3', ''],
+                                 4: ['## 4. Four', '', 'new 4', '']})
+    assert new == ('# B\n\n## 1. One\n\nkept 1\n\n## 3. Three\n\nnew 3\n\n## 4. Four\n\n'
+                   'new 4\n\n## 5. Five\n\nkept 5')
+    assert replace_sections('# B\n\n## 1. One\n', {4: ['## 4. Four', '']}) == \
+        '# B\n\n## 1. One\n\n## 4. Four\n'

@@ -91,6 +91,7 @@ class VibrationMonitor(Node):
         self.anchor_ns = None
         self.max_behind_ns = 0
         self.last_report = ''
+        self.last_level = OK
         # Transient local, as move_plan: a subscriber that matches after a report still
         # gets it (``ros2 topic echo`` started just after the goal, or a monitor started
         # during a move, which reports that move at once).
@@ -355,6 +356,7 @@ class VibrationMonitor(Node):
         else:
             self.get_logger().info(message)
         self.last_report = message
+        self.last_level = level
         self.report_pub.publish(DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
                                                  message=message,
                                                  hardware_id=move.hardware_id,
@@ -368,7 +370,9 @@ class VibrationMonitor(Node):
             self.diagnostics.set_period(self.params['diagnostics_period_s'])
 
     def _health(self):
-        level = OK if self.warnings == 0 else WARN
+        # The health of now: the last report's level (``warnings`` counts them all), so an
+        # incomplete move under load does not leave the monitor WARN for good.
+        level = self.last_level
         message = self.last_report or 'no move reported yet'
         behind_ns, self.max_behind_ns = max(self.max_behind_ns, self._behind_ns()), 0
         behind = int(round(behind_ns * 1e-9 * self.rate_hz))
