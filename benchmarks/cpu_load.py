@@ -21,9 +21,14 @@ it), and its CPU per setpoint sample is split into what the samples were doing: 
 wake-up and dispatch, taking (deserialising) a message, publishing, the plant step, the core's
 sampling and measuring, the node's own Python.
 
+With ``--joints x,y`` the nodes run with those ``joint_names`` (an XY stage: a stage and beam
+per joint in servo_sim, every joint in each setpoint and tip sample) and the moves are
+``joint_goal`` diagonals (the first joint 0.27 m, each further one half as far), so the cost of
+a second axis can be read beside the one-joint figures.
+
 Run::
 
-    .venv/bin/python benchmarks/cpu_load.py [--seconds 20] [--profile] [--json]
+    .venv/bin/python benchmarks/cpu_load.py [--seconds 20] [--profile] [--joints x,y] [--json]
 """
 
 from collections import Counter
@@ -234,12 +239,16 @@ def run_bare(seconds, log_dir, roles=BARE, warmup_s=2.0):
 class Stack:
     """The three nodes as processes, with a probe that sends goals and reads reports."""
 
-    def __init__(self, log_dir, params=None):
+    def __init__(self, log_dir, params=None, joints=None):
         from ascurve_ros.launching.probe import Probe
         from ascurve_ros.launching.processes import DomainLease, NodeProcess
-        from ascurve_ros.messages import DIAGNOSTICS, MOVE_GOAL, MOVE_PLAN, VIBRATION_REPORT
+        from ascurve_ros.messages import (DIAGNOSTICS, JOINT_GOAL, MOVE_GOAL, MOVE_PLAN,
+                                          VIBRATION_REPORT)
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+        from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64
+        self.joints = list(joints or [])
+        self._joint_state = JointState
         self.lease = DomainLease()
         self.nodes = {}
         self.probe = None
@@ -252,7 +261,8 @@ class Stack:
             self.plans = self.probe.subscribe(DiagnosticStatus, MOVE_PLAN)
             self.reports = self.probe.subscribe(DiagnosticStatus, VIBRATION_REPORT)
             self.diagnostics = self.probe.subscribe(DiagnosticArray, DIAGNOSTICS)
-            self.goal_pub = self.probe.publisher(Float64, MOVE_GOAL)
+            self.goal_pub = (self.probe.publisher(JointState, JOINT_GOAL) if self.joints
+                             else self.probe.publisher(Float64, MOVE_GOAL))
             self._float = Float64
             self.probe.wait_for_subscribers(self.goal_pub, timeout=60.0)
             self.probe.wait_for_publishers(self.reports, timeout=60.0)
@@ -284,7 +294,12 @@ class Stack:
         """
         from ascurve_ros.nodes.runtime import values_of
         plans = len(self.plans.snapshot())
-        self.goal_pub.publish(self._float(data=float(self.target)))
+        if self.joints:
+            self.goal_pub.publish(self._joint_state(
+                name=self.joints, position=[float(self.target) / (2 ** min(i, 1))
+                                            for i in range(len(self.joints))]))
+        else:
+            self.goal_pub.publish(self._float(data=float(self.target)))
         self.plans.wait_for_count(plans + 1, timeout)
         plan = values_of(self.plans.snapshot()[plans])
         if 'reason' in plan:
@@ -417,7 +432,7 @@ def profile(pids, seconds, out_dir, rate=200):
     return out
 
 
-def run(seconds=20.0, do_profile=False, quiet=False, log_dir=None, params=None):
+def run(seconds=20.0, do_profile=False, quiet=False, log_dir=None, params=None, joints=None):
     """
     Run the CPU benchmark.
 
@@ -433,6 +448,8 @@ def run(seconds=20.0, do_profile=False, quiet=False, log_dir=None, params=None):
         Where logs and profiles go (default a temporary directory).
     params : dict, optional
         Node name to parameter overrides for the three nodes.
+    joints : sequence of str, optional
+        Run the nodes with these ``joint_names`` and send ``joint_goal`` diagonals.
 
     Returns
     -------
@@ -456,7 +473,12 @@ def run(seconds=20.0, do_profile=False, quiet=False, log_dir=None, params=None):
     progress.step('bare chain')
     result['ticker'] = run_bare(seconds, logs, roles=('ticker',))
     progress.step('empty timer')
-    stack = Stack(logs, params)
+    if joints:
+        params = {k: dict(v) for k, v in (params or {}).items()}
+        for node in ('profile_server', 'servo_sim'):
+            params.setdefault(node, {})['joint_names'] = list(joints)
+        result['joints'] = list(joints)
+    stack = Stack(logs, params, joints)
     try:
         try:
             stack.move()  # warm-up: first-goal work (imports, planning caches) is not measured
@@ -651,15 +673,18 @@ def describe(result):
     """
     reports = result['reports']
     complete = sum(1 for r in reports if r.get('complete') == 'True')
+    joints = result.get('joints')
+    moves = ('joint_goal diagonals of joints %s (%s 0.27 m, the others half as far)'
+             % (', '.join(joints), joints[0]) if joints else '0.27 m paper moves')
     return ('Each process ran alone in a ROS domain of its own; CPU is user + system time from '
             '/proc over a %g s window, in %% of one core (this machine has %d). The bare chain '
             '(benchmarks/bare_chain.py: 333 Hz timer -> one-point JointTrajectory -> a node '
             'republishing Imu + JointState -> a subscriber) and the nodes were measured one '
-            'after the other in the same run. "Moving": 0.27 m paper moves back and forth, '
+            'after the other in the same run. "Moving": %s back and forth, '
             'each goal sent when the previous report came (%d moves, %d reports complete). An '
             'empty 333 Hz timer alone took %.1f %% of a core: %.0f us of CPU per wake-up. '
             'Load average (1 min) %.2f at the start, %.2f at the end.'
-            % (result['seconds'], os.cpu_count() or 0, len(reports), complete,
+            % (result['seconds'], os.cpu_count() or 0, moves, len(reports), complete,
                result['ticker']['ticker'], wakeup_us(result), result['loadavg_start'],
                result['loadavg_end']))
 
@@ -683,13 +708,15 @@ def main(argv=None):
         ap.add_argument('--log-dir', default='', help='keep logs and profiles here')
         ap.add_argument('-p', '--param', action='append', default=[],
                         metavar='NODE:NAME:=VALUE', help='a node parameter override')
+        ap.add_argument('--joints', default='', help='joint_names, comma-separated (e.g. x,y)')
 
     def texts(result):
         out = [describe(result), table(result)]
         return out + [profile_table(result)] if 'profile' in result else out
     return bench_main(argv, __doc__.splitlines()[1], add,
                       lambda a: run(seconds=a.seconds, do_profile=a.profile, quiet=a.quiet,
-                                    log_dir=a.log_dir or None, params=_overrides(a.param)),
+                                    log_dir=a.log_dir or None, params=_overrides(a.param),
+                                    joints=[j for j in a.joints.split(',') if j]),
                       texts, CpuUnavailable, 'CPU benchmark')
 
 

@@ -193,7 +193,9 @@ def _format_value(value):
     if isinstance(value, float):
         return repr(value)
     if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(_format_value(v) for v in value) + ']'
+        # Strings quoted: the parameter is read as YAML, where a bare y is the boolean true.
+        return '[' + ', '.join("'%s'" % v if isinstance(v, str) else _format_value(v)
+                               for v in value) + ']'
     return str(value)
 
 
