@@ -10,12 +10,16 @@ with a band of possible true frequencies, the tuner minimises over ``beta in [be
 every band.
 
 Search: the box shrinks to where the move alone ends before the best seed settles (the
-duration grows with beta and gamma); a grid over it is ranked by an exact lower bound (the
-worst over a sampled subset of frequencies), the best few points are refined on grids three
-times finer, six times, and the best candidates are then checked over the continuous bands
-(:func:`ascurve_ros.core.ringing.band_worst`) and the least worst case wins. The crater and
-the chasm/crater lattice points of every mode are seeds, so the result is never worse than
-the crater on the same check; when nothing beats it, the crater is returned with the reason.
+duration grows with beta and gamma). Candidates: a grid over it, the shapes whose C1 and C2
+zero combs put a tooth on band frequencies (:func:`_comb_candidates`) and the exact zeros of
+the ringing at band frequencies (:func:`_zero_candidates`), ranked by an exact lower bound
+(the worst over a sampled subset of frequencies); the best few, kept apart, are refined by
+local steps on that bound, the best of them checked over the continuous bands
+(:func:`ascurve_ros.core.ringing.band_worst`), and the winner is polished by a pattern search
+on fine windows around its worst frequencies, with any worse frequency the continuous check
+then finds exchanged in (:func:`_polish`). The reported worst case is that final continuous
+check. The crater is a seed, so the result is never worse than the crater on the same check;
+when nothing beats it, the crater is returned with the reason.
 """
 
 from dataclasses import dataclass
