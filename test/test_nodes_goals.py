@@ -24,7 +24,9 @@ def plans_for(probe, recs, goal, targets, timeout=5.0):
 
 @pytest.mark.ros
 def test_bad_goals_are_rejected_with_reason_then_a_good_one_runs(launch, probe):
-    server = launch('profile_server')
+    # No joint_states here: start at initial_position at once (a goal that needs the position
+    # would otherwise wait for the start_position_timeout_s fallback).
+    server = launch('profile_server', params={'start_position_timeout_s': 0.0})
     plans = probe.subscribe(DiagnosticStatus, 'move_plan')
     goal = probe.publisher(Float64, 'move_goal')
     probe.wait_for_subscribers(goal, timeout=20)

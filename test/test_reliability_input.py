@@ -63,7 +63,7 @@ def same(a, b):
 @pytest.mark.parametrize('n_goals', [FLOOD_GOALS, pytest.param(FLOOD_GOALS_FULL,
                                                                marks=pytest.mark.slow)])
 def test_goal_flood_gets_exactly_one_plan_per_goal(launch, probe, n_goals):
-    server = launch('profile_server')
+    server = launch('profile_server', params={'start_position_timeout_s': 0.0})  # no servo
     plans = probe.subscribe(DiagnosticStatus, 'move_plan')
     setpoints = probe.subscribe(JointTrajectory, 'setpoint', depth=100000)
     goal = probe.publisher(Float64, 'move_goal', depth=n_goals + 100)

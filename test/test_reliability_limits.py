@@ -98,7 +98,8 @@ def test_known_rounding_overshoot_is_held_inside():
 LIMITS = (-0.29, 0.08)
 SERVER = {'position_min': LIMITS[0], 'position_max': LIMITS[1],
           'initial_position': LIMITS[0], 'vmax': 0.23, 'amax': 0.6, 'profile': 'ascurve',
-          'tuning': 'manual', 'beta': 0.25, 'gamma': 1.26}
+          'tuning': 'manual', 'beta': 0.25, 'gamma': 1.26,
+          'start_position_timeout_s': 0.0}  # no servo: start at initial_position at once
 FLOOD = [0.0800001, -0.2900001, 1e300, -1e300, 5e-324 + 0.08, 0.5, -1.0, math.inf, math.nan]
 
 
