@@ -34,8 +34,13 @@ def _ok(recorder, timeout):
 def test_xy_move_is_synchronized_and_settles_per_axis(launch, probe):
     nodes = [launch(exe, params_file=CONFIG) for exe in ('servo_sim', 'profile_server',
                                                          'vibration_monitor')]
+    # A second monitor reading the Imu topic, as from a real sensor: .x and .y are the joints.
+    nodes.append(launch('vibration_monitor', params_file=CONFIG, name='imu_monitor',
+                        params={'tip_topic': 'tip_accel'},
+                        remaps={'vibration_report': 'imu_report'}))
     plans = probe.subscribe(DiagnosticStatus, 'move_plan')
     reports = probe.subscribe(DiagnosticStatus, 'vibration_report')
+    imu_reports = probe.subscribe(DiagnosticStatus, 'imu_report')
     setpoints = probe.subscribe(JointTrajectory, 'setpoint')
     trajectories = probe.subscribe(JointTrajectory, 'joint_trajectory')
     states = probe.subscribe(JointState, 'joint_states')
@@ -68,6 +73,10 @@ def test_xy_move_is_synchronized_and_settles_per_axis(launch, probe):
             float(v[j + '.predicted_settled_at_s']), abs=2 * DT)
     assert float(r['settled_at_s']) == max(float(r['x.settled_at_s']),
                                            float(r['y.settled_at_s']))
+    # The Imu monitor measures the same samples: the same instants per axis.
+    i = values_of(imu_reports.wait_for(lambda m: True, 30, 'the Imu monitor report'))
+    for j in 'xy':
+        assert float(i[j + '.settled_at_s']) == float(r[j + '.settled_at_s']), j
     # Both joints at the target on joint_states; the tip's .x and .y move.
     states.wait_for(lambda m: list(m.name) == ['x', 'y']
                     and all(abs(a - b) < 1e-9 for a, b in zip(m.position, (0.2, 0.1))),
@@ -182,3 +191,21 @@ def test_a_single_joint_server_takes_joint_goal_too(launch, probe):
     v = values_of(_ok(plans, 30))
     assert float(v['target_position']) == 0.27 and v['tuning'] == 'crater'
     assert 'joint_names' not in v
+
+
+@pytest.mark.ros
+def test_queued_joint_goals_keep_unnamed_joints_where_the_move_before_left_them(launch, probe):
+    launch('servo_sim', params_file=CONFIG)
+    launch('profile_server', params_file=CONFIG, params={'goal_policy': 'queue'})
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    setpoints = probe.subscribe(JointTrajectory, 'setpoint')
+    goal = probe.publisher(JointState, 'joint_goal')
+    probe.wait_for_subscribers(goal, timeout=30)
+    setpoints.wait_for(lambda m: list(m.joint_names) == ['x', 'y'], 30, 'setpoints of x, y')
+    goal.publish(_goal(['x', 'y'], [0.2, 0.1]))
+    goal.publish(_goal(['y'], [0.05]))  # queued: x stays where the first move leaves it
+    second = plans.wait_for(lambda m: values_of(m).get('move_id') == '2', 30, 'the second plan')
+    v = values_of(second)
+    assert second.level == DiagnosticStatus.OK, second.message
+    assert float(v['x.start_position']) == float(v['x.target_position']) == 0.2
+    assert (float(v['y.start_position']), float(v['y.target_position'])) == (0.1, 0.05)
