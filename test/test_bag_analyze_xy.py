@@ -102,3 +102,15 @@ def test_the_cli_prints_a_line_per_axis(xy_bag):
     assert code == 0, err
     assert 'move 1 x: settled at 1.59' in out and 'move 1 y: settled at 2.16' in out
     assert '(monitor 1.250)' in out
+
+
+def test_png_draws_both_tips(xy_bag, tmp_path):
+    path, _ = xy_bag
+    code, _, err = analyze_cli(path, '--png', tmp_path / 'png')
+    assert code == 0, err
+    assert sorted(p.name for p in (tmp_path / 'png').iterdir()) == ['move_1.png', 'move_2.png']
+    from ascurve_ros.plots.traces import plot_move
+    data = load_loop(path)
+    row = analyze(data)[0]
+    out = plot_move(data, row, tmp_path / 'one.png')
+    assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'

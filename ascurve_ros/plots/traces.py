@@ -221,22 +221,29 @@ def plot_move(data, row, path, lead_s=0.1):
     if data.setpoint is not None and len(data.setpoint):
         t, sel = _window(data.setpoint, start - lead, stop)
         t_base, base_acc = t - lead_s, data.setpoint['acceleration'][sel]
-    if data.tip_accel is not None and len(data.tip_accel):
-        t, sel = _window(data.tip_accel, start - lead, stop)
-        t_tip, tip_acc = t - lead_s, data.tip_accel['x'][sel]
-    settled_at = row.get('settled_at_s')
-    if settled_at is None or not math.isfinite(settled_at):
-        settled_at = None
-    trace = Trace(case='move %s' % row.get('move_id'), run='tip (relative)', t_base=t_base,
-                  base_acc=base_acc, t_tip=t_tip, tip_acc=tip_acc,
-                  duration=(end - start) / 1e9, settled_at=settled_at,
-                  tolerance=row.get('tolerance', 0.1))
+    # A move of several joints: each joint's tip (.x, .y, .z of tip_accel), the base of the
+    # first (the setpoint series holds the first joint).
+    joints = [j for j in (row.get('joint_names') or '').split(',') if j][:3]
+    traces = []
+    for k, joint in enumerate(joints or [None]):
+        if data.tip_accel is not None and len(data.tip_accel):
+            t, sel = _window(data.tip_accel, start - lead, stop)
+            t_tip, tip_acc = t - lead_s, data.tip_accel['xyz'[k]][sel]
+        settled_at = row.get(joint + '.settled_at_s' if joint else 'settled_at_s')
+        if settled_at is None or not math.isfinite(settled_at):
+            settled_at = None
+        traces.append(Trace(case='move %s' % row.get('move_id'),
+                            run='%s tip (relative)' % joint if joint else 'tip (relative)',
+                            t_base=t_base, base_acc=base_acc, t_tip=t_tip, tip_acc=tip_acc,
+                            duration=(end - start) / 1e9, settled_at=settled_at,
+                            tolerance=row.get('tolerance', 0.1)))
     fig = new_figure(7.0, 5.0)
     ax_base, ax_tip = fig.subplots(2, 1, sharex=True)
-    t_max = float(t_tip[-1]) if len(t_tip) else trace.duration
-    draw_panel(ax_base, ax_tip, [trace], t_min=-lead_s, t_max=t_max)
+    t_max = float(t_tip[-1]) if len(t_tip) else traces[0].duration
+    draw_panel(ax_base, ax_tip, traces, t_min=-lead_s, t_max=t_max)
     ax_base.axvline(0.0, color='0.5', lw=0.8, ls=':')
-    ax_base.set_ylabel('base acceleration [m/s$^2$]')
+    ax_base.set_ylabel('base acceleration%s [m/s$^2$]'
+                       % (' of %s' % joints[0] if joints else ''))
     ax_tip.set_ylabel('tip acceleration [m/s$^2$]')
     ax_tip.set_xlabel("time since the move's start [s]")
     ax_base.set_title(_move_title(row), fontsize=10)
