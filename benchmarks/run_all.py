@@ -372,7 +372,7 @@ def only(args, settings, out):
                if unknown else '%s does not exist' % out)
         print('run_all.py: error: %s' % why, file=sys.stderr)
         return 2
-    blocks = {}
+    blocks, results = {}, {}
     for name in names:
         load = '%.2f / %.2f / %.2f' % os.getloadavg()
         t0 = time.monotonic()
@@ -391,7 +391,11 @@ def only(args, settings, out):
                    time.monotonic() - t0, name, load))
         number, build = SECTIONS[name]
         blocks[number] = build(result, settings, note)
+        results[name] = result
     out.write_text(replace_sections(out.read_text(), blocks) + '\n')
+    if args.json:
+        Path(args.json).write_text(json.dumps({'sections': results, 'settings': settings},
+                                              default=str))
     print('wrote %s (sections %s)' % (out, ', '.join(names)))
     return 0
 
