@@ -9,7 +9,8 @@ start:
    length and the limit, recreates the timer, the stream resumes (logged with the gap) and
    /diagnostics counts the stall and the restart;
 2. the whole server process is stopped for 1 s (SIGSTOP, then SIGCONT): its executor and the
-   watchdog stall together.
+   watchdog stall together; whichever runs first afterwards, the stall is counted and logged
+   once, with its length (about 1 s).
 
 After each stall the server sends the samples that came due meanwhile at once (the grid is
 indexed by time), so every sample of the move is sent exactly once; the monitor's report says
@@ -106,7 +107,12 @@ def test_a_stalled_stream_is_detected_restarted_and_the_move_ends(launch, probe)
 
     plan, report = stalled_move(probe, recs, goal, 0.0, sigstop)
     check_move(plan, report, recs['setpoint'].snapshot())
-    assert re.search(r'setpoint stream resumed: (1\.[0-9]+) s without', server.log()), \
-        server.log()[-3000:]
+    log = server.log()
+    stalls = re.findall(r'setpoint stream stalled: no message for ([0-9.]+) s', log)
+    resumed = re.findall(r'setpoint stream resumed: ([0-9.]+) s without', log)
+    assert len(stalls) == len(resumed) == 2, log[-3000:]
+    assert float(resumed[1]) >= 0.9, log[-3000:]
+    probe.wait_until(lambda: any(int(s['stream_stalls']) == 2 for s in server_status()), 10,
+                     'the server to count the second stall on /diagnostics')
     for node in nodes.values():
         assert node.running(), node.describe()

@@ -8,7 +8,8 @@ counts a stall, logs it at ERROR with the numbers, and triggers a guard conditio
 A thread still runs when the stream's timer has stopped firing or the executor is stuck in a
 callback; it cannot make a stuck executor run, but it says so once the limit is passed, and the
 restart runs as soon as the executor is free.  The next message after a stall is logged with
-the stall's length.
+the stall's length; a gap the thread did not see (the whole process was stopped or starved) is
+counted and logged then.
 """
 
 import threading
@@ -61,12 +62,22 @@ class StreamWatchdog:
         with self._lock:
             last, stalled, self._last_ns = self._last_ns, self._stalled_since, now
             self._stalled_since = None
-        if last is not None:
-            self.max_gap_s = max(self.max_gap_s, (now - last) * 1e-9)
-        if stalled is not None:
+            unseen = stalled is None and last is not None and now - last > self.limit_ns
+            if unseen:
+                self.stalls += 1
+        if last is None:
+            return
+        gap_s = (now - last) * 1e-9
+        self.max_gap_s = max(self.max_gap_s, gap_s)
+        if unseen:
+            # The watchdog's thread did not run either (the whole process was held up, e.g.
+            # stopped or starved): the stall is seen only now.
+            self.node.get_logger().error(
+                'setpoint stream stalled: no message for %.3f s (limit %g s), seen only when it '
+                'resumed: the whole process was held up' % (gap_s, self.limit_ns * 1e-9))
+        if stalled is not None or unseen:
             self.node.get_logger().warning('setpoint stream resumed: %.3f s without a message '
-                                           '(stall limit %g s)'
-                                           % ((now - last) * 1e-9, self.limit_ns * 1e-9))
+                                           '(stall limit %g s)' % (gap_s, self.limit_ns * 1e-9))
 
     def _watch(self):
         period = max(self.limit_ns * 0.25e-9, 0.005)
@@ -79,7 +90,7 @@ class StreamWatchdog:
                 if now - last <= self.limit_ns:
                     continue
                 self._stalled_since = last
-            self.stalls += 1
+                self.stalls += 1
             self.node.get_logger().error(
                 'setpoint stream stalled: no message for %.3f s (limit %g s) while %s; '
                 'restarting its timer' % ((now - last) * 1e-9, self.limit_ns * 1e-9,
