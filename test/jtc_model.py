@@ -78,11 +78,20 @@ def from_message(msg):
 
 
 def from_points(points, joint_name, stamp_ns=0):
-    """Return the :class:`Trajectory` of :class:`~ascurve_ros.core.trajectory.TrajectoryPoints`."""
-    pts = [Point(int(t), [float(p)], [float(v)], [float(a)])
-           for t, p, v, a in zip(points.time_from_start_ns, points.positions,
-                                 points.velocities, points.accelerations)]
-    return Trajectory(int(stamp_ns), [joint_name], pts)
+    """
+    Return the :class:`Trajectory` of :class:`~ascurve_ros.core.trajectory.TrajectoryPoints`.
+
+    ``joint_name`` is one name (values one per point) or a list of names (values of shape
+    ``(points, joints)``, as ``core.trajectory.sync_schedule_points`` gives them).
+    """
+    if isinstance(joint_name, str):
+        names, rows = [joint_name], lambda x: [[float(v)] for v in x]
+    else:
+        names, rows = list(joint_name), lambda x: [[float(v) for v in r] for r in x]
+    pts = [Point(int(t), p, v, a)
+           for t, p, v, a in zip(points.time_from_start_ns, rows(points.positions),
+                                 rows(points.velocities), rows(points.accelerations))]
+    return Trajectory(int(stamp_ns), names, pts)
 
 
 def rejection(traj, params, now_ns=0):
@@ -230,6 +239,13 @@ def sample(traj, start_ns, t_ns, before=None, j=0):
             last.accelerations[j] if last.accelerations else 0.0)
 
 
+def sample_joints(traj, start_ns, t_ns, before=None):
+    """Return ``(p, v, a)`` arrays, one value per joint of ``traj``, as :func:`sample`."""
+    out = np.array([sample(traj, start_ns, t_ns, before, j)
+                    for j in range(len(traj.joint_names))])
+    return out[:, 0], out[:, 1], out[:, 2]
+
+
 class Controller:
     """
     JTC's update loop, for messages arriving over time (``update`` in the controller).
@@ -297,12 +313,14 @@ class Controller:
         period_ns : int
             The update period [ns].
         measured : Point
-            The joint's measured state (positions, and velocities if the hardware has them).
+            The joints' measured state (positions, and velocities if the hardware has them).
 
         Returns
         -------
         tuple or None
-            ``(desired, command)``, each ``(p, v, a)``, or None without a trajectory.
+            ``(desired, command)``, each ``(p, v, a)``, or None without a trajectory: floats
+            for a controller of one joint, arrays (one value per joint, in the message's
+            order) for several.
 
         """
         if self.pending is not None:
@@ -313,8 +331,8 @@ class Controller:
         if self.first_sample:
             self.first_sample = False
             if self.from_desired and self.last_command is not None:
-                p, v, a = self.last_command
-                before = Point(self.last_command_ns, [p], [v], [a])
+                p, v, a = (list(np.atleast_1d(x)) for x in self.last_command)
+                before = Point(self.last_command_ns, p, v, a)
             else:
                 before = Point(time_ns, list(measured.positions), list(measured.velocities),
                                list(measured.accelerations))
@@ -328,7 +346,13 @@ class Controller:
             self.clock_ns = time_ns
         else:
             self.clock_ns += period_ns
-        desired = sample(self.current, self.start_ns, self.clock_ns, self.before)
-        command = sample(self.current, self.start_ns, self.clock_ns + period_ns, self.before)
+        if len(self.params.joints) == 1:
+            desired = sample(self.current, self.start_ns, self.clock_ns, self.before)
+            command = sample(self.current, self.start_ns, self.clock_ns + period_ns,
+                             self.before)
+        else:
+            desired = sample_joints(self.current, self.start_ns, self.clock_ns, self.before)
+            command = sample_joints(self.current, self.start_ns, self.clock_ns + period_ns,
+                                    self.before)
         self.last_command, self.last_command_ns = command, time_ns
         return desired, command

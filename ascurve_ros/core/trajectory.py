@@ -238,3 +238,72 @@ def schedule_points(schedule, index):
             if not pairs or int(t) + offset > pairs[-1][0]:
                 pairs.append((int(t) + offset, (float(p), float(v), float(a))))
     return _points(pairs)
+
+
+def sync_schedule_points(schedule, index):
+    """
+    Return the points of what a schedule of synchronized moves streams from ``index`` on.
+
+    The counterpart of :func:`schedule_points` for several joints: the position held (or the
+    rest of the move running) at sample ``index``, then every move placed after it, each the
+    points of its path ``s(t)`` (:func:`trajectory_points`) mapped to the joints (``start + s *
+    distance``, velocities and accelerations scaled likewise).  Each joint is then an affine
+    image of the path's constant-jerk pieces, which JTC's quintic splines reproduce exactly.
+
+    Parameters
+    ----------
+    schedule : Schedule
+        The stream's :class:`~ascurve_ros.core.stream.Schedule` of
+        :class:`~ascurve_ros.core.multiaxis.SyncMove` moves (a vector ``hold``).
+    index : int
+        The first grid sample of the trajectory (time 0).
+
+    Returns
+    -------
+    TrajectoryPoints
+        ``positions``, ``velocities``, ``accelerations`` of shape ``(points, joints)``; times
+        from sample ``index``'s time [ns] on the grid's exact offsets; the last point each
+        joint's target at rest.
+
+    Examples
+    --------
+    >>> from ascurve_ros.core.multiaxis import plan_sync_move
+    >>> from ascurve_ros.core.stream import Schedule
+    >>> m = plan_sync_move([0.0, 0.0], [0.2, 0.1], vmax=[0.14, 0.14], amax=[1.4, 1.4],
+    ...                    beta=0.5, gamma=1.26)
+    >>> s = Schedule([0.0, 0.0], 333.0)
+    >>> _ = s.place(m, 40)
+    >>> pts = sync_schedule_points(s, 7)
+    >>> pts.positions.shape, pts.positions[-1].tolist()
+    ((9, 2), [0.2, 0.1])
+
+    """
+    index = int(index)
+    rate = float(schedule.rate_hz)
+
+    def grid_ns(n):
+        return int(round(n * 1e9 / rate))
+
+    rows = []
+    moves = [(first, m) for first, last, m in schedule.moves if last >= index]
+    if not moves or moves[0][0] > index:
+        held = np.atleast_1d(np.asarray(schedule.at([index])[0][0], dtype=float))
+        rows.append((0, held, np.zeros(held.size), np.zeros(held.size)))
+    for first, move in moves:
+        if first < index:
+            pts, offset = trajectory_points(move.path, since=(index - first) / rate), 0
+        else:
+            pts, offset = trajectory_points(move.path), grid_ns(first) - grid_ns(index)
+        d = np.asarray(move.distance, dtype=float)
+        for t, u, uv, ua in zip(pts.time_from_start_ns, pts.positions, pts.velocities,
+                                pts.accelerations):
+            if rows and int(t) + offset <= rows[-1][0]:
+                continue
+            p = (np.asarray(move.target, dtype=float) if u >= move.path.target
+                 else move.start + u * d)
+            rows.append((int(t) + offset, p, uv * d, ua * d))
+    times = np.array([r[0] for r in rows], dtype=np.int64)
+    arrays = [times] + [np.array([r[i] for r in rows], dtype=float) for i in (1, 2, 3)]
+    for arr in arrays:
+        arr.setflags(write=False)
+    return TrajectoryPoints(*arrays)

@@ -52,7 +52,7 @@ from ascurve_ros.core.multiaxis import predict_axes
 from ascurve_ros.core.planning import (joint_modes, plan_goal, plan_goal_stop, plan_sync_goal,
                                        plan_sync_stop)
 from ascurve_ros.core.stream import Schedule
-from ascurve_ros.core.trajectory import schedule_points, trajectory_points
+from ascurve_ros.core.trajectory import schedule_points, sync_schedule_points
 from ascurve_ros.core.tuning import tau_m
 from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.messages import (axis_values, JOINT_GOAL, JOINT_STATES, JOINT_TRAJECTORY,
@@ -131,11 +131,9 @@ def joints_schedule_message(schedule, index, joint_names, stamp_ns):
     """
     Return the ``JointTrajectory`` a schedule of synchronized moves streams from ``index`` on.
 
-    The counterpart of ``core.trajectory.schedule_points`` for several joints: the position
-    held (or the rest of the move running) at sample ``index``, then every move placed after
-    it, each the points of its path ``s(t)`` (``core.trajectory.trajectory_points``) mapped to
-    the joints (``start + s * distance``, velocities and accelerations scaled likewise), which
-    JTC's quintic splines reproduce exactly on every joint.
+    The points are ``core.trajectory.sync_schedule_points``: the position held (or the rest
+    of the move running) at sample ``index``, then every move placed after it, which JTC's
+    quintic splines reproduce exactly on every joint.
 
     Parameters
     ----------
@@ -154,32 +152,13 @@ def joints_schedule_message(schedule, index, joint_names, stamp_ns):
         Every point with every joint's position, velocity and acceleration.
 
     """
-    rate = float(schedule.rate_hz)
-
-    def grid_ns(n):
-        return int(round(n * 1e9 / rate))
-
-    pairs = []
-    moves = [(first, m) for first, last, m in schedule.moves if last >= index]
-    if not moves or moves[0][0] > index:
-        held = np.atleast_1d(schedule.at([index])[0][0])
-        pairs.append((0, held, np.zeros(held.size), np.zeros(held.size)))
-    for first, move in moves:
-        if first < index:
-            pts, offset = trajectory_points(move.path, since=(index - first) / rate), 0
-        else:
-            pts, offset = trajectory_points(move.path), grid_ns(first) - grid_ns(index)
-        d = move.distance
-        for t, u, uv, ua in zip(pts.time_from_start_ns, pts.positions, pts.velocities,
-                                pts.accelerations):
-            if pairs and int(t) + offset <= pairs[-1][0]:
-                continue
-            p = move.target if u >= move.path.target else move.start + u * d
-            pairs.append((int(t) + offset, p, uv * d, ua * d))
+    points = sync_schedule_points(schedule, index)
     msg = JointTrajectory()
     msg.header.stamp = to_stamp(int(stamp_ns))
     msg.joint_names = list(joint_names)
-    for t, p, v, a in pairs:
+    for t, p, v, a in zip(points.time_from_start_ns, points.positions, points.velocities,
+                          points.accelerations):
+        t = int(t)
         msg.points.append(JointTrajectoryPoint(
             positions=[float(x) for x in p], velocities=[float(x) for x in v],
             accelerations=[float(x) for x in a],
