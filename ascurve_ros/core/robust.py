@@ -58,6 +58,8 @@ COMB_MARGIN = 0.25
 POLISH_ROUNDS = 4
 POLISH_STEPS = 8
 POLISH_SHRINK = 2.0
+#: Steps of the pattern search evaluated as one batch (the step and its halvings).
+POLISH_BATCH = 4
 WINDOW = 11
 N_WINDOWS = 24
 #: Its directions: the eight neighbours and the eight knight's moves between them, so that
@@ -528,14 +530,27 @@ def _polish(problem, start, h, worst, where):
     best = (worst, np.asarray(start, dtype=float), where)
     for n in range(POLISH_ROUNDS):
         centre, step = best[1], h / POLISH_SHRINK ** n
-        estimate = float(value(centre[None])[0])
-        for _ in range(POLISH_STEPS):
-            pts = np.clip(centre + offsets * step, lo, hi)
-            v = value(pts)
-            j = int(np.argmin(v))
-            if v[j] < estimate:
-                centre, estimate = pts[j], float(v[j])
+        estimate, left = None, POLISH_STEPS
+        while left > 0:
+            # The next steps as one batch: a step that finds nothing better is halved, so the
+            # halved steps around the same centre are evaluated with it (the values are the
+            # same as one by one; those after a success are not used).
+            depth = min(left, POLISH_BATCH)
+            scales = step[None, :] * 0.5 ** np.arange(depth)[:, None]
+            pts = np.clip(centre + offsets[None, :, :] * scales[:, None, :], lo, hi)
+            flat = pts.reshape(-1, 2)
+            if estimate is None:
+                v = value(np.concatenate((centre[None], flat)))
+                estimate, v = float(v[0]), v[1:]
             else:
+                v = value(flat)
+            v = v.reshape(depth, len(offsets))
+            for k in range(depth):
+                left -= 1
+                j = int(np.argmin(v[k]))
+                if v[k, j] < estimate:
+                    centre, estimate = pts[k, j], float(v[k, j])
+                    break
                 step = step / 2.0
         if np.allclose(centre, best[1]):
             break
