@@ -64,8 +64,16 @@ def move_timing(distance, vmax, amax, beta, gamma):
     scale = tau * vmax
     d = float(distance)
     d_l = (1.0 + beta) * (1.0 + gamma) * scale / 2.0
-    d_a = (1.0 + gamma) * beta * beta * scale
     long_ = d >= d_l
+    if long_.all():
+        # Every move cruises (the same expressions as below, without the short cases).
+        tj = beta * tau
+        ta = (1.0 - beta) * tau
+        tv = (d - d_l) / vmax
+        t1 = tj + ta
+        return {'tj': tj, 't1': t1, 'tv': tv, 'peak': np.full(beta.shape, float(amax)),
+                'duration': (2.0 * tj + ta) * (1.0 + gamma) + tv}
+    d_a = (1.0 + gamma) * beta * beta * scale
     short_v = ~long_ & (d >= d_a)
     c = 2.0 * (d / scale) / (1.0 + gamma)
     x = np.clip(2.0 * c / (beta + np.sqrt(beta * beta + 4.0 * c)), beta, 1.0)

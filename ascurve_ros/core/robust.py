@@ -58,8 +58,10 @@ COMB_MARGIN = 0.25
 POLISH_ROUNDS = 4
 POLISH_STEPS = 8
 POLISH_SHRINK = 2.0
-#: Steps of the pattern search evaluated as one batch (the step and its halvings).
+#: Steps of the pattern search evaluated as one batch (the step and its halvings), and after
+#: a step that found a better shape (another success is then as likely as a halving).
 POLISH_BATCH = 4
+POLISH_BATCH_AFTER_MOVE = 2
 WINDOW = 11
 N_WINDOWS = 24
 #: Its directions: the eight neighbours and the eight knight's moves between them, so that
@@ -530,12 +532,12 @@ def _polish(problem, start, h, worst, where):
     best = (worst, np.asarray(start, dtype=float), where)
     for n in range(POLISH_ROUNDS):
         centre, step = best[1], h / POLISH_SHRINK ** n
-        estimate, left = None, POLISH_STEPS
+        estimate, left, depth = None, POLISH_STEPS, POLISH_BATCH
         while left > 0:
             # The next steps as one batch: a step that finds nothing better is halved, so the
             # halved steps around the same centre are evaluated with it (the values are the
             # same as one by one; those after a success are not used).
-            depth = min(left, POLISH_BATCH)
+            depth = min(left, depth)
             scales = step[None, :] * 0.5 ** np.arange(depth)[:, None]
             pts = np.clip(centre + offsets[None, :, :] * scales[:, None, :], lo, hi)
             flat = pts.reshape(-1, 2)
@@ -550,8 +552,11 @@ def _polish(problem, start, h, worst, where):
                 j = int(np.argmin(v[k]))
                 if v[k, j] < estimate:
                     centre, estimate = pts[k, j], float(v[k, j])
+                    depth = POLISH_BATCH_AFTER_MOVE
                     break
                 step = step / 2.0
+            else:
+                depth = POLISH_BATCH
         if np.allclose(centre, best[1]):
             break
         w, f = problem.worst(centre[0], centre[1])
