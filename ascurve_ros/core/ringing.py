@@ -485,7 +485,19 @@ def _phase_rate(w, w_next, eps, kappa):
     with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
         dl = (w_next - w) / (eps * w)
         rate = np.abs(dl.real / kappa + dl.imag) * (PHASE_RATE_MARGIN / np.pi)
-    return np.nan_to_num(rate, nan=np.inf, posinf=np.inf)
+    return _finite(rate, nan=np.inf, posinf=np.inf)
+
+
+_BIG = np.finfo(float).max
+
+
+def _finite(x, nan=0.0, posinf=_BIG, neginf=-_BIG):
+    """Return :func:`numpy.nan_to_num` of a float array (the same values, less overhead)."""
+    out = np.where(np.isnan(x), nan, x)
+    inf = np.isinf(out)
+    if inf.any():
+        out = np.where(inf, np.where(out > 0.0, posinf, neginf), out)
+    return out
 
 
 def _bulge(x):
@@ -512,13 +524,13 @@ def _potential(dur, s, h, frac, wd, unresolved=False):
     """
     after = s - dur
     z = np.where(after > 0.0, after, h - frac * np.pi / wd)
-    z = np.nan_to_num(z, nan=0.0, posinf=np.inf, neginf=-1e300)
-    hh = np.nan_to_num(h, nan=0.0, neginf=-1e300)
+    z = _finite(z, nan=0.0, posinf=np.inf, neginf=-1e300)
+    hh = _finite(h, nan=0.0, neginf=-1e300)
     with np.errstate(invalid='ignore'):
         fl, fu = frac[:-1], frac[1:]
         d = fu - fl
         du = np.where(d > 0.5, d - 1.0, np.where(d < -0.5, d + 1.0, d))
-        reach = np.abs(du) + _bulge(np.nan_to_num(frac, nan=0.5))
+        reach = np.abs(du) + _bulge(_finite(frac, nan=0.5))
         margin = np.minimum(np.minimum(fl, 1.0 - fl), np.minimum(fu, 1.0 - fu))
         wrap = (np.abs(d) > 0.5) | ~(margin > reach) | unresolved
     jump = np.maximum(hh[:-1], hh[1:]) + _bulge(hh)
