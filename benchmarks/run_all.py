@@ -187,8 +187,15 @@ def cpu_section(cres, settings, note=None):
                   % (settings['cpu_seconds'], ' --profile' if 'profile' in cres else ''), '']
 
 
+def robust_section(rres, settings, note=None):
+    """Return the lines of section 5 (robust tuning against the brute force)."""
+    return (['## 5. Robust tuning against the exact brute force', '']
+            + ([note, ''] if note else []) + [robust_tuning.describe(rres), ''])
+
+
 #: Sections ``--only`` can regenerate alone: name -> (heading number, builder).
-SECTIONS = {'streaming': (3, streaming_section), 'cpu': (4, cpu_section)}
+SECTIONS = {'streaming': (3, streaming_section), 'cpu': (4, cpu_section),
+            'robust': (5, robust_section)}
 
 
 def replace_sections(text, blocks):
@@ -288,8 +295,7 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
            % settings['goals'], '',
            ] + streaming_section(stres, settings) + cpu_section(cres, settings)
     if rres is not None:
-        out += ['## 5. Robust tuning against the exact brute force', '',
-                robust_tuning.describe(rres), '']
+        out += robust_section(rres, settings)
     return '\n'.join(out)
 
 
@@ -380,6 +386,8 @@ def only(args, settings, out):
         try:
             if name == 'streaming':
                 result = streaming.run(seconds=settings['stream_seconds'], quiet=args.quiet)
+            elif name == 'robust':
+                result = robust_tuning.run()
             else:
                 result = cpu_load.run(seconds=settings['cpu_seconds'], do_profile=not args.smoke,
                                       quiet=args.quiet)
