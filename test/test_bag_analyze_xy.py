@@ -35,6 +35,8 @@ def write_xy_bag(path):
     plant = MultiAxisPlant(MODES, 3e-3)
     tips = np.vstack([plant.place(p[0], v[0], a[0]), plant.simulate(p[1:], v[1:], a[1:])])
     with Writer(path, version=8) as w:
+        c_sp = w.add_connection('/setpoint', 'trajectory_msgs/msg/JointTrajectory',
+                                typestore=STORE)
         c_tip = w.add_connection('/tip_accel', 'sensor_msgs/msg/Imu', typestore=STORE)
         c_plan = w.add_connection('/move_plan', 'diagnostic_msgs/msg/DiagnosticStatus',
                                   typestore=STORE)
@@ -67,6 +69,14 @@ def write_xy_bag(path):
                 linear_acceleration=vec(x=float(tips[j, 0]), y=float(tips[j, 1]), z=0.0),
                 linear_acceleration_covariance=np.zeros(9))
             events.append((stamp + 700_000, c_tip, imu))
+            # One point of both joints per message (point mode), as profile_server sends.
+            sp = T['trajectory_msgs/msg/JointTrajectory'](
+                header=_header(stamp), joint_names=['x', 'y'],
+                points=[T['trajectory_msgs/msg/JointTrajectoryPoint'](
+                    positions=p[j].copy(), velocities=v[j].copy(), accelerations=a[j].copy(),
+                    effort=np.array([]),
+                    time_from_start=T['builtin_interfaces/msg/Duration'](sec=0, nanosec=0))])
+            events.append((stamp + 300_000, c_sp, sp))
         events.sort(key=lambda e: e[0])
         for stamp, conn, msg in events:
             w.write(conn, stamp, STORE.serialize_cdr(msg, conn.msgtype))
@@ -104,6 +114,23 @@ def test_the_cli_prints_a_line_per_axis(xy_bag):
     assert '(monitor 1.250)' in out
 
 
+def test_every_joints_setpoints_are_read(xy_bag):
+    path, moves = xy_bag
+    data = load_loop(path)
+    assert data.setpoint_joints == ['x', 'y']
+    sp = data.setpoint
+    assert sp['positions'].shape == (len(sp), 2) and sp['accelerations'].shape == (len(sp), 2)
+    np.testing.assert_array_equal(sp['position'], sp['positions'][:, 0])  # as for one joint
+    k0 = int(np.searchsorted(sp.stamp_ns, T0_NS + 100 * DT_NS))
+    t = (sp.stamp_ns[k0:k0 + 500] - sp.stamp_ns[k0]) * 1e-9
+    p, v, a, _ = moves[0].sample(t)
+    for name, got in (('positions', p), ('velocities', v), ('accelerations', a)):
+        np.testing.assert_allclose(sp[name][k0:k0 + 500], got, rtol=0, atol=1e-12)
+    # On the diagonal, Y's base acceleration is half of X's.
+    assert np.abs(sp['accelerations'][:, 1]).max() == pytest.approx(
+        np.abs(sp['accelerations'][:, 0]).max() / 2, rel=1e-9)
+
+
 def test_png_draws_both_tips(xy_bag, tmp_path):
     path, _ = xy_bag
     code, _, err = analyze_cli(path, '--png', tmp_path / 'png')
@@ -114,3 +141,18 @@ def test_png_draws_both_tips(xy_bag, tmp_path):
     row = analyze(data)[0]
     out = plot_move(data, row, tmp_path / 'one.png')
     assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    # Every joint's base acceleration (from its setpoints) above, every joint's tip below.
+    from ascurve_ros.plots.traces import move_figure
+    ax_base, ax_tip = move_figure(data, row).axes
+    base = {ln.get_label(): ln for ln in ax_base.get_lines() if ln.get_label() in 'xy'}
+    assert sorted(base) == ['x', 'y']
+    sp = data.setpoint
+    for k, name in enumerate('xy'):
+        got = base[name].get_ydata()
+        assert len(got) > 500
+        assert np.max(np.abs(got)) == pytest.approx(np.max(np.abs(sp['accelerations'][
+            (sp.stamp_ns >= row['start_ns']) & (sp.stamp_ns <= row['end_ns']), k])))
+    assert np.max(np.abs(base['y'].get_ydata())) == pytest.approx(
+        np.max(np.abs(base['x'].get_ydata())) / 2, rel=1e-9)
+    tips = [ln.get_label() for ln in ax_tip.get_lines()]
+    assert 'x tip (relative)' in tips and 'y tip (relative)' in tips

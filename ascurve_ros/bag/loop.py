@@ -24,8 +24,34 @@ def _find_topic(raw, base):
     return None
 
 
-def _first(seq, default=math.nan):
-    return float(seq[0]) if len(seq) else default
+def _values(seq, n):
+    """Return ``n`` floats of ``seq`` (NaN where it has fewer)."""
+    out = [float(x) for x in seq[:n]]
+    return out + [math.nan] * (n - len(out))
+
+
+def _joint_names(name_lists):
+    """Return the longest list of joint names among the messages' (the first of equals)."""
+    best = []
+    for names in name_lists:
+        if len(names) > len(best):
+            best = list(names)
+    return best
+
+
+def _joint_series(stamps, recv, n, columns):
+    """
+    Return a :class:`Series` of per-joint values.
+
+    ``columns`` are ``(field, plural, rows of n values)``; the series has ``field`` (the first
+    joint, as for one joint) and ``plural`` (shape ``(samples, n)``, every joint).
+    """
+    fields = {}
+    for name, plural, rows in columns:
+        every = np.asarray(rows, dtype=float).reshape(-1, n)
+        fields[name] = every[:, 0]
+        fields[plural] = every
+    return Series(stamps, recv, **fields)
 
 
 def _status_dict(msg, recv_ns):
@@ -85,9 +111,14 @@ class LoopData:
     topics : dict
         Loop topic base name -> bag topic name (or None when absent).
     setpoint, tip_accel, joint_states : Series or None
-        ``setpoint``: position / velocity / acceleration (of the first joint); ``tip_accel``:
-        ``x`` (and ``y``, ``z``: the further joints of a move of several);
-        ``joint_states``: position / velocity.
+        ``setpoint``: ``position`` / ``velocity`` / ``acceleration`` of the first joint and
+        ``positions`` / ``velocities`` / ``accelerations`` of every joint (shape ``(samples,
+        joints)``, in :attr:`setpoint_joints` order; NaN where a message has fewer values);
+        ``tip_accel``: ``x`` (and ``y``, ``z``: the further joints of a move of several);
+        ``joint_states``: ``position`` / ``velocity`` (first joint) and ``positions`` /
+        ``velocities`` (every joint, :attr:`joint_states_joints` order).
+    setpoint_joints, joint_states_joints : list of str
+        The joint names of those topics' messages (the longest list seen).
     move_plan, vibration_report : list of dict
         Each status as ``{level, name, message, recv_ns, values}``.
     diagnostics_count : int
@@ -103,6 +134,8 @@ class LoopData:
         self.setpoint = None
         self.tip_accel = None
         self.joint_states = None
+        self.setpoint_joints = []
+        self.joint_states_joints = []
         self.move_plan = []
         self.vibration_report = []
         self.diagnostics_count = 0
@@ -166,20 +199,24 @@ def load_loop(path):
     if data.topics[SETPOINT]:
         rows = _decode_all(store, raw, data.topics[SETPOINT], data.warnings)
         # One sample per message, or windows of upcoming samples that overlap: each sample
-        # once, at its stamp + time_from_start, received when its first copy was.
+        # once, at its stamp + time_from_start, received when its first copy was; every
+        # joint's values (a point of several joints has one per joint, in joint_names order).
+        data.setpoint_joints = _joint_names(m.joint_names for _, m in rows)
+        n = max([len(data.setpoint_joints), 1] + [len(m.points[0].positions)
+                                                  for _, m in rows if m.points])
         samples = {}
         for r, m in rows:
             base = to_ns(m.header.stamp)
             for pt in m.points:
                 stamp = base + to_ns(pt.time_from_start)
                 if stamp not in samples:
-                    samples[stamp] = (r, _first(pt.positions), _first(pt.velocities),
-                                      _first(pt.accelerations))
+                    samples[stamp] = (r, _values(pt.positions, n), _values(pt.velocities, n),
+                                      _values(pt.accelerations, n))
         stamps = sorted(samples)
-        data.setpoint = Series(stamps, [samples[t][0] for t in stamps],
-                               position=[samples[t][1] for t in stamps],
-                               velocity=[samples[t][2] for t in stamps],
-                               acceleration=[samples[t][3] for t in stamps])
+        data.setpoint = _joint_series(stamps, [samples[t][0] for t in stamps], n, (
+            ('position', 'positions', [samples[t][1] for t in stamps]),
+            ('velocity', 'velocities', [samples[t][2] for t in stamps]),
+            ('acceleration', 'accelerations', [samples[t][3] for t in stamps])))
     if data.topics[TIP_ACCEL]:
         rows = _decode_all(store, raw, data.topics[TIP_ACCEL], data.warnings)
         # x for one joint; x, y, z are the joints of a move of several, in order.
@@ -189,9 +226,12 @@ def load_loop(path):
                                 z=[m.linear_acceleration.z for _, m in rows])
     if data.topics[JOINT_STATES]:
         rows = _decode_all(store, raw, data.topics[JOINT_STATES], data.warnings)
-        data.joint_states = Series([to_ns(m.header.stamp) for _, m in rows], [r for r, _ in rows],
-                                   position=[_first(m.position) for _, m in rows],
-                                   velocity=[_first(m.velocity) for _, m in rows])
+        data.joint_states_joints = _joint_names(m.name for _, m in rows)
+        n = max([len(data.joint_states_joints), 1] + [len(m.position) for _, m in rows])
+        data.joint_states = _joint_series(
+            [to_ns(m.header.stamp) for _, m in rows], [r for r, _ in rows], n,
+            (('position', 'positions', [_values(m.position, n) for _, m in rows]),
+             ('velocity', 'velocities', [_values(m.velocity, n) for _, m in rows])))
     for base in (MOVE_PLAN, VIBRATION_REPORT):
         if data.topics[base]:
             rows = _decode_all(store, raw, data.topics[base], data.warnings)

@@ -56,7 +56,7 @@ class Trace:
     tolerance: float = 0.1
 
 
-def draw_panel(ax_base, ax_tip, runs, t_min=0.0, t_max=None):
+def draw_panel(ax_base, ax_tip, runs, t_min=0.0, t_max=None, every_base=False):
     """
     Draw one case: base acceleration on ``ax_base``, tip vibration of every run on ``ax_tip``.
 
@@ -68,13 +68,19 @@ def draw_panel(ax_base, ax_tip, runs, t_min=0.0, t_max=None):
         Runs of one case (the base acceleration of the first is drawn).
     t_min, t_max : float, optional
         Time axis limits [s] (``t_max`` default: the longest trace).
+    every_base : bool
+        Draw every run's base acceleration, each in its run's colour and labelled with the
+        run (the joints of a move of several), instead of the first run's alone.
 
     """
     if t_max is None:
         t_max = max(float(t.t_tip[-1]) if len(t.t_tip) else t.duration for t in runs)
     for i, tr in enumerate(runs):
         color, style = _COLORS[i % len(_COLORS)], _STYLES[i % len(_STYLES)]
-        if i == 0:
+        if every_base:
+            ax_base.plot(tr.t_base, tr.base_acc, color=color, ls=style, lw=1.1,
+                         label=tr.run.replace(' tip (relative)', ''))
+        elif i == 0:
             ax_base.plot(tr.t_base, tr.base_acc, color='black', lw=1.2)
         ax_tip.plot(tr.t_tip, tr.tip_acc, color=color, ls=style, lw=0.9, label=tr.run)
         if tr.settled_at is not None:
@@ -91,6 +97,8 @@ def draw_panel(ax_base, ax_tip, runs, t_min=0.0, t_max=None):
         ax.grid(True, alpha=0.3)
         ax.set_xlim(t_min, t_max)
     ax_tip.legend(loc='upper right', fontsize=8, framealpha=0.9)
+    if every_base:
+        ax_base.legend(loc='upper right', fontsize=8, framealpha=0.9)
 
 
 def traces_figure(traces: Sequence[Trace], title=None, t_max=None):
@@ -195,6 +203,8 @@ def plot_move(data, row, path, lead_s=0.1):
     """
     Draw one recorded move's base acceleration and tip vibration (the demo's panel) to a file.
 
+    The figure is :func:`move_figure`'s.
+
     Parameters
     ----------
     data : ascurve_ros.bag.LoopData
@@ -212,18 +222,72 @@ def plot_move(data, row, path, lead_s=0.1):
         The file written.
 
     """
+    path = Path(path)
+    save_figure(move_figure(data, row, lead_s), path, dpi=110)
+    return path
+
+
+def move_figure(data, row, lead_s=0.1):
+    """
+    Return the figure of one recorded move: base acceleration above, tip vibration below.
+
+    A move of several joints (``joint_names`` in its row) has every joint's base acceleration
+    (from its setpoints) and tip (``tip_accel``'s ``.x``, ``.y``, ``.z``) in joint order.
+
+    Parameters
+    ----------
+    data : ascurve_ros.bag.LoopData
+        Decoded bag.
+    row : dict
+        The move's row from :func:`ascurve_ros.bag.analyze`.
+    lead_s : float
+        Seconds shown before the move's start.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (Agg canvas).
+
+    """
+    traces, joints = _move_traces(data, row, lead_s)
+    fig = new_figure(7.0, 5.0)
+    ax_base, ax_tip = fig.subplots(2, 1, sharex=True)
+    t_tip = traces[0].t_tip
+    t_max = float(t_tip[-1]) if len(t_tip) else traces[0].duration
+    draw_panel(ax_base, ax_tip, traces, t_min=-lead_s, t_max=t_max,
+               every_base=len(joints) > 1)
+    ax_base.axvline(0.0, color='0.5', lw=0.8, ls=':')
+    ax_base.set_ylabel('base acceleration [m/s$^2$]' if len(joints) > 1 else
+                       'base acceleration%s [m/s$^2$]' % (' of %s' % joints[0] if joints else ''))
+    ax_tip.set_ylabel('tip acceleration [m/s$^2$]')
+    ax_tip.set_xlabel("time since the move's start [s]")
+    ax_base.set_title(_move_title(row), fontsize=10)
+    return fig
+
+
+def _move_traces(data, row, lead_s):
+    """Return the :class:`Trace` of each joint of a recorded move, and the joint names."""
     start, end = row['start_ns'], row['end_ns']
     observed = row.get('observed_s')
     stop = end + int(observed * 1e9) + 1 if observed is not None else None
     lead = int(lead_s * 1e9)
     empty = np.zeros(0)
-    t_base, base_acc, t_tip, tip_acc = empty, empty, empty, empty
+    t_base, t_tip, tip_acc = empty, empty, empty
+    # A move of several joints: each joint's base acceleration (the setpoints' value of that
+    # joint) and tip (.x, .y, .z of tip_accel, in the plan's joint order).
+    joints = [j for j in (row.get('joint_names') or '').split(',') if j][:3]
+    names = list(getattr(data, 'setpoint_joints', []) or [])
+    bases = []
     if data.setpoint is not None and len(data.setpoint):
         t, sel = _window(data.setpoint, start - lead, stop)
-        t_base, base_acc = t - lead_s, data.setpoint['acceleration'][sel]
-    # A move of several joints: each joint's tip (.x, .y, .z of tip_accel), the base of the
-    # first (the setpoint series holds the first joint).
-    joints = [j for j in (row.get('joint_names') or '').split(',') if j][:3]
+        t_base = t - lead_s
+        every = data.setpoint.fields.get('accelerations')
+        for k, joint in enumerate(joints or [None]):
+            column = names.index(joint) if joint in names else k
+            if joint is None or every is None or column >= every.shape[1]:
+                bases.append(data.setpoint['acceleration'][sel] if k == 0 else empty)
+            else:
+                bases.append(every[sel, column])
     traces = []
     for k, joint in enumerate(joints or [None]):
         if data.tip_accel is not None and len(data.tip_accel):
@@ -232,24 +296,14 @@ def plot_move(data, row, path, lead_s=0.1):
         settled_at = row.get(joint + '.settled_at_s' if joint else 'settled_at_s')
         if settled_at is None or not math.isfinite(settled_at):
             settled_at = None
+        base_acc = bases[k] if k < len(bases) else empty
         traces.append(Trace(case='move %s' % row.get('move_id'),
                             run='%s tip (relative)' % joint if joint else 'tip (relative)',
-                            t_base=t_base, base_acc=base_acc, t_tip=t_tip, tip_acc=tip_acc,
+                            t_base=t_base if len(base_acc) else empty, base_acc=base_acc,
+                            t_tip=t_tip, tip_acc=tip_acc,
                             duration=(end - start) / 1e9, settled_at=settled_at,
                             tolerance=row.get('tolerance', 0.1)))
-    fig = new_figure(7.0, 5.0)
-    ax_base, ax_tip = fig.subplots(2, 1, sharex=True)
-    t_max = float(t_tip[-1]) if len(t_tip) else traces[0].duration
-    draw_panel(ax_base, ax_tip, traces, t_min=-lead_s, t_max=t_max)
-    ax_base.axvline(0.0, color='0.5', lw=0.8, ls=':')
-    ax_base.set_ylabel('base acceleration%s [m/s$^2$]'
-                       % (' of %s' % joints[0] if joints else ''))
-    ax_tip.set_ylabel('tip acceleration [m/s$^2$]')
-    ax_tip.set_xlabel("time since the move's start [s]")
-    ax_base.set_title(_move_title(row), fontsize=10)
-    path = Path(path)
-    save_figure(fig, path, dpi=110)
-    return path
+    return traces, joints
 
 
 def plot_moves(data, rows, out_dir):
