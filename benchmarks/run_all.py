@@ -25,6 +25,8 @@ import planning_cost
 import robust_tuning
 import settling
 import streaming
+import xy_nodes
+import xy_stage
 
 DOC = ROOT / 'docs' / 'BENCHMARKS.md'
 
@@ -193,9 +195,76 @@ def robust_section(rres, settings, note=None):
             + ([note, ''] if note else []) + [robust_tuning.describe(rres), ''])
 
 
+def run_xy(settings, quiet=True, plot=True):
+    """
+    Run the XY benchmarks: offline (``xy_stage``) and, unless skipped, through the nodes.
+
+    Parameters
+    ----------
+    settings : dict
+        Run settings; ``xy_nodes_skipped`` is set when the nodes part does not run.
+    quiet : bool
+        No progress lines.
+    plot : bool
+        Write ``docs/img/xy_stage_tips.png`` (off for a smoke run).
+
+    Returns
+    -------
+    dict
+        ``{'offline': xy_stage.run(), 'nodes': xy_nodes.run() or None}``.
+
+    """
+    args = argparse.Namespace(no_plot=not plot, quiet=quiet)
+    res = {'offline': xy_stage.run(args), 'nodes': None}
+    if settings.get('skip_streaming'):
+        settings['xy_nodes_skipped'] = '--skip-streaming was given'
+        return res
+    try:
+        res['nodes'] = xy_nodes.run(args)
+    except xy_nodes.NodesUnavailable as exc:
+        settings['xy_nodes_skipped'] = str(exc)
+    return res
+
+
+def xy_section(xres, settings, note=None):
+    """Return the lines of section 6 (the XY stage: synchronized moves of two axes)."""
+    out = ['## 6. XY stage: synchronized moves of two axes, each with its beam', '']
+    out += ([note, ''] if note else [])
+    if xres is None:
+        return out + ['Not measured in this run.', '']
+    off = xres['offline']
+    out += [('The diagonal of issue 14: %g m along X and %g m along Y together, both axes %g '
+             'm/s, %g m/s^2, %g m/s^3, X beam %g Hz, Y beam %g Hz, damping %g, tolerance '
+             "+-%g m/s^2 on each tip's relative acceleration. Each case is one straight path "
+             'scaled per axis (`core.multiaxis`), except Ruckig\'s time synchronization; each '
+             'move is streamed at 333 Hz through the two-axis plant (`core.plant.'
+             'MultiAxisPlant`) and measured per axis as the monitor does '
+             '(`core.measure.observe_axes`), then again with both beams %d %% softer than the '
+             'model. Below, the same diagonal through the three nodes as processes over DDS '
+             '(`benchmarks/xy_nodes.py`, `config/xy_stage.yaml`).'
+             % (xy_stage.TARGET[0], xy_stage.TARGET[1], xy_stage.VMAX, xy_stage.AMAX,
+                xy_stage.JMAX, xy_stage.MODEL_HZ[0], xy_stage.MODEL_HZ[1], xy_stage.ZETA,
+                xy_stage.TOL, int(round(100 * (1 - xy_stage.SOFTER))))), '']
+    for text in xy_stage.texts(off):
+        out += [text, '']
+    if off.get('plot'):
+        out += ['![X and Y tip vibration of the XY move](img/%s)'
+                % Path(off['plot']).name, '']
+    out += ['Command: `.venv/bin/python benchmarks/xy_stage.py`', '']
+    nodes = xres.get('nodes')
+    if nodes is None:
+        out += ['Through the nodes: not measured in this run (%s).'
+                % settings.get('xy_nodes_skipped', 'skipped'), '']
+    else:
+        codes = ', '.join('%s %s' % kv for kv in sorted(nodes['exit_codes'].items()))
+        out += xy_nodes.texts(nodes) + ['', 'Exit codes of the nodes: %s. Command: '
+                                        '`.venv/bin/python benchmarks/xy_nodes.py`' % codes, '']
+    return out
+
+
 #: Sections ``--only`` can regenerate alone: name -> (heading number, builder).
 SECTIONS = {'streaming': (3, streaming_section), 'cpu': (4, cpu_section),
-            'robust': (5, robust_section)}
+            'robust': (5, robust_section), 'xy': (6, xy_section)}
 
 
 def replace_sections(text, blocks):
@@ -236,7 +305,7 @@ def replace_sections(text, blocks):
 
 
 def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke, cres=None,
-                   rres=None):
+                   rres=None, xres=None):
     """
     Assemble the benchmark document.
 
@@ -251,6 +320,8 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
         Result of the CPU run, or None when it was skipped (``settings['cpu_skipped']``).
     rres : dict or None
         Result of ``robust_tuning.run()`` (skipped in a smoke run).
+    xres : dict or None
+        Result of :func:`run_xy`.
     info : dict
         Machine description.
     settings : dict
@@ -296,6 +367,8 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
            ] + streaming_section(stres, settings) + cpu_section(cres, settings)
     if rres is not None:
         out += robust_section(rres, settings)
+    if xres is not None:
+        out += xy_section(xres, settings)
     return '\n'.join(out)
 
 
@@ -355,15 +428,17 @@ def main(argv=None):
         except cpu_load.CpuUnavailable as exc:
             settings['cpu_skipped'] = str(exc)
     rres = None if args.smoke else robust_tuning.run()
+    settings['skip_streaming'] = args.skip_streaming
+    xres = run_xy(settings, quiet=args.quiet, plot=not args.smoke)
     text = build_document(sres, pres, stres, info, settings,
                           str(img.relative_to(out.parent)), time.monotonic() - t0, args.smoke,
-                          cres, rres)
+                          cres, rres, xres)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text + '\n')
     if args.json:
         Path(args.json).write_text(json.dumps(
             {'settling': sres, 'planning': pres, 'streaming': stres, 'cpu': cres,
-             'robust': rres, 'settings': settings,
+             'robust': rres, 'xy': xres, 'settings': settings,
              'machine': info}, default=str))
     print('wrote %s and %s' % (out, img))
     return 0
@@ -388,6 +463,8 @@ def only(args, settings, out):
                 result = streaming.run(seconds=settings['stream_seconds'], quiet=args.quiet)
             elif name == 'robust':
                 result = robust_tuning.run()
+            elif name == 'xy':
+                result = run_xy(settings, quiet=args.quiet, plot=not args.smoke)
             else:
                 result = cpu_load.run(seconds=settings['cpu_seconds'], do_profile=not args.smoke,
                                       quiet=args.quiet)

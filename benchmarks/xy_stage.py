@@ -21,6 +21,7 @@ with its default time synchronization.  Run::
 """
 
 import math
+from pathlib import Path
 import sys
 import time
 
@@ -209,10 +210,13 @@ def texts(res):
                          if 'exact_settled_at_s' in m else ''])
         out.append('XY stage, %s; settling instants from the start of the move:\n\n%s'
                    % (title, markdown_table(head, body)))
+    plot = res['plot']
+    if plot and Path(plot).is_relative_to(ROOT):
+        plot = str(Path(plot).relative_to(ROOT))
     out.append('Settled: the last 333 Hz sample outside the band (as vibration_monitor '
                'measures it); exact: core.multiaxis.predict_axes (the continuous-time instant, '
-               'which also counts a ring that touches the band between two samples). Ruckig %s. '
-               'Figure: %s' % (res['ruckig'], res['plot']))
+               'which also counts a ring that touches the band between two samples). Ruckig %s.'
+               % res['ruckig'] + (' Figure: %s' % plot if plot else ''))
     return out
 
 

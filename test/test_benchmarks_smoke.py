@@ -107,7 +107,8 @@ def test_run_all_regenerates_the_document(tmp_path):
                    '## 2. Planning cost', '| Ruckig calculate() |', '## 3. Streaming',
                    'benchmarks/settling.py', 'benchmarks/planning_cost.py',
                    '--skip-streaming was given', '| ZVD | ', 'width, undamped',
-                   '## 4. CPU per node'):
+                   '## 4. CPU per node', '## 6. XY stage', '| dual, both beams ',
+                   'Through the nodes: not measured in this run (--skip-streaming was given)'):
         assert needle in text, needle
     assert (tmp_path / 'img' / 'settling_vs_fn_error_smoke.png').exists()
 
