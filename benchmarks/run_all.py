@@ -236,7 +236,7 @@ def xy_section(xres, settings, note=None):
     out += [('The diagonal of issue 14: %g m along X and %g m along Y together, both axes %g '
              'm/s, %g m/s^2, %g m/s^3, X beam %g Hz, Y beam %g Hz, damping %g, tolerance '
              "+-%g m/s^2 on each tip's relative acceleration. Each case is one straight path "
-             'scaled per axis (`core.multiaxis`), except Ruckig\'s time synchronization; each '
+             "scaled per axis (`core.multiaxis`), except Ruckig's time synchronization; each "
              'move is streamed at 333 Hz through the two-axis plant (`core.plant.'
              'MultiAxisPlant`) and measured per axis as the monitor does '
              '(`core.measure.observe_axes`), then again with both beams %d %% softer than the '
