@@ -71,6 +71,10 @@ def add_arguments(parser):
                              'adaptation)')
     parser.add_argument('--json', action='store_true',
                         help='print the results as one JSON document instead of the table')
+    parser.add_argument('--setup', default='paper', choices=('paper', 'xy_stage'),
+                        help="paper: the paper's experiment (default); xy_stage: the XY "
+                             'diagonal of config/xy_stage.yaml through the nodes, per-axis '
+                             'settling table and xy_traces.png')
 
 
 def find_config(name='paper_setup.yaml'):
@@ -484,6 +488,15 @@ def _figure(session, results, path):
 
 def run(args):
     """Run the demo (see the module docstring)."""
+    if getattr(args, 'setup', 'paper') == 'xy_stage':
+        from ascurve_ros.cli import xy_demo
+        source = Path(__file__).resolve().parents[2] / 'config' / 'xy_stage.yaml'
+        config = find_config('xy_stage.yaml') or (source if source.is_file() else None)
+        if config is None:
+            print('ascurve demo: error: config/xy_stage.yaml not found', file=sys.stderr)
+            return 2
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        return xy_demo.run(args, config)
     progress = _Progress(getattr(args, 'json', False))
     keys = [k.strip() for k in getattr(args, 'cases', '').split(',') if k.strip()] or \
         [c[0] for c in CASES]
