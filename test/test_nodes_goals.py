@@ -27,7 +27,9 @@ def test_bad_goals_are_rejected_with_reason_then_a_good_one_runs(launch, probe):
     # No joint_states here: start at initial_position at once (a goal that needs the position
     # would otherwise wait for the start_position_timeout_s fallback).
     server = launch('profile_server', params={'start_position_timeout_s': 0.0})
-    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    # With the kept plans: the first answer may be sent before the server has matched the
+    # probe's subscription (the probe sees the match first).
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
     goal = probe.publisher(Float64, 'move_goal')
     probe.wait_for_subscribers(goal, timeout=20)
     probe.wait_for_publishers(plans, timeout=20)

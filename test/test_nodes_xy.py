@@ -38,7 +38,7 @@ def test_xy_move_is_synchronized_and_settles_per_axis(launch, probe):
     nodes.append(launch('vibration_monitor', params_file=CONFIG, name='imu_monitor',
                         params={'tip_topic': 'tip_accel'},
                         remaps={'vibration_report': 'imu_report'}))
-    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
     reports = probe.subscribe(DiagnosticStatus, 'vibration_report')
     imu_reports = probe.subscribe(DiagnosticStatus, 'imu_report')
     setpoints = probe.subscribe(JointTrajectory, 'setpoint')
@@ -102,7 +102,7 @@ def test_xy_move_is_synchronized_and_settles_per_axis(launch, probe):
 def test_bad_joint_goals_are_rejected_and_an_unnamed_joint_stays_put(launch, probe):
     server = launch('profile_server', params_file=CONFIG,
                     params={'start_position_timeout_s': 0.0})
-    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
     setpoints = probe.subscribe(JointTrajectory, 'setpoint')
     goal = probe.publisher(JointState, 'joint_goal')
     single = probe.publisher(Float64, 'move_goal')
@@ -145,7 +145,7 @@ def test_a_stop_ends_the_xy_move_on_its_line(launch, probe):
     from std_srvs.srv import Trigger
     launch('servo_sim', params_file=CONFIG)
     server = launch('profile_server', params_file=CONFIG)
-    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
     setpoints = probe.subscribe(JointTrajectory, 'setpoint')
     states = probe.subscribe(JointState, 'joint_states')
     goal = probe.publisher(JointState, 'joint_goal')
@@ -179,7 +179,10 @@ def test_a_stop_ends_the_xy_move_on_its_line(launch, probe):
 @pytest.mark.ros
 def test_a_single_joint_server_takes_joint_goal_too(launch, probe):
     launch('profile_server', params={'start_position_timeout_s': 0.0})
-    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    # The probe may see the server's publisher before the server has matched the probe's
+    # subscription; the answer comes at once, and only a subscription asking for the kept
+    # plans (transient local, as move_plan is) is sure to get it.
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
     goal = probe.publisher(JointState, 'joint_goal')
     probe.wait_for_subscribers(goal, timeout=30)
     probe.wait_for_publishers(plans, timeout=30)
@@ -197,7 +200,7 @@ def test_a_single_joint_server_takes_joint_goal_too(launch, probe):
 def test_queued_joint_goals_keep_unnamed_joints_where_the_move_before_left_them(launch, probe):
     launch('servo_sim', params_file=CONFIG)
     launch('profile_server', params_file=CONFIG, params={'goal_policy': 'queue'})
-    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
     setpoints = probe.subscribe(JointTrajectory, 'setpoint')
     goal = probe.publisher(JointState, 'joint_goal')
     probe.wait_for_subscribers(goal, timeout=30)

@@ -5,7 +5,7 @@ Used by ``ascurve demo`` and the process tests.  Messages are received on a back
 executor thread; every wait is bounded and wakes on the arrival of a message, never on a sleep::
 
     with Probe(domain_id) as probe:
-        plans = probe.subscribe(DiagnosticStatus, MOVE_PLAN)
+        plans = probe.subscribe(DiagnosticStatus, MOVE_PLAN, history=True)
         goal = probe.publisher(Float64, MOVE_GOAL)
         probe.wait_for_subscribers(goal, timeout=10)
         goal.publish(Float64(data=0.27))
@@ -169,7 +169,9 @@ class Probe:
         history : bool
             Ask for transient-local durability: a publisher that keeps history
             (``move_plan``, ``vibration_report``) also delivers what it published before the
-            two matched.
+            two matched.  Discovery is not symmetric: :meth:`wait_for_publishers` sees the
+            probe's side of the match, the node may match the probe later, and an answer it
+            sends before then (a goal's plan) reaches only a subscription with history.
 
         Returns
         -------
