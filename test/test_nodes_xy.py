@@ -12,7 +12,7 @@ from pathlib import Path
 import re
 
 from ascurve_ros.nodes.runtime import values_of
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import pytest
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
@@ -30,6 +30,12 @@ def _ok(recorder, timeout):
     return recorder.wait_for(lambda m: m.level == DiagnosticStatus.OK, timeout, 'an OK status')
 
 
+def _hears_tips(diagnostics, node):
+    """Return whether ``node``'s /diagnostics counted a received tip sample."""
+    return any(s.name == '/' + node and int(values_of(s).get('samples_received', 0)) > 0
+               for arr in diagnostics.messages for s in arr.status)
+
+
 @pytest.mark.ros
 def test_xy_move_is_synchronized_and_settles_per_axis(launch, probe):
     nodes = [launch(exe, params_file=CONFIG) for exe in ('servo_sim', 'profile_server',
@@ -45,12 +51,18 @@ def test_xy_move_is_synchronized_and_settles_per_axis(launch, probe):
     trajectories = probe.subscribe(JointTrajectory, 'joint_trajectory')
     states = probe.subscribe(JointState, 'joint_states')
     imu = probe.subscribe(Imu, 'tip_accel')
+    diagnostics = probe.subscribe(DiagnosticArray, '/diagnostics')
     goal = probe.publisher(JointState, 'joint_goal')
     probe.wait_for_subscribers(goal, timeout=30)
     probe.wait_for_publishers(plans, timeout=30)
     probe.wait_for_publishers(reports, timeout=30)
     # The server streams once it has the servo's joint_states of both joints.
     setpoints.wait_for(lambda m: list(m.joint_names) == ['x', 'y'], 30, 'setpoints of x, y')
+    # A monitor may match the servo after the probe does: both must hear the tip before the
+    # move, or they measure a move whose start they missed.
+    probe.wait_until(lambda: all(_hears_tips(diagnostics, n)
+                                 for n in ('vibration_monitor', 'imu_monitor')), 30,
+                     'both monitors to count tip samples on /diagnostics')
     goal.publish(_goal(['x', 'y'], [0.2, 0.1]))
     plan = _ok(plans, 30)
     v = values_of(plan)
