@@ -119,6 +119,22 @@ def _percent(new, old):
     return 100.0 * (new - old) / old if old else math.nan
 
 
+def monitor_hears_tips(diagnostics):
+    """
+    Return True once a vibration_monitor status in ``diagnostics`` counts received tip samples.
+
+    The graph shows the monitor's subscription before the servo's writer has matched it, so
+    a goal sent once the graph is complete could start before the monitor hears the tip.
+    """
+    from ascurve_ros.nodes.runtime import values_of
+    for arr in diagnostics:
+        for s in arr.status:
+            if (s.name.endswith('/vibration_monitor')
+                    and int(values_of(s).get('samples_received', 0)) > 0):
+                return True
+    return False
+
+
 class _Session:
     """The running nodes, the probe and what was recorded."""
 
@@ -137,8 +153,9 @@ class _Session:
                                           params_file=cfg))
         self.probe = Probe(domain_id, 'ascurve_demo')
         p = self.probe
-        self.plans = p.subscribe(DiagnosticStatus, MOVE_PLAN)
-        self.reports = p.subscribe(DiagnosticStatus, VIBRATION_REPORT)
+        # History: a plan sent before the server matched the probe still arrives (see Probe).
+        self.plans = p.subscribe(DiagnosticStatus, MOVE_PLAN, history=True)
+        self.reports = p.subscribe(DiagnosticStatus, VIBRATION_REPORT, history=True)
         self.setpoints = p.subscribe(JointTrajectory, SETPOINT)
         self.tips = p.subscribe(JointTrajectory, TIP_ACCEL_BATCH)
         self.diagnostics = p.subscribe(DiagnosticArray, DIAGNOSTICS)
@@ -146,13 +163,7 @@ class _Session:
 
     def monitor_hears_tips(self):
         """Return True once the monitor's /diagnostics count tip samples it received."""
-        from ascurve_ros.nodes.runtime import values_of
-        for arr in self.diagnostics.messages:
-            for s in arr.status:
-                if (s.name.endswith('/vibration_monitor')
-                        and int(values_of(s).get('samples_received', 0)) > 0):
-                    return True
-        return False
+        return monitor_hears_tips(self.diagnostics.messages)
 
     def wait_ready(self, recorder=None):
         p, g = self.probe, self.probe.node

@@ -1,5 +1,5 @@
 """
-``ascurve demo --setup xy_stage``: the XY diagonal of issue 14 through the real nodes.
+``ascurve demo --setup xy_stage``: the XY diagonal through the real nodes.
 
 servo_sim, profile_server and vibration_monitor run as processes with ``config/xy_stage.yaml``
 (X beam 15.87 Hz, Y beam 12.5 Hz, zeta 0.015, both joints 0.14 m/s, 1.4 m/s^2, 28 m/s^3) in a
@@ -54,11 +54,12 @@ def run_cases(config, logs, progress=lambda text: None, traces=False):
         ``traces``, ``traces``: per case ``(t, x, y)`` lists from the move's start.
 
     """
+    from ascurve_ros.cli.demo import monitor_hears_tips
     from ascurve_ros.launching.probe import Probe
     from ascurve_ros.launching.processes import DomainLease, NodeProcess
     from ascurve_ros.messages import to_ns
     from ascurve_ros.nodes.runtime import values_of
-    from diagnostic_msgs.msg import DiagnosticStatus
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from sensor_msgs.msg import Imu, JointState
     logs = Path(logs)
     logs.mkdir(parents=True, exist_ok=True)
@@ -71,12 +72,17 @@ def run_cases(config, logs, progress=lambda text: None, traces=False):
         nodes = [NodeProcess(exe, lease.domain_id, logs / (exe + '.log'), params_file=config)
                  for exe in NODES]
         probe = Probe(lease.domain_id, name='xy_demo')
-        plans = probe.subscribe(DiagnosticStatus, 'move_plan')
-        reports = probe.subscribe(DiagnosticStatus, 'vibration_report')
+        # With history: the server may match the probe after the probe matched it (discovery
+        # is not symmetric), and a plan sent before then reaches only a subscription with it.
+        plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
+        reports = probe.subscribe(DiagnosticStatus, 'vibration_report', history=True)
+        diagnostics = probe.subscribe(DiagnosticArray, 'diagnostics')
         tips = probe.subscribe(Imu, 'tip_accel', depth=100000) if traces else None
         goal = probe.publisher(JointState, 'joint_goal')
         probe.wait_for_subscribers(goal, timeout=60)
         probe.wait_for_publishers(reports, timeout=60)
+        probe.wait_until(lambda: monitor_hears_tips(diagnostics.messages), 60,
+                         'the monitor to receive tip samples')
         move_id = 0
 
         def send(position):
