@@ -3,7 +3,7 @@
 import math
 
 from ascurve_ros.core.beam import Beam, settling, tip_response
-from ascurve_ros.core.measure import estimate_ring, settling_from_samples
+from ascurve_ros.core.measure import estimate_ring, history_reason, settling_from_samples
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.validation import AscurveValueError
 import numpy as np
@@ -124,3 +124,20 @@ def test_a_record_cut_while_still_ringing_is_not_settled():
         _, tip = tip_response(prof, beam, t)
         m = settling_from_samples(t, tip, 0.0, prof.duration, 0.1, amax=1.4)
         assert not m['settled'], (window, m['settled_at_s'])
+
+
+def test_history_reason_tells_a_late_start_from_a_dropped_history():
+    start = 10_000_000_000
+    # The history reaches the start (or holds nothing): no reason.
+    assert history_reason(None, None, start) is None
+    assert history_reason(start, None, start) is None
+    assert history_reason(start - 3, start + 5, start) is None
+    # Samples began after the start and none were dropped: the monitor heard them late.
+    assert history_reason(start + 250_000_000, None, start) == (
+        "tip samples start 0.250 s after the move's start")
+    # Only samples from before the start were dropped: still a late (or gapped) start.
+    assert 'start 0.100 s after' in history_reason(start + 100_000_000, start - 1, start)
+    # The bounded history dropped samples of the move: it is longer than the history.
+    assert history_reason(start + 100_000_000, start, start) == (
+        'the move is longer than the sample history (buffer_s)')
+    assert 'sample history' in history_reason(start + 100_000_000, start + 99_000_000, start)

@@ -42,6 +42,9 @@ def test_monitor_started_late_reports_the_running_move_and_skips_history(launch,
     rep2 = reports.wait_for(lambda m: values_of(m).get('move_id') == '2', 20)
     assert rep2.level == DiagnosticStatus.WARN, rep2.message
     assert values_of(rep2)['complete'] == 'False', values_of(rep2)
+    # It heard the tips only after move 2 began: the reason says so (its history dropped
+    # nothing).
+    assert 'tip samples start' in values_of(rep2)['reason'], values_of(rep2)
     # Move 3 is seen from its start and reported normally; move 1 never was (history).
     goal.publish(Float64(data=0.0))
     rep3 = reports.wait_for(lambda m: values_of(m).get('move_id') == '3', 20)

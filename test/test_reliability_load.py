@@ -39,7 +39,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 from reliability_util import (by_id, figures, Load, move_samples, percentiles_ms, RATE_HZ,
-                              samples_of, sched_policy, size, start_stack)
+                              samples_of, sched_policy, size, start_stack,
+                              wait_monitor_hears_tips)
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
@@ -67,6 +68,9 @@ class Run:
         self.probe = probe
         self.nodes, self.recs, self.goal = start_stack(launch, probe)
         self.recs['tip'].wait_for_count(10, timeout=10)
+        # The probe hearing tips does not mean the monitor does: a goal sent before its
+        # reader matched would be reported incomplete (tip samples starting after the move).
+        wait_monitor_hears_tips(probe, self.recs)
         self.moves = []      # (phase, plan dict, report)
         self.position = 0.0
 

@@ -287,6 +287,35 @@ class Observation:
         return self.reason is None
 
 
+def history_reason(first_ns, dropped_ns, start_ns):
+    """
+    Say why a monitor's buffered samples do not reach back to a move's start.
+
+    Parameters
+    ----------
+    first_ns : int or None
+        Stamp of the oldest buffered sample (None when nothing is buffered) [ns].
+    dropped_ns : int or None
+        Stamp of the newest sample the bounded history dropped (None when it dropped none)
+        [ns].
+    start_ns : int
+        The move's start [ns].
+
+    Returns
+    -------
+    str or None
+        None when the history reaches the start (or is empty); "longer than the sample
+        history" only when the history dropped samples of the move; otherwise the samples
+        simply began after the start (the monitor started hearing them late).
+
+    """
+    if first_ns is None or first_ns <= start_ns:
+        return None
+    if dropped_ns is not None and dropped_ns >= start_ns:
+        return 'the move is longer than the sample history (buffer_s)'
+    return "tip samples start %.3f s after the move's start" % ((first_ns - start_ns) * 1e-9)
+
+
 def _coverage(stamps, start_ns, end_ns, max_gap_ns):
     """Return why the window's stamps do not cover the move, or None."""
     if stamps.size < 2:

@@ -32,7 +32,7 @@ from collections import deque
 import math
 import time
 
-from ascurve_ros.core.measure import observe_axes, observe_move
+from ascurve_ros.core.measure import history_reason, observe_axes, observe_move
 from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.messages import (axes_of, AXIS_PLAN_KEYS, axis_values, MOVE_PLAN, MovePlan,
                                   names_of, TIP_ACCEL, tip_rows_of, to_ns, VIBRATION_REPORT,
@@ -79,6 +79,8 @@ class VibrationMonitor(Node):
         self.params = NodeParameters(self, NODE_NAME, on_change=self._on_params)
         settings = self.params.values
         self.buffer = deque(maxlen=int(settings['buffer_s'] * BUFFER_RATE_HZ))
+        # Stamp of the newest sample pushed out of the full history (None: none dropped).
+        self.dropped_ns = None
         self.pending = []
         self.last_stamp = None
         self.reports = 0
@@ -187,6 +189,8 @@ class VibrationMonitor(Node):
             later = [m for m in self.pending if m.start_ns > move.start_ns]
             if later and stamp >= later[0].start_ns:
                 self._finish(move, later[0].start_ns)
+        if len(self.buffer) == self.buffer.maxlen:
+            self.dropped_ns = self.buffer[0][0]
         self.buffer.append((stamp, acc))
         tol = settings['tolerance']
         window_ns = int(settings['observation_window_s'] * 1e9)
@@ -222,6 +226,11 @@ class VibrationMonitor(Node):
 
     # -- reports -----------------------------------------------------------------------------
 
+    def _history_reason(self, move):
+        """Return why the buffered samples do not reach back to the move's start, or None."""
+        first = self.buffer[0][0] if self.buffer else None
+        return history_reason(first, self.dropped_ns, move.start_ns)
+
     def _finish(self, move, limit_ns, incomplete=None):
         if move in self.pending:
             self.pending.remove(move)
@@ -230,8 +239,8 @@ class VibrationMonitor(Node):
         if move.joints:
             return self._finish_joints(move, stamps, limit_ns, incomplete)
         accs = np.fromiter((a[0] for _, a in self.buffer), dtype=float, count=len(self.buffer))
-        if incomplete is None and self.buffer and self.buffer[0][0] > move.start_ns:
-            incomplete = 'the move is longer than the sample history (buffer_s)'
+        if incomplete is None:
+            incomplete = self._history_reason(move)
         plan = move.plan
         head = {'move_id': move.move_id, 'tolerance': settings['tolerance'],
                 'start_stamp_ns': move.start_ns, 'end_stamp_ns': move.end_ns,
@@ -290,8 +299,8 @@ class VibrationMonitor(Node):
         for i, (_, a) in enumerate(self.buffer):
             k = min(len(a), n)
             accs[i, :k] = a[:k]
-        if incomplete is None and self.buffer and self.buffer[0][0] > move.start_ns:
-            incomplete = 'the move is longer than the sample history (buffer_s)'
+        if incomplete is None:
+            incomplete = self._history_reason(move)
         head = {'move_id': move.move_id, 'tolerance': settings['tolerance'],
                 'start_stamp_ns': move.start_ns, 'end_stamp_ns': move.end_ns,
                 'natural_frequency_hz': plan.natural_frequency_hz,
