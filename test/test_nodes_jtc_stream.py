@@ -3,9 +3,12 @@ The setpoint windows of a running profile_server, as received over DDS, fed to t
 
 The probe subscribes to ``setpoint`` as a controller would; each message is given to the model
 of joint_trajectory_controller's update loop (``jtc_model.Controller``, 1 kHz) at the time it
-arrived.  With ``allow_nonzero_velocity_at_trajectory_end`` every window is accepted and the
-controller follows the planned move as the README says; with JTC's defaults the windows of the
-move are refused.
+arrived: the middleware's receive timestamp, taken when the DDS layer of the probe's process
+received it.  The probe's callback runs later, once its executor thread gets the CPU, which on
+a busy machine is this process's delay, not the stream's (a controller in its own process does
+not wait for it).  With ``allow_nonzero_velocity_at_trajectory_end`` every window is accepted
+and the controller follows the planned move as the README says; with JTC's defaults the
+windows of the move are refused.
 """
 
 from ascurve_ros.core.planning import plan_goal
@@ -38,13 +41,25 @@ def test_the_servers_windows_are_followed_by_the_jtc_model(launch, probe):
     setpoints.wait_for(lambda m: to_ns(m.header.stamp) > end_ns + 200_000_000, 15,
                        'windows after the move')
     with probe.cond:
-        received = [(t, jtc.from_message(m))
-                    for t, m in zip(setpoints.arrivals_ns, setpoints.messages)]
+        msgs = list(setpoints.messages)
+        at = np.array(setpoints.received_ns[:len(msgs)], dtype=np.int64)
+        sent = np.array(setpoints.source_ns[:len(msgs)], dtype=np.int64)
+        called = np.array(setpoints.arrivals_ns[:len(msgs)], dtype=np.int64)
+    assert np.all(at > 0) and np.all(sent > 0), 'the rmw gave no receive/source timestamps'
+    received = [(int(t), jtc.from_message(m)) for t, m in zip(at, msgs)]
+    stamps = np.array([w.stamp_ns for _, w in received], dtype=np.int64)
+    reach = np.array([w.points[-1].time_from_start_ns for _, w in received], dtype=np.int64)
+    # How late each window was (after its stamp) when published, when received, and when the
+    # probe's callback ran [ms]; a window received later than its reach would be refused.
+    lateness = ('late by at most %.1f ms sent, %.1f ms received, %.1f ms at the callback; '
+                'reach %.1f ms' % tuple(np.max(x - stamps) * 1e-6
+                                        for x in (sent, at, called, stamps + reach)))
+    print(lateness)
     move = plan_goal(dict(defaults('profile_server')), 0.0, 0.27).profile
     delays = np.zeros(len(received))  # given at their arrival times
 
     times, desired, ctl = follow(received, LENIENT, delays)
-    assert ctl.rejections == [] and ctl.accepted == len(received)
+    assert ctl.rejections == [] and ctl.accepted == len(received), (ctl.rejections[:3], lateness)
     assert len(received[0][1].points) == 33
     during = (times >= start_ns) & (times <= end_ns)
     assert during.sum() > 2000

@@ -39,7 +39,16 @@ class Recorder:
     arrivals : list of float
         ``time.monotonic()`` of each arrival.
     arrivals_ns : list of int
-        ``time.time_ns()`` of each arrival (the clock of ROS stamps, for latency).
+        ``time.time_ns()`` of each arrival at the callback (the clock of ROS stamps, for
+        latency); this includes the wait for the probe's executor thread.
+    received_ns : list of int
+        The middleware's receive timestamp of each message (system clock, taken when the
+        DDS layer received it, before any wait for the executor; 0 where the rmw gives none):
+        the arrival time a subscriber in another process would see, without this process's
+        scheduling.
+    source_ns : list of int
+        The publisher's source timestamp of each message (system clock, taken when it was
+        published; 0 where the rmw gives none).
 
     """
 
@@ -49,13 +58,18 @@ class Recorder:
         self.messages = []
         self.arrivals = []
         self.arrivals_ns = []
+        self.received_ns = []
+        self.source_ns = []
         self.subscription = None
 
-    def _callback(self, msg):
+    def _callback(self, msg, info):
+        # Two parameters: rclpy passes the message info (the rmw's timestamps) as well.
         with self._probe.cond:
             self.messages.append(msg)
             self.arrivals.append(time.monotonic())
             self.arrivals_ns.append(time.time_ns())
+            self.received_ns.append(int(info.get('received_timestamp', 0)))
+            self.source_ns.append(int(info.get('source_timestamp', 0)))
             self._probe.cond.notify_all()
 
     def snapshot(self):
@@ -69,6 +83,8 @@ class Recorder:
             self.messages.clear()
             self.arrivals.clear()
             self.arrivals_ns.clear()
+            self.received_ns.clear()
+            self.source_ns.clear()
 
     def wait_for_count(self, count, timeout):
         """
