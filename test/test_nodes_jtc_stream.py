@@ -60,7 +60,10 @@ def test_the_servers_windows_are_followed_by_the_jtc_model(launch, probe):
 
     times, desired, ctl = follow(received, LENIENT, delays)
     assert ctl.rejections == [] and ctl.accepted == len(received), (ctl.rejections[:3], lateness)
-    assert len(received[0][1].points) == 33
+    # 33 samples from the one due (96 ms); a window sent behind its time also carries the
+    # samples due since the last one (the first after a start-up that lagged, seen: 91).
+    counts = np.array([len(w.points) for _, w in received])
+    assert counts.min() == 33 and np.median(counts) == 33, np.unique(counts, return_counts=True)
     during = (times >= start_ns) & (times <= end_ns)
     assert during.sum() > 2000
     want = move.sample((times - start_ns) * 1e-9)[0]
