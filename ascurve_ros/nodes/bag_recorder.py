@@ -403,6 +403,11 @@ def main(args=None):
         # Whoever read our status lines is gone: close the bag and leave quietly.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         code = 1
+    except Exception:  # noqa: B902 - rcl raises RCLError when a signal shut the context down
+        # SIGINT shuts the context down from rclpy's own thread; a spin that was building its
+        # wait set then fails with 'the given context is not valid' (as in nodes.runtime).
+        if rclpy.ok():
+            raise
     finally:
         counts = node.counts if node is not None else {}
         missing = node.missing if node is not None else {}
