@@ -18,6 +18,7 @@ import sys
 import time
 
 from ascurve_ros.core.profile import plan_move
+import band_shape
 from bench_util import machine, PAPER, ROOT, RuckigMove
 import cpu_load
 import numpy as np
@@ -262,9 +263,20 @@ def xy_section(xres, settings, note=None):
     return out
 
 
+def band_section(bres, settings, note=None):
+    """Return the lines of section 7 (a finite-jerk shape against ZVD on a trapezoid)."""
+    out = ['## 7. Finite jerk against ZVD: the band-robust shape', '']
+    out += ([note, ''] if note else [])
+    if bres is None:
+        return out + ['Not measured in this run (%s).'
+                      % settings.get('band_skipped', 'skipped'), '']
+    return out + [band_shape.describe(bres), '', band_shape.table(bres), '',
+                  'Command: `.venv/bin/python benchmarks/band_shape.py`', '']
+
+
 #: Sections ``--only`` can regenerate alone: name -> (heading number, builder).
 SECTIONS = {'streaming': (3, streaming_section), 'cpu': (4, cpu_section),
-            'robust': (5, robust_section), 'xy': (6, xy_section)}
+            'robust': (5, robust_section), 'xy': (6, xy_section), 'band': (7, band_section)}
 
 
 def replace_sections(text, blocks):
@@ -305,7 +317,7 @@ def replace_sections(text, blocks):
 
 
 def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke, cres=None,
-                   rres=None, xres=None):
+                   rres=None, xres=None, bres=None):
     """
     Assemble the benchmark document.
 
@@ -322,6 +334,8 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
         Result of ``robust_tuning.run()`` (skipped in a smoke run).
     xres : dict or None
         Result of :func:`run_xy`.
+    bres : dict or None
+        Result of ``band_shape.run()`` (skipped in a smoke run).
     info : dict
         Machine description.
     settings : dict
@@ -369,6 +383,7 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
         out += robust_section(rres, settings)
     if xres is not None:
         out += xy_section(xres, settings)
+    out += band_section(bres, settings)
     return '\n'.join(out)
 
 
@@ -430,15 +445,20 @@ def main(argv=None):
     rres = None if args.smoke else robust_tuning.run()
     settings['skip_streaming'] = args.skip_streaming
     xres = run_xy(settings, quiet=args.quiet, plot=not args.smoke)
+    bres = None
+    if args.smoke:
+        settings['band_skipped'] = 'a smoke run; `--only band` measures it'
+    else:
+        bres = band_shape.run(quiet=args.quiet)
     text = build_document(sres, pres, stres, info, settings,
                           str(img.relative_to(out.parent)), time.monotonic() - t0, args.smoke,
-                          cres, rres, xres)
+                          cres, rres, xres, bres)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text + '\n')
     if args.json:
         Path(args.json).write_text(json.dumps(
             {'settling': sres, 'planning': pres, 'streaming': stres, 'cpu': cres,
-             'robust': rres, 'xy': xres, 'settings': settings,
+             'robust': rres, 'xy': xres, 'band': bres, 'settings': settings,
              'machine': info}, default=str))
     print('wrote %s and %s' % (out, img))
     return 0
@@ -465,6 +485,8 @@ def only(args, settings, out):
                 result = robust_tuning.run()
             elif name == 'xy':
                 result = run_xy(settings, quiet=args.quiet, plot=not args.smoke)
+            elif name == 'band':
+                result = band_shape.run(quiet=args.quiet)
             else:
                 result = cpu_load.run(seconds=settings['cpu_seconds'], do_profile=not args.smoke,
                                       quiet=args.quiet)

@@ -14,6 +14,8 @@ The public API, re-exported here (``from ascurve_ros.core import plan_move, tune
   :func:`estimate_ring` from sampled tip acceleration.
 - :mod:`.analysis`: :func:`sensitivity_curve`, :func:`insensitivity`, :func:`contour_map`.
 - :mod:`.shapers`: ZV / ZVD / EI input shapers for comparison.
+- :mod:`.bandshape`: :func:`plan_band_shape`, the shortest jerk-limited move that leaves less
+  than the tolerance of ringing over a frequency band.
 - :mod:`.adapt`: :func:`adapt_frequency` from a vibration report.
 - :mod:`.stop`, :mod:`.trajectory`, :mod:`.multiaxis`: stopping a move, JTC trajectories,
   synchronized moves of several joints.
@@ -31,6 +33,7 @@ Examples
 
 from .adapt import adapt_frequency, Adaptation
 from .analysis import contour_map, Insensitivity, insensitivity, sensitivity_curve
+from .bandshape import BandShape, plan_band_shape
 from .beam import Beam, Residual, residual, Settling, settling, tip_response
 from .measure import estimate_ring, Observation, observe_move, RingFit, settling_from_samples
 from .multiaxis import plan_sync_move, predict_axes, SyncMove, SyncPlan, tune_sync_move
@@ -55,6 +58,7 @@ __all__ = [
     'observe_move', 'Observation', 'settling_from_samples', 'estimate_ring', 'RingFit',
     'sensitivity_curve', 'insensitivity', 'Insensitivity', 'contour_map',
     'make_shaper', 'Shaper', 'shaper_insensitivity', 'SegmentedMotion', 'shape',
+    'plan_band_shape', 'BandShape',
     'adapt_frequency', 'Adaptation',
     'plan_stop', 'StoppedMove', 'trajectory_points', 'TrajectoryPoints', 'plan_sync_move',
     'SyncMove', 'tune_sync_move', 'SyncPlan', 'predict_axes',

@@ -1,0 +1,181 @@
+"""
+Band-robust jerk-limited shape: worst settling over +-10 % beside ZVD, robust AS-curve, Ruckig.
+
+The paper's plant and move (``bench_util.PAPER``): the shape of ``core.bandshape`` (separate,
+free acceleration and deceleration phases within jerk 28 m/s^3, chosen by a linear programme
+for the +-10 % band) is evaluated exactly like every profile of ``settling.py`` (the same
+``settling.run``: exact damped beam, the true fn swept in steps of 0.1 %, the worst case over
+the band refined around the largest values), beside ZVD on a trapezoid (infinite jerk), the
+robust AS-curve and Ruckig at the same jerk limit. The planning time of the shape is measured
+too (it is a per-plant design, not a per-goal one). Run::
+
+    .venv/bin/python benchmarks/band_shape.py            # table on stdout
+    .venv/bin/python benchmarks/band_shape.py --json     # machine-readable
+"""
+
+import sys
+import time
+
+from ascurve_ros.cli.output import markdown_table
+from ascurve_ros.core import bandshape
+from bench_util import bench_main, PAPER
+import numpy as np
+import settling
+
+#: The profiles of settling.py shown beside the shape.
+BESIDE = ('ZVD * trapezoid', 'Ruckig (jerk 28)', 'robust (+-10 %, jerk <= 28)')
+NAME = 'band-robust shape (+-10 %, jerk <= 28)'
+
+
+def plan(setup=PAPER):
+    """
+    Plan the band-robust shape for the setup's move, band, damping, jerk limit and tolerance.
+
+    Parameters
+    ----------
+    setup : PaperSetup
+        Plant and move.
+
+    Returns
+    -------
+    BandShape
+        The planned shape.
+
+    """
+    return bandshape.plan_band_shape(setup.distance, setup.vmax, setup.amax, setup.jmax,
+                                     setup.fn_model, band=setup.band,
+                                     damping_ratio=setup.zeta, tol=setup.tolerance)
+
+
+def run(setup=PAPER, span=0.1, step=0.001, repeats=3, quiet=False):
+    """
+    Plan the shape, then evaluate it and the profiles beside it with ``settling.run``.
+
+    Parameters
+    ----------
+    setup : PaperSetup
+        Plant and move.
+    span, step : float
+        Sweep of the relative fn error (``settling.run``).
+    repeats : int
+        Planning runs timed.
+    quiet : bool
+        No progress lines.
+
+    Returns
+    -------
+    dict
+        ``settling`` (the ``settling.run`` result), ``plan_s`` (planning times), ``shape``
+        (duration, time-optimal duration, the planner's own worst case, residual bound,
+        frequencies, step, segments), and ``dense`` (worst over 20001 frequencies of the band).
+
+    """
+    times, shape = [], None
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        shape = plan(setup)
+        times.append(time.perf_counter() - t0)
+    entries = [p for p in settling.PROFILES if p.name in BESIDE and p.available()]
+    entries.append(settling.ProfileEntry(NAME, lambda s: shape.motion))
+    res = settling.run(setup=setup, span=span, step=step, profiles=entries, quiet=quiet)
+    freqs = setup.fn_model * np.linspace(1.0 - setup.band, 1.0 + setup.band, 20001)
+    dense = [settling.settled_at(shape.motion, f, setup) for f in freqs]
+    i = int(np.argmax(dense))
+    return {'settling': res, 'plan_s': times,
+            'shape': {'duration_s': shape.duration_s, 'time_optimal_s': shape.time_optimal_s,
+                      'worst_settled_at_s': shape.worst_settled_at_s,
+                      'residual_bound': shape.residual_bound,
+                      'frequencies': shape.frequencies, 'step_s': shape.step_s,
+                      'segments': int(shape.motion.durations.size),
+                      'peak_jerk': shape.motion.peak_jerk,
+                      'peak_accel': shape.motion.peak_accel,
+                      'peak_velocity': shape.motion.peak_velocity},
+            'dense': {'n': int(freqs.size), 'worst_s': float(dense[i]),
+                      'frequency_hz': float(freqs[i])}}
+
+
+def table(result):
+    """
+    Format the comparison table.
+
+    Parameters
+    ----------
+    result : dict
+        Output of :func:`run`.
+
+    Returns
+    -------
+    str
+        Markdown table: worst case, its ratio to ZVD's and to the rigid limit, peak jerk.
+
+    """
+    rows = result['settling']['rows']
+    zvd = [r for r in rows if r['name'] == 'ZVD * trapezoid']
+    ref = zvd[0]['worst_s'] if zvd else None
+    out = []
+    for r in rows:
+        out.append([r['name'], '%.4f' % r['motion_time_s'], '%.4f' % r['worst_s'],
+                    '%.4f' % (r['worst_s'] / ref) if ref else '-',
+                    '%.4f' % r['worst_ratio'], settling._jerk_text(r['peak_jerk'])])
+    return markdown_table(['profile', 'motion time [s]', 'worst settled at over +-10 % [s]',
+                           'worst / ZVD * trapezoid', 'worst / rigid limit',
+                           'peak jerk [m/s^3]'], out, pad=False)
+
+
+def describe(result):
+    """
+    Summarise the run in a paragraph (figures from the run).
+
+    Parameters
+    ----------
+    result : dict
+        Output of :func:`run`.
+
+    Returns
+    -------
+    str
+        The paragraph.
+
+    """
+    s, d = result['shape'], result['dense']
+    rows = {r['name']: r for r in result['settling']['rows']}
+    me = rows[NAME]
+    text = ('The band-robust shape (`core.bandshape.plan_band_shape`) settles %.4f s after the '
+            'start in the worst case over +-10 %% (the sweep and refinement of settling.py), and '
+            '%.4f s over %d frequencies of the band (%.4f Hz worst); its motion takes %.4f s, '
+            '%.1f ms longer than the time-optimal %.4f s, with peak jerk %.4g m/s^3, '
+            'acceleration %.4g m/s^2 and speed %.4g m/s (%d constant-jerk segments; linear '
+            'programme on %d band frequencies, grid %.2f ms, largest ringing left at them '
+            '%.4f m/s^2 against the tolerance %.2f). Planning took %.2f-%.2f s (%d runs).'
+            % (me['worst_s'], d['worst_s'], d['n'], d['frequency_hz'], s['duration_s'],
+               1e3 * (s['duration_s'] - s['time_optimal_s']), s['time_optimal_s'],
+               s['peak_jerk'], s['peak_accel'], s['peak_velocity'], s['segments'],
+               s['frequencies'], 1e3 * s['step_s'], s['residual_bound'], PAPER.tolerance,
+               min(result['plan_s']), max(result['plan_s']), len(result['plan_s'])))
+    zvd = rows.get('ZVD * trapezoid')
+    if zvd:
+        text += (' That is %.1f ms sooner than ZVD on a trapezoid (%.4f s, infinite jerk)'
+                 % (1e3 * (zvd['worst_s'] - me['worst_s']), zvd['worst_s']))
+        rk = rows.get('Ruckig (jerk 28)')
+        if rk:
+            text += (' and %.2f s sooner than Ruckig (%.4f s: its move ends at %.4f s but '
+                     'rings)' % (rk['worst_s'] - me['worst_s'], rk['worst_s'],
+                                 rk['motion_time_s']))
+        text += '.'
+    return text
+
+
+def main(argv=None):
+    """Run the benchmark from the command line (see ``--help``)."""
+    def add(ap):
+        ap.add_argument('--step', type=float, default=0.001, help='fn error grid step')
+        ap.add_argument('--repeats', type=int, default=3, help='planning runs timed')
+
+    def measure(args):
+        return run(step=args.step, repeats=args.repeats, quiet=args.quiet)
+    return bench_main(argv, __doc__.splitlines()[1], add, measure,
+                      lambda r: [describe(r), table(r)])
+
+
+if __name__ == '__main__':
+    sys.exit(main())
