@@ -14,16 +14,16 @@ def test_servo_sim_switches_between_one_and_two_modes(ros_domain):
                      '-p', 'mode2_damping_ratio:=0.01'])
     try:
         node = ServoSim()
-        assert isinstance(node.beam, ModalBeamPlant)
-        assert [m.fn for m in node.beam.modes] == [15.87, 12.5]
-        ref = ModalBeamPlant([(15.87, 0.015), (12.5, 0.01)], node.beam.dt)
+        assert isinstance(node.plant.beam, ModalBeamPlant)
+        assert [m.fn for m in node.plant.beam.modes] == [15.87, 12.5]
+        ref = ModalBeamPlant([(15.87, 0.015), (12.5, 0.01)], node.plant.beam.dt)
         for u in (0.5, 1.0, 1.4, 1.4, 0.7, 0.0):
-            assert node.beam.step(u) == pytest.approx(ref.step(u), abs=1e-15)
-        x2, x2_dot = node.beam.state
+            assert node.plant.beam.step(u) == pytest.approx(ref.step(u), abs=1e-15)
+        x2, x2_dot = node.plant.beam.state
         # Back to one mode at run time: the first mode's state carries over.
         result = node.set_parameters([Parameter('mode2_frequency_hz', value=0.0)])
         assert result[0].successful
-        assert isinstance(node.beam, BeamPlant) and node.beam.state == (x2, x2_dot)
+        assert isinstance(node.plant.beam, BeamPlant) and node.plant.beam.state == (x2, x2_dot)
         node.destroy_node()
     finally:
         rclpy.try_shutdown()

@@ -397,6 +397,54 @@ class ModalBeamPlant:
         return np.array([self.step(u) for u in np.asarray(base_acc, dtype=float).ravel()])
 
 
+class AxisPlant:
+    """
+    One joint: a stage (:class:`StageModel`) carrying its beam, as :class:`MultiAxisPlant` has.
+
+    The same ``place`` / ``reset`` / ``step`` / ``state`` as :class:`MultiAxisPlant` for one
+    joint, with floats in place of arrays, so the simulated servo steps one joint or several
+    the same way.  ``stage`` and ``beam`` may be replaced (a changed parameter).
+
+    Parameters
+    ----------
+    stage : StageModel
+        The stage.
+    beam : BeamPlant or ModalBeamPlant
+        Its beam.
+
+    Examples
+    --------
+    >>> plant = AxisPlant(StageModel('ideal', 0.003), BeamPlant(15.87, 0.015, 0.003))
+    >>> round(plant.step(0.0, 0.0, 1.0), 6)
+    -0.980745
+
+    """
+
+    def __init__(self, stage, beam):
+        self.stage = stage
+        self.beam = beam
+
+    @property
+    def state(self):
+        """Return the stage's position, velocity and acceleration."""
+        return self.stage.state
+
+    def place(self, p, v, a):
+        """Put the stage at the setpoint, the beam at rest under that acceleration (tip)."""
+        self.stage.reset(p, v, a)
+        self.beam.reset(0.0, 0.0, a)
+        return self.beam.tip_acc
+
+    def reset(self, position):
+        """Put the stage at rest at ``position``, the beam at rest (tip)."""
+        return self.place(position, 0.0, 0.0)
+
+    def step(self, p, v, a, dt=None):
+        """Advance the stage to the setpoint and the beam with it; return the tip acceleration."""
+        _, _, acc = self.stage.step(p, v, a, dt)
+        return self.beam.step(acc, dt)
+
+
 #: Most bending modes a joint's beam has in :class:`MultiAxisPlant`.
 MAX_AXIS_MODES = 2
 

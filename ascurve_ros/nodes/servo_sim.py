@@ -38,7 +38,8 @@ holding the last position at rest; a wall-clock gap in the stream longer than
 
 import time
 
-from ascurve_ros.core.plant import BeamPlant, ModalBeamPlant, MultiAxisPlant, StageModel
+from ascurve_ros.core.plant import (AxisPlant, BeamPlant, ModalBeamPlant, MultiAxisPlant,
+                                    StageModel)
 from ascurve_ros.core.stream import Playback
 from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.messages import (JOINT_STATES, joints_window_of, SETPOINT, TIP_ACCEL,
@@ -97,12 +98,9 @@ class ServoSim(Node):
             self.plant = MultiAxisPlant(modes, self.dt_ns * 1e-9, p['tracking'],
                                         p['servo_bandwidth_hz'], p['servo_damping'])
             self.plant.reset([joints[j]['initial_position'] for j in self.joint_names])
-            self.stage = self.beam = None
         else:
-            self.plant = None
-            self.beam = self._make_beam()
-            self.stage = self._make_stage()
-            self.stage.reset(p['initial_position'], 0.0, 0.0)
+            self.plant = AxisPlant(self._make_stage(), self._make_beam())
+            self.plant.stage.reset(p['initial_position'], 0.0, 0.0)
         self.playback = Playback()
         self.last_ns = None
         self.last_setpoint = None
@@ -156,8 +154,10 @@ class ServoSim(Node):
             self.last_problem = text
 
     def _held_text(self):
-        pos = self.plant.state[0]
-        return '[%s]' % ', '.join('%.6g' % x for x in pos)
+        """Return the position held: each stage's with several joints, else the last setpoint's."""
+        if self.multi:
+            return '[%s]' % ', '.join('%.6g' % x for x in self.plant.state[0])
+        return '%g' % (self.last_setpoint[0] if self.last_setpoint else float('nan'))
 
     def _on_setpoint(self, msg):
         now = time.monotonic_ns()
@@ -211,42 +211,14 @@ class ServoSim(Node):
             self._publish_tips(played)
 
     def _step(self, stamp, setpoint):
-        """Advance the plant to the sample at ``stamp``; return the tip acceleration or None."""
-        if self.multi:
-            return self._step_joints(stamp, setpoint)
-        try:
-            if self.last_ns is None:
-                held = self.stage.state[0]
-                if abs(setpoint[0] - held) > 1e-9:
-                    self.get_logger().info('first setpoint at %g m, %g m from the held %g m: '
-                                           'the stage is placed there (beam at rest)'
-                                           % (setpoint[0], setpoint[0] - held, held))
-                self.stage.reset(*setpoint)
-                self.beam.reset(0.0, 0.0, setpoint[2])
-                tip = self.beam.tip_acc
-            else:
-                step = stamp - self.last_ns
-                if self.samples == 1 or step <= GAP_FACTOR * self.dt_ns:
-                    self.dt_ns = step
-                else:
-                    self._bridge(step)
-                _, _, acc = self.stage.step(*setpoint, dt=self.dt_ns * 1e-9)
-                tip = self.beam.step(acc, dt=self.dt_ns * 1e-9)
-        except AscurveValueError as exc:
-            self._problem(str(exc))
-            return None
-        self.last_ns = stamp
-        self.last_setpoint = setpoint
-        self.samples += 1
-        return tip
+        """
+        Advance the plant to the sample at ``stamp``; return the tip acceleration or None.
 
-    def _step_joints(self, stamp, setpoint):
-        """``_step`` for several joints: the tip acceleration of each (an array)."""
+        The tip is a float for one joint, an array (one per joint) for several.
+        """
         try:
             if self.last_ns is None:
-                self.get_logger().info('first setpoint at %s m: the stages are placed there '
-                                       '(beams at rest)'
-                                       % ('[%s]' % ', '.join('%.6g' % x for x in setpoint[0])))
+                self._log_placing(setpoint[0])
                 tip = self.plant.place(*setpoint)
             else:
                 step = stamp - self.last_ns
@@ -263,9 +235,26 @@ class ServoSim(Node):
         self.samples += 1
         return tip
 
-    def _bridge_joints(self, step):
+    def _log_placing(self, position):
+        """Say where the first setpoint places the stage (each stage with several joints)."""
+        if self.multi:
+            self.get_logger().info('first setpoint at %s m: the stages are placed there '
+                                   '(beams at rest)'
+                                   % ('[%s]' % ', '.join('%.6g' % x for x in position)))
+            return
+        held = self.plant.state[0]
+        if abs(position - held) > 1e-9:
+            self.get_logger().info('first setpoint at %g m, %g m from the held %g m: '
+                                   'the stage is placed there (beam at rest)'
+                                   % (position, position - held, held))
+
+    def _bridge(self, step):
+        """Hold the last position at rest over a gap of ``step`` ns, up to the next sample."""
+        self.gaps += 1
+        self.get_logger().warning('setpoint gap of %.3f s in sample time: holding %s m'
+                                  % (step * 1e-9, self._held_text()))
         held = self.last_setpoint[0]
-        rest = [0.0] * len(held)
+        rest = [0.0] * len(held) if self.multi else 0.0
         hold_ns = step - self.dt_ns
         if hold_ns * 1e-9 > MAX_BRIDGE_S:
             self.plant.reset(held)
@@ -274,29 +263,6 @@ class ServoSim(Node):
         self.plant.step(held, rest, rest, dt=first * 1e-9)
         if hold_ns - first > 0:
             self.plant.step(held, rest, rest, dt=(hold_ns - first) * 1e-9)
-
-    def _bridge(self, step):
-        """Hold the last position at rest over a gap of ``step`` ns, up to the next sample."""
-        self.gaps += 1
-        if self.multi:
-            self.get_logger().warning('setpoint gap of %.3f s in sample time: holding %s m'
-                                      % (step * 1e-9, self._held_text()))
-            return self._bridge_joints(step)
-        held = (self.last_setpoint[0], 0.0, 0.0)
-        hold_ns = step - self.dt_ns
-        self.get_logger().warning('setpoint gap of %.3f s in sample time: holding %g m'
-                                  % (step * 1e-9, held[0]))
-        if hold_ns * 1e-9 > MAX_BRIDGE_S:
-            self.stage.reset(*held)
-            self.beam.reset(0.0, 0.0, 0.0)
-            return
-        first = min(self.dt_ns, hold_ns)
-        _, _, acc = self.stage.step(*held, dt=first * 1e-9)
-        self.beam.step(acc, dt=first * 1e-9)
-        rest = hold_ns - first
-        if rest > 0:
-            _, _, acc = self.stage.step(*held, dt=rest * 1e-9)
-            self.beam.step(acc, dt=rest * 1e-9)
 
     def _publish_tips(self, played):
         """Publish the tip samples played at one wake-up: one batch, and one Imu each."""
@@ -337,7 +303,7 @@ class ServoSim(Node):
             js.velocity = [float(x) for x in vel]
             self.joint_pub.publish(js)
             return
-        pos, vel, _ = self.stage.state
+        pos, vel, _ = self.plant.state
         js = JointState()
         if self.last_ns is None:
             js.header.stamp = self.get_clock().now().to_msg()
@@ -358,11 +324,10 @@ class ServoSim(Node):
         if idle > self.params['setpoint_timeout_s']:
             self.in_timeout = True
             self.timeouts += 1
-            held = self.last_setpoint[0] if self.last_setpoint else float('nan')
-            held = self._held_text() if self.multi else '%g' % held
             self.get_logger().warning('setpoint timeout: no setpoint due for %.3f s (limit %g '
                                       's); holding %s m'
-                                      % (idle, self.params['setpoint_timeout_s'], held))
+                                      % (idle, self.params['setpoint_timeout_s'],
+                                         self._held_text()))
 
     # -- parameters and health ---------------------------------------------------------------
 
@@ -383,17 +348,18 @@ class ServoSim(Node):
                                       '<joint>.* parameters): %s not applied' % ', '.join(names))
             names = [n for n in names if n == 'diagnostics_period_s']
         if set(names) & set(BEAM_PARAMS):
-            states = getattr(self.beam, 'states', [self.beam.state])
-            u = self.beam.base_acc
-            self.beam = self._make_beam()
-            if isinstance(self.beam, ModalBeamPlant):
-                self.beam.reset(states[0][0], states[0][1], u, others=states[1:])
+            beam = self.plant.beam
+            states = getattr(beam, 'states', [beam.state])
+            u = beam.base_acc
+            beam = self.plant.beam = self._make_beam()
+            if isinstance(beam, ModalBeamPlant):
+                beam.reset(states[0][0], states[0][1], u, others=states[1:])
             else:
-                self.beam.reset(states[0][0], states[0][1], u)
+                beam.reset(states[0][0], states[0][1], u)
         if {'tracking', 'servo_bandwidth_hz', 'servo_damping'} & set(names):
-            state = self.stage.state
-            self.stage = self._make_stage()
-            self.stage.reset(*state)
+            state = self.plant.state
+            self.plant.stage = self._make_stage()
+            self.plant.stage.reset(*state)
         if 'diagnostics_period_s' in names:
             self.diagnostics.set_period(p['diagnostics_period_s'])
 
@@ -417,7 +383,7 @@ class ServoSim(Node):
             pos, vel, _ = self.plant.state
             pos, vel = ', '.join('%.6g' % x for x in pos), ', '.join('%.6g' % x for x in vel)
         else:
-            pos, vel, _ = self.stage.state
+            pos, vel, _ = self.plant.state
         return level, message, {
             'position': pos, 'velocity': vel, 'samples': self.samples,
             'setpoint_messages': self.messages, 'pending_samples': self.playback.pending(),
