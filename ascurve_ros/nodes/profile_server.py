@@ -791,26 +791,15 @@ class ProfileServer(Node):
     def _stop_joints(self, move, k_stop):
         """Stop a synchronized move on its line (``_stop_move`` for several joints)."""
         stopped = plan_sync_stop(move.settings, move.goal, k_stop / self.rate_hz)
-        move.place(stopped)
-        self.schedule.replace_last(stopped)
-        move.stopping = True
-        start_ns = self.stamp_ns(move.first_index)
-        stop_ns = self.stamp_ns(move.first_index + k_stop)
-        end_ns = start_ns + int(round(stopped.duration * 1e9))
         modes = joint_modes([self.joints[j] for j in self.joint_names])
         predicted = predict_axes(stopped, [[(f, z) for f, z, _ in m] for m in modes],
                                  move.settings['settling_tolerance'])
         goal = replace(move.goal, predicted=predicted)
-        move.plan = replace(
-            move.plan, stopped=True, stop_stamp_ns=stop_ns, stop_kind=stopped.path.kind,
-            end_stamp_ns=end_ns, duration_s=stopped.duration,
-            last_sample_stamp_ns=self.stamp_ns(move.last_index), samples=move.last_k + 1)
+        after_s = self._put_stop(move, k_stop, stopped, stopped.path.kind)
         text = ('move %d stopped %.3f s after its start: at rest at %s m, %.3f s after the '
-                'stop' % (move.move_id, k_stop / self.rate_hz, _fmt(stopped.target),
-                          (end_ns - stop_ns) * 1e-9))
-        self._publish_plan(text, move.plan, self._joint_plan_values(stopped, goal))
-        if stopped.path.kind != 'rest_of_move':
-            self._publish_trajectory()
+                'stop' % (move.move_id, k_stop / self.rate_hz, _fmt(stopped.target), after_s))
+        self._announce_stop(text, move, stopped.path.kind,
+                            self._joint_plan_values(stopped, goal))
         return text
 
     def _stop_move(self):
@@ -821,6 +810,27 @@ class ProfileServer(Node):
             return self._stop_joints(move, k_stop)
         planned = plan_goal_stop(move.settings, move.profile, k_stop / self.rate_hz)
         stopped = planned.stopped
+        after_s = self._put_stop(move, k_stop, stopped, stopped.kind,
+                                 end_position=stopped.target,
+                                 predicted_residual=planned.predicted.a_star,
+                                 stop_residual=planned.pulse.a_star)
+        how = {'deceleration': 'decelerating now',
+               'rest_of_move': 'it was decelerating already',
+               'at_rest': 'it had not started'}[stopped.kind]
+        text = ('move %d stopped %.3f s after its start (%s): at rest at %r m, %.3f s after the '
+                'stop; predicted a* %.3g' % (move.move_id, k_stop / self.rate_hz, how,
+                                             stopped.target, after_s, planned.predicted.a_star))
+        self._announce_stop(text, move, stopped.kind)
+        return text
+
+    def _put_stop(self, move, k_stop, stopped, kind, **plan_changes):
+        """
+        Put ``stopped`` in place of the running move; return how long after the stop it rests.
+
+        ``stopped`` starts where ``move`` starts and is the same up to sample ``k_stop``; it
+        replaces the move in the schedule and the move's plan (with ``plan_changes`` besides).
+        The time is from the stop's sample to the stopped move's end [s].
+        """
         move.place(stopped)
         # The samples already sent are the move's up to the stop, so they stay as they are.
         self.schedule.replace_last(stopped)
@@ -829,21 +839,17 @@ class ProfileServer(Node):
         stop_ns = self.stamp_ns(move.first_index + k_stop)
         end_ns = start_ns + int(round(stopped.duration * 1e9))
         move.plan = replace(
-            move.plan, stopped=True, stop_stamp_ns=stop_ns, end_position=stopped.target,
-            stop_kind=stopped.kind, end_stamp_ns=end_ns, duration_s=stopped.duration,
+            move.plan, stopped=True, stop_stamp_ns=stop_ns, stop_kind=kind,
+            end_stamp_ns=end_ns, duration_s=stopped.duration,
             last_sample_stamp_ns=self.stamp_ns(move.last_index), samples=move.last_k + 1,
-            predicted_residual=planned.predicted.a_star, stop_residual=planned.pulse.a_star)
-        how = {'deceleration': 'decelerating now',
-               'rest_of_move': 'it was decelerating already',
-               'at_rest': 'it had not started'}[stopped.kind]
-        text = ('move %d stopped %.3f s after its start (%s): at rest at %r m, %.3f s after the '
-                'stop; predicted a* %.3g' % (move.move_id, k_stop / self.rate_hz, how,
-                                             stopped.target, (end_ns - stop_ns) * 1e-9,
-                                             planned.predicted.a_star))
-        self._publish_plan(text, move.plan)
-        if stopped.kind != 'rest_of_move':
+            **plan_changes)
+        return (end_ns - stop_ns) * 1e-9
+
+    def _announce_stop(self, text, move, kind, extra=None):
+        """Publish the stopped move's plan, and its trajectory unless it ends as planned."""
+        self._publish_plan(text, move.plan, extra)
+        if kind != 'rest_of_move':
             self._publish_trajectory()
-        return text
 
     def _publish_trajectory(self):
         """Publish what the stream sends from the sample due now on, as JTC's trajectory."""
