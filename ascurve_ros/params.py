@@ -303,6 +303,28 @@ PARAMETERS: Dict[str, List[Param]] = {
 }
 
 
+def _joint_beam_rows(kind):
+    """
+    Return the per-joint beam settings: ``(Param, node-wide name)`` rows.
+
+    ``kind`` says what the beam is to the node: ``'Model'`` (profile_server plans for it) or
+    ``'True'`` (servo_sim simulates it).
+    """
+    return [
+        (Param('natural_frequency_hz', 'double', 15.87,
+               "%s frequency of the beam on the joint's axis [Hz]." % kind, (0.01, 1000.0),
+               read_only=True), 'natural_frequency_hz'),
+        (Param('damping_ratio', 'double', 0.015, '%s damping ratio of that beam [-].' % kind,
+               (0.0, DAMPING_MAX), read_only=True), 'damping_ratio'),
+        (Param('mode2_frequency_hz', 'double', 0.0,
+               '%s frequency of its second mode (0 = none) [Hz].' % kind, (0.0, 1000.0),
+               read_only=True), 'mode2_frequency_hz'),
+        (Param('mode2_damping_ratio', 'double', 0.015,
+               '%s damping ratio of the second mode [-].' % kind, (0.0, DAMPING_MAX),
+               read_only=True), 'mode2_damping_ratio'),
+    ]
+
+
 #: Per-joint settings of a node with several ``joint_names``, declared as
 #: ``<joint>.<setting>`` (the ros2_control convention: ``joint_limits.<joint>.max_velocity``,
 #: JTC's ``gains.<joint>.p``); each defaults to the node-wide parameter named second, so a
@@ -322,30 +344,8 @@ JOINT_PARAMETERS: Dict[str, List[Tuple[Param, str]]] = {
         (Param('initial_position', 'double', 0.0,
                'Where the joint is taken to be without joint_states [m].', (-1000.0, 1000.0),
                read_only=True), 'initial_position'),
-        (Param('natural_frequency_hz', 'double', 15.87,
-               "Model frequency of the beam on the joint's axis [Hz].", (0.01, 1000.0),
-               read_only=True), 'natural_frequency_hz'),
-        (Param('damping_ratio', 'double', 0.015, 'Model damping ratio of that beam [-].',
-               (0.0, DAMPING_MAX), read_only=True), 'damping_ratio'),
-        (Param('mode2_frequency_hz', 'double', 0.0,
-               'Model frequency of its second mode (0 = none) [Hz].', (0.0, 1000.0),
-               read_only=True), 'mode2_frequency_hz'),
-        (Param('mode2_damping_ratio', 'double', 0.015,
-               'Model damping ratio of the second mode [-].', (0.0, DAMPING_MAX),
-               read_only=True), 'mode2_damping_ratio'),
-    ],
-    'servo_sim': [
-        (Param('natural_frequency_hz', 'double', 15.87,
-               "True frequency of the beam on the joint's axis [Hz].", (0.01, 1000.0),
-               read_only=True), 'natural_frequency_hz'),
-        (Param('damping_ratio', 'double', 0.015, 'True damping ratio of that beam [-].',
-               (0.0, DAMPING_MAX), read_only=True), 'damping_ratio'),
-        (Param('mode2_frequency_hz', 'double', 0.0,
-               'True frequency of its second mode (0 = none) [Hz].', (0.0, 1000.0),
-               read_only=True), 'mode2_frequency_hz'),
-        (Param('mode2_damping_ratio', 'double', 0.015,
-               'True damping ratio of the second mode [-].', (0.0, DAMPING_MAX),
-               read_only=True), 'mode2_damping_ratio'),
+    ] + _joint_beam_rows('Model'),
+    'servo_sim': _joint_beam_rows('True') + [
         (Param('initial_position', 'double', 0.0,
                'Position reported until the first setpoint [m].', (-1000.0, 1000.0),
                read_only=True), 'initial_position'),
