@@ -356,3 +356,97 @@ class Controller:
                                     self.before)
         self.last_command, self.last_command_ns = command, time_ns
         return desired, command
+
+
+def follow(messages, params, delays_ns, from_desired=False, period_ns=1_000_000,
+           tail_ns=200_000_000, to_last_point=False):
+    """
+    Run a :class:`Controller` over a stream; return the times, desired states and controller.
+
+    The hardware follows the command exactly (position and velocity measured, no acceleration
+    state interface); it starts at the first message's first point, at rest.
+
+    Parameters
+    ----------
+    messages : list of (int, Trajectory)
+        ``(send_ns, message)`` in the order sent.
+    params : Params
+        The controller's parameters.
+    delays_ns : sequence of float
+        Transport delay of each message [ns]; messages arrive in order (a late one holds back
+        those after it, as a reliable DDS writer delivers).
+    from_desired : bool
+        ``interpolate_from_desired_state``.
+    period_ns : int
+        Update period [ns]; the updates run on its multiples from the first arrival on.
+    tail_ns : int
+        How long the updates go on after the last arrival [ns] (after the last message's
+        last point if ``to_last_point`` and that is later).
+    to_last_point : bool
+        Run past the last message's last point too.
+
+    Returns
+    -------
+    tuple
+        ``(times, desired, controller)``: the trajectory clock of every update that had a
+        trajectory and the desired positions there (floats for one joint, a row per update for
+        several), and the controller, its ``arrivals`` the arrival time of each message.
+
+    """
+    ctl = Controller(params, interpolate_from_desired_state=from_desired)
+    arrivals, last = [], 0
+    for (send_ns, _), d in zip(messages, delays_ns):
+        last = max(send_ns + int(d), last)
+        arrivals.append(last)
+    ctl.arrivals = arrivals
+    end = max(arrivals)
+    if to_last_point:
+        last_msg = messages[-1][1]
+        end = max(end, last_msg.stamp_ns + last_msg.points[-1].time_from_start_ns)
+    end += tail_ns
+    t = (arrivals[0] // period_ns + 1) * period_ns
+    first = messages[0][1].points[0]
+    i, times, desired = 0, [], []
+    measured = Point(0, list(first.positions), [0.0] * len(first.positions))
+    while t <= end:
+        while i < len(messages) and arrivals[i] <= t:
+            ctl.receive(messages[i][1], arrivals[i])
+            i += 1
+        out = ctl.update(t, period_ns, measured)
+        if out is not None:
+            (p, _, _), (pc, vc, _) = out
+            measured = Point(0, np.atleast_1d(pc).tolist(), np.atleast_1d(vc).tolist())
+            times.append(ctl.clock_ns)
+            desired.append(p)
+        t += period_ns
+    return np.array(times), np.array(desired), ctl
+
+
+def planned(parts, times_ns, stamp):
+    """
+    Return the planned positions of moves run one after another, to compare a run with.
+
+    Parameters
+    ----------
+    parts : list of (int, move)
+        ``(first_index, move)`` in order; a move has ``start`` and ``sample(t)`` (positions
+        first), one joint's profile or a synchronized move of several.
+    times_ns : numpy.ndarray
+        The times [ns].
+    stamp : callable
+        ``stamp(index)``: the time of a grid sample [ns].
+
+    Returns
+    -------
+    numpy.ndarray
+        A position per time (one joint) or a row of them per time (several); the first move's
+        start before it begins.
+
+    """
+    start = np.asarray(parts[0][1].start, dtype=float)
+    out = np.empty(times_ns.shape + start.shape)
+    out[...] = start
+    for first, move in parts:
+        after = times_ns >= stamp(first)
+        out[after] = move.sample((times_ns[after] - stamp(first)) * 1e-9)[0]
+    return out

@@ -72,34 +72,12 @@ def stream(move, mode='window', until_index=None):
 
 def follow(messages, params, delays_ns, from_desired=False):
     """
-    Run the controller over the stream; return its desired states and the refusals.
+    Run the controller over the stream until 0.2 s after the last arrival (``jtc.follow``).
 
     ``delays_ns[i]`` delays message ``i``; messages arrive in order (a late one holds back
-    those after it).  The hardware follows the command exactly (position and velocity
-    measured, no acceleration state interface).
+    those after it).  Returns the times, the desired positions and the controller.
     """
-    ctl = jtc.Controller(params, interpolate_from_desired_state=from_desired)
-    arrivals, last = [], 0
-    for (send_ns, msg), d in zip(messages, delays_ns):
-        last = max(send_ns + int(d), last)
-        arrivals.append(last)
-    ctl.arrivals = arrivals
-    end = max(arrivals) + 200_000_000
-    t = (arrivals[0] // UPDATE_NS + 1) * UPDATE_NS
-    i, times, desired = 0, [], []
-    measured = jtc.Point(0, [messages[0][1].points[0].positions[0]], [0.0])
-    while t <= end:
-        while i < len(messages) and arrivals[i] <= t:
-            ctl.receive(messages[i][1], arrivals[i])
-            i += 1
-        out = ctl.update(t, UPDATE_NS, measured)
-        if out is not None:
-            (p, v, a), (pc, vc, _) = out
-            measured = jtc.Point(0, [pc], [vc])
-            times.append(ctl.clock_ns)
-            desired.append(p)
-        t += UPDATE_NS
-    return np.array(times), np.array(desired), ctl
+    return jtc.follow(messages, params, delays_ns, from_desired, UPDATE_NS)
 
 
 def error(move, times, desired):
@@ -232,11 +210,7 @@ def trajectory_message(schedule, due):
 
 def reference(parts, times):
     """Return the exact positions of moves ``[(first_index, profile)]`` run one after another."""
-    out = np.full(times.shape, parts[0][1].start, dtype=float)
-    for first, profile in parts:
-        after = times >= stamp(first)
-        out[after] = profile.sample((times[after] - stamp(first)) * 1e-9)[0]
-    return out
+    return jtc.planned(parts, times, stamp)
 
 
 @pytest.mark.parametrize('from_desired', [False, True])

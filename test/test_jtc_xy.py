@@ -120,38 +120,13 @@ def test_a_synchronized_move_is_accepted_and_followed_on_every_joint(shape, path
 
 def follow(messages, delays_ns, from_desired):
     """Run the two-joint controller over ``[(send_ns, message)]``; return times and desired."""
-    ctl = jtc.Controller(DEFAULT, interpolate_from_desired_state=from_desired)
-    arrivals, last = [], 0
-    for (send_ns, _), d in zip(messages, delays_ns):
-        last = max(send_ns + int(d), last)
-        arrivals.append(last)
-    last_msg = messages[-1][1]
-    end = max(max(arrivals), last_msg.stamp_ns + last_msg.points[-1].time_from_start_ns)
-    end += 50_000_000
-    t = (arrivals[0] // UPDATE_NS + 1) * UPDATE_NS
-    i, times, desired = 0, [], []
-    measured = jtc.Point(0, list(messages[0][1].points[0].positions), [0.0, 0.0])
-    while t <= end:
-        while i < len(messages) and arrivals[i] <= t:
-            ctl.receive(messages[i][1], arrivals[i])
-            i += 1
-        out = ctl.update(t, UPDATE_NS, measured)
-        if out is not None:
-            (p, _, _), (pc, vc, _) = out
-            measured = jtc.Point(0, list(pc), list(vc))
-            times.append(ctl.clock_ns)
-            desired.append(p)
-        t += UPDATE_NS
-    return np.array(times), np.array(desired), ctl
+    return jtc.follow(messages, DEFAULT, delays_ns, from_desired, UPDATE_NS,
+                      tail_ns=50_000_000, to_last_point=True)
 
 
 def reference(parts, times):
     """Return every joint's exact positions for moves ``[(first_index, SyncMove)]`` in turn."""
-    out = np.tile(np.asarray(parts[0][1].start, dtype=float), (len(times), 1))
-    for first, move in parts:
-        after = times >= stamp(first)
-        out[after] = move.sample((times[after] - stamp(first)) * 1e-9)[0]
-    return out
+    return jtc.planned(parts, times, stamp)
 
 
 @pytest.mark.parametrize('from_desired', [False, True])
