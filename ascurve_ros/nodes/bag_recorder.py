@@ -25,8 +25,7 @@ from pathlib import Path
 import sys
 
 from ascurve_ros.messages import LOOP_TOPICS
-import rclpy
-from rclpy.executors import ExternalShutdownException
+from ascurve_ros.nodes.runtime import run
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
@@ -377,7 +376,14 @@ def format_counts(counts):
 
 
 def main(args=None):
-    """Run the ``bag_recorder`` executable."""
+    """
+    Run the ``bag_recorder`` executable.
+
+    The node runs as every node does (``nodes.runtime.run``): Ctrl-C or SIGTERM ends the spin
+    through the context and the recording with exit 0; the bag is then closed (what was
+    written flushed and its metadata written) and the closing lines printed.  Exit 2 when it
+    cannot start, 1 when whoever read the status lines went away.
+    """
     argv = sys.argv[1:] if args is None else list(args)
     opts = parse_args(remove_ros_args(args=['bag_recorder'] + argv)[1:])
     out = Path(opts.output)
@@ -387,34 +393,28 @@ def main(args=None):
         return 2
     writer = Writer(out, version=BAG_VERSION, storage_plugin=STORAGES[opts.storage])
     writer.set_custom_data('recorder', 'ascurve_ros bag_recorder')
-    rclpy.init(args=['bag_recorder'] + argv)
     node = None
-    opened = False
-    code = 0
-    try:
+
+    def recorder():
+        # Called by run once rclpy is initialised, so a signal from then on ends the spin.
+        nonlocal node
         writer.open()
-        opened = True
         say('recording to %s (%s)' % (out, opts.storage))
         node = BagRecorder(writer, opts.topics, progress=opts.progress)
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        return node
+
+    recorder.NODE_NAME = 'bag_recorder'
+    code = 0
+    try:
+        code = run(recorder, ['bag_recorder'] + argv)
     except BrokenPipeError:
         # Whoever read our status lines is gone: close the bag and leave quietly.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         code = 1
-    except Exception:  # noqa: B902 - rcl raises RCLError when a signal shut the context down
-        # SIGINT shuts the context down from rclpy's own thread; a spin that was building its
-        # wait set then fails with 'the given context is not valid' (as in nodes.runtime).
-        if rclpy.ok():
-            raise
     finally:
-        counts = node.counts if node is not None else {}
-        missing = node.missing if node is not None else {}
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        if opened:
+        if writer.storage is not None:  # opened (rosbags sets it in open, clears it in close)
+            counts = node.counts if node is not None else {}
+            missing = node.missing if node is not None else {}
             writer.close()
             for name, reason in missing.items():
                 say('topic %s %s' % (name, reason), closing=True)
