@@ -17,9 +17,15 @@ the ringing at band frequencies (:func:`_zero_candidates`), ranked by an exact l
 local steps on that bound, the best of them checked over the continuous bands
 (:func:`ascurve_ros.core.ringing.band_worst`), and the winner is polished by a pattern search
 on fine windows around its worst frequencies, with any worse frequency the continuous check
-then finds exchanged in (:func:`_polish`). The reported worst case is that final continuous
-check. The crater is a seed, so the result is never worse than the crater on the same check;
-when nothing beats it, the crater is returned with the reason.
+then finds exchanged in (:func:`_polish`). Two kinds of optimum stop a pattern search short:
+when the winner ends settled (its worst case is the move's duration) the best shape lies on
+the edge of the settled region, often where it meets the jerk limit, and rays slide along
+that edge from the winner and from the box's lower edges (:func:`_settled_edge`); when the
+pattern search gained more than :data:`VALLEY_GAIN`, it may have stopped part of the way
+down a narrow valley, which a walk with steps in many directions follows
+(:func:`_valley_walk`). The reported worst case is the final continuous check. The crater is
+a seed, so the result is never worse than the crater on the same check; when nothing beats
+it, the crater is returned with the reason.
 """
 
 from dataclasses import dataclass
@@ -64,6 +70,23 @@ POLISH_BATCH = 4
 POLISH_BATCH_AFTER_MOVE = 2
 WINDOW = 11
 N_WINDOWS = 24
+#: A shape ends settled when its worst case is its duration (to this relative tolerance);
+#: then the edge search of the settled region: points per scan of the box's lower edges,
+#: directions of each step along the edge, steps, the least step (in grid steps) and the
+#: rounds of exchange.
+SETTLED_RTOL = 1e-12
+EDGE_SCAN = 256
+EDGE_DIRECTIONS = 31
+EDGE_STEPS = 12
+EDGE_LEAST = 1e-4
+EDGE_ROUNDS = 2
+#: Lengths tried at once by each step of those walks, each this much shorter than the last.
+WALK_LENGTHS = 3
+WALK_SHRINK = 4.0
+#: After a pattern search that gained more than this (relative), it may have stopped part
+#: of the way down a valley: the walk down it and its directions.
+VALLEY_GAIN = 1e-3
+VALLEY_DIRECTIONS = 32
 #: Its directions: the eight neighbours and the eight knight's moves between them, so that
 #: it can follow a narrow valley that runs obliquely.
 POLISH_OFFSETS = np.array([(i, j) for i in (-2, -1, 0, 1, 2) for j in (-2, -1, 0, 1, 2)
@@ -482,7 +505,13 @@ def _search(problem, seeds, tm, best_seed):
     allp = np.concatenate(pool_pts)
     i, worst, where = _least_worst(problem, allp, np.concatenate(pool_lb))
     h = np.maximum(step[pick].min(axis=0), 1e-4) / 2.0
-    point, worst, where = _polish(problem, allp[i], h, worst, where)
+    before = worst
+    point, worst, where, windows = _polish(problem, allp[i], h, worst, where)
+    if worst <= problem.duration(point[0], point[1]) * (1.0 + SETTLED_RTOL):
+        point, worst, where = _settled_edge(problem, point, worst, where, h0)
+    elif worst < before * (1.0 - VALLEY_GAIN):
+        point, worst, where = _valley_walk(problem, point, worst, where, windows,
+                                           np.full(2, h.min()))
     return point, worst, where
 
 
@@ -567,6 +596,232 @@ def _polish(problem, start, h, worst, where):
             break
         mode = min(problem.modes, key=lambda m: abs(m.frequency_hz - f) / m.frequency_hz)
         windows.append(_window_at(problem, mode, f))
+    return best[1], best[0], best[2], windows
+
+
+def _settled(problem, pts, windows):
+    """
+    Return the durations of shapes and whether they end settled on every window.
+
+    The first window (the sweep over the first band) screens them; only the shapes settled
+    there are evaluated on all windows.
+    """
+    dur = problem.duration(pts[:, 0], pts[:, 1])
+    ok = np.zeros(len(pts), dtype=bool)
+    for part in (windows[:1], windows):
+        idx = np.flatnonzero(ok) if part is windows else np.arange(len(pts))
+        if idx.size == 0:
+            break
+        problem.evaluated += idx.size
+        v = ringing.window_worst(problem.distance, problem.vmax, problem.amax, pts[idx, 0],
+                                 pts[idx, 1], part, problem.tol)
+        ok[idx] = v <= dur[idx] * (1.0 + SETTLED_RTOL)
+    return dur, ok
+
+
+def _sweeps(problem):
+    """Return the coarse sweep of each mode's band, as windows."""
+    out = []
+    for mode in problem.modes:
+        f0, df, m = mode.grid(N_WINDOWS)
+        out.append((mode, f0 + df * np.arange(m)))
+    return out
+
+
+def _valley_walk(problem, start, worst, where, windows, reach):
+    """
+    Return a better shape down a narrow valley from ``start``, its worst case and frequency.
+
+    The pattern search moves a bounded number of steps of shrinking length; where the best
+    shapes lie along a narrow oblique valley it stops part of the way down. Here each step
+    tries :data:`VALLEY_DIRECTIONS` directions all around at :data:`WALK_LENGTHS` lengths
+    (per axis in units of ``reach``) on the windows; the best shape, if better, becomes the
+    start and the next step is twice the length that found it, else all lengths shrink. The
+    result is checked over the continuous bands and a worse frequency exchanged into the
+    windows, at most :data:`EDGE_ROUNDS` times.
+    """
+    lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_MAX])
+    ang = np.arange(VALLEY_DIRECTIONS) * (2.0 * np.pi / VALLEY_DIRECTIONS)
+    dirs = np.column_stack((np.cos(ang), np.sin(ang))) * np.asarray(reach, dtype=float)
+    best = (worst, np.asarray(start, dtype=float), where)
+    windows = list(windows)
+
+    def value(pts):
+        problem.evaluated += len(pts)
+        return ringing.window_worst(problem.distance, problem.vmax, problem.amax, pts[:, 0],
+                                    pts[:, 1], windows, problem.tol)
+
+    shrink = WALK_SHRINK ** -np.arange(WALK_LENGTHS)
+    for _ in range(EDGE_ROUNDS):
+        centre = best[1]
+        estimate, r = float(value(centre[None])[0]), 1.0
+        for _ in range(EDGE_STEPS):
+            pts = np.clip(centre + (r * shrink)[:, None, None] * dirs[None], lo, hi)
+            pts = pts.reshape(-1, 2)
+            v = value(pts)
+            j = int(np.argmin(v))
+            if v[j] < estimate:
+                centre, estimate = pts[j], float(v[j])
+                r *= 2.0 * shrink[j // len(dirs)]
+            else:
+                r *= shrink[-1] / WALK_SHRINK
+                if r < EDGE_LEAST:
+                    break
+        if np.allclose(centre, best[1]):
+            break
+        w, f = problem.worst(centre[0], centre[1])
+        w, f = float(w[0]), float(f[0])
+        if w < best[0]:
+            best = (w, centre, f)
+        if w <= estimate * (1.0 + 1e-9):
+            break
+        mode = min(problem.modes, key=lambda m: abs(m.frequency_hz - f) / m.frequency_hz)
+        windows.append(_window_at(problem, mode, f))
+    return best[1], best[0], best[2]
+
+
+def _margin_windows(problem, point, count=4, n=1025):
+    """
+    Return fine windows around the frequencies where a settled shape is closest to ringing on.
+
+    For a move that ends settled, the last extremum of the ringing at or above the band lies
+    before the end, by ``-(h - frac pi / wd)`` (:func:`ascurve_ros.core.ringing.settle_after`);
+    where that margin is least, a small change of the shape lets the ringing out first.
+    """
+    out = []
+    b, g = np.atleast_1d(float(point[0])), np.atleast_1d(float(point[1]))
+    tm = problem.timing(b, g)
+    for mode in problem.modes:
+        f0, df, m = mode.grid(n)
+        if m < 2:
+            continue
+        f = f0 + df * np.arange(m)
+        zeta = mode.damping_ratio
+        w = ringing.band_phasor(tm, g, f0, df, m, zeta)
+        _, h, frac, _ = ringing.settle_after(w, f, zeta, mode.tolerance(problem.tol),
+                                             tangency=True)
+        wd = 2.0 * np.pi * math.sqrt(1.0 - zeta * zeta) * f
+        with np.errstate(invalid='ignore'):
+            z = np.nan_to_num(h[:, 0] - frac[:, 0] * np.pi / wd, nan=-np.inf)
+        lo, hi = mode.limits
+        # Its local maxima over the band (ends included), the least margins first.
+        zp = np.concatenate(([-np.inf], z, [-np.inf]))
+        peak = np.flatnonzero((zp[1:-1] >= zp[:-2]) & (zp[1:-1] >= zp[2:]) & np.isfinite(z))
+        for i in peak[np.argsort(-z[peak], kind='stable')][:count]:
+            out.append((mode, np.clip(f[i] + df * np.linspace(-3.0, 3.0, WINDOW), lo, hi)))
+    return out
+
+
+def _edge_starts(problem, duration, windows):
+    """
+    Return the settled shapes of least duration on the box's lower edges, below ``duration``.
+
+    ``beta = beta_min`` (the jerk limit) and ``gamma = 1`` are each scanned at
+    :data:`EDGE_SCAN` points up to where the move alone lasts ``duration`` (the duration grows
+    along both); a narrow settled valley that ends on the edge is found there.
+    """
+    out = []
+    for axis in (0, 1):
+        if axis == 0:
+            ends = np.linspace(1.0, GAMMA_MAX, EDGE_SCAN)
+            d = problem.duration(problem.beta_min, ends)
+        else:
+            ends = np.linspace(problem.beta_min, 1.0, EDGE_SCAN)
+            d = problem.duration(ends, 1.0)
+        n = int(np.searchsorted(d, duration))  # durations increase along the edge
+        if n < 2:
+            continue
+        x = np.linspace(ends[0], ends[n - 1] if n < ends.size else ends[-1], EDGE_SCAN)
+        pts = (np.column_stack((np.full(x.size, problem.beta_min), x)) if axis == 0
+               else np.column_stack((x, np.ones(x.size))))
+        dur, ok = _settled(problem, pts, windows)
+        ok &= dur < duration
+        if ok.any():
+            out.append(pts[np.flatnonzero(ok)[np.argmin(dur[ok])]])
+    return out
+
+
+def _edge_walk(problem, starts, windows, reach):
+    """
+    Return the settled shape of least duration reached by a fan of steps, and that duration.
+
+    A compass search stalls on the edge of the settled region: every step that shortens the
+    move leaves it unless it runs along the edge, within a cone that narrows towards the
+    optimum. Each step here tries :data:`EDGE_DIRECTIONS` directions spread over the half plane
+    in which the move gets shorter (around minus the gradient of the duration, per axis in
+    units of ``reach``) at :data:`WALK_LENGTHS` lengths; the shortest move still settled on
+    the windows becomes the start and the next step is twice the length that found it, else
+    all lengths shrink. The walks from all ``starts`` run side by side, one evaluation per
+    step.
+    """
+    lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_MAX])
+    point, reach = np.array(starts, dtype=float).reshape(-1, 2), np.asarray(reach, dtype=float)
+    duration = problem.duration(point[:, 0], point[:, 1])
+    fan = np.linspace(-0.5 * np.pi, 0.5 * np.pi, EDGE_DIRECTIONS + 2)[1:-1]
+    r = np.ones(len(point))
+    eps = 1e-6 * reach
+    for _ in range(EDGE_STEPS):
+        live = np.flatnonzero(r >= EDGE_LEAST)
+        if live.size == 0:
+            break
+        p0 = point[live]
+        gb = problem.duration(p0[:, 0] + eps[0], p0[:, 1]) - duration[live]
+        gg = problem.duration(p0[:, 0], p0[:, 1] + eps[1]) - duration[live]
+        base = np.arctan2(-gg, -gb)[:, None] + fan[None, :]
+        unit = np.stack((np.cos(base), np.sin(base)), axis=-1) * reach  # (live, fan, 2)
+        lengths = r[live, None] * WALK_SHRINK ** -np.arange(WALK_LENGTHS)[None, :]
+        pts = p0[:, None, None, :] + lengths[:, :, None, None] * unit[:, None, :, :]
+        pts = np.clip(pts, lo, hi).reshape(-1, 2)
+        per = WALK_LENGTHS * fan.size
+        owner = np.repeat(np.arange(live.size), per)
+        cand = np.flatnonzero(problem.duration(pts[:, 0], pts[:, 1])
+                              < duration[live][owner] * (1.0 - SETTLED_RTOL))
+        found = np.zeros(live.size, dtype=bool)
+        if cand.size:
+            dur, ok = _settled(problem, pts[cand], windows)
+            dur = np.where(ok, dur, np.inf)
+            for k in range(live.size):
+                mine = owner[cand] == k
+                if mine.any():
+                    j = int(np.argmin(np.where(mine, dur, np.inf)))
+                    if np.isfinite(dur[j]) and mine[j]:
+                        point[live[k]], duration[live[k]] = pts[cand[j]], dur[j]
+                        found[k] = True
+                        r[live[k]] *= 2.0 * WALK_SHRINK ** -((cand[j] % per) // fan.size)
+        r[live] = np.where(found, r[live], r[live] * WALK_SHRINK ** -WALK_LENGTHS)
+    k = int(np.argmin(duration))
+    return point[k], float(duration[k])
+
+
+def _settled_edge(problem, point, worst, where, reach):
+    """
+    Return a shorter move than ``point`` that still ends settled over the bands, if one is found.
+
+    When the best shape ends settled (its worst case is its duration), the problem is to
+    shorten the move while the ringing stays inside the band at the end: the optimum lies on
+    the edge of the settled region, often where it meets the jerk limit or ``gamma = 1``.
+    From the shape and the best settled shapes on those edges (:func:`_edge_starts`), rays
+    slide along the edge (:func:`_edge_walk`, settled judged on a sweep of each band and on
+    windows where the shape is closest to ringing on, :func:`_margin_windows`); the result is
+    checked over the continuous bands, and a frequency where it does not end settled is
+    exchanged into the windows for another round (at most :data:`EDGE_ROUNDS`).
+    """
+    best = (worst, np.asarray(point, dtype=float), where)
+    windows = _sweeps(problem) + _margin_windows(problem, best[1])
+    starts = [best[1]] + _edge_starts(problem, best[0], windows)
+    for _ in range(EDGE_ROUNDS):
+        centre, estimate = _edge_walk(problem, starts, windows, reach)
+        if estimate >= best[0] * (1.0 - SETTLED_RTOL):
+            break
+        w, f = problem.worst(centre[0], centre[1])
+        w, f = float(w[0]), float(f[0])
+        if w < best[0]:
+            best = (w, centre, f)
+        if w <= estimate * (1.0 + SETTLED_RTOL):
+            break
+        mode = min(problem.modes, key=lambda m: abs(m.frequency_hz - f) / m.frequency_hz)
+        windows.append(_window_at(problem, mode, f))
+        starts = [best[1]]
     return best[1], best[0], best[2]
 
 
