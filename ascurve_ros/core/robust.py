@@ -81,7 +81,7 @@ EDGE_STEPS = 12
 EDGE_LEAST = 1e-4
 EDGE_ROUNDS = 2
 #: Lengths tried at once by each step of those walks, each this much shorter than the last.
-WALK_LENGTHS = 3
+WALK_LENGTHS = 1
 WALK_SHRINK = 4.0
 #: After a pattern search that gained more than this (relative), it may have stopped part
 #: of the way down a valley: the walk down it and its directions.
