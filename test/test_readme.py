@@ -16,7 +16,20 @@ def _updater():
 
 def test_parameter_tables_match_params_module():
     text = (ROOT / 'README.md').read_text()
-    assert _updater().rendered(text) == text, 'run: .venv/bin/python docs/update_readme.py'
+    assert _updater().with_tables(text) == text, 'run: .venv/bin/python docs/update_readme.py'
+
+
+def _timeless(text):
+    # The one figure of a console example that changes from run to run.
+    return re.sub(r'^(tuning time +)\S+ ms', r'\1(time) ms', text, flags=re.M)
+
+
+def test_console_examples_are_the_cli_output():
+    text = (ROOT / 'README.md').read_text()
+    examples = re.findall(r'<!-- cli:begin -->\n```console\n\$ ascurve tune ', text)
+    assert len(examples) >= 2
+    assert _timeless(_updater().with_examples(text)) == _timeless(text), \
+        'run: .venv/bin/python docs/update_readme.py'
 
 
 def test_first_two_commands_are_demo_and_test_and_ci_runs_the_test_one():
