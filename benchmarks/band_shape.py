@@ -18,9 +18,23 @@ import time
 
 from ascurve_ros.cli.output import markdown_table
 from ascurve_ros.core import bandshape
+from ascurve_ros.core.beam import Beam
+from ascurve_ros.core.robust import settled_at, tune_robust
 from bench_util import bench_main, PAPER
 import numpy as np
 import settling
+
+#: Other plants (distance, vmax, amax, jmax, fn, band, zeta, tol): the two of issue 13's
+#: table, a long move on the second, a +-20 % band on the paper's plant, a slow beam.
+PLANTS = [
+    (0.5, 0.2, 1.0, 12.5, 12.3, 0.15, 0.02, 0.1),
+    (0.12, 0.3, 3.0, 100.0, 22.0, 0.08, 0.01, 0.2),
+    (1.0, 0.3, 3.0, 100.0, 22.0, 0.08, 0.01, 0.2),
+    (0.27, 0.14, 1.4, 28.0, 15.87, 0.2, 0.015, 0.1),
+    (0.4, 0.14, 1.4, 28.0, 5.0, 0.1, 0.005, 0.1),
+]
+#: Frequencies of the dense check per band on the other plants.
+N_DENSE_PLANTS = 4001
 
 #: The profiles of settling.py shown beside the shape.
 BESIDE = ('ZVD * trapezoid', 'Ruckig (jerk 28)', 'robust (+-10 %, jerk <= 28)')
@@ -47,7 +61,72 @@ def plan(setup=PAPER):
                                      damping_ratio=setup.zeta, tol=setup.tolerance)
 
 
-def run(setup=PAPER, span=0.1, step=0.001, repeats=3, quiet=False):
+def run_plants(plants=PLANTS, n_dense=N_DENSE_PLANTS):
+    """
+    Plan the shape and tune the robust AS-curve on other plants; compare their worst cases.
+
+    Parameters
+    ----------
+    plants : sequence of tuple
+        ``(distance, vmax, amax, jmax, fn, band, zeta, tol)`` each.
+    n_dense : int
+        Frequencies of the dense check of the shape per band.
+
+    Returns
+    -------
+    list of dict
+        Per plant: its values, the shape's duration, its worst settling instant over
+        ``n_dense`` frequencies (``core.robust.settled_at``), the time-optimal duration,
+        the robust AS-curve's worst case (``tune_robust``, its continuous-band check) and
+        the planning time of the shape.
+
+    """
+    out = []
+    for d, vmax, amax, jmax, fn, band, zeta, tol in plants:
+        t0 = time.perf_counter()
+        shape = bandshape.plan_band_shape(d, vmax, amax, jmax, fn, band=band,
+                                          damping_ratio=zeta, tol=tol)
+        plan_s = time.perf_counter() - t0
+        freqs = fn * np.linspace(1.0 - band, 1.0 + band, n_dense)
+        dense = max(settled_at(shape.motion, Beam(f, zeta), tol) for f in freqs)
+        rob = tune_robust(fn, vmax, amax, d, band=band, damping_ratio=zeta, jmax=jmax, tol=tol)
+        out.append({'plant': [d, vmax, amax, jmax, fn, band, zeta, tol],
+                    'duration_s': shape.duration_s, 'worst_s': float(dense),
+                    'n_dense': int(n_dense), 'time_optimal_s': shape.time_optimal_s,
+                    'peak_jerk': shape.motion.peak_jerk,
+                    'robust_worst_s': float(rob.worst_settled_at_s), 'plan_s': plan_s})
+    return out
+
+
+def plants_table(rows):
+    """
+    Format the other plants' comparison.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Output of :func:`run_plants`.
+
+    Returns
+    -------
+    str
+        Markdown table.
+
+    """
+    out = []
+    for r in rows:
+        d, vmax, amax, jmax, fn, band, zeta, tol = r['plant']
+        out.append(['%g m, %g m/s, %g m/s^2, jerk <= %g' % (d, vmax, amax, jmax),
+                    '%g Hz +-%g %%, zeta %g, tol %g' % (fn, 100 * band, zeta, tol),
+                    '%.4f' % r['time_optimal_s'], '%.4f' % r['worst_s'],
+                    '%.4f' % r['robust_worst_s'], '%.4f' % (r['worst_s'] / r['robust_worst_s']),
+                    '%.2f' % r['plan_s']])
+    return markdown_table(['move', 'beam', 'time-optimal motion [s]',
+                           'band-robust shape, worst [s]', 'robust AS-curve, worst [s]',
+                           'shape / robust', 'planning the shape [s]'], out, pad=False)
+
+
+def run(setup=PAPER, span=0.1, step=0.001, repeats=3, quiet=False, plants=PLANTS):
     """
     Plan the shape, then evaluate it and the profiles beside it with ``settling.run``.
 
@@ -61,13 +140,16 @@ def run(setup=PAPER, span=0.1, step=0.001, repeats=3, quiet=False):
         Planning runs timed.
     quiet : bool
         No progress lines.
+    plants : sequence of tuple
+        Other plants compared with the robust AS-curve (:data:`PLANTS`).
 
     Returns
     -------
     dict
         ``settling`` (the ``settling.run`` result), ``plan_s`` (planning times), ``shape``
         (duration, time-optimal duration, the planner's own worst case, residual bound,
-        frequencies, step, segments), and ``dense`` (worst over 20001 frequencies of the band).
+        frequencies, step, segments), ``dense`` (worst over 20001 frequencies of the band)
+        and ``plants`` (:func:`run_plants` of ``plants``).
 
     """
     times, shape = [], None
@@ -81,7 +163,7 @@ def run(setup=PAPER, span=0.1, step=0.001, repeats=3, quiet=False):
     freqs = setup.fn_model * np.linspace(1.0 - setup.band, 1.0 + setup.band, 20001)
     dense = [settling.settled_at(shape.motion, f, setup) for f in freqs]
     i = int(np.argmax(dense))
-    return {'settling': res, 'plan_s': times,
+    return {'settling': res, 'plan_s': times, 'plants': run_plants(plants),
             'shape': {'duration_s': shape.duration_s, 'time_optimal_s': shape.time_optimal_s,
                       'worst_settled_at_s': shape.worst_settled_at_s,
                       'residual_bound': shape.residual_bound,
@@ -165,6 +247,12 @@ def describe(result):
     return text
 
 
+#: What the other plants' table shows.
+PLANTS_TEXT = ('On other plants (the worst case of the shape over %d frequencies of each band '
+               "with `core.robust.settled_at`; the robust AS-curve's from `tune_robust`, its "
+               'continuous-band check):' % N_DENSE_PLANTS)
+
+
 def main(argv=None):
     """Run the benchmark from the command line (see ``--help``)."""
     def add(ap):
@@ -174,7 +262,7 @@ def main(argv=None):
     def measure(args):
         return run(step=args.step, repeats=args.repeats, quiet=args.quiet)
     return bench_main(argv, __doc__.splitlines()[1], add, measure,
-                      lambda r: [describe(r), table(r)])
+                      lambda r: [describe(r), table(r), PLANTS_TEXT, plants_table(r['plants'])])
 
 
 if __name__ == '__main__':

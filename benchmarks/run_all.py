@@ -271,6 +271,7 @@ def band_section(bres, settings, note=None):
         return out + ['Not measured in this run (%s).'
                       % settings.get('band_skipped', 'skipped'), '']
     return out + [band_shape.describe(bres), '', band_shape.table(bres), '',
+                  band_shape.PLANTS_TEXT, '', band_shape.plants_table(bres['plants']), '',
                   'Command: `.venv/bin/python benchmarks/band_shape.py`', '']
 
 

@@ -93,3 +93,22 @@ def test_bad_input_names_the_value_and_the_limit(kwargs, match):
     pos = [args.pop(k) for k in ('distance', 'vmax', 'amax', 'jmax', 'fn')]
     with pytest.raises(AscurveValueError, match=match):
         plan_band_shape(*pos, **args)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('d, vmax, amax, jmax, fn, band, zeta, tol', [
+    (0.5, 0.2, 1.0, 12.5, 12.3, 0.15, 0.02, 0.1),
+    (0.12, 0.3, 3.0, 100.0, 22.0, 0.08, 0.01, 0.2),
+    (0.27, 0.14, 1.4, 28.0, 15.87, 0.2, 0.015, 0.1),
+    (0.4, 0.14, 1.4, 28.0, 5.0, 0.1, 0.005, 0.1),
+])
+def test_on_other_plants_it_settles_no_later_than_the_robust_as_curve(
+        d, vmax, amax, jmax, fn, band, zeta, tol):
+    from ascurve_ros.core.robust import tune_robust
+    s = plan_band_shape(d, vmax, amax, jmax, fn, band=band, damping_ratio=zeta, tol=tol)
+    freqs = fn * np.linspace(1.0 - band, 1.0 + band, 4001)
+    worst = max(settled_at(s.motion, Beam(f, zeta), tol) for f in freqs)
+    assert worst == pytest.approx(s.worst_settled_at_s, abs=1e-9)
+    assert s.motion.peak_jerk <= jmax and s.motion.target == pytest.approx(d, abs=1e-12)
+    robust = tune_robust(fn, vmax, amax, d, band=band, damping_ratio=zeta, jmax=jmax, tol=tol)
+    assert worst <= robust.worst_settled_at_s
