@@ -5,6 +5,7 @@ import sys
 
 import pytest
 from ros_harness import DomainLease, NodeProcess, WaitTimeout
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 
@@ -62,9 +63,11 @@ def test_node_process_stops_and_keeps_its_log(ros_domain, tmp_path):
     node = NodeProcess('servo_sim', ros_domain.domain_id, tmp_path / 'servo.log')
     from ros_harness import Probe
     with Probe(ros_domain.domain_id) as p:
-        p.wait_for_node('servo_sim', timeout=20)
-    # The node is in the graph as soon as it is constructed, before it logs its set-up.
-    node.wait_for_line(lambda line: 'simulating stage' in line, timeout=20)
+        # The node logs its set-up at the end of construction and publishes joint_states only
+        # once it spins, so a joint_states message means the set-up line has been written.
+        p.subscribe(JointState, 'joint_states').wait_for_count(1, 20)
+    with pytest.raises(RuntimeError, match='servo_sim was started without read_lines'):
+        node.wait_for_line(lambda line: True, timeout=1)
     assert node.stop() == 0
     assert 'simulating stage' in node.log()
     assert 'servo_sim (exited 0)' in node.describe()

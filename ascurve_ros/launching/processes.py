@@ -334,7 +334,15 @@ class NodeProcess:
         str or None
             The first matching line, None on timeout or when the child exited.
 
+        Raises
+        ------
+        RuntimeError
+            The process was started without ``read_lines`` (no line would ever arrive).
+
         """
+        if self._reader is None:
+            raise RuntimeError('%s was started without read_lines: its output goes to %s'
+                               % (self.exe, self.log_path))
         deadline = time.monotonic() + timeout
         with self._cond:
             while True:
