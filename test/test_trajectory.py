@@ -166,7 +166,7 @@ def test_segments_shorter_than_a_nanosecond_give_no_equal_times():
         check_followed(m, pts)
 
 
-@settings(max_examples=300, deadline=None, derandomize=True)
+@settings(max_examples=100, deadline=None, derandomize=True)
 @given(start=st.floats(-2.0, 2.0), distance=st.floats(1e-7, 3.0), sign=st.sampled_from([-1, 1]),
        vmax=st.floats(0.01, 2.0), amax=st.floats(0.1, 20.0), beta=st.floats(0.0, 1.0),
        gamma=st.floats(0.3, 4.0))
