@@ -19,6 +19,8 @@ import time
 from ascurve_ros.cli.output import markdown_table
 from ascurve_ros.core import bandshape
 from ascurve_ros.core.beam import Beam
+from ascurve_ros.core.measure import settling_from_samples
+from ascurve_ros.core.plant import BeamPlant
 from ascurve_ros.core.robust import settled_at, tune_robust
 from bench_util import bench_main, PAPER
 import numpy as np
@@ -59,6 +61,54 @@ def plan(setup=PAPER):
     return bandshape.plan_band_shape(setup.distance, setup.vmax, setup.amax, setup.jmax,
                                      setup.fn_model, band=setup.band,
                                      damping_ratio=setup.zeta, tol=setup.tolerance)
+
+
+#: Band frequencies of the sampled-data check, and the ringing observed after each move [s].
+N_SAMPLED = 81
+AFTER_S = 3.0
+
+
+def run_sampled(motions, setup=PAPER, n=N_SAMPLED):
+    """
+    Stream each motion at the setpoint rate through the servo's sampled beam model.
+
+    The base acceleration is sampled at ``setup.rate_hz`` from the move's start and fed to
+    ``core.plant.BeamPlant`` (exact between samples with the acceleration linear between
+    them, as servo_sim runs it); the settling instant is measured from the samples as the
+    monitor does (``core.measure.settling_from_samples``), the later of the end of the motion
+    and the last sample outside the band.
+
+    Parameters
+    ----------
+    motions : dict
+        Name -> motion (anything with ``duration`` and ``sample(t)``).
+    setup : PaperSetup
+        Plant, band and rate.
+    n : int
+        Frequencies across the band.
+
+    Returns
+    -------
+    dict
+        Name -> ``{'worst_s', 'frequency_hz', 'n'}``.
+
+    """
+    dt = setup.dt
+    out = {}
+    freqs = setup.fn_model * np.linspace(1.0 - setup.band, 1.0 + setup.band, n)
+    for name, motion in motions.items():
+        t = np.arange(0.0, motion.duration + AFTER_S, dt)
+        acc = motion.sample(t)[2]
+        worst, where = -np.inf, np.nan
+        for f in freqs:
+            plant = BeamPlant(f, setup.zeta, dt)
+            tip = np.array([0.0] + [plant.step(a) for a in acc[1:]])
+            res = settling_from_samples(t, tip, 0.0, motion.duration, setup.tolerance)
+            value = max(motion.duration, float(res['settled_at_s']))
+            if value > worst:
+                worst, where = value, float(f)
+        out[name] = {'worst_s': worst, 'frequency_hz': where, 'n': int(n)}
+    return out
 
 
 def run_plants(plants=PLANTS, n_dense=N_DENSE_PLANTS):
@@ -148,8 +198,9 @@ def run(setup=PAPER, span=0.1, step=0.001, repeats=3, quiet=False, plants=PLANTS
     dict
         ``settling`` (the ``settling.run`` result), ``plan_s`` (planning times), ``shape``
         (duration, time-optimal duration, the planner's own worst case, residual bound,
-        frequencies, step, segments), ``dense`` (worst over 20001 frequencies of the band)
-        and ``plants`` (:func:`run_plants` of ``plants``).
+        frequencies, step, segments), ``dense`` (worst over 20001 frequencies of the band),
+        ``plants`` (:func:`run_plants` of ``plants``) and ``sampled`` (:func:`run_sampled`
+        of the shape, ZVD on a trapezoid and the robust AS-curve).
 
     """
     times, shape = [], None
@@ -163,7 +214,9 @@ def run(setup=PAPER, span=0.1, step=0.001, repeats=3, quiet=False, plants=PLANTS
     freqs = setup.fn_model * np.linspace(1.0 - setup.band, 1.0 + setup.band, 20001)
     dense = [settling.settled_at(shape.motion, f, setup) for f in freqs]
     i = int(np.argmax(dense))
+    built = {e.name: e.build(setup) for e in entries if e.name != BESIDE[1]}
     return {'settling': res, 'plan_s': times, 'plants': run_plants(plants),
+            'sampled': run_sampled(built, setup),
             'shape': {'duration_s': shape.duration_s, 'time_optimal_s': shape.time_optimal_s,
                       'worst_settled_at_s': shape.worst_settled_at_s,
                       'residual_bound': shape.residual_bound,
@@ -244,6 +297,14 @@ def describe(result):
                      'rings)' % (rk['worst_s'] - me['worst_s'], rk['worst_s'],
                                  rk['motion_time_s']))
         text += '.'
+    sampled = result.get('sampled', {})
+    if NAME in sampled:
+        parts = ['%s %.4f s' % (k, v['worst_s']) for k, v in sampled.items()]
+        n = sampled[NAME]['n']
+        text += (' Streamed at %g Hz through the sampled beam model of servo_sim (`core.plant.'
+                 'BeamPlant`, %d frequencies of the band) and measured from the samples as the '
+                 'monitor does, the worst settling instants are: %s.'
+                 % (PAPER.rate_hz, n, ', '.join(parts)))
     return text
 
 
