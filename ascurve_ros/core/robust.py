@@ -79,7 +79,7 @@ EDGE_SCAN = 256
 EDGE_DIRECTIONS = 31
 EDGE_STEPS = 12
 EDGE_LEAST = 1e-4
-EDGE_ROUNDS = 2
+EDGE_ROUNDS = 1
 #: Lengths tried at once by each step of those walks, each this much shorter than the last.
 WALK_LENGTHS = 1
 WALK_SHRINK = 4.0
@@ -553,10 +553,8 @@ def _polish(problem, start, h, worst, where):
     lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_MAX])
     offsets = POLISH_OFFSETS
 
-    def value(pts):
-        problem.evaluated += len(pts)
-        return ringing.window_worst(problem.distance, problem.vmax, problem.amax, pts[:, 0],
-                                    pts[:, 1], windows, problem.tol)
+    def value(pts, below=math.inf):
+        return _window_values(problem, pts, windows, best[2], below)
 
     best = (worst, np.asarray(start, dtype=float), where)
     for n in range(POLISH_ROUNDS):
@@ -571,10 +569,8 @@ def _polish(problem, start, h, worst, where):
             pts = np.clip(centre + offsets[None, :, :] * scales[:, None, :], lo, hi)
             flat = pts.reshape(-1, 2)
             if estimate is None:
-                v = value(np.concatenate((centre[None], flat)))
-                estimate, v = float(v[0]), v[1:]
-            else:
-                v = value(flat)
+                estimate = float(value(centre[None])[0])
+            v = value(flat, estimate)
             v = v.reshape(depth, len(offsets))
             for k in range(depth):
                 left -= 1
@@ -597,6 +593,30 @@ def _polish(problem, start, h, worst, where):
         mode = min(problem.modes, key=lambda m: abs(m.frequency_hz - f) / m.frequency_hz)
         windows.append(_window_at(problem, mode, f))
     return best[1], best[0], best[2], windows
+
+
+def _window_values(problem, pts, windows, where, below=math.inf):
+    """
+    Return the worst case of shapes on the windows, or ``inf`` where it cannot be below ``below``.
+
+    The window holding the frequency ``where`` (the worst of the shape the search is at; the
+    first fine window when none holds it) screens the shapes first: the worst over a subset of
+    the windows is a lower bound of the worst over all of them, so a shape whose screen value
+    is not below ``below`` is not evaluated further. A search that only takes shapes better
+    than ``below`` makes the same moves as with the full values.
+    """
+    args = (problem.distance, problem.vmax, problem.amax)
+    problem.evaluated += len(pts)
+    if not math.isfinite(below) or len(windows) < 2:
+        return ringing.window_worst(*args, pts[:, 0], pts[:, 1], windows, problem.tol)
+    screen = [w for w in windows[1:] if w[1][0] <= where <= w[1][-1]][-1:] or windows[1:2]
+    v = ringing.window_worst(*args, pts[:, 0], pts[:, 1], screen, problem.tol)
+    need = np.flatnonzero(v < below)
+    out = np.full(len(pts), math.inf)
+    if need.size:
+        out[need] = ringing.window_worst(*args, pts[need, 0], pts[need, 1], windows,
+                                         problem.tol)
+    return out
 
 
 def _settled(problem, pts, windows):
@@ -646,10 +666,8 @@ def _valley_walk(problem, start, worst, where, windows, reach):
     best = (worst, np.asarray(start, dtype=float), where)
     windows = list(windows)
 
-    def value(pts):
-        problem.evaluated += len(pts)
-        return ringing.window_worst(problem.distance, problem.vmax, problem.amax, pts[:, 0],
-                                    pts[:, 1], windows, problem.tol)
+    def value(pts, below=math.inf):
+        return _window_values(problem, pts, windows, best[2], below)
 
     shrink = WALK_SHRINK ** -np.arange(WALK_LENGTHS)
     for _ in range(EDGE_ROUNDS):
@@ -658,7 +676,7 @@ def _valley_walk(problem, start, worst, where, windows, reach):
         for _ in range(EDGE_STEPS):
             pts = np.clip(centre + (r * shrink)[:, None, None] * dirs[None], lo, hi)
             pts = pts.reshape(-1, 2)
-            v = value(pts)
+            v = value(pts, estimate)
             j = int(np.argmin(v))
             if v[j] < estimate:
                 centre, estimate = pts[j], float(v[j])
