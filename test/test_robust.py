@@ -1,8 +1,9 @@
 """Robust tuning: the continuous-band worst case, the target on the paper's plant, bad input."""
 
 import math
+import warnings
 
-from ascurve_ros.core import robust
+from ascurve_ros.core import ringing, robust
 from ascurve_ros.core.beam import Beam, settling
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.robust import settled_at, tune_robust, worst_case
@@ -117,3 +118,26 @@ def test_jerk_limit_is_held_exactly_at_the_edge_of_the_search():
     r = tune_robust(FN, distance=D, band=0.1, damping_ratio=ZETA, jmax=14.1, tol=TOL, **PAPER)
     prof = plan_move(0.0, D, beta=r.beta, gamma=r.gamma, **PAPER)
     assert prof.jerk_accel <= 14.1 and prof.jerk_decel <= 14.1
+
+
+def test_undamped_mode_rings_on_and_raises_no_warning():
+    # zeta = 0: the ringing never decays, so over a band the worst case is the end of the move
+    # where the residual amplitude stays below tol everywhere and inf where it reaches tol.
+    # No RuntimeWarning (band_worst used to overflow on the infinite decay time).
+    mode = ringing.Mode(FN, 0.0, 0.1)
+    tm = ringing.move_timing(D, 0.14, 1.4, 0.5, 1.26)
+    freqs = np.linspace(*mode.limits, 20001)
+    peak = np.abs(ringing.end_phasor(tm, np.array([1.26]), freqs, 0.0)).max()
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        below, _ = ringing.band_worst(D, 0.14, 1.4, 0.5, 1.26, [mode], 1.001 * peak)
+        above, _ = ringing.band_worst(D, 0.14, 1.4, 0.5, 1.26, [mode], 0.999 * peak)
+        robust.clear_cache()
+        r = tune_robust(FN, distance=D, band=0.1, damping_ratio=0.0, jmax=28.0, tol=0.3,
+                        **PAPER)
+    assert below[0] == pytest.approx(float(tm['duration']), rel=1e-12)
+    assert above[0] == math.inf
+    # The tuned shape ends settled: its ringing stays below the band over the whole band.
+    assert r.worst_settled_at_s == pytest.approx(r.move_duration_s, rel=1e-12)
+    tm_r = ringing.move_timing(D, 0.14, 1.4, r.beta, r.gamma)
+    assert np.abs(ringing.end_phasor(tm_r, np.array([r.gamma]), freqs, 0.0)).max() < 0.3

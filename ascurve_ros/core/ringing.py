@@ -538,6 +538,20 @@ def _potential(dur, s, h, frac, wd, unresolved=False):
     return dur + np.maximum(np.where(wrap, np.maximum(jump, smooth), smooth), 0.0)
 
 
+def _undamped_potential(dur, r, tol):
+    """
+    Return, per interval of a sweep along axis 0, what the settling instant may reach inside.
+
+    An undamped mode rings on at the amplitude ``r = |w|`` forever: the instant is the end of
+    the move where ``r < tol`` and ``inf`` where ``r >= tol``. Inside an interval ``r`` (smooth
+    in frequency) is at most its larger end plus the bulge its second differences allow; the
+    phase of the ringing, which decides the damped case, plays no part (with no decay its
+    ``h`` is infinite, which the damped bound cannot take).
+    """
+    reach = np.maximum(r[:-1], r[1:]) + _bulge(r)
+    return np.where(reach >= tol, np.inf, dur)
+
+
 def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivisions=8,
                levels=4, budget=256):
     """
@@ -624,7 +638,10 @@ def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivision
             # Where the phase may turn by more than MAX_PHASE_STEP within an interval a wrap
             # can hide in it: there the instant is bounded by the jump, T + h.
             unresolved = np.maximum(rate[1:], rate[:-1]) * width > MAX_PHASE_STEP
-            pot = _potential(dur[c], s, h, frac, wdu * fr, unresolved)  # (q - 1, M)
+            if kappa == 0.0:
+                pot = _undamped_potential(dur[c], np.abs(w), mtol)
+            else:
+                pot = _potential(dur[c], s, h, frac, wdu * fr, unresolved)  # (q - 1, M)
             iv = np.nonzero((pot > worst[c] * (1.0 + 1e-9)).T)  # (column, interval) pairs
             if iv[0].size == 0:
                 break
