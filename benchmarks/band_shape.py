@@ -22,8 +22,10 @@ from ascurve_ros.core.beam import Beam
 from ascurve_ros.core.measure import settling_from_samples
 from ascurve_ros.core.plant import BeamPlant
 from ascurve_ros.core.robust import settled_at, tune_robust
+from ascurve_ros.core.shapers import SegmentedMotion
 from bench_util import bench_main, PAPER
 import numpy as np
+from scipy.optimize import minimize
 import settling
 
 #: Other plants (distance, vmax, amax, jmax, fn, band, zeta, tol): the two of issue 13's
@@ -61,6 +63,125 @@ def plan(setup=PAPER):
     return bandshape.plan_band_shape(setup.distance, setup.vmax, setup.amax, setup.jmax,
                                      setup.fn_model, band=setup.band,
                                      damping_ratio=setup.zeta, tol=setup.tolerance)
+
+
+SPLIT = 'AS-curve, beta per phase (best found)'
+#: The search of the split-beta AS-curve: grid of beta_a, beta_d, gamma; frequencies of its
+#: objective on the grid and in the local search; candidates refined; dense check.
+SPLIT_GRID = (np.linspace(0.5, 1.0, 11), np.linspace(0.2, 1.0, 17), np.linspace(1.0, 1.6, 31))
+SPLIT_FREQS = (41, 81)
+SPLIT_REFINE = 3
+SPLIT_ROUNDS = 3
+SPLIT_DENSE = 4001
+
+
+def split_beta_motion(setup, beta_a, beta_d, gamma):
+    """
+    Return the AS-curve with its own smoothness per phase, or None outside the limits.
+
+    Acceleration: jerk ``amax / (beta_a tau_m)`` for ``beta_a tau_m``, ``amax`` for ``(1 -
+    beta_a) tau_m``, then down; deceleration as the AS-curve's, stretched by ``gamma``, with
+    ``beta_d`` (jerk ``amax / (beta_d gamma^2 tau_m)``); a cruise at ``vmax`` between.
+
+    Parameters
+    ----------
+    setup : PaperSetup
+        Move and limits (``jmax`` bounds both jerks).
+    beta_a, beta_d, gamma : float
+        Smoothness of each phase and the asymmetry.
+
+    Returns
+    -------
+    SegmentedMotion or None
+        The move, None when a jerk is above ``jmax`` or the move is too short for a cruise.
+
+    """
+    tm, a, v = setup.vmax / setup.amax, setup.amax, setup.vmax
+    if not (0.0 < beta_a <= 1.0 and 0.0 < beta_d <= 1.0 and gamma >= 1.0):
+        return None
+    ja, jd = a / (beta_a * tm), a / (beta_d * gamma * gamma * tm)
+    if max(ja, jd) > setup.jmax * (1.0 + 1e-12):
+        return None
+    cruise = (setup.distance - v * tm * (1.0 + beta_a) / 2.0
+              - v * gamma * tm * (1.0 + beta_d) / 2.0) / v
+    if cruise < 0.0:
+        return None
+    durs = [beta_a * tm, (1.0 - beta_a) * tm, beta_a * tm, cruise, beta_d * gamma * tm,
+            (1.0 - beta_d) * gamma * tm, beta_d * gamma * tm]
+    jerks = [ja, 0.0, -ja, 0.0, -jd, 0.0, jd]
+    p, vel, acc, states = 0.0, 0.0, 0.0, []
+    for t, j in zip(durs, jerks):
+        states.append((p, vel, acc))
+        p += t * (vel + t * (acc / 2.0 + t * j / 6.0))
+        vel += t * (acc + t * j / 2.0)
+        acc += t * j
+    ps, vs, accs = zip(*states)
+    return SegmentedMotion.from_segments(0.0, durs, ps, vs, accs, jerks, v, a,
+                                         'split-beta AS-curve')
+
+
+def _split_worst(setup, x, freqs):
+    """Return the worst settling instant of a split-beta AS-curve on ``freqs`` (10 s if none)."""
+    m = split_beta_motion(setup, *x)
+    if m is None:
+        return 10.0
+    return max(settled_at(m, Beam(f, setup.zeta), setup.tolerance) for f in freqs)
+
+
+def search_split_beta(setup=PAPER):
+    """
+    Search the split-beta AS-curve for the least worst settling instant over the band.
+
+    A grid (:data:`SPLIT_GRID`, worst case on ``SPLIT_FREQS[0]`` band frequencies), then from
+    its best :data:`SPLIT_REFINE` points :data:`SPLIT_ROUNDS` Nelder-Mead searches on
+    ``SPLIT_FREQS[1]`` frequencies, each followed by a check over :data:`SPLIT_DENSE`
+    frequencies whose worst one joins the next search's.
+
+    Parameters
+    ----------
+    setup : PaperSetup
+        Plant and move.
+
+    Returns
+    -------
+    dict
+        ``x`` (beta_a, beta_d, gamma), ``worst_s`` (dense), ``evaluated`` (shapes), and
+        ``shorter_than`` (the best grid worst case among the shapes whose motion is shorter
+        than ZVD on a trapezoid, with its motion time).
+
+    """
+    band = setup.fn_model * np.linspace(1.0 - setup.band, 1.0 + setup.band, 2)
+    grid = [np.linspace(band[0], band[1], n) for n in SPLIT_FREQS + (SPLIT_DENSE,)]
+    zvd_time = [p for p in settling.PROFILES if p.name == BESIDE[0]][0].build(setup).duration
+    found, short = [], (np.inf, None, None)
+    for x in ((a, b, g) for a in SPLIT_GRID[0] for b in SPLIT_GRID[1] for g in SPLIT_GRID[2]):
+        m = split_beta_motion(setup, *x)
+        if m is None:
+            continue
+        w = _split_worst(setup, x, grid[0])
+        found.append((w, x))
+        if m.duration < zvd_time and w < short[0]:
+            short = (w, x, m.duration)
+    found.sort()
+    best = (np.inf, None)
+    for _, x in found[:SPLIT_REFINE]:
+        # Minimax by exchange: the dense check's worst frequency joins the objective's.
+        freqs = grid[1]
+        for _ in range(SPLIT_ROUNDS):
+            r = minimize(lambda y: _split_worst(setup, y, freqs), x, method='Nelder-Mead',
+                         options={'xatol': 1e-5, 'fatol': 1e-6, 'maxfev': 300})
+            x = r.x
+            m = split_beta_motion(setup, *x)
+            if m is None:
+                break
+            values = [settled_at(m, Beam(f, setup.zeta), setup.tolerance) for f in grid[2]]
+            w = max(values)
+            if w < best[0]:
+                best = (w, [float(v) for v in x])
+            freqs = np.append(freqs, grid[2][int(np.argmax(values))])
+    return {'x': best[1], 'worst_s': float(best[0]), 'evaluated': len(found),
+            'shorter_than': {'worst_s': float(short[0]), 'x': [float(v) for v in short[1]],
+                             'motion_time_s': float(short[2]), 'zvd_motion_s': zvd_time}}
 
 
 #: Band frequencies of the sampled-data check, and the ringing observed after each move [s].
@@ -199,8 +320,9 @@ def run(setup=PAPER, span=0.1, step=0.001, repeats=3, quiet=False, plants=PLANTS
         ``settling`` (the ``settling.run`` result), ``plan_s`` (planning times), ``shape``
         (duration, time-optimal duration, the planner's own worst case, residual bound,
         frequencies, step, segments), ``dense`` (worst over 20001 frequencies of the band),
-        ``plants`` (:func:`run_plants` of ``plants``) and ``sampled`` (:func:`run_sampled`
-        of the shape, ZVD on a trapezoid and the robust AS-curve).
+        ``plants`` (:func:`run_plants` of ``plants``), ``sampled`` (:func:`run_sampled`
+        of the shape, ZVD on a trapezoid and the robust AS-curve) and ``split``
+        (:func:`search_split_beta`).
 
     """
     times, shape = [], None
@@ -208,14 +330,17 @@ def run(setup=PAPER, span=0.1, step=0.001, repeats=3, quiet=False, plants=PLANTS
         t0 = time.perf_counter()
         shape = plan(setup)
         times.append(time.perf_counter() - t0)
+    split = search_split_beta(setup)
     entries = [p for p in settling.PROFILES if p.name in BESIDE and p.available()]
+    entries.append(settling.ProfileEntry(
+        SPLIT, lambda s: split_beta_motion(s, *split['x'])))
     entries.append(settling.ProfileEntry(NAME, lambda s: shape.motion))
     res = settling.run(setup=setup, span=span, step=step, profiles=entries, quiet=quiet)
     freqs = setup.fn_model * np.linspace(1.0 - setup.band, 1.0 + setup.band, 20001)
     dense = [settling.settled_at(shape.motion, f, setup) for f in freqs]
     i = int(np.argmax(dense))
-    built = {e.name: e.build(setup) for e in entries if e.name != BESIDE[1]}
-    return {'settling': res, 'plan_s': times, 'plants': run_plants(plants),
+    built = {e.name: e.build(setup) for e in entries if e.name not in (BESIDE[1], SPLIT)}
+    return {'settling': res, 'plan_s': times, 'plants': run_plants(plants), 'split': split,
             'sampled': run_sampled(built, setup),
             'shape': {'duration_s': shape.duration_s, 'time_optimal_s': shape.time_optimal_s,
                       'worst_settled_at_s': shape.worst_settled_at_s,
@@ -255,6 +380,13 @@ def table(result):
     return markdown_table(['profile', 'motion time [s]', 'worst settled at over +-10 % [s]',
                            'worst / ZVD * trapezoid', 'worst / rigid limit',
                            'peak jerk [m/s^3]'], out, pad=False)
+
+
+def _than(value, row):
+    """Return how ``value`` compares with a row's worst case, in words."""
+    if row is None:
+        return 'not compared with'
+    return 'sooner than' if value < row['worst_s'] else 'not sooner than'
 
 
 def describe(result):
@@ -297,6 +429,19 @@ def describe(result):
                      'rings)' % (rk['worst_s'] - me['worst_s'], rk['worst_s'],
                                  rk['motion_time_s']))
         text += '.'
+    sp = result.get('split')
+    if sp:
+        short = sp['shorter_than']
+        text += (' The AS-curve with a smoothness of its own per phase (beta_a, beta_d, gamma; '
+                 'search of %d shapes on a grid, then Nelder-Mead) gets no further than %.4f s '
+                 '(%.4f, %.4f, %.4f; over %d frequencies; %s the robust AS-curve, %s ZVD on a '
+                 'trapezoid). '
+                 'Of its grid shapes whose motion is shorter than that of ZVD on a trapezoid '
+                 '(%.4f s), the best settles at %.4f s (%.4f, %.4f, %.4f).'
+                 % (sp['evaluated'], sp['worst_s'], sp['x'][0], sp['x'][1], sp['x'][2],
+                    SPLIT_DENSE, _than(sp['worst_s'], rows.get(BESIDE[2])),
+                    _than(sp['worst_s'], rows.get(BESIDE[0])), short['zvd_motion_s'],
+                    short['worst_s'], short['x'][0], short['x'][1], short['x'][2]))
     sampled = result.get('sampled', {})
     if NAME in sampled:
         parts = ['%s %.4f s' % (k, v['worst_s']) for k, v in sampled.items()]
