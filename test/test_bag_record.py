@@ -239,6 +239,16 @@ def test_bad_storage_is_refused(tmp_path):
     assert not (tmp_path / 'b').exists()
 
 
+def test_bad_topic_name_is_refused_in_one_line(tmp_path):
+    exe = Path(sys.executable).parent / 'bag_recorder'
+    res = subprocess.run([str(exe), '-o', str(tmp_path / 'b'), 'setpoint', 'bad topic'],
+                         capture_output=True, text=True, timeout=30)
+    assert res.returncode == 2, res.stderr
+    assert "topic 'bad topic': Invalid topic name: topic name must not contain" in res.stderr
+    assert 'Traceback' not in res.stderr
+    assert not (tmp_path / 'b').exists()
+
+
 if __name__ == '__main__':
     if len(sys.argv) >= 3 and sys.argv[1] == 'publish':
         sys.exit(publish_main(int(sys.argv[2]), DT_NS / 1e9))

@@ -26,9 +26,11 @@ import sys
 
 from ascurve_ros.messages import LOOP_TOPICS
 from ascurve_ros.nodes.runtime import run
+from rclpy.exceptions import NameValidationException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
+from rclpy.validate_topic_name import validate_topic_name
 from rosbags.interfaces import (
     Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime)
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -102,6 +104,12 @@ def parse_args(argv):
         args.output = datetime.datetime.now().strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
     if not args.topics:
         args.topics = list(DEFAULT_TOPICS)
+    for topic in args.topics:
+        try:
+            validate_topic_name(topic)
+        except NameValidationException as exc:
+            # rcl's message spans three lines (the name and a caret); the first says why.
+            parser.error('topic %r: %s' % (topic, str(exc).splitlines()[0].rstrip(':')))
     return args
 
 
