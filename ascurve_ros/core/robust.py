@@ -609,13 +609,19 @@ def _window_values(problem, pts, windows, where, below=math.inf):
     problem.evaluated += len(pts)
     if not math.isfinite(below) or len(windows) < 2:
         return ringing.window_worst(*args, pts[:, 0], pts[:, 1], windows, problem.tol)
-    screen = [w for w in windows[1:] if w[1][0] <= where <= w[1][-1]][-1:] or windows[1:2]
-    v = ringing.window_worst(*args, pts[:, 0], pts[:, 1], screen, problem.tol)
+    k = [i for i in range(1, len(windows)) if windows[i][1][0] <= where <= windows[i][1][-1]]
+    k = k[-1] if k else 1
+    tm = problem.timing(pts[:, 0], pts[:, 1])
+    v = ringing.window_worst(*args, pts[:, 0], pts[:, 1], windows[k:k + 1], problem.tol,
+                             timing=tm)
     need = np.flatnonzero(v < below)
     out = np.full(len(pts), math.inf)
     if need.size:
-        out[need] = ringing.window_worst(*args, pts[need, 0], pts[need, 1], windows,
-                                         problem.tol)
+        # The worst over the other windows, with the screen's own value (the same maximum).
+        rest = ringing.window_worst(*args, pts[need, 0], pts[need, 1],
+                                    windows[:k] + windows[k + 1:], problem.tol,
+                                    timing={key: val[need] for key, val in tm.items()})
+        out[need] = np.maximum(rest, v[need])
     return out
 
 
