@@ -87,6 +87,9 @@ WALK_SHRINK = 4.0
 #: of the way down a valley: the walk down it and its directions.
 VALLEY_GAIN = 1e-3
 VALLEY_DIRECTIONS = 32
+#: Steps of the valley walk evaluated as one batch, and after a step that moved.
+VALLEY_BATCH = 4
+VALLEY_BATCH_AFTER_MOVE = 2
 #: Its directions: the eight neighbours and the eight knight's moves between them, so that
 #: it can follow a narrow valley that runs obliquely.
 POLISH_OFFSETS = np.array([(i, j) for i in (-2, -1, 0, 1, 2) for j in (-2, -1, 0, 1, 2)
@@ -676,21 +679,41 @@ def _valley_walk(problem, start, worst, where, windows, reach):
         return _window_values(problem, pts, windows, best[2], below)
 
     shrink = WALK_SHRINK ** -np.arange(WALK_LENGTHS)
+    per = WALK_LENGTHS * len(dirs)
     for _ in range(EDGE_ROUNDS):
         centre = best[1]
         estimate, r = float(value(centre[None])[0]), 1.0
-        for _ in range(EDGE_STEPS):
-            pts = np.clip(centre + (r * shrink)[:, None, None] * dirs[None], lo, hi)
-            pts = pts.reshape(-1, 2)
-            v = value(pts, estimate)
-            j = int(np.argmin(v))
-            if v[j] < estimate:
-                centre, estimate = pts[j], float(v[j])
-                r *= 2.0 * shrink[j // len(dirs)]
-            else:
-                r *= shrink[-1] / WALK_SHRINK
-                if r < EDGE_LEAST:
+        left, depth = EDGE_STEPS, VALLEY_BATCH
+        while left > 0:
+            # The next steps as one batch: after a step that finds nothing better all lengths
+            # shrink, so the shrunk steps around the same centre are evaluated with it (the
+            # same values as one by one; those after a success are not used).
+            radii = [r]
+            while len(radii) < min(depth, left):
+                nxt = radii[-1] * shrink[-1] / WALK_SHRINK
+                if nxt < EDGE_LEAST:
                     break
+                radii.append(nxt)
+            scale = np.asarray(radii)[:, None] * shrink[None, :]
+            pts = np.clip(centre + scale.reshape(-1)[:, None, None] * dirs[None], lo, hi)
+            pts = pts.reshape(-1, 2)
+            v = value(pts, estimate).reshape(len(radii), per)
+            moved = False
+            for k, rk in enumerate(radii):
+                left -= 1
+                j = int(np.argmin(v[k]))
+                if v[k, j] < estimate:
+                    centre, estimate = pts[k * per + j], float(v[k, j])
+                    r = rk * 2.0 * shrink[j // len(dirs)]
+                    moved = True
+                    break
+            if moved:
+                depth = VALLEY_BATCH_AFTER_MOVE
+                continue
+            r = radii[-1] * shrink[-1] / WALK_SHRINK
+            if r < EDGE_LEAST:
+                break
+            depth = VALLEY_BATCH
         if np.allclose(centre, best[1]):
             break
         w, f = problem.worst(centre[0], centre[1])
