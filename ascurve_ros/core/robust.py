@@ -87,7 +87,7 @@ WALK_SHRINK = 4.0
 #: of the way down a valley: the walk down it and its directions.
 VALLEY_GAIN = 1e-3
 VALLEY_DIRECTIONS = 32
-#: Steps of the valley walk evaluated as one batch, and after a step that moved.
+#: Steps of the valley and edge walks evaluated as one batch, and after a step that moved.
 VALLEY_BATCH = 4
 VALLEY_BATCH_AFTER_MOVE = 2
 #: Its directions: the eight neighbours and the eight knight's moves between them, so that
@@ -799,7 +799,8 @@ def _edge_walk(problem, starts, windows, reach):
     units of ``reach``) at :data:`WALK_LENGTHS` lengths; the shortest move still settled on
     the windows becomes the start and the next step is twice the length that found it, else
     all lengths shrink. The walks from all ``starts`` run side by side, one evaluation per
-    step.
+    batch of steps (:data:`VALLEY_BATCH` after a step that found nothing,
+    :data:`VALLEY_BATCH_AFTER_MOVE` after a move).
     """
     lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_MAX])
     point, reach = np.array(starts, dtype=float).reshape(-1, 2), np.asarray(reach, dtype=float)
@@ -807,35 +808,60 @@ def _edge_walk(problem, starts, windows, reach):
     fan = np.linspace(-0.5 * np.pi, 0.5 * np.pi, EDGE_DIRECTIONS + 2)[1:-1]
     r = np.ones(len(point))
     eps = 1e-6 * reach
-    for _ in range(EDGE_STEPS):
-        live = np.flatnonzero(r >= EDGE_LEAST)
+    left = np.full(len(point), EDGE_STEPS)
+    depth = np.full(len(point), VALLEY_BATCH)
+    per = WALK_LENGTHS * fan.size
+    fail = WALK_SHRINK ** -WALK_LENGTHS
+    while True:
+        live = np.flatnonzero((r >= EDGE_LEAST) & (left > 0))
         if live.size == 0:
             break
+        # Each walk's next steps as one batch: after a step that finds nothing all lengths
+        # shrink around the same point, so those steps are evaluated with it (the same shapes
+        # and values as one by one; those after a success are not used).
+        radii = []
+        for k in live:
+            rk = [r[k]]
+            while len(rk) < min(depth[k], left[k]) and rk[-1] * fail >= EDGE_LEAST:
+                rk.append(rk[-1] * fail)
+            radii.append(np.asarray(rk))
+        count = np.array([x.size for x in radii])
+        walk = np.repeat(np.arange(live.size), count)  # one row per (walk, radius)
         p0 = point[live]
         gb = problem.duration(p0[:, 0] + eps[0], p0[:, 1]) - duration[live]
         gg = problem.duration(p0[:, 0], p0[:, 1] + eps[1]) - duration[live]
         base = np.arctan2(-gg, -gb)[:, None] + fan[None, :]
         unit = np.stack((np.cos(base), np.sin(base)), axis=-1) * reach  # (live, fan, 2)
-        lengths = r[live, None] * WALK_SHRINK ** -np.arange(WALK_LENGTHS)[None, :]
-        pts = p0[:, None, None, :] + lengths[:, :, None, None] * unit[:, None, :, :]
+        lengths = np.concatenate(radii)[:, None] * WALK_SHRINK ** -np.arange(WALK_LENGTHS)
+        pts = (p0[walk][:, None, None, :]
+               + lengths[:, :, None, None] * unit[walk][:, None, :, :])
         pts = np.clip(pts, lo, hi).reshape(-1, 2)
-        per = WALK_LENGTHS * fan.size
-        owner = np.repeat(np.arange(live.size), per)
+        owner = np.repeat(np.arange(walk.size), per)  # the (walk, radius) row of each point
         cand = np.flatnonzero(problem.duration(pts[:, 0], pts[:, 1])
-                              < duration[live][owner] * (1.0 - SETTLED_RTOL))
-        found = np.zeros(live.size, dtype=bool)
+                              < duration[live][walk][owner] * (1.0 - SETTLED_RTOL))
+        dur = np.full(len(pts), np.inf)
         if cand.size:
-            dur, ok = _settled(problem, pts[cand], windows)
-            dur = np.where(ok, dur, np.inf)
-            for k in range(live.size):
-                mine = owner[cand] == k
-                if mine.any():
-                    j = int(np.argmin(np.where(mine, dur, np.inf)))
-                    if np.isfinite(dur[j]) and mine[j]:
-                        point[live[k]], duration[live[k]] = pts[cand[j]], dur[j]
-                        found[k] = True
-                        r[live[k]] *= 2.0 * WALK_SHRINK ** -((cand[j] % per) // fan.size)
-        r[live] = np.where(found, r[live], r[live] * WALK_SHRINK ** -WALK_LENGTHS)
+            d, ok = _settled(problem, pts[cand], windows)
+            dur[cand] = np.where(ok, d, np.inf)
+        row = 0
+        for k in range(live.size):
+            q = live[k]
+            moved = False
+            for i in range(count[k]):
+                block = dur[(row + i) * per:(row + i + 1) * per]
+                left[q] -= 1
+                j = int(np.argmin(block))
+                if np.isfinite(block[j]):
+                    point[q], duration[q] = pts[(row + i) * per + j], block[j]
+                    r[q] = radii[k][i] * 2.0 * WALK_SHRINK ** -(j // fan.size)
+                    moved = True
+                    break
+            if moved:
+                depth[q] = VALLEY_BATCH_AFTER_MOVE
+            else:
+                r[q] = radii[k][-1] * fail
+                depth[q] = VALLEY_BATCH
+            row += count[k]
     k = int(np.argmin(duration))
     return point[k], float(duration[k])
 
