@@ -633,18 +633,21 @@ def _settled(problem, pts, windows):
     Return the durations of shapes and whether they end settled on every window.
 
     The first window (the sweep over the first band) screens them; only the shapes settled
-    there are evaluated on all windows.
+    there are evaluated on the other windows.
     """
-    dur = problem.duration(pts[:, 0], pts[:, 1])
-    ok = np.zeros(len(pts), dtype=bool)
-    for part in (windows[:1], windows):
-        idx = np.flatnonzero(ok) if part is windows else np.arange(len(pts))
-        if idx.size == 0:
-            break
+    tm = problem.timing(pts[:, 0], pts[:, 1])
+    dur = tm['duration']
+    args = (problem.distance, problem.vmax, problem.amax)
+    problem.evaluated += len(pts)
+    v = ringing.window_worst(*args, pts[:, 0], pts[:, 1], windows[:1], problem.tol, timing=tm)
+    ok = v <= dur * (1.0 + SETTLED_RTOL)
+    idx = np.flatnonzero(ok)
+    if idx.size and len(windows) > 1:
+        # The worst over the other windows, with the first window's (the same maximum).
         problem.evaluated += idx.size
-        v = ringing.window_worst(problem.distance, problem.vmax, problem.amax, pts[idx, 0],
-                                 pts[idx, 1], part, problem.tol)
-        ok[idx] = v <= dur[idx] * (1.0 + SETTLED_RTOL)
+        rest = ringing.window_worst(*args, pts[idx, 0], pts[idx, 1], windows[1:], problem.tol,
+                                    timing={key: val[idx] for key, val in tm.items()})
+        ok[idx] = np.maximum(v[idx], rest) <= dur[idx] * (1.0 + SETTLED_RTOL)
     return dur, ok
 
 
