@@ -71,3 +71,25 @@ def test_node_process_stops_and_keeps_its_log(ros_domain, tmp_path):
     assert node.stop() == 0
     assert 'simulating stage' in node.log()
     assert 'servo_sim (exited 0)' in node.describe()
+
+
+STUCK_CHILD = '''
+import signal, time
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+def stuck_in_cleanup():
+    print('ready', flush=True)
+    while True:
+        time.sleep(0.05)
+stuck_in_cleanup()
+'''
+
+
+def test_a_child_deaf_to_sigint_has_its_stacks_in_its_log(tmp_path):
+    # A node that hangs in its clean-up is the one failure whose log says nothing by itself.
+    node = NodeProcess([sys.executable, '-c', STUCK_CHILD], None, tmp_path / 'stuck.log',
+                       read_lines=True)
+    assert node.wait_for_line(lambda line: line.strip() == 'ready', timeout=20)
+    assert node.stop(sigint_wait=1.0, sigterm_wait=5.0) == -15
+    log = node.log()
+    assert 'did not end 1 s after SIGINT; its stacks (py-spy dump --native)' in log, log
+    assert 'stuck_in_cleanup (<string>:' in log, log  # a frame of its stack, not its argv

@@ -386,6 +386,8 @@ class NodeProcess:
             try:
                 self.proc.wait(timeout=wait)
             except subprocess.TimeoutExpired:
+                if sig == signal.SIGINT:
+                    self._dump_stacks('did not end %g s after SIGINT' % wait)
                 continue
         self.returncode = self.proc.poll()
         if self._reader is not None:
@@ -393,6 +395,22 @@ class NodeProcess:
         if not self._log.closed:
             self._log.close()
         return self.returncode
+
+    def _dump_stacks(self, why):
+        """Append the child's thread stacks (``py-spy dump``, where installed) to its log."""
+        spy = shutil.which('py-spy', path=os.path.dirname(sys.executable)) or shutil.which(
+            'py-spy')
+        if spy is None or self._log.closed:
+            return
+        try:
+            done = subprocess.run([spy, 'dump', '--native', '--pid', str(self.proc.pid)],
+                                  capture_output=True, text=True, timeout=20)
+            text = done.stdout + done.stderr
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            text = 'py-spy dump failed: %s\n' % exc
+        self._log.write(('--- %s; its stacks (py-spy dump --native):\n%s'
+                         % (why, text)).encode())
+        self._log.flush()
 
     def describe(self, tail=4000):
         """
