@@ -73,7 +73,7 @@ def test_node_process_stops_and_keeps_its_log(ros_domain, tmp_path):
     assert 'servo_sim (exited 0)' in node.describe()
 
 
-STUCK_CHILD = '''
+STUCK_CHILD = """
 import signal, time
 signal.signal(signal.SIGINT, signal.SIG_IGN)
 def stuck_in_cleanup():
@@ -81,7 +81,7 @@ def stuck_in_cleanup():
     while True:
         time.sleep(0.05)
 stuck_in_cleanup()
-'''
+"""
 
 
 def test_a_child_deaf_to_sigint_has_its_stacks_in_its_log(tmp_path):
