@@ -542,6 +542,25 @@ def _window_at(problem, mode, frequency):
     return mode, np.clip(frequency + df * np.linspace(-3.0, 3.0, WINDOW), lo, hi)
 
 
+def _confirm(problem, centre, estimate, best, windows):
+    """
+    Check a local search's winner on the continuous band.
+
+    Returns the best (worst case, point, frequency) so far and whether the band agreed with
+    the windowed estimate; if not, a window at the band's worst frequency is added for the
+    next round.
+    """
+    w, f = problem.worst(centre[0], centre[1])
+    w, f = float(w[0]), float(f[0])
+    if w < best[0]:
+        best = (w, centre, f)
+    if w <= estimate * (1.0 + 1e-9):
+        return best, True
+    mode = min(problem.modes, key=lambda m: abs(m.frequency_hz - f) / m.frequency_hz)
+    windows.append(_window_at(problem, mode, f))
+    return best, False
+
+
 def _polish(problem, start, h, worst, where):
     """
     Return a pattern search's best shape near ``start``, its exact worst case and frequency.
@@ -587,14 +606,9 @@ def _polish(problem, start, h, worst, where):
                 depth = POLISH_BATCH
         if np.allclose(centre, best[1]):
             break
-        w, f = problem.worst(centre[0], centre[1])
-        w, f = float(w[0]), float(f[0])
-        if w < best[0]:
-            best = (w, centre, f)
-        if w <= estimate * (1.0 + 1e-9):
+        best, confirmed = _confirm(problem, centre, estimate, best, windows)
+        if confirmed:
             break
-        mode = min(problem.modes, key=lambda m: abs(m.frequency_hz - f) / m.frequency_hz)
-        windows.append(_window_at(problem, mode, f))
     return best[1], best[0], best[2], windows
 
 
@@ -719,14 +733,9 @@ def _valley_walk(problem, start, worst, where, windows, reach):
             depth = VALLEY_BATCH
         if np.allclose(centre, best[1]):
             break
-        w, f = problem.worst(centre[0], centre[1])
-        w, f = float(w[0]), float(f[0])
-        if w < best[0]:
-            best = (w, centre, f)
-        if w <= estimate * (1.0 + 1e-9):
+        best, confirmed = _confirm(problem, centre, estimate, best, windows)
+        if confirmed:
             break
-        mode = min(problem.modes, key=lambda m: abs(m.frequency_hz - f) / m.frequency_hz)
-        windows.append(_window_at(problem, mode, f))
     return best[1], best[0], best[2]
 
 
