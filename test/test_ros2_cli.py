@@ -28,8 +28,12 @@ def test_goal_stop_and_late_echo_with_the_ros2_cli(ros2, ros_domain, tmp_path):
     env = ros_domain.env
     try:
         wait_for_text(log, ['streaming', '[vibration_monitor]: '], timeout=90)
-        pub = ros2.run(env, 'topic', 'pub', '--once', '-w', '1', 'move_goal',
-                       'std_msgs/msg/Float64', '{data: 0.27}', timeout=90)
+        # As the README has it: -w 1 waits until the publisher has matched the server, and
+        # --keep-alive 2 keeps it up while a busy server matches it back and takes the goal
+        # (with the CLI's default 0.1 s the goal was lost once: the server had just stalled
+        # for 0.36 s, and `ros2 topic pub` exited 0 before the server knew it).
+        pub = ros2.run(env, 'topic', 'pub', '--once', '-w', '1', '--keep-alive', '2',
+                       'move_goal', 'std_msgs/msg/Float64', '{data: 0.27}', timeout=90)
         assert pub.returncode == 0, pub.stdout + pub.stderr
         wait_for_text(log, ['move 1: 0 -> 0.27 m'], timeout=30)
         call = ros2.run(env, 'service', 'call', '/profile_server/stop', 'std_srvs/srv/Trigger',
