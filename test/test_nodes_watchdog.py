@@ -105,14 +105,21 @@ def test_a_stalled_stream_is_detected_restarted_and_the_move_ends(launch, probe)
         finally:
             server.proc.send_signal(signal.SIGCONT)
 
+    stall_re = r'setpoint stream stalled: no message for ([0-9.]+) s'
+    resumed_re = r'setpoint stream resumed: ([0-9.]+) s without'
+    before = len(re.findall(resumed_re, server.log()))
     plan, report = stalled_move(probe, recs, goal, 0.0, sigstop)
     check_move(plan, report, recs['setpoint'].snapshot())
     log = server.log()
-    stalls = re.findall(r'setpoint stream stalled: no message for ([0-9.]+) s', log)
-    resumed = re.findall(r'setpoint stream resumed: ([0-9.]+) s without', log)
-    assert len(stalls) == len(resumed) == 2, log[-3000:]
-    assert float(resumed[1]) >= 0.9, log[-3000:]
-    probe.wait_until(lambda: any(int(s['stream_stalls']) == 2 for s in server_status()), 10,
-                     'the server to count the second stall on /diagnostics')
+    stalls = re.findall(stall_re, log)
+    resumed = re.findall(resumed_re, log)
+    # Every stall logged once and resumed; the SIGSTOP's is the one of about 1 s.  A busy
+    # machine can add stalls of its own (seen: 0.35 s while idle after start-up), which the
+    # watchdog reports the same way.
+    assert len(stalls) == len(resumed) >= 2, log[-3000:]
+    assert sum(float(g) >= 0.9 for g in resumed[before:]) == 1, log[-3000:]
+    probe.wait_until(lambda: any(int(s['stream_stalls']) == len(stalls)
+                                 for s in server_status()), 10,
+                     'the server to count every logged stall on /diagnostics')
     for node in nodes.values():
         assert node.running(), node.describe()
