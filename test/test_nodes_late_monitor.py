@@ -42,12 +42,34 @@ def test_monitor_started_late_reports_the_running_move_and_skips_history(launch,
     rep2 = reports.wait_for(lambda m: values_of(m).get('move_id') == '2', 20)
     assert rep2.level == DiagnosticStatus.WARN, rep2.message
     assert values_of(rep2)['complete'] == 'False', values_of(rep2)
-    # It heard the tips only after move 2 began: the reason says so (its history dropped
-    # nothing).
-    assert 'tip samples start' in values_of(rep2)['reason'], values_of(rep2)
+    # It heard the tips only after move 2 began, or (a busy machine: its subscription matched
+    # the servo after the move's end) none of them: the reason says so, not that the servo
+    # stopped, and not that its history dropped samples.
+    reason = values_of(rep2)['reason']
+    assert ('tip samples start' in reason
+            or 'no tip_accel_batch sample heard since this monitor started' in reason), reason
     # Move 3 is seen from its start and reported normally; move 1 never was (history).
     goal.publish(Float64(data=0.0))
     rep3 = reports.wait_for(lambda m: values_of(m).get('move_id') == '3', 20)
     assert rep3.level == DiagnosticStatus.OK, rep3.message
     assert not [m for m in reports.snapshot() if values_of(m).get('move_id') == '1']
     assert monitor.running(), monitor.describe()
+
+
+@pytest.mark.ros
+def test_a_monitor_that_never_hears_a_tip_says_so(launch, probe):
+    # No servo_sim: the monitor learns of the move from its plan but no tip sample ever comes.
+    launch('profile_server', params_file=CONFIG)
+    launch('vibration_monitor', params_file=CONFIG)
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
+    reports = probe.subscribe(DiagnosticStatus, 'vibration_report', history=True)
+    goal = probe.publisher(Float64, 'move_goal')
+    probe.wait_for_subscribers(goal, timeout=20)
+    probe.wait_until(lambda: probe.node.count_subscribers('move_plan') >= 2, 20,
+                     'the monitor to subscribe to move_plan')
+    goal.publish(Float64(data=0.05))
+    plans.wait_for(lambda m: values_of(m).get('move_id') == '1', 10)
+    rep = reports.wait_for(lambda m: values_of(m).get('move_id') == '1', 30)
+    assert rep.level == DiagnosticStatus.WARN and values_of(rep)['complete'] == 'False'
+    reason = values_of(rep)['reason']
+    assert 'no tip_accel_batch sample heard since this monitor started' in reason, reason

@@ -107,6 +107,7 @@ class VibrationMonitor(Node):
         # Transient local: plans published before this node matched still arrive; those whose
         # observation ended before it started are history and skipped (see _on_plan).
         self.start_ns = self.get_clock().now().nanoseconds
+        self.started_wall = time.monotonic()
         self.history_skipped = 0
         self.plan_sub = self.create_subscription(DiagnosticStatus, MOVE_PLAN, self._on_plan,
                                                  plan_qos())
@@ -220,9 +221,15 @@ class VibrationMonitor(Node):
         now = time.monotonic()
         for move in list(self.pending):
             if now - move.last_sample_wall > timeout:
-                self._finish(move, None, 'no %s sample for %.3g s (the servo or the server '
-                             'stopped)' % (self.params['tip_topic'],
-                                           now - move.last_sample_wall))
+                if self.anchor_ns is None:
+                    # Not one tip sample heard since this monitor started: say that, not
+                    # that a stream it never heard stopped.
+                    why = ('no %s sample heard since this monitor started (%.3g s ago)'
+                           % (self.params['tip_topic'], time.monotonic() - self.started_wall))
+                else:
+                    why = ('no %s sample for %.3g s (the servo or the server stopped)'
+                           % (self.params['tip_topic'], now - move.last_sample_wall))
+                self._finish(move, None, why)
 
     # -- reports -----------------------------------------------------------------------------
 
