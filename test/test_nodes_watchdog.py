@@ -123,3 +123,21 @@ def test_a_stalled_stream_is_detected_restarted_and_the_move_ends(launch, probe)
                      'the server to count every logged stall on /diagnostics')
     for node in nodes.values():
         assert node.running(), node.describe()
+
+
+@pytest.mark.ros
+def test_a_stall_of_the_idle_xy_server_is_logged_with_its_positions(launch, probe):
+    # The stall line names the held position: an array for several joints (its %g formatting
+    # once killed the watchdog thread of the XY server with a TypeError).
+    from pathlib import Path
+    xy = Path(__file__).resolve().parents[1] / 'config' / 'xy_stage.yaml'
+    server = launch('profile_server', params_file=xy,
+                    params={'stall_timeout_s': STALL_LIMIT_S, 'start_position_timeout_s': 0.0})
+    probe.wait_for_node('profile_server', timeout=20)
+    result = probe.set_parameters('profile_server', {'test_cancel_stream_timer': True})
+    assert result[0].successful, result[0].reason
+    wait_log(probe, server, r'stalled: no message for [0-9.]+ s \(limit [0-9.]+ s\) while '
+             r'idle at \[0, 0\] m', 10)
+    wait_log(probe, server, r'setpoint timer recreated', 10)
+    assert 'Traceback' not in server.log(), server.log()
+    assert server.running(), server.describe()

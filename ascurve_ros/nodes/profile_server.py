@@ -479,7 +479,9 @@ class ProfileServer(Node):
         """Say what the stream is doing (for the stall watchdog's log line, from its thread)."""
         move = self.move
         if move is None:
-            return 'idle at %g m (%d setpoint messages sent)' % (self.position, self.messages)
+            # One joint or several (the XY stage's position is an array).
+            return 'idle at %s m (%d setpoint messages sent)' % (_fmt(self.position),
+                                                                 self.messages)
         return 'move %d runs (%.3f s of it not sent yet)' % (move.move_id, self._time_left())
 
     def _restart_timer(self):
