@@ -18,6 +18,9 @@ Promise: a signal ends each node cleanly; a node that cannot start says why and 
   value out of range, a missing file, a ``-p`` override of the wrong type, an unknown
   ``--ros-args`` option.  Each exits with code 2, without a traceback, printing exactly one
   ``error:`` line that names the cause.
+- A node whose shutdown hangs (in its clean-up after SIGINT, in a callback that never returns
+  after SIGTERM) ends itself ``SHUTDOWN_TIMEOUT_S`` after the signal with exit 1, and its
+  output says so and shows where its main thread was.
 """
 
 import random
@@ -27,6 +30,7 @@ import sys
 import time
 
 from ascurve_ros.launching.processes import executable, NodeProcess
+from ascurve_ros.nodes.runtime import SHUTDOWN_TIMEOUT_S
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
 from reliability_util import CONFIG, NODES, ROOT
@@ -109,6 +113,29 @@ def test_sigint_inside_a_message_take_exits_cleanly(ros_domain, probe, tmp_path)
             for node in nodes:
                 node.stop()
     assert not failures, '\n\n'.join(failures)
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('where, sig', [('cleanup', signal.SIGINT), ('callback', signal.SIGTERM)])
+def test_a_node_whose_shutdown_hangs_ends_itself_and_says_where(
+        ros_domain, tmp_path, where, sig):
+    # rclpy's handlers only shut the context down, so before the guard neither SIGINT nor
+    # SIGTERM could end a node stuck there: only SIGKILL did, and its log said nothing.
+    helper = str(ROOT / 'test' / 'hanging_node.py')
+    node = NodeProcess([sys.executable, helper, where], ros_domain.domain_id,
+                       tmp_path / 'hanging.log', read_lines=True)
+    try:
+        assert node.wait_for_line(lambda line: line.strip() == 'ready', timeout=30), node.log()
+        node.proc.send_signal(sig)
+        code = node.proc.wait(timeout=SHUTDOWN_TIMEOUT_S + 10.0)
+    finally:
+        node.stop()
+    out = node.log()
+    assert code == 1, out
+    assert ('error: hanging_node still not shut down %g s after %s; ending it (exit 1).'
+            % (SHUTDOWN_TIMEOUT_S, sig.name)) in out, out
+    frame = {'cleanup': 'in destroy_node', 'callback': 'in tick'}[where]
+    assert frame in out, out  # the stack of the main thread, where it hung
 
 
 BAD_FILES = {

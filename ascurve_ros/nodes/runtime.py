@@ -13,10 +13,14 @@ What the nodes share at run time: the Jazzy ``main()`` shape, QoS, key/values, /
 - :class:`DiagnosticsPublisher` publishes the node's health on ``/diagnostics`` periodically.
 """
 
+import faulthandler
 import math
 import numbers
+import os
 import signal
+import socket
 import sys
+import threading
 
 from ascurve_ros import params
 from ascurve_ros.messages import DIAGNOSTICS
@@ -252,9 +256,78 @@ def run(node_class, args=None):
         return 0
 
 
+#: Seconds a node may take to end after the first SIGINT or SIGTERM before it ends itself with
+#: exit 1 and its threads' stacks on stderr (below launch's 5 s before it escalates).
+SHUTDOWN_TIMEOUT_S = 4.0
+
+
+class ShutdownGuard:
+    """
+    End a node whose shutdown hangs, and say where it hung.
+
+    rclpy handles SIGINT and SIGTERM by shutting the context down; if the main thread is then
+    stuck (in the spin, in ``destroy_node``, in rcl's shutdown), neither signal can end the
+    process and only SIGKILL does, leaving no word of where it was.  The guard learns of each
+    signal that reaches Python's handler through :func:`signal.set_wakeup_fd` (written by the
+    C-level handler, so it works while the main thread is blocked), and from the first one
+    gives the shutdown ``timeout_s``: when that runs out it prints one line and every thread's
+    Python stack (:mod:`faulthandler`) on stderr and exits 1.  A backstop in faulthandler's own
+    thread does the same ``timeout_s`` + 2 s later should the main thread hold the GIL.
+    :meth:`close` (the clean-up finished) stands it down.
+
+    Parameters
+    ----------
+    name : str
+        The node's name, for the line.
+    timeout_s : float
+        Seconds from the first signal.
+
+    """
+
+    def __init__(self, name, timeout_s=SHUTDOWN_TIMEOUT_S):
+        self.name = name
+        self.timeout_s = float(timeout_s)
+        self.signalled = threading.Event()
+        self._done = threading.Event()
+        self._read, self._write = socket.socketpair()
+        self._write.setblocking(False)
+        self._previous = signal.set_wakeup_fd(self._write.fileno(), warn_on_full_buffer=False)
+        self._thread = threading.Thread(target=self._watch, name='shutdown_guard', daemon=True)
+        self._thread.start()
+
+    def _watch(self):
+        try:
+            data = self._read.recv(1)
+        except OSError:
+            return
+        if not data or self._done.is_set():
+            return
+        self.signalled.set()
+        signum = data[0]
+        faulthandler.dump_traceback_later(self.timeout_s + 2.0, exit=True)
+        if self._done.wait(self.timeout_s):
+            return
+        sys.stderr.write('error: %s still not shut down %g s after %s; ending it (exit 1). '
+                         'Where its threads were:\n'
+                         % (self.name, self.timeout_s, signal.Signals(signum).name))
+        sys.stderr.flush()
+        faulthandler.dump_traceback(all_threads=True)
+        sys.stderr.flush()
+        os._exit(1)
+
+    def close(self):
+        """Stand the guard down: the shutdown finished (call from the main thread)."""
+        self._done.set()
+        faulthandler.cancel_dump_traceback_later()
+        signal.set_wakeup_fd(self._previous)
+        self._write.close()
+        self._thread.join(1.0)
+        self._read.close()
+
+
 def _sigint_sets_flag():
     """
-    Make SIGINT record itself instead of raising ``KeyboardInterrupt``; return the record.
+    Make SIGINT and SIGTERM record themselves instead of acting at once; return the record.
 
     rclpy's own SIGINT handler shuts the context down from a thread of its own, which ends the
     spin; it also calls the Python handler it found at ``rclpy.init``.  Python's default one
@@ -264,22 +337,35 @@ def _sigint_sets_flag():
     thread has not shut the context down yet (a busy machine), nothing tells that error from a
     real one, and the node exits 1 with a traceback.  Installed before ``rclpy.init``, this
     handler is the one rclpy calls: SIGINT then ends the node only through the context, as
-    SIGTERM does, and no Python code is ever interrupted.
+    SIGTERM does, and no Python code is ever interrupted.  SIGTERM gets a Python handler too,
+    so that rclpy's handler chains to Python's and :class:`ShutdownGuard` hears of it (until
+    ``rclpy.init`` it also stops a SIGTERM from killing the node half set up; :func:`_run` ends
+    it then).
 
     Returns
     -------
     list
-        The SIGINTs received (a signal before rclpy's handler is installed is seen here only).
+        The signals received (a signal before rclpy's handler is installed is seen here only).
 
     """
     received = []
-    signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda signum, frame: received.append(signum))
     return received
 
 
 def _run(node_class, args):
-    """Init, construct, spin and clean up (see :func:`run`)."""
+    """Init, construct, spin and clean up (see :func:`run`), under a :class:`ShutdownGuard`."""
     interrupted = _sigint_sets_flag()
+    guard = ShutdownGuard(getattr(node_class, 'NODE_NAME', node_class.__name__))
+    try:
+        return _spin(node_class, args, interrupted)
+    finally:
+        guard.close()
+
+
+def _spin(node_class, args, interrupted):
+    """Init, construct, spin and clean up (see :func:`run`)."""
     try:
         rclpy.init(args=args)
     except Exception as exc:  # noqa: B902 - rcl reports bad arguments with several types
@@ -321,17 +407,19 @@ def _close(node):
     Ctrl-C in the terminal of ``ros2 launch`` reaches the node twice: from the terminal, and
     once more from launch, which forwards it to every process it started.  The second one
     arrives while the node is being destroyed; it must not interrupt that (a traceback, an
-    exit by the signal).  The process is ending, so SIGINT stays ignored; SIGTERM and SIGKILL
-    still end a clean-up that hangs.
+    exit by the signal).  The process is ending, so SIGINT stays ignored.  SIGTERM is back to
+    its default once rclpy is shut down; until then rclpy's handler only shuts the context down
+    again, so a clean-up that hangs is ended by :class:`ShutdownGuard` (or SIGKILL).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         if node is not None:
             node.destroy_node()
-        # rcl puts back the SIGINT handler it found at init (the flag of _sigint_sets_flag).
+        # rcl puts back the handlers it found at init (those of _sigint_sets_flag).
         rclpy.try_shutdown()
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def descriptor(p):
