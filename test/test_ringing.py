@@ -61,6 +61,47 @@ def test_band_phasor_recurrence_matches_direct_exponentials():
     np.testing.assert_allclose(grid, direct, rtol=0, atol=1e-10 * np.abs(direct).max())
 
 
+def _windowed_moves(seed, k=40):
+    rng = np.random.default_rng(seed)
+    beta, gamma = rng.uniform(0.05, 1.0, k), rng.uniform(1.0, 3.0, k)
+    mode = Mode(15.87, 0.015, 0.1)
+    lo, hi = mode.limits
+    # An evenly spaced sweep, windows inside the band and windows clipped at its ends
+    # (repeated end frequencies: not evenly spaced, evaluated directly).
+    windows = [(mode, np.linspace(lo, hi, 24))] + [
+        (mode, np.clip(fp + 0.01 * np.linspace(-3.0, 3.0, 11), lo, hi))
+        for fp in (lo + 0.005, 14.9, 15.87, hi - 0.01)]
+    return beta, gamma, mode, windows
+
+
+def test_window_recurrence_matches_direct_exponentials():
+    beta, gamma, mode, windows = _windowed_moves(seed=8)
+    tm = ringing.move_timing(0.27, 0.14, 1.4, beta, gamma)
+    parts = [f for _, f in windows]
+    rec = ringing._window_phasor(tm, gamma, parts, mode.damping_ratio)
+    direct = ringing.end_phasor(tm, gamma, np.concatenate(parts), mode.damping_ratio)
+    np.testing.assert_allclose(rec, direct, rtol=0, atol=1e-12 * np.abs(direct).max())
+    # window_worst takes the recurrence from WINDOW_RECURRENCE moves on: the same instants
+    # as the direct evaluation of one move at a time.
+    assert beta.size >= ringing.WINDOW_RECURRENCE
+    many = ringing.window_worst(0.27, 0.14, 1.4, beta, gamma, windows, 0.1)
+    one = [ringing.window_worst(0.27, 0.14, 1.4, beta[i:i + 1], gamma[i:i + 1], windows, 0.1)[0]
+           for i in range(beta.size)]
+    np.testing.assert_allclose(many, one, rtol=1e-12)
+
+
+def test_window_worst_above_keeps_exact_values_below_it():
+    beta, gamma, _, windows = _windowed_moves(seed=9)
+    exact = ringing.window_worst(0.27, 0.14, 1.4, beta, gamma, windows, 0.1)
+    cap = np.full(beta.size, float(np.median(exact)))
+    capped = ringing.window_worst(0.27, 0.14, 1.4, beta, gamma, windows, 0.1, above=cap)
+    below = exact < cap
+    assert below.any() and (~below).any()
+    np.testing.assert_array_equal(capped[below], exact[below])
+    assert np.all(capped[~below] >= cap[~below])
+    assert np.all(capped <= exact * (1.0 + 1e-15))
+
+
 def test_undamped_ringing_above_the_band_never_settles():
     prof = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.0)
     tm = ringing.move_timing(0.27, 0.14, 1.4, 0.5, 1.0)

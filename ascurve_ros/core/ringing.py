@@ -30,6 +30,11 @@ NEWTON_ITERATIONS = 6
 #: for an interval of a band sweep to count as resolved, and the safety factor on the rate.
 MAX_PHASE_STEP = 0.125
 PHASE_RATE_MARGIN = 1.5
+#: Windows of :func:`window_worst` are evaluated by recurrence along frequency when they are
+#: evenly spaced (steps equal within this fraction of the frequency) and hold at least
+#: this many moves (fewer pay more in overhead than the exponentials cost).
+EVEN_STEP = 64 * np.finfo(float).eps
+WINDOW_RECURRENCE = 8
 
 
 def move_timing(distance, vmax, amax, beta, gamma):
@@ -192,6 +197,41 @@ def end_phasor(timing, gamma, frequencies_hz, zeta):
     grids = [np.exp(pu * f * x) for x in
              (np.atleast_1d(timing['duration']), -tj, -t1, gamma * tj, gamma * t1)]
     return _combine(pu, f, timing, gamma, *grids)
+
+
+def _exp_windows(pu, parts, x):
+    """
+    Return ``exp(pu f x)``, ``(F, K)``, for the frequencies ``f`` of consecutive windows.
+
+    An evenly spaced window (steps equal within :data:`EVEN_STEP` of its frequencies) takes
+    two exponentials per column, at its first frequency and of its step, and the rest by
+    recurrence (rounding errors of a few ulps); any other window is evaluated directly.
+    """
+    out = np.empty((sum(p.size for p in parts), x.size), dtype=complex)
+    row = 0
+    for p in parts:
+        n = p.size
+        block = out[row:row + n]
+        d = p[1:] - p[:-1]
+        if n > 2 and d[0] > 0.0 and np.max(np.abs(d - d[0])) <= EVEN_STEP * p[-1]:
+            block[0] = np.exp(pu * p[0] * x)
+            block[1:] = np.exp(pu * d[0] * x)
+            np.cumprod(block, axis=0, out=block)
+        else:
+            block[:] = np.exp(pu * p[:, None] * x)
+        row += n
+    return out
+
+
+def _window_phasor(timing, gamma, parts, zeta):
+    """Return :func:`end_phasor` at the frequencies of consecutive windows (``parts``)."""
+    pu = _unit_pole(zeta)
+    tj, t1 = timing['tj'], timing['t1']
+    k = gamma.size
+    x = np.concatenate((timing['duration'], -tj, -t1, gamma * tj, gamma * t1))
+    e = _exp_windows(pu, parts, x)
+    f = np.concatenate(parts)[:, None]
+    return _combine(pu, f, timing, gamma, *(e[:, i * k:(i + 1) * k] for i in range(5)))
 
 
 def settle_after(w, frequencies_hz, zeta, tol, iterations=NEWTON_ITERATIONS, tangency=False):
@@ -425,7 +465,7 @@ def sampled_worst(distance, vmax, amax, beta, gamma, modes, tol, n,
     return worst, where, samples
 
 
-def _largest_after(w, f, zeta, tol, iterations, tangency=False):
+def _largest_after(w, f, zeta, tol, iterations, tangency=False, above=None):
     """
     Return :func:`settle_after` where it can be the largest of its column, else a lower bound.
 
@@ -434,6 +474,8 @@ def _largest_after(w, f, zeta, tol, iterations, tangency=False):
     period plus ``psi / wd`` after it; only the frequencies whose upper end reaches the
     column's largest lower end are solved exactly, so each column's maximum is exact. With
     ``tangency``, also ``(h, frac)`` as :func:`settle_after` gives them (for every frequency).
+    A column whose largest lower end already exceeds ``above`` (an array, one per column) is
+    not solved: its maximum is then a lower bound, above ``above`` as the exact one is.
     """
     kappa = zeta / math.sqrt(1.0 - zeta * zeta)
     if kappa == 0.0 or w.ndim != 2:
@@ -458,7 +500,10 @@ def _largest_after(w, f, zeta, tol, iterations, tangency=False):
                       (np.pi / 2.0 + n0 * np.pi + phi) / wd)
     lo = np.where(out, lo, 0.0)
     hi = np.where(out, hi, 0.0)
-    need = hi >= lo.max(axis=0)
+    top = lo.max(axis=0)
+    need = hi >= top
+    if above is not None:
+        need &= ~(top > above)
     exact = settle_after(w[need], ff[need], zeta, tol, iterations)
     lo[need] = exact
     if not tangency:
@@ -665,7 +710,7 @@ def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivision
     return worst, where
 
 
-def window_worst(distance, vmax, amax, beta, gamma, windows, tol, timing=None):
+def window_worst(distance, vmax, amax, beta, gamma, windows, tol, timing=None, above=None):
     """
     Return the worst settling instant of moves over several frequency windows of fine sweeps.
 
@@ -687,6 +732,10 @@ def window_worst(distance, vmax, amax, beta, gamma, windows, tol, timing=None):
         Tolerance [m/s^2].
     timing : dict or None
         :func:`move_timing` of the shapes, if already computed.
+    above : numpy.ndarray or None
+        Per move, a value beyond which only the fact matters: where a lower bound of the
+        worst instant already exceeds it, the crossings are not solved and the result is that
+        lower bound (still above ``above``; the others are exact).
 
     Returns
     -------
@@ -705,9 +754,13 @@ def window_worst(distance, vmax, amax, beta, gamma, windows, tol, timing=None):
         # One evaluation per mode; tangencies only between neighbours of the same window.
         f = np.concatenate(parts)
         inner = np.concatenate([np.arange(p.size) < p.size - 1 for p in parts])[:-1]
-        w = end_phasor(tm, gamma, f, mode.damping_ratio)
+        if gamma.size >= WINDOW_RECURRENCE:
+            w = _window_phasor(tm, gamma, parts, mode.damping_ratio)
+        else:
+            w = end_phasor(tm, gamma, f, mode.damping_ratio)
+        cap = None if above is None else above - tm['duration']
         after, h, frac = _largest_after(w, f, mode.damping_ratio, mode.tolerance(tol),
-                                        NEWTON_ITERATIONS, tangency=True)
+                                        NEWTON_ITERATIONS, tangency=True, above=cap)
         worst = np.maximum(worst, tm['duration'] + after.max(axis=0))
         if f.size > 1:
             tv, _ = tangent_peaks(h, frac)

@@ -629,16 +629,19 @@ def _window_values(problem, pts, windows, where, below=math.inf):
     k = [i for i in range(1, len(windows)) if windows[i][1][0] <= where <= windows[i][1][-1]]
     k = k[-1] if k else 1
     tm = problem.timing(pts[:, 0], pts[:, 1])
+    # Shapes known to be above ``below`` need no exact value (``above``): they are out.
+    cap = np.full(len(pts), below)
     v = ringing.window_worst(*args, pts[:, 0], pts[:, 1], windows[k:k + 1], problem.tol,
-                             timing=tm)
+                             timing=tm, above=cap)
     need = np.flatnonzero(v < below)
     out = np.full(len(pts), math.inf)
     if need.size:
         # The worst over the other windows, with the screen's own value (the same maximum).
         rest = ringing.window_worst(*args, pts[need, 0], pts[need, 1],
                                     windows[:k] + windows[k + 1:], problem.tol,
-                                    timing={key: val[need] for key, val in tm.items()})
-        out[need] = np.maximum(rest, v[need])
+                                    timing={key: val[need] for key, val in tm.items()},
+                                    above=cap[need])
+        out[need] = np.where(rest < below, np.maximum(rest, v[need]), math.inf)
     return out
 
 
@@ -653,15 +656,19 @@ def _settled(problem, pts, windows):
     dur = tm['duration']
     args = (problem.distance, problem.vmax, problem.amax)
     problem.evaluated += len(pts)
-    v = ringing.window_worst(*args, pts[:, 0], pts[:, 1], windows[:1], problem.tol, timing=tm)
-    ok = v <= dur * (1.0 + SETTLED_RTOL)
+    # Shapes known not to end settled need no exact value (``above``).
+    cap = dur * (1.0 + SETTLED_RTOL)
+    v = ringing.window_worst(*args, pts[:, 0], pts[:, 1], windows[:1], problem.tol, timing=tm,
+                             above=cap)
+    ok = v <= cap
     idx = np.flatnonzero(ok)
     if idx.size and len(windows) > 1:
         # The worst over the other windows, with the first window's (the same maximum).
         problem.evaluated += idx.size
         rest = ringing.window_worst(*args, pts[idx, 0], pts[idx, 1], windows[1:], problem.tol,
-                                    timing={key: val[idx] for key, val in tm.items()})
-        ok[idx] = np.maximum(v[idx], rest) <= dur[idx] * (1.0 + SETTLED_RTOL)
+                                    timing={key: val[idx] for key, val in tm.items()},
+                                    above=cap[idx])
+        ok[idx] = np.maximum(v[idx], rest) <= cap[idx]
     return dur, ok
 
 
