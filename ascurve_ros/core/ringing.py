@@ -698,10 +698,14 @@ def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivision
             width = width / subdivisions
             fr = lo[None, :] + width * np.arange(subdivisions + 1)[:, None]
             sub = {key: val[c] for key, val in tm.items()}
-            w = end_phasor(sub, gamma[c], fr, zeta)
-            after, h, frac, _ = settle_after(w, fr, zeta, mtol, tangency=True)
             if level < levels - 1:
-                rate = _phase_rate(w, end_phasor(sub, gamma[c], fr + eps, zeta), eps, kappa)
+                # The phasors and those eps higher (for the phase rate) in one evaluation.
+                both = end_phasor(sub, gamma[c], np.concatenate((fr, fr + eps)), zeta)
+                w = both[:fr.shape[0]]
+                rate = _phase_rate(w, both[fr.shape[0]:], eps, kappa)
+            else:
+                w = end_phasor(sub, gamma[c], fr, zeta)
+            after, h, frac, _ = settle_after(w, fr, zeta, mtol, tangency=True)
             s = dur[c] + after
             account(c, s, fr)
             if level == levels - 1:
