@@ -29,10 +29,10 @@ setup(
     entry_points={
         'console_scripts': [
             'ascurve = ascurve_ros.cli.main:main',
-            'profile_server = ascurve_ros.nodes.profile_server:main',
-            'servo_sim = ascurve_ros.nodes.servo_sim:main',
-            'vibration_monitor = ascurve_ros.nodes.vibration_monitor:main',
-            'bag_recorder = ascurve_ros.nodes.bag_recorder:main',
+            'profile_server = ascurve_ros.nodes.entry:profile_server',
+            'servo_sim = ascurve_ros.nodes.entry:servo_sim',
+            'vibration_monitor = ascurve_ros.nodes.entry:vibration_monitor',
+            'bag_recorder = ascurve_ros.nodes.entry:bag_recorder',
         ],
     },
 )

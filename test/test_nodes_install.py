@@ -23,7 +23,7 @@ PKG = 'ascurve_ros'
 
 def console_scripts():
     text = (ROOT / 'setup.py').read_text()
-    return sorted(re.findall(r"'(\w+) = ascurve_ros[\w.]*:main'", text))
+    return sorted(re.findall(r"'(\w+) = ascurve_ros[\w.]*:(?:main|\1)'", text))
 
 
 def test_console_scripts_are_the_contract():

@@ -18,6 +18,8 @@ Promise: a signal ends each node cleanly; a node that cannot start says why and 
   value out of range, a missing file, a ``-p`` override of the wrong type, an unknown
   ``--ros-args`` option.  Each exits with code 2, without a traceback, printing exactly one
   ``error:`` line that names the cause.
+- SIGINT or SIGTERM while a node is still importing its modules ends it with exit 0, without a
+  traceback.
 - A node whose shutdown hangs (in its clean-up after SIGINT, in a callback that never returns
   after SIGTERM) ends itself ``SHUTDOWN_TIMEOUT_S`` after the signal with exit 1, and its
   output says so and shows where its main thread was.
@@ -136,6 +138,41 @@ def test_a_node_whose_shutdown_hangs_ends_itself_and_says_where(
             % (SHUTDOWN_TIMEOUT_S, sig.name)) in out, out
     frame = {'cleanup': 'in destroy_node', 'callback': 'in tick'}[where]
     assert frame in out, out  # the stack of the main thread, where it hung
+
+
+def _importing_numpy(pid):
+    """Tell whether numpy's compiled core is mapped into process ``pid`` (it imports its node)."""
+    try:
+        with open('/proc/%d/maps' % pid) as f:
+            return '_multiarray_umath' in f.read()
+    except OSError:
+        return False
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_a_node_imports_ends_it_quietly(ros_domain, tmp_path, sig):
+    # Ctrl-C just after `ros2 launch` started: the nodes are still importing numpy, scipy and
+    # rclpy.  Python's default handler raised KeyboardInterrupt in the import (a traceback and
+    # death by the signal); SIGTERM killed the node.  The entry point records the signal and
+    # exits 0 without starting the node.
+    codes, failures = {}, []
+    for name in NODES:
+        node = NodeProcess(name, ros_domain.domain_id, tmp_path / ('%s.log' % name),
+                           params_file=CONFIG)
+        try:
+            deadline = time.monotonic() + 30.0
+            while not _importing_numpy(node.proc.pid) and node.proc.poll() is None:
+                assert time.monotonic() < deadline, 'no numpy import in %s' % name
+                time.sleep(0.002)  # polling /proc: nothing to wait on for a mapping
+            node.proc.send_signal(sig)
+            codes[name] = node.proc.wait(timeout=60)
+        finally:
+            node.stop()
+        out = node.log()
+        if codes[name] != 0 or 'Traceback' in out or 'KeyboardInterrupt' in out:
+            failures.append('%s: exit %s\n%s' % (name, codes[name], out[-2000:]))
+    assert not failures, '\n\n'.join(failures)
 
 
 BAD_FILES = {
