@@ -234,6 +234,34 @@ def _window_phasor(timing, gamma, parts, zeta):
     return _combine(pu, f, timing, gamma, *(e[:, i * k:(i + 1) * k] for i in range(5)))
 
 
+def _crossing(w, r, phi, n_hi, from_peak, wd, kappa, tol, iterations):
+    """
+    Return :func:`settle_after` from the pieces it derives first (same shapes, any).
+
+    ``r = |w|``, ``phi = -arg(w)``, ``n_hi`` the index of the last extremum at or above
+    ``tol``, ``from_peak`` whether that extremum is after the end, ``wd`` the damped angular
+    frequencies; the crossing is solved only where the ringing is outside the band after the
+    end (called with floating-point errors ignored).
+    """
+    psi = math.atan(kappa)
+    # Otherwise the half period the end falls in, its phase u0 in [-pi/2, pi/2): the
+    # ringing leaves the band in it when it is outside at the end (then past its extremum).
+    n0 = np.floor(0.5 - phi / np.pi)
+    u0 = -phi - n0 * np.pi
+    at_end = (~from_peak) & (np.abs(w.real) >= tol)
+    n = np.where(from_peak, n_hi, n0)
+    u_lo = np.where(from_peak, -psi, u0)
+    log_c = np.log(tol / r) + kappa * (n * np.pi + phi)
+    # Start right of the root: there cos(u) <= c exp(kappa psi) <= c exp(-kappa u).
+    u = np.arccos(np.clip(np.exp(log_c - kappa * psi), 0.0, 1.0))
+    u = np.maximum(u, u_lo)
+    for _ in range(iterations):
+        step = (np.log(np.cos(u)) - kappa * u - log_c) / (-np.tan(u) - kappa)
+        u = np.where(np.isfinite(step), np.maximum(u - step, u_lo), u)
+    s = (u + n * np.pi + phi) / wd
+    return np.where(from_peak | at_end, np.maximum(s, 0.0), 0.0)
+
+
 def settle_after(w, frequencies_hz, zeta, tol, iterations=NEWTON_ITERATIONS, tangency=False):
     """
     Return how long after the end of a move ``|x2''|`` last reaches ``tol`` (exact).
@@ -287,22 +315,7 @@ def settle_after(w, frequencies_hz, zeta, tol, iterations=NEWTON_ITERATIONS, tan
         n_hi = np.floor((log_peak / kappa + psi - phi) / np.pi)
         n_hi = np.where(np.isfinite(n_hi), n_hi, 0.0)
         from_peak = n_hi * np.pi - psi + phi >= 0.0
-        # Otherwise the half period the end falls in, its phase u0 in [-pi/2, pi/2): the
-        # ringing leaves the band in it when it is outside at the end (then past its extremum).
-        n0 = np.floor(0.5 - phi / np.pi)
-        u0 = -phi - n0 * np.pi
-        at_end = (~from_peak) & (np.abs(w.real) >= tol)
-        n = np.where(from_peak, n_hi, n0)
-        u_lo = np.where(from_peak, -psi, u0)
-        log_c = np.log(tol / r) + kappa * (n * np.pi + phi)
-        # Start right of the root: there cos(u) <= c exp(kappa psi) <= c exp(-kappa u).
-        u = np.arccos(np.clip(np.exp(log_c - kappa * psi), 0.0, 1.0))
-        u = np.maximum(u, u_lo)
-        for _ in range(iterations):
-            step = (np.log(np.cos(u)) - kappa * u - log_c) / (-np.tan(u) - kappa)
-            u = np.where(np.isfinite(step), np.maximum(u - step, u_lo), u)
-        s = (u + n * np.pi + phi) / wd
-    out = np.where(from_peak | at_end, np.maximum(s, 0.0), 0.0)
+        out = _crossing(w, r, phi, n_hi, from_peak, wd, kappa, tol, iterations)
     if kappa == 0.0:
         out = np.where(r >= tol, np.inf, 0.0)
     if not tangency:
@@ -504,8 +517,11 @@ def _largest_after(w, f, zeta, tol, iterations, tangency=False, above=None):
     need = hi >= top
     if above is not None:
         need &= ~(top > above)
-    exact = settle_after(w[need], ff[need], zeta, tol, iterations)
-    lo[need] = exact
+    # The crossings where needed, from the pieces above (as settle_after derives them).
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+        lo[need] = _crossing(w[need], r[need], phi[need], n_hi[need], from_peak[need],
+                             2.0 * np.pi * ff[need] * math.sqrt(1.0 - zeta * zeta), kappa,
+                             tol, iterations)
     if not tangency:
         return lo
     with np.errstate(divide='ignore', invalid='ignore'):
