@@ -3,11 +3,12 @@
 
 The demo runs as a subprocess, as a user starts it: it must exit 0 with every node exiting 0,
 print the per-axis table, write it, the JSON results and the figure, and each axis's measured
-settling instant must be within half a ring period of the plan's prediction (the prediction is
-for a beam at rest; the move back before a case leaves a few hundredths of a m/s^2 of ringing,
-which moves an instant where the ring only grazes the band by up to a half period); the dual
-and robust
-tunings settle both axes by the end of the motion, the X crater leaves Y ringing.
+settling instant must be within one 3 ms sample of the plan's prediction (each case starts with
+both beams at rest, as the prediction assumes; the S-curve's Y ring, whose last peak grazes the
+band between samples, within half a ring period); the dual and robust tunings settle both axes
+by the end of the motion, the X crater leaves Y ringing.  Before the demo waited for the beams
+to come to rest, the robust case's Y instant varied by 0.5 ms from run to run and once ended
+0.2 ms after the motion.
 """
 
 import json
@@ -17,8 +18,10 @@ import sys
 
 import pytest
 
+#: One stream sample [s].
+SAMPLE_S = 1.0 / 333.0
 #: Half the period of the slower (Y, 12.5 Hz) ring, and a sample.
-HALF_PERIOD_S = 0.5 / 12.5 + 1.0 / 333.0
+HALF_PERIOD_S = 0.5 / 12.5 + SAMPLE_S
 
 
 @pytest.mark.ros
@@ -34,9 +37,11 @@ def test_demo_runs_the_xy_cases(tmp_path):
     rows = {r['name']: r for r in doc['rows']}
     assert list(rows)[0] == 'S-curve (0.5, 1)' and len(rows) == 4
     for r in rows.values():
-        assert abs(r['x_settled_at_s'] - r['x_predicted_s']) <= HALF_PERIOD_S, r
-        if r['name'] != 'S-curve (0.5, 1)':  # its Y ring grazes the band between samples
-            assert abs(r['y_settled_at_s'] - r['y_predicted_s']) <= HALF_PERIOD_S, r
+        for axis in 'xy':
+            # The S-curve's last Y peak grazes the band between samples.
+            limit = HALF_PERIOD_S if (r['name'], axis) == ('S-curve (0.5, 1)', 'y') else SAMPLE_S
+            error = r['%s_settled_at_s' % axis] - r['%s_predicted_s' % axis]
+            assert abs(error) <= limit, (axis, error, r)
         assert r['settled'], r
     crater = rows['crater of the joint moving farthest (X)']
     assert crater['y_settled_at_s'] > crater['x_settled_at_s'] + 0.3

@@ -8,6 +8,12 @@ a ``joint_goal`` sends the 0.2 m x 0.1 m diagonal (and the stage is brought back
 next case); the monitor's ``vibration_report`` gives each axis's settling instant from the
 move's start, beside the plan's prediction, and the tip samples servo_sim streamed on
 ``tip_accel`` (``.x``, ``.y``) make the figure.  ``benchmarks/xy_nodes.py`` runs the same.
+
+Each case starts with both beams at rest, as the plan's prediction assumes: after the move back
+the next case waits until both tips have stayed within :data:`REST_SHARE` of the tolerance for
+:data:`REST_HOLD_S` (the move back is settled, within the band, but its ringing dies away only
+at the beams' damping; started at once, a case inherited a little of it, and its settling
+instants moved by up to 0.5 ms from run to run).
 """
 
 import json
@@ -29,6 +35,72 @@ CASES = (
 )
 #: Tip samples kept for the figure after a move's start [s].
 TRACE_S = 3.2
+#: A case starts once both tips have rung within this share of the tolerance ...
+REST_SHARE = 0.01
+#: ... for this long [s] (several periods of both beams).
+REST_HOLD_S = 0.3
+#: Longest wait for the beams to come to rest [s] (from 100 % of the band: about 4 s here).
+REST_TIMEOUT_S = 30.0
+
+
+class RestWatch:
+    """
+    Tell from the ``tip_accel`` samples when both beams have come to rest.
+
+    Reads only the samples that arrived since it last looked (the check runs on every sample).
+
+    Parameters
+    ----------
+    tips : object
+        The probe's ``tip_accel`` subscription (``messages``: ``sensor_msgs/Imu``).
+    limit : float
+        Largest tip acceleration of a beam at rest [m/s^2] (both axes).
+
+    """
+
+    def __init__(self, tips, limit):
+        self.tips = tips
+        self.limit = float(limit)
+        self.seen = 0
+        self.newest_ns = None
+        self.loud_ns = None
+
+    def _read(self):
+        from ascurve_ros.messages import to_ns
+        msgs = self.tips.messages
+        if len(msgs) < self.seen:  # cleared meanwhile
+            self.seen = 0
+        for m in msgs[self.seen:]:
+            ns = to_ns(m.header.stamp)
+            a = m.linear_acceleration
+            if abs(a.x) > self.limit or abs(a.y) > self.limit:
+                self.loud_ns = ns if self.loud_ns is None else max(self.loud_ns, ns)
+            self.newest_ns = ns if self.newest_ns is None else max(self.newest_ns, ns)
+        self.seen = len(msgs)
+
+    def at_rest(self, after_ns, hold_s=REST_HOLD_S):
+        """
+        Tell whether both tips have stayed within the limit for ``hold_s`` up to a recent sample.
+
+        Parameters
+        ----------
+        after_ns : int
+            Only samples after this stamp count for the quiet stretch (the end of the last move).
+        hold_s : float
+            Length of the quiet stretch [s].
+
+        Returns
+        -------
+        bool
+            True when the newest sample is at least ``hold_s`` after ``after_ns`` and after the
+            last sample beyond the limit.
+
+        """
+        self._read()
+        if self.newest_ns is None:
+            return False
+        quiet_from = after_ns if self.loud_ns is None else max(after_ns, self.loud_ns)
+        return self.newest_ns - quiet_from >= hold_s * 1e9
 
 
 def run_cases(config, logs, progress=lambda text: None, traces=False):
@@ -77,7 +149,7 @@ def run_cases(config, logs, progress=lambda text: None, traces=False):
         plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
         reports = probe.subscribe(DiagnosticStatus, 'vibration_report', history=True)
         diagnostics = probe.subscribe(DiagnosticArray, 'diagnostics')
-        tips = probe.subscribe(Imu, 'tip_accel', depth=100000) if traces else None
+        tips = probe.subscribe(Imu, 'tip_accel', depth=100000)
         goal = probe.publisher(JointState, 'joint_goal')
         probe.wait_for_subscribers(goal, timeout=60)
         probe.wait_for_publishers(reports, timeout=60)
@@ -101,10 +173,9 @@ def run_cases(config, logs, progress=lambda text: None, traces=False):
             res = probe.set_parameters('profile_server', params, timeout=20)
             if not all(r.successful for r in res):
                 raise RuntimeError('%s: %s' % (label, [r.reason for r in res]))
-            if tips is not None:
-                tips.clear()
+            tips.clear()
             plan, rep = send(TARGET)
-            if tips is not None:
+            if traces:
                 start = int(plan['start_stamp_ns'])
                 samples = sorted((to_ns(m.header.stamp), m.linear_acceleration.x,
                                   m.linear_acceleration.y) for m in tips.snapshot())
@@ -123,7 +194,16 @@ def run_cases(config, logs, progress=lambda text: None, traces=False):
             rows.append(row)
             progress('%s: X settled at %.3f s, Y at %.3f s' % (label, row['x_settled_at_s'],
                                                                row['y_settled_at_s']))
-            send((0.0, 0.0))
+            back, back_rep = send((0.0, 0.0))
+            if label == CASES[-1][0]:
+                continue
+            limit = REST_SHARE * float(back_rep['tolerance'])
+            watch = RestWatch(tips, limit)
+            end_ns = int(back['start_stamp_ns']) + int(float(back['duration_s']) * 1e9)
+            probe.wait_until(lambda: watch.at_rest(end_ns), REST_TIMEOUT_S,
+                             lambda: 'both beams to ring within %g m/s^2 for %g s after the '
+                             'move back (last sample beyond it at %s)'
+                             % (limit, REST_HOLD_S, watch.loud_ns))
     finally:
         if probe is not None:
             probe.close()
