@@ -91,7 +91,7 @@ def start_stack(launch, probe, params=None, servo_params=None, monitor_params=No
              'vibration_monitor': monitor_params}
     nodes = {n: launch(n, params_file=CONFIG, params=extra[n]) for n in NODES}
     recs = {
-        'plan': probe.subscribe(DiagnosticStatus, 'move_plan'),
+        'plan': probe.subscribe(DiagnosticStatus, 'move_plan', history=True),
         'report': probe.subscribe(DiagnosticStatus, 'vibration_report'),
         'setpoint': probe.subscribe(JointTrajectory, 'setpoint', depth=100000),
         'tip': probe.subscribe(Imu, 'tip_accel', depth=100000),

@@ -42,7 +42,7 @@ def test_recorded_run_agrees_with_monitor(launch, probe, ros_domain, tmp_path):
     bag = tmp_path / 'run'
     rec = start_recorder(bag, 'mcap', env=ros_domain.env, log_path=tmp_path / 'recorder.log')
     try:
-        plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+        plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
         reports = probe.subscribe(DiagnosticStatus, 'vibration_report')
         goal = probe.publisher(Float64, 'move_goal')
         probe.wait_for_subscribers(goal, timeout=20)

@@ -28,7 +28,7 @@ pytestmark = pytest.mark.ros
 
 def test_the_servers_windows_are_followed_by_the_jtc_model(launch, probe):
     server = launch('profile_server', params={'start_position_timeout_s': 0.0})
-    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
     setpoints = probe.subscribe(JointTrajectory, 'setpoint')
     goal = probe.publisher(Float64, 'move_goal')
     probe.wait_for_subscribers(goal, timeout=20)

@@ -21,7 +21,7 @@ CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'paper_setup.yaml'
 def test_monitor_started_late_reports_the_running_move_and_skips_history(launch, probe):
     launch('profile_server', params_file=CONFIG)
     launch('servo_sim', params_file=CONFIG)
-    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
     # The monitor started during move 2 may report it before its writer has matched this
     # reader: its history (transient local) still brings the report.
     reports = probe.subscribe(DiagnosticStatus, 'vibration_report', history=True)

@@ -27,7 +27,7 @@ def test_a_server_restarted_without_initial_position_streams_from_the_held_posit
         launch, probe):
     servo = launch('servo_sim')
     server = launch('profile_server')
-    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
     setpoints = probe.subscribe(JointTrajectory, 'setpoint')
     states = probe.subscribe(JointState, 'joint_states')
     goal = probe.publisher(Float64, 'move_goal')

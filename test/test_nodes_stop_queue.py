@@ -56,7 +56,7 @@ def answers(recs):
 
 def start_server(launch, probe, params):
     server = launch('profile_server', params=params)
-    recs = {'plan': probe.subscribe(DiagnosticStatus, 'move_plan'),
+    recs = {'plan': probe.subscribe(DiagnosticStatus, 'move_plan', history=True),
             'setpoint': probe.subscribe(JointTrajectory, 'setpoint'),
             'trajectory': probe.subscribe(JointTrajectory, 'joint_trajectory')}
     goal = probe.publisher(Float64, 'move_goal')
@@ -200,7 +200,7 @@ def test_queued_goals_run_in_order_and_a_stop_clears_the_queue(launch, probe):
 def test_start_from_joint_states_ignoring_bad_ones(launch, probe):
     states = probe.publisher(JointState, 'joint_states')
     server = launch('profile_server', params={'start_position_timeout_s': 30.0})
-    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
     setpoints = probe.subscribe(JointTrajectory, 'setpoint')
     goal = probe.publisher(Float64, 'move_goal')
     probe.wait_for_subscribers(states, timeout=20)

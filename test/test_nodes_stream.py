@@ -46,7 +46,7 @@ def start_stack(launch, probe, params=None):
     params = params or {}
     nodes = [launch(n, params_file=CONFIG, params=params.get(n)) for n in NODES]
     recs = {
-        'plan': probe.subscribe(DiagnosticStatus, 'move_plan'),
+        'plan': probe.subscribe(DiagnosticStatus, 'move_plan', history=True),
         'report': probe.subscribe(DiagnosticStatus, 'vibration_report'),
         'setpoint': probe.subscribe(JointTrajectory, 'setpoint'),
         'tip': probe.subscribe(Imu, 'tip_accel'),

@@ -64,7 +64,7 @@ def same(a, b):
                                                                marks=pytest.mark.slow)])
 def test_goal_flood_gets_exactly_one_plan_per_goal(launch, probe, n_goals):
     server = launch('profile_server', params={'start_position_timeout_s': 0.0})  # no servo
-    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
     setpoints = probe.subscribe(JointTrajectory, 'setpoint', depth=100000)
     goal = probe.publisher(Float64, 'move_goal', depth=n_goals + 100)
     probe.wait_for_subscribers(goal, timeout=20)

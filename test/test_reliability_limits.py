@@ -113,7 +113,7 @@ def wait_done(probe, setpoints, plan, timeout=10.0):
 @pytest.mark.ros
 def test_process_setpoints_stay_inside_the_limits(launch, probe):
     server = launch('profile_server', params=SERVER)
-    plans = probe.subscribe(DiagnosticStatus, 'move_plan')
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
     setpoints = probe.subscribe(JointTrajectory, 'setpoint', depth=100000)
     goal = probe.publisher(Float64, 'move_goal', depth=1000)
     probe.wait_for_subscribers(goal, timeout=20)

@@ -51,7 +51,7 @@ class Stack:
                                      tmp_path / ('%s.log' % n), params_file=CONFIG,
                                      params=dict(params.get(n, {}), diagnostics_period_s=0.5))
                       for n in NODES}
-        self.plan = probe.subscribe(DiagnosticStatus, 'move_plan')
+        self.plan = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
         self.report = probe.subscribe(DiagnosticStatus, 'vibration_report')
         self.setpoint = probe.subscribe(JointTrajectory, 'setpoint', depth=100000)
         self.tips = probe.subscribe(JointTrajectory, 'tip_accel_batch', depth=100000)
