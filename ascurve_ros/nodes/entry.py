@@ -13,11 +13,17 @@ import importlib
 import signal
 
 
-def _entry(module):
-    """Import ``ascurve_ros.nodes.<module>`` with signals recorded, then run its ``main``."""
+def record_signals():
+    """Make SIGINT and SIGTERM append their number to a list instead of acting; return it."""
     received = []
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda signum, frame: received.append(signum))
+    return received
+
+
+def _entry(module):
+    """Import ``ascurve_ros.nodes.<module>`` with signals recorded, then run its ``main``."""
+    received = record_signals()
     node_module = importlib.import_module('ascurve_ros.nodes.' + module)
     if received:
         return 0

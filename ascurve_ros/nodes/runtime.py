@@ -24,6 +24,7 @@ import threading
 
 from ascurve_ros import params
 from ascurve_ros.messages import DIAGNOSTICS
+from ascurve_ros.nodes.entry import record_signals
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
@@ -287,7 +288,6 @@ class ShutdownGuard:
     def __init__(self, name, timeout_s=SHUTDOWN_TIMEOUT_S):
         self.name = name
         self.timeout_s = float(timeout_s)
-        self.signalled = threading.Event()
         self._done = threading.Event()
         self._read, self._write = socket.socketpair()
         self._write.setblocking(False)
@@ -302,7 +302,6 @@ class ShutdownGuard:
             return
         if not data or self._done.is_set():
             return
-        self.signalled.set()
         signum = data[0]
         faulthandler.dump_traceback_later(self.timeout_s + 2.0, exit=True)
         if self._done.wait(self.timeout_s):
@@ -348,10 +347,7 @@ def _sigint_sets_flag():
         The signals received (a signal before rclpy's handler is installed is seen here only).
 
     """
-    received = []
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda signum, frame: received.append(signum))
-    return received
+    return record_signals()
 
 
 def _run(node_class, args):
