@@ -28,7 +28,7 @@ setup(
     python_requires='>=3.10',
     entry_points={
         'console_scripts': [
-            'ascurve = ascurve_ros.cli.main:main',
+            'ascurve = ascurve_ros.cli.entry:main',
             'profile_server = ascurve_ros.nodes.entry:profile_server',
             'servo_sim = ascurve_ros.nodes.entry:servo_sim',
             'vibration_monitor = ascurve_ros.nodes.entry:vibration_monitor',

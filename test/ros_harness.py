@@ -23,14 +23,17 @@ Fixtures (from ``test/conftest.py``; mark such tests ``@pytest.mark.ros``):
     All waits are bounded and raise :class:`WaitTimeout` (an AssertionError) naming what was
     awaited.
 
-Helpers: :func:`node_failure_report` (logs of a list of nodes for an assertion message).
+Helpers: :func:`node_failure_report` (logs of a list of nodes for an assertion message),
+:func:`wait_until_importing_numpy` (a child process has begun its imports: signal it then).
 """
+
+import time
 
 from ascurve_ros.launching.probe import Probe, Recorder, reliable_qos, WaitTimeout
 from ascurve_ros.launching.processes import DomainLease, node_env, NodeProcess, ros_args
 
 __all__ = ['DomainLease', 'node_env', 'NodeProcess', 'ros_args', 'Probe', 'Recorder',
-           'reliable_qos', 'WaitTimeout', 'node_failure_report']
+           'reliable_qos', 'WaitTimeout', 'node_failure_report', 'wait_until_importing_numpy']
 
 
 def node_failure_report(nodes, tail=4000):
@@ -51,3 +54,37 @@ def node_failure_report(nodes, tail=4000):
 
     """
     return '\n'.join(n.describe(tail) for n in nodes)
+
+
+def _importing_numpy(pid):
+    """Tell whether numpy's compiled core is mapped into process ``pid``."""
+    try:
+        with open('/proc/%d/maps' % pid) as f:
+            return '_multiarray_umath' in f.read()
+    except OSError:
+        return False
+
+
+def wait_until_importing_numpy(proc, timeout=30.0):
+    """
+    Wait until numpy's compiled core is mapped into ``proc``: it is importing its modules.
+
+    Parameters
+    ----------
+    proc : subprocess.Popen
+        The child.
+    timeout : float
+        Seconds.
+
+    Returns
+    -------
+    bool
+        True once it is mapped; False if the child exited first or ``timeout`` passed.
+
+    """
+    deadline = time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < deadline:
+        if _importing_numpy(proc.pid):
+            return True
+        time.sleep(0.002)  # polling /proc: nothing to wait on for a mapping
+    return False

@@ -3,6 +3,7 @@
 import json
 import math
 from pathlib import Path
+import signal
 import subprocess
 import sys
 import textwrap
@@ -11,7 +12,9 @@ import numpy as np
 import pytest
 
 SCRIPT = Path(sys.executable).parent / 'ascurve'
-BASE = [str(SCRIPT)] if SCRIPT.exists() else [sys.executable, '-m', 'ascurve_ros.cli.main']
+#: The console script, or what it runs (its entry point) where it is installed elsewhere.
+BASE = [str(SCRIPT)] if SCRIPT.exists() else [
+    sys.executable, '-c', 'import sys; from ascurve_ros.cli.entry import main; sys.exit(main())']
 PAPER = ['--vmax', '0.14', '--amax', '1.4']
 
 
@@ -310,6 +313,21 @@ def test_closed_pipe_is_not_an_error_message():
     proc.wait(timeout=60)
     proc.stderr.close()
     assert 'Traceback' not in err and 'Broken pipe' not in err, err
+
+
+def test_ctrl_c_during_the_imports_is_one_line_and_exit_130():
+    # Ctrl-C just after typing the command: it is still importing numpy and scipy.  Python's
+    # default handler printed a KeyboardInterrupt traceback from inside an import.
+    from ros_harness import wait_until_importing_numpy
+    proc = subprocess.Popen(BASE + ['tune', '--fn', '15.87', *PAPER], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert wait_until_importing_numpy(proc), 'the command never imported numpy'
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert (proc.returncode, out, err) == (130, '', 'ascurve: interrupted\n')
 
 
 @pytest.mark.parametrize('extra, named', BAD_MODES, ids=[n for _, n in BAD_MODES])

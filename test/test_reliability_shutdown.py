@@ -36,6 +36,7 @@ from ascurve_ros.nodes.runtime import SHUTDOWN_TIMEOUT_S
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
 from reliability_util import CONFIG, NODES, ROOT
+from ros_harness import wait_until_importing_numpy
 import slow_take_node
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
@@ -140,15 +141,6 @@ def test_a_node_whose_shutdown_hangs_ends_itself_and_says_where(
     assert frame in out, out  # the stack of the main thread, where it hung
 
 
-def _importing_numpy(pid):
-    """Tell whether numpy's compiled core is mapped into process ``pid`` (it imports its node)."""
-    try:
-        with open('/proc/%d/maps' % pid) as f:
-            return '_multiarray_umath' in f.read()
-    except OSError:
-        return False
-
-
 @pytest.mark.ros
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_while_a_node_imports_ends_it_quietly(ros_domain, tmp_path, sig):
@@ -161,10 +153,7 @@ def test_a_signal_while_a_node_imports_ends_it_quietly(ros_domain, tmp_path, sig
         node = NodeProcess(name, ros_domain.domain_id, tmp_path / ('%s.log' % name),
                            params_file=CONFIG)
         try:
-            deadline = time.monotonic() + 30.0
-            while not _importing_numpy(node.proc.pid) and node.proc.poll() is None:
-                assert time.monotonic() < deadline, 'no numpy import in %s' % name
-                time.sleep(0.002)  # polling /proc: nothing to wait on for a mapping
+            assert wait_until_importing_numpy(node.proc), 'no numpy import in %s' % name
             node.proc.send_signal(sig)
             codes[name] = node.proc.wait(timeout=60)
         finally:

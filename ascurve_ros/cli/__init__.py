@@ -1,6 +1,7 @@
 """
-The ``ascurve`` command line (console script ``ascurve = ascurve_ros.cli.main:main``).
+The ``ascurve`` command line (console script ``ascurve = ascurve_ros.cli.entry:main``).
 
+- :mod:`.entry`: the console script (Ctrl-C anywhere: one line, exit code 130).
 - :mod:`.main`: the command table, dispatch, errors and exit codes.
 - :mod:`.output`: JSON, aligned key/value lines, markdown tables.
 - :mod:`.design`: tune, plan, residual, sensitivity, map.
