@@ -472,12 +472,56 @@ def _hold_within_window(values, changed=None):
     return []
 
 
+def _fixed_with_joints(node, also=()):
+    """
+    Return a check refusing run-time changes that a node of several joints would not apply.
+
+    With several joints the node-wide settings of :data:`JOINT_PARAMETERS` (``vmax``,
+    ``natural_frequency_hz``, ...) are only the defaults of the ``<joint>.*`` parameters, and
+    the node reads those once at start; ``also`` names the others it fixes at start.  Such a
+    set would be accepted and change nothing, so it is refused with where to set it instead.
+    """
+    wide = dict.fromkeys(w for _, w in JOINT_PARAMETERS[node])
+    fixed_names = tuple(wide) + tuple(also)
+    per_joint = {w: p.name for p, w in JOINT_PARAMETERS[node]}
+
+    def check(values, changed=None):
+        names = joint_names(values)
+        if changed is None or len(names) < 2:
+            return []
+        errors = []
+        for name in changed:
+            if name not in fixed_names:
+                continue
+            if name in per_joint:
+                where = ('it is only the default of %s, read at start: set those in the '
+                         'parameter file' % ', '.join('%s.%s' % (j, per_joint[name])
+                                                      for j in names))
+            else:
+                where = 'it is read at start'
+            errors.append('%s cannot change at run time on a node of several joints (%s): %s'
+                          % (name, ', '.join(names), where))
+        return errors
+    return check
+
+
+def _adapt_one_joint(values, changed=None):
+    if changed is None or 'adapt_frequency' not in changed or not values.get('adapt_frequency'):
+        return []
+    names = joint_names(values)
+    if len(names) < 2:
+        return []
+    return ['adapt_frequency is for a single joint; this server has %d (%s)'
+            % (len(names), ', '.join(names))]
+
+
 #: Checks across parameters of one node: ``f(values, changed) -> list of error messages``
 #: (``changed``: the names being set, None when all are checked at start-up).
 CROSS_CHECKS: Dict[str, List[Callable[[dict], List[str]]]] = {
     'profile_server': [_limits, _dual_modes, _window_covers_period, _one_joint,
-                       _joint_limits],
-    'servo_sim': [_one_joint],
+                       _joint_limits, _fixed_with_joints('profile_server'), _adapt_one_joint],
+    'servo_sim': [_one_joint, _fixed_with_joints(
+        'servo_sim', ('tracking', 'servo_bandwidth_hz', 'servo_damping'))],
     'vibration_monitor': [_hold_within_window],
 }
 

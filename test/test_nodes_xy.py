@@ -224,3 +224,38 @@ def test_queued_joint_goals_keep_unnamed_joints_where_the_move_before_left_them(
     assert second.level == DiagnosticStatus.OK, second.message
     assert float(v['x.start_position']) == float(v['x.target_position']) == 0.2
     assert (float(v['y.start_position']), float(v['y.target_position'])) == (0.1, 0.05)
+
+
+@pytest.mark.ros
+def test_settings_read_once_with_several_joints_are_refused_at_run_time(launch, probe):
+    # With several joints the node-wide vmax, beam and servo settings only give the <joint>.*
+    # defaults, read at start: a set was accepted ("they apply from the next move") and
+    # changed nothing.  Now it is refused and the reason says where to set them.
+    nodes = [launch(exe, params_file=CONFIG) for exe in ('profile_server', 'servo_sim')]
+    refused = {
+        'profile_server': {
+            'vmax': 'vmax cannot change at run time on a node of several joints (x, y): it is '
+                    'only the default of x.max_velocity, y.max_velocity, read at start',
+            'natural_frequency_hz': 'x.natural_frequency_hz, y.natural_frequency_hz',
+            'position_max': 'x.max_position, y.max_position',
+            'adapt_frequency': 'adapt_frequency is for a single joint; this server has 2 (x, y)'},
+        'servo_sim': {
+            'natural_frequency_hz': 'natural_frequency_hz cannot change at run time on a node '
+                                    'of several joints (x, y)',
+            'tracking': 'tracking cannot change at run time on a node of several joints'},
+    }
+    new = {'vmax': 0.2, 'natural_frequency_hz': 14.0, 'position_max': 0.4,
+           'adapt_frequency': True, 'tracking': 'servo'}
+    for node, reasons in refused.items():
+        before = probe.get_parameters(node, list(reasons), timeout=30)
+        for name, reason in reasons.items():
+            result = probe.set_parameters(node, {name: new[name]}, timeout=30)[0]
+            assert not result.successful, (node, name)
+            assert reason in result.reason, (node, name, result.reason)
+        assert probe.get_parameters(node, list(reasons)) == before, node
+    # What a node of several joints does read per move still changes.
+    assert probe.set_parameters('profile_server', {'tuning': 'robust'})[0].successful
+    assert probe.get_parameters('profile_server', ['tuning']) == {'tuning': 'robust'}
+    for n in nodes:
+        assert n.running(), n.describe()
+        assert 'Traceback' not in n.log()

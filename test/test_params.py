@@ -13,3 +13,32 @@ def test_limits_can_be_narrowed_around_a_stage_that_has_moved():
     bad = dict(values, position_max=0.1)
     assert validate('profile_server', bad, changed=['position_max']) == [
         'position_min must be < position_max, got 0.2 >= 0.1']
+
+
+def test_settings_read_once_are_refused_at_run_time_with_several_joints_only():
+    xy = dict(defaults('profile_server'), joint_names=['x', 'y'])
+    # At start-up they are the defaults of the <joint>.* parameters: fine.
+    assert validate('profile_server', dict(xy, vmax=0.2)) == []
+    assert validate('profile_server', dict(xy, vmax=0.2), changed=['vmax']) == [
+        'vmax cannot change at run time on a node of several joints (x, y): it is only the '
+        'default of x.max_velocity, y.max_velocity, read at start: set those in the parameter '
+        'file']
+    assert validate('profile_server', dict(xy, adapt_frequency=True),
+                    changed=['adapt_frequency']) == [
+        'adapt_frequency is for a single joint; this server has 2 (x, y)']
+    # Turning adaptation off, and what is read per move, still change.
+    for name, value in (('adapt_frequency', False), ('tuning', 'robust'),
+                        ('frequency_band', 0.05), ('beta', 0.7)):
+        assert validate('profile_server', dict(xy, **{name: value}), changed=[name]) == []
+    # One joint: all of them change at run time as before.
+    one = defaults('profile_server')
+    for name, value in (('vmax', 0.2), ('adapt_frequency', True), ('natural_frequency_hz', 14.0)):
+        assert validate('profile_server', dict(one, **{name: value}), changed=[name]) == []
+    sim = dict(defaults('servo_sim'), joint_names=['x', 'y'])
+    for name, value in (('natural_frequency_hz', 14.0), ('mode2_frequency_hz', 30.0),
+                        ('tracking', 'servo'), ('servo_bandwidth_hz', 20.0)):
+        errors = validate('servo_sim', dict(sim, **{name: value}), changed=[name])
+        assert len(errors) == 1 and errors[0].startswith(
+            '%s cannot change at run time on a node of several joints (x, y)' % name), errors
+    assert validate('servo_sim', dict(defaults('servo_sim'), tracking='servo'),
+                    changed=['tracking']) == []

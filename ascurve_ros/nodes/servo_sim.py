@@ -342,11 +342,8 @@ class ServoSim(Node):
 
     def _on_params(self, names):
         p = self.params.values
-        if self.multi and set(names) & (set(BEAM_PARAMS) | {'tracking', 'servo_bandwidth_hz',
-                                                            'servo_damping'}):
-            self.get_logger().warning('with several joints the plant is fixed at start (the '
-                                      '<joint>.* parameters): %s not applied' % ', '.join(names))
-            names = [n for n in names if n == 'diagnostics_period_s']
+        # With several joints the plant is fixed at start: the parameter table refuses changes
+        # of the beams and the tracking then (params._fixed_with_joints).
         if set(names) & set(BEAM_PARAMS):
             beam = self.plant.beam
             states = getattr(beam, 'states', [beam.state])
