@@ -233,7 +233,7 @@ def one_line_error(path, match):
     assert code == 2
     assert out == ''
     assert len(err.strip().splitlines()) == 1, err
-    assert match in err, err
+    assert err.startswith('ascurve analyze: error: ') and match in err, err
     return err
 
 
@@ -307,7 +307,13 @@ def test_unfinished_sqlite_bag_without_metadata(bags, tmp_path):
 def test_bad_options(bags):
     root, _, _ = bags
     code, _, err = analyze_cli(root / 'mcap', '--tolerance', '-1')
-    assert code == 2 and '--tolerance must be finite and > 0, got -1.0' in err
+    assert (code, err) == (2, 'ascurve analyze: error: --tolerance must be finite and > 0, got '
+                              '-1.0\n')
+    # A file it cannot write: exit 1 (as for every command), one line naming it.
+    code, _, err = analyze_cli(root / 'mcap', '--csv', str(root / 'no_such_dir' / 'moves.csv'))
+    assert code == 1 and err.splitlines()[-1] == (
+        'ascurve analyze: error: cannot write %s: No such file or directory'
+        % (root / 'no_such_dir' / 'moves.csv')), err
 
 
 def test_bag_error_is_one_line(tmp_path):

@@ -35,17 +35,17 @@ def run(args, out=None, err=None):
     out = sys.stdout if out is None else out
     err = sys.stderr if err is None else err
     if args.tolerance is not None and not (math.isfinite(args.tolerance) and args.tolerance > 0):
-        print('ascurve analyze: --tolerance must be finite and > 0, got %r' % args.tolerance,
-              file=err)
+        print('ascurve analyze: error: --tolerance must be finite and > 0, got %r'
+              % args.tolerance, file=err)
         return 2
     if args.window is not None and not (math.isfinite(args.window) and args.window > 0):
-        print('ascurve analyze: --window must be finite and > 0, got %r' % args.window,
+        print('ascurve analyze: error: --window must be finite and > 0, got %r' % args.window,
               file=err)
         return 2
     try:
         data = load_loop(args.bag)
     except BagError as exc:
-        print('ascurve analyze: %s' % exc, file=err)
+        print('ascurve analyze: error: %s' % exc, file=err)
         return 2
     rows = analyze(data, tolerance=args.tolerance, window_s=args.window)
     for warning in data.warnings:
@@ -61,8 +61,9 @@ def run(args, out=None, err=None):
             with open(args.csv, 'w', newline='') as f:
                 write_csv(rows, f)
     except OSError as exc:
-        print('ascurve analyze: cannot write %s: %s' % (exc.filename, exc.strerror), file=err)
-        return 2
+        print('ascurve analyze: error: cannot write %s: %s' % (exc.filename, exc.strerror),
+              file=err)
+        return 1
     if args.json:
         write_json(data, rows, args.bag, out)
         return 0
