@@ -206,6 +206,12 @@ def test_start_from_joint_states_ignoring_bad_ones(launch, probe):
     probe.wait_for_subscribers(states, timeout=20)
     probe.wait_for_subscribers(goal, timeout=20)
     goal.publish(Float64(data=0.4))  # before the position is known: it waits
+    # One goal waits with the default goal_policy (reject); the next is refused, saying so.
+    goal.publish(Float64(data=0.3))
+    refused = plans.wait_for(lambda m: True, 10, 'the plan of the second goal')
+    assert refused.level == DiagnosticStatus.ERROR, refused.message
+    assert values_of(refused)['reason'] == (
+        '1 goal already waits for the stage position (goal_policy reject, queue_size 16)')
 
     def published_until_logged(msg, text):
         # joint_states is read best effort (as a sensor stream): the first messages after
@@ -227,9 +233,9 @@ def test_start_from_joint_states_ignoring_bad_ones(launch, probe):
                            'from 0.2 m (joint_states)')
     first = setpoints.wait_for_count(1, timeout=10)[0]
     assert first.points[0].positions[0] == 0.2 and first.points[0].velocities[0] == 0.0
-    plan = plans.wait_for(lambda m: True, 10)
-    assert plan.level == DiagnosticStatus.OK
+    plan = plans.wait_for(lambda m: m.level == DiagnosticStatus.OK, 10, 'the waiting goal')
     assert float(values_of(plan)['start_position']) == 0.2
+    assert float(values_of(plan)['target_position']) == 0.4
     assert 'streaming stage setpoints at 333 Hz from 0.2 m (joint_states)' in server.log()
     assert server.running() and 'Traceback' not in server.log()
 

@@ -566,9 +566,10 @@ class ProfileServer(Node):
         """Keep a goal until the start position is known; return why not, or None."""
         limit = self.params['queue_size'] if self.params['goal_policy'] == 'queue' else 1
         if len(self.queue) >= limit:
-            return ('%d goal%s already wait for the stage position (goal_policy %s, queue_size '
-                    '%d)' % (len(self.queue), '' if len(self.queue) == 1 else 's',
-                             self.params['goal_policy'], self.params['queue_size']))
+            return ('%d %s already wait%s for the stage position (goal_policy %s, queue_size '
+                    '%d)' % (len(self.queue), 'goal' if len(self.queue) == 1 else 'goals',
+                             's' if len(self.queue) == 1 else '', self.params['goal_policy'],
+                             self.params['queue_size']))
         self.queue.append((move_id, target))
         self.get_logger().info('goal %d (%r m) waits for the stage position' % (move_id, target))
         return None
