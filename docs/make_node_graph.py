@@ -24,7 +24,7 @@ NODES = {
 EDGES = [
     ('goal', 'server', 'move_goal\nstd_msgs/Float64', 0.0),
     ('server', 'servo', 'setpoint\ntrajectory_msgs/JointTrajectory', 0.0),
-    ('servo', 'monitor', 'tip_accel\nsensor_msgs/Imu', 0.0),
+    ('servo', 'monitor', 'tip_accel_batch\ntrajectory_msgs/JointTrajectory', 0.0),
     ('server', 'monitor', 'move_plan\ndiagnostic_msgs/DiagnosticStatus', -0.15),
     ('monitor', 'user', 'vibration_report\ndiagnostic_msgs/DiagnosticStatus', 0.0),
 ]
@@ -56,8 +56,8 @@ def main():
         ax.text(mx, my + (0.42 if ya == yb else 0.0), label, ha='center', va='center',
                 fontsize=8, family='monospace',
                 bbox={'fc': 'white', 'ec': 'none', 'alpha': 0.85, 'pad': 1})
-    ax.text(9.1, 3.75, 'also: joint_states (sensor_msgs/JointState)', ha='center', fontsize=8,
-            family='monospace')
+    ax.text(9.1, 3.75, 'also: joint_states (sensor_msgs/JointState),\ntip_accel (sensor_msgs/Imu, '
+            'when subscribed)', ha='center', fontsize=8, family='monospace')
     ax.text(4.7, 3.75, 'all nodes: /diagnostics (DiagnosticArray)', ha='center', fontsize=8,
             family='monospace')
     fig.tight_layout()

@@ -216,6 +216,25 @@ def test_a_topic_with_only_subscribers_waits_for_its_publisher(tmp_path, ros_dom
         assert rec.stop(signal.SIGINT, timeout=10.0) == 0
 
 
+@pytest.mark.ros
+def test_a_namespace_moves_the_recorded_topics(tmp_path, ros_domain, probe):
+    # `bag_recorder --ros-args -r __ns:=/robot`: relative topic names resolve in /robot.
+    from std_msgs.msg import Float64
+    pub = probe.publisher(Float64, '/robot/marker')
+    rec = start_recorder(tmp_path / 'bag', 'mcap', ['marker'], env=ros_domain.env,
+                         log_path=tmp_path / 'recorder.log', ros_args=['-r', '__ns:=/robot'])
+    try:
+        assert rec.wait_subscribed(['/robot/marker'], timeout=20.0), rec.lines
+        probe.wait_for_subscribers(pub, timeout=20)
+        for i in range(5):
+            pub.publish(Float64(data=float(i)))
+        assert rec.wait_for_count('/robot/marker', 5, timeout=20.0), rec.lines
+    finally:
+        assert rec.stop(signal.SIGINT, timeout=10.0) == 0
+    raw = read_bag(tmp_path / 'bag')
+    assert raw.counts() == {'/robot/marker': 5}
+
+
 def test_existing_output_is_refused(tmp_path):
     out = tmp_path / 'bag'
     out.mkdir()

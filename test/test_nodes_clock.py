@@ -16,8 +16,9 @@ class FakeClock:
 
 
 @pytest.mark.ros
+@pytest.mark.parametrize('step_s', [-100, 100])
 @pytest.mark.parametrize('mode', ['window', 'point'])
-def test_backward_system_clock_step_neither_stalls_nor_rushes_the_stream(ros_domain, mode):
+def test_a_system_clock_step_neither_stalls_nor_rushes_the_stream(ros_domain, mode, step_s):
     import rclpy
     rclpy.init(domain_id=ros_domain.domain_id,
                args=['--ros-args', '-p', 'setpoint_mode:=%s' % mode])
@@ -33,8 +34,8 @@ def test_backward_system_clock_step_neither_stalls_nor_rushes_the_stream(ros_dom
         steady.ns = 500_000_000            # half a second of steady time: samples 0..166 due
         server._tick()
         assert server.sent - sent0 == 167 + ahead
-        # The system (ROS) clock steps back by 100 s: the grid keeps its pace.
-        system = FakeClock(server.t0_ns - 100_000_000_000)
+        # The system (ROS) clock steps back or ahead by 100 s: the grid keeps its pace.
+        system = FakeClock(server.t0_ns + step_s * 1_000_000_000)
         server.get_clock = lambda: system
         steady.ns = 1_000_000_000
         server._tick()
