@@ -20,9 +20,10 @@ from pathlib import Path
 import signal
 
 from ascurve_ros.bag import analyze, find_moves, load_loop
+from ascurve_ros.cli.demo import monitor_hears_tips
 from ascurve_ros.launching.processes import start_recorder
 from ascurve_ros.nodes.runtime import values_of
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 import pytest
 from std_msgs.msg import Float64
@@ -43,7 +44,9 @@ def test_recorded_run_agrees_with_monitor(launch, probe, ros_domain, tmp_path):
     rec = start_recorder(bag, 'mcap', env=ros_domain.env, log_path=tmp_path / 'recorder.log')
     try:
         plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
-        reports = probe.subscribe(DiagnosticStatus, 'vibration_report')
+        # A fresh monitor: history brings a report sent before its writer matched us.
+        reports = probe.subscribe(DiagnosticStatus, 'vibration_report', history=True)
+        diagnostics = probe.subscribe(DiagnosticArray, '/diagnostics')
         goal = probe.publisher(Float64, 'move_goal')
         probe.wait_for_subscribers(goal, timeout=20)
         g = probe.node
@@ -56,12 +59,15 @@ def test_recorded_run_agrees_with_monitor(launch, probe, ros_domain, tmp_path):
         # recorder has written samples of both streams, so the first move is recorded whole.
         for topic in ('/setpoint', '/tip_accel'):
             assert rec.wait_for_count(topic, 1, timeout=20), rec.lines[-3:]
+        # The monitor's own tip subscription may be matched later than the recorder's.
+        probe.wait_until(lambda: monitor_hears_tips(diagnostics.messages), 30,
+                         'the monitor to receive tip samples')
         for move_id, target in ((1, 0.27), (2, 0.0)):
             if move_id == 2:
                 res = probe.set_parameters('profile_server', {'profile': 'scurve', 'beta': 0.5})
                 assert all(r.successful for r in res), [r.reason for r in res]
             goal.publish(Float64(data=target))
-            plans.wait_for(lambda m, i=move_id: values_of(m).get('move_id') == str(i), 5)
+            plans.wait_for(lambda m, i=move_id: values_of(m).get('move_id') == str(i), 10)
             reports.wait_for(lambda m, i=move_id: values_of(m).get('move_id') == str(i), 15)
         # The recorder is a separate subscriber: wait until it has written the last report.
         assert rec.wait_for_count('/vibration_report', 2, timeout=10), rec.lines[-3:]

@@ -12,10 +12,11 @@ from pathlib import Path
 import signal
 
 from ascurve_ros.bag import analyze, load_loop
+from ascurve_ros.cli.demo import monitor_hears_tips
 from ascurve_ros.launching.processes import start_recorder
 from ascurve_ros.nodes.runtime import values_of
 from ascurve_ros.plots.traces import move_figure
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
@@ -32,7 +33,9 @@ def test_recorded_xy_run_agrees_with_the_monitor_per_axis(launch, probe, ros_dom
     bag = tmp_path / 'run'
     rec = start_recorder(bag, 'mcap', env=ros_domain.env, log_path=tmp_path / 'recorder.log')
     try:
-        reports = probe.subscribe(DiagnosticStatus, 'vibration_report')
+        # A fresh monitor: history brings a report sent before its writer matched us.
+        reports = probe.subscribe(DiagnosticStatus, 'vibration_report', history=True)
+        diagnostics = probe.subscribe(DiagnosticArray, '/diagnostics')
         goal = probe.publisher(JointState, 'joint_goal')
         probe.wait_for_subscribers(goal, timeout=30)
         g = probe.node
@@ -43,6 +46,9 @@ def test_recorded_xy_run_agrees_with_the_monitor_per_axis(launch, probe, ros_dom
         assert rec.wait_subscribed(TOPICS, timeout=30), rec.lines
         for topic in ('/setpoint', '/tip_accel', '/joint_states'):
             assert rec.wait_for_count(topic, 1, timeout=30), rec.lines[-3:]
+        # The monitor's own tip subscription may be matched later than the recorder's.
+        probe.wait_until(lambda: monitor_hears_tips(diagnostics.messages), 30,
+                         'the monitor to receive tip samples')
         goal.publish(JointState(name=['x', 'y'], position=[0.2, 0.1]))
         live = reports.wait_for(lambda m: True, 30, 'the report of the XY move')
         assert rec.wait_for_count('/vibration_report', 1, timeout=10), rec.lines[-3:]

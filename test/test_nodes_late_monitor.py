@@ -8,13 +8,17 @@ before it started, and report the next move normally.
 
 from pathlib import Path
 
+from ascurve_ros.cli.demo import monitor_hears_tips
 from ascurve_ros.nodes.runtime import values_of
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import pytest
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'paper_setup.yaml'
+#: The late monitor's observation window [s]: it must be up (imports done) before move 2's
+#: window ends, or move 2 is history to it too; twice the default leaves a busy machine room.
+LATE_WINDOW_S = 6.0
 
 
 @pytest.mark.ros
@@ -26,19 +30,21 @@ def test_monitor_started_late_reports_the_running_move_and_skips_history(launch,
     # reader: its history (transient local) still brings the report.
     reports = probe.subscribe(DiagnosticStatus, 'vibration_report', history=True)
     tips = probe.subscribe(Imu, 'tip_accel')
+    diagnostics = probe.subscribe(DiagnosticArray, '/diagnostics')
     goal = probe.publisher(Float64, 'move_goal')
     probe.wait_for_subscribers(goal, timeout=20)
     tips.wait_for_count(10, timeout=20)
-    # Move 1 runs and its observation window (3 s) ends with no monitor at all.
+    # Move 1 runs and its observation window (as the late monitor's) ends with no monitor.
     goal.publish(Float64(data=0.05))
     plan1 = plans.wait_for(lambda m: values_of(m).get('move_id') == '1', 10)
     end1 = int(values_of(plan1)['end_stamp_ns'])
     tips.wait_for(lambda m: m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
-                  > end1 + 3.2e9, 20)
+                  > end1 + (LATE_WINDOW_S + 0.2) * 1e9, 30)
     # Move 2 starts; the monitor comes up during it.
     goal.publish(Float64(data=0.27))
     plans.wait_for(lambda m: values_of(m).get('move_id') == '2', 10)
-    monitor = launch('vibration_monitor', params_file=CONFIG)
+    monitor = launch('vibration_monitor', params_file=CONFIG,
+                     params={'observation_window_s': LATE_WINDOW_S})
     rep2 = reports.wait_for(lambda m: values_of(m).get('move_id') == '2', 20)
     assert rep2.level == DiagnosticStatus.WARN, rep2.message
     assert values_of(rep2)['complete'] == 'False', values_of(rep2)
@@ -48,7 +54,11 @@ def test_monitor_started_late_reports_the_running_move_and_skips_history(launch,
     reason = values_of(rep2)['reason']
     assert ('tip samples start' in reason
             or 'no tip_accel_batch sample heard since this monitor started' in reason), reason
-    # Move 3 is seen from its start and reported normally; move 1 never was (history).
+    # Move 3 is seen from its start and reported normally; move 1 never was (history).  Its
+    # goal waits until the monitor says it receives tip samples (the servo's writer may match
+    # its reader only after move 2's report, whose reason above allows for that).
+    probe.wait_until(lambda: monitor_hears_tips(diagnostics.messages), 20,
+                     'the monitor to receive tip samples')
     goal.publish(Float64(data=0.0))
     rep3 = reports.wait_for(lambda m: values_of(m).get('move_id') == '3', 20)
     assert rep3.level == DiagnosticStatus.OK, rep3.message

@@ -18,12 +18,13 @@ server is switched to the S-curve (0.5, 1) by a parameter and moves back.  Check
 
 from pathlib import Path
 
+from ascurve_ros.cli.demo import monitor_hears_tips
 from ascurve_ros.core.beam import Beam, settling
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.stream import flatten_windows
 from ascurve_ros.messages import to_ns, window_of
 from ascurve_ros.nodes.runtime import values_of
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 import pytest
 from sensor_msgs.msg import Imu
@@ -47,7 +48,9 @@ def start_stack(launch, probe, params=None):
     nodes = [launch(n, params_file=CONFIG, params=params.get(n)) for n in NODES]
     recs = {
         'plan': probe.subscribe(DiagnosticStatus, 'move_plan', history=True),
-        'report': probe.subscribe(DiagnosticStatus, 'vibration_report'),
+        # A fresh monitor: history brings a report sent before its writer matched this reader.
+        'report': probe.subscribe(DiagnosticStatus, 'vibration_report', history=True),
+        'diag': probe.subscribe(DiagnosticArray, '/diagnostics'),
         'setpoint': probe.subscribe(JointTrajectory, 'setpoint'),
         'tip': probe.subscribe(Imu, 'tip_accel'),
     }
@@ -61,12 +64,16 @@ def start_stack(launch, probe, params=None):
                      and g.count_publishers('vibration_report') >= 1, 20,
                      'the monitor to match its topics')
     recs['tip'].wait_for_count(10, timeout=10)
+    # The graph shows the monitor's tip subscription before the servo's writer has matched
+    # it: wait until the monitor says it receives tip samples, or move 1 can start unheard.
+    probe.wait_until(lambda: monitor_hears_tips(recs['diag'].messages), 20,
+                     'the monitor to receive tip samples')
     return nodes, recs, goal
 
 
 def move(probe, recs, goal, target, move_id):
     goal.publish(Float64(data=target))
-    plan = recs['plan'].wait_for(lambda m: values_of(m).get('move_id') == str(move_id), 5)
+    plan = recs['plan'].wait_for(lambda m: values_of(m).get('move_id') == str(move_id), 10)
     assert plan.level == DiagnosticStatus.OK, plan.message
     report = recs['report'].wait_for(lambda m: values_of(m).get('move_id') == str(move_id), 15)
     return values_of(plan), report
@@ -109,7 +116,10 @@ def test_stream_complete_and_monitor_matches_core(launch, probe, mode):
         'scurve', 0.5, 1.0)
 
     setpoints = recs['setpoint'].snapshot()
-    arrived = np.array(recs['setpoint'].arrivals_ns[:len(setpoints)])
+    # Reception by the middleware, not this probe's callback (its executor lags on a busy
+    # machine, which says nothing of the stream).
+    arrived = np.array(recs['setpoint'].received_ns[:len(setpoints)], dtype=np.int64)
+    assert arrived.min() > 0, 'the middleware gave no reception timestamps'
     stamps = np.array([to_ns(m.header.stamp) for m in setpoints])
     # The stream keeps up with its clock: during the moves, samples arrive soon after their own
     # time (the start-up, when three processes load at once, may lag and is caught up).

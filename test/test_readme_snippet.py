@@ -11,7 +11,9 @@ from pathlib import Path
 import re
 import sys
 
+from ascurve_ros.cli.demo import monitor_hears_tips
 from ascurve_ros.launching.processes import NodeProcess
+from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,8 +31,12 @@ def snippet():
 @pytest.mark.ros
 def test_the_readme_snippet_moves_the_stage_and_logs_its_report(launch, probe, ros_domain,
                                                                 tmp_path):
+    diagnostics = probe.subscribe(DiagnosticArray, '/diagnostics')
     for exe in ('profile_server', 'servo_sim', 'vibration_monitor'):
         launch(exe, params_file=CONFIG)
+    # The stack is up (a user starts it first): the monitor hears the tip.
+    probe.wait_until(lambda: monitor_hears_tips(diagnostics.messages), 30,
+                     'the monitor to receive tip samples')
     script = tmp_path / 'my_cell.py'
     script.write_text(snippet())
     cell = NodeProcess([sys.executable, str(script)], ros_domain.domain_id,

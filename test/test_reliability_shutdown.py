@@ -51,7 +51,7 @@ def test_sigint_and_sigterm_end_every_node_cleanly_mid_move(launch, probe):
     nodes = {g: [launch(n, params_file=CONFIG, extra=['-r', '__ns:=/%s' % g]) for n in NODES]
              for g in groups}
     for g in groups:
-        plans = probe.subscribe(DiagnosticStatus, '/%s/move_plan' % g)
+        plans = probe.subscribe(DiagnosticStatus, '/%s/move_plan' % g, history=True)
         goal = probe.publisher(Float64, '/%s/move_goal' % g)
         probe.wait_for_subscribers(goal, timeout=20)
         probe.wait_until(lambda: probe.node.count_subscribers('/%s/setpoint' % g) >= 1
