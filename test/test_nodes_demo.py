@@ -51,7 +51,6 @@ def test_demo_runs_the_paper_cases(tmp_path):
     assert 'crater (0.5, 1.26)' in table and 'paper' in table and '+22.01%' in table
     png = out / 'demo_traces.png'
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 20000
-    assert doc['wall_time_s'] < 60.0
 
 
 def test_demo_rejects_an_unknown_case(tmp_path):

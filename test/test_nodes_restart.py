@@ -14,6 +14,7 @@ from ascurve_ros.messages import to_ns
 from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
+from reliability_util import endpoint_gids, wait_new_subscriptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
@@ -43,6 +44,9 @@ def test_a_server_restarted_without_initial_position_streams_from_the_held_posit
     states.wait_for(lambda m: to_ns(m.header.stamp) >= last_ns and m.position[0] == HELD, 15,
                     'joint_states at the target')
 
+    # The killed server's move_goal reader stays in the graph until its lease ends (20 s): the
+    # restarted one is known by a subscription the graph did not have before.
+    before = endpoint_gids(probe, ['move_goal'])
     server.proc.kill()
     server.proc.wait(timeout=10)
     killed_ns = time.time_ns()  # every stamp of the killed server is older (ROS time = system)
@@ -62,7 +66,8 @@ def test_a_server_restarted_without_initial_position_streams_from_the_held_posit
     resumed = time.time_ns()
     later = states.wait_for(lambda m: to_ns(m.header.stamp) > resumed, 10, 'joint_states')
     assert later.position[0] == HELD and later.velocity[0] == 0.0, later
-    # ... and the next move starts from there.
+    # ... and the next move starts from there (sent once this probe knows the new reader).
+    wait_new_subscriptions(probe, before)
     n = len(plans.messages)
     goal.publish(Float64(data=0.1))
     plan2 = plans.wait_for(lambda m: m in plans.messages[n:], 10, 'the plan of the next move')

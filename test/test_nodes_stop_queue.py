@@ -56,9 +56,11 @@ def answers(recs):
 
 def start_server(launch, probe, params):
     server = launch('profile_server', params=params)
+    # joint_trajectory (one message per move, volatile) is subscribed before setpoint, so the
+    # setpoints arriving below show the server has taken this probe's readers.
     recs = {'plan': probe.subscribe(DiagnosticStatus, 'move_plan', history=True),
-            'setpoint': probe.subscribe(JointTrajectory, 'setpoint'),
-            'trajectory': probe.subscribe(JointTrajectory, 'joint_trajectory')}
+            'trajectory': probe.subscribe(JointTrajectory, 'joint_trajectory'),
+            'setpoint': probe.subscribe(JointTrajectory, 'setpoint')}
     goal = probe.publisher(Float64, 'move_goal')
     probe.wait_for_subscribers(goal, timeout=20)
     probe.wait_for_publishers(recs['trajectory'], timeout=20)

@@ -110,6 +110,10 @@ def test_a_stalled_stream_is_detected_restarted_and_the_move_ends(launch, probe)
     before = len(re.findall(resumed_re, server.log()))
     plan, report = stalled_move(probe, recs, goal, 0.0, sigstop)
     check_move(plan, report, recs['setpoint'].snapshot())
+    # A stall of the busy machine's own may be logged without its end yet: wait for it.
+    probe.wait_until(lambda: len(re.findall(stall_re, server.log()))
+                     == len(re.findall(resumed_re, server.log())), 10,
+                     lambda: 'every logged stall to be resumed: ' + server.log()[-2000:])
     log = server.log()
     stalls = re.findall(stall_re, log)
     resumed = re.findall(resumed_re, log)

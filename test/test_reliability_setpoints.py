@@ -141,6 +141,10 @@ def test_bad_setpoint_messages_are_counted_and_the_good_stream_plays_exactly(lau
     probe.wait_for_subscribers(pub, timeout=20)
     probe.wait_until(lambda: probe.node.count_publishers('tip_accel_batch') >= 1, 20,
                      'servo_sim to publish tip_accel_batch')
+    # Seeing the publisher does not mean its writer has matched this reader, and a batch sent
+    # before is lost (volatile), failing the check from sample 0.  servo_sim's status arriving
+    # on /diagnostics, whose reader was made after the batch reader, shows it has matched both.
+    probe.wait_until(lambda: servo_status(diag), 20, 'a servo_sim status on /diagnostics')
     sender = Sender(pub)
     reasons = []
     windows = 0
