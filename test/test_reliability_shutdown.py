@@ -169,6 +169,8 @@ BAD_FILES = {
     'wrong_type': '/**/{node}:\n  ros__parameters:\n    {name}: fast\n',
     'list': '/**/{node}:\n  ros__parameters:\n    {name}: [1.0, 2.0]\n',
     'range': '/**/{node}:\n  ros__parameters:\n    {name}: -5.0\n',
+    # A misspelled name: rclpy keeps it and never applies it, so the default stayed in force.
+    'misspelled': '/**/{node}:\n  ros__parameters:\n    {name}s: 0.5\n',
 }
 #: A double parameter of each node, and what names the cause in the error line.
 TARGET = {'profile_server': 'vmax', 'servo_sim': 'damping_ratio',
@@ -182,11 +184,15 @@ def test_bad_start_input_says_why_in_one_line(ros_domain, tmp_path):
         for kind, text in BAD_FILES.items():
             path = tmp_path / ('%s-%s.yaml' % (node, kind))
             path.write_text(text.format(node=node, name=name))
-            why = 'params file' if kind == 'not_yaml' else name
+            why = {'not_yaml': 'params file',
+                   'misspelled': '%ss is not a parameter of %s (did you mean %s?)'
+                   % (name, node, name)}.get(kind, name)
             cases.append((node, kind, ['--params-file', str(path)], why))
         cases.append((node, 'missing', ['--params-file', str(tmp_path / 'nope.yaml')],
                       'nope.yaml'))
         cases.append((node, 'p_type', ['-p', '%s:=fast' % name], name))
+        cases.append((node, 'p_misspelled', ['-p', '%ss:=0.5' % name],
+                      '%ss is not a parameter of %s' % (name, node)))
         cases.append((node, 'bad_option', ['--bogus'], '--bogus'))
     procs = []
     for node, kind, args, why in cases:

@@ -451,6 +451,40 @@ def descriptor(p):
     return d
 
 
+def unknown_overrides(node, table):
+    """
+    Return one message per start-up value given for a parameter the node does not have.
+
+    rclpy keeps a ``-p name:=value`` or params-file entry for an undeclared name and never
+    applies it, silently: a misspelled ``vmx`` or ``x.max_velocty`` would leave the default
+    (or the node-wide value) in force while the user believes the file applied.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node, after its parameters are declared.
+    table : str
+        Its name, for the message.
+
+    Returns
+    -------
+    list of str
+        ``'<name> is not a parameter of <table> (did you mean <close>?)'`` per unknown name.
+
+    """
+    import difflib
+    given = getattr(node, '_parameter_overrides', None) or {}
+    known = sorted(n for n in node._parameters) if hasattr(node, '_parameters') else []
+    out = []
+    for name in sorted(given):
+        if node.has_parameter(name):
+            continue
+        close = difflib.get_close_matches(name, known, n=1)
+        out.append('%s is not a parameter of %s%s' % (
+            name, table, ' (did you mean %s?)' % close[0] if close else ''))
+    return out
+
+
 class InvalidParameters(ValueError):
     """The parameters a node was started with are invalid (the message says which and why)."""
 
@@ -492,7 +526,8 @@ class NodeParameters:
         self.extra = params.joint_specs(table, self.values) if not params.validate(
             table, self.values) else []
         self._declare(self.extra)
-        errors = params.validate(table, self.values, extra=self.extra)
+        errors = unknown_overrides(node, table) + params.validate(table, self.values,
+                                                                  extra=self.extra)
         if errors:
             raise InvalidParameters('; '.join(errors))
         node.add_on_set_parameters_callback(self._on_set)
