@@ -188,7 +188,7 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('adapt_frequency', 'bool', False,
               "Take the vibration monitor's fit of each move's ringing as the model "
               'natural_frequency_hz of the next move (fits of moves that stayed inside the '
-              'tolerance, incomplete moves and poor fits are not used).'),
+              'tolerance, incomplete moves and poor fits are not used); a single joint only.'),
         Param('adapt_max_step', 'double', 0.2,
               'Largest relative change of the model frequency from one report [-].',
               (0.001, 1.0)),
@@ -233,7 +233,8 @@ PARAMETERS: Dict[str, List[Param]] = {
               read_only=True),
         Param('stall_timeout_s', 'double', 0.3,
               'A setpoint stream with no message for this long is a stall: a watchdog thread '
-              'logs it at ERROR and restarts the stream timer [s].', (0.01, 60.0)),
+              'logs it at ERROR and restarts the stream timer; at least two message periods '
+              '(send_period_s, or 1 / rate_hz in point mode) [s].', (0.01, 60.0)),
         Param('test_cancel_stream_timer', 'bool', False,
               'Test only: set true to cancel the setpoint timer once, as if it had stopped '
               'firing (the stall watchdog then restarts it).'),
@@ -465,6 +466,22 @@ def _window_covers_period(values, changed=None):
     return []
 
 
+def _stall_beyond_period(values, changed=None):
+    limit, mode = values.get('stall_timeout_s'), values.get('setpoint_mode')
+    if limit is None or mode is None:
+        return []
+    if mode == 'window':
+        period, what = values.get('send_period_s'), 'send_period_s'
+    else:
+        rate = values.get('rate_hz')
+        period, what = (1.0 / rate if rate else None), '1 / rate_hz'
+    if period is not None and limit < 2.0 * period:
+        # Every normal gap between messages would be a stall.
+        return ['stall_timeout_s must be >= 2 setpoint message periods (%s = %g s in %s '
+                'mode): %g s, got %r' % (what, period, mode, 2.0 * period, limit)]
+    return []
+
+
 def _hold_within_window(values, changed=None):
     hold, window = values.get('settle_hold_s'), values.get('observation_window_s')
     if hold is not None and window is not None and hold > window:
@@ -506,7 +523,8 @@ def _fixed_with_joints(node, also=()):
 
 
 def _adapt_one_joint(values, changed=None):
-    if changed is None or 'adapt_frequency' not in changed or not values.get('adapt_frequency'):
+    if not values.get('adapt_frequency') or (changed is not None
+                                             and 'adapt_frequency' not in changed):
         return []
     names = joint_names(values)
     if len(names) < 2:
@@ -519,7 +537,8 @@ def _adapt_one_joint(values, changed=None):
 #: (``changed``: the names being set, None when all are checked at start-up).
 CROSS_CHECKS: Dict[str, List[Callable[[dict], List[str]]]] = {
     'profile_server': [_limits, _dual_modes, _window_covers_period, _one_joint,
-                       _joint_limits, _fixed_with_joints('profile_server'), _adapt_one_joint],
+                       _joint_limits, _fixed_with_joints('profile_server'), _adapt_one_joint,
+                       _stall_beyond_period],
     'servo_sim': [_one_joint, _fixed_with_joints(
         'servo_sim', ('tracking', 'servo_bandwidth_hz', 'servo_damping'))],
     'vibration_monitor': [_hold_within_window],

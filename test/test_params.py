@@ -42,3 +42,24 @@ def test_settings_read_once_are_refused_at_run_time_with_several_joints_only():
             '%s cannot change at run time on a node of several joints (x, y)' % name), errors
     assert validate('servo_sim', dict(defaults('servo_sim'), tracking='servo'),
                     changed=['tracking']) == []
+
+
+def test_a_stall_limit_shorter_than_two_message_periods_is_refused():
+    server = defaults('profile_server')   # window mode, send_period_s 0.03, stall 0.3 s
+    assert validate('profile_server', dict(server, stall_timeout_s=0.06),
+                    changed=['stall_timeout_s']) == []
+    assert validate('profile_server', dict(server, stall_timeout_s=0.05),
+                    changed=['stall_timeout_s']) == [
+        'stall_timeout_s must be >= 2 setpoint message periods (send_period_s = 0.03 s in '
+        'window mode): 0.06 s, got 0.05']
+    # Point mode sends one message per sample: rate_hz sets the period.
+    slow = dict(server, setpoint_mode='point', rate_hz=5.0)
+    assert validate('profile_server', slow) == [
+        'stall_timeout_s must be >= 2 setpoint message periods (1 / rate_hz = 0.2 s in point '
+        'mode): 0.4 s, got 0.3']
+
+
+def test_adaptation_on_a_server_of_several_joints_is_refused_at_start_too():
+    xy = dict(defaults('profile_server'), joint_names=['x', 'y'], adapt_frequency=True)
+    assert validate('profile_server', xy) == [
+        'adapt_frequency is for a single joint; this server has 2 (x, y)']

@@ -67,3 +67,19 @@ def test_a_gap_the_thread_did_not_see_is_counted_when_the_stream_resumes(monkeyp
     assert dog.stalls == 1 and abs(dog.max_gap_s - 1.3) < 1e-9
     assert [lv for lv, _ in node.lines] == ['ERROR', 'WARN']
     assert 'no message for 1.300 s (limit 0.2 s), seen only when it resumed' in node.lines[0][1]
+
+
+def test_a_limit_lowered_at_run_time_is_watched_at_its_own_pace():
+    # Started at 60 s, the thread's wait was 15 s: a limit lowered to 0.05 s was watched only
+    # when that wait ended.  set_limit ends the wait under way.
+    node = FakeNode()
+    dog = wd.StreamWatchdog(node, 60.0, lambda: 'idle', lambda: None)
+    try:
+        dog.sent()
+        dog.set_limit(0.05)
+        assert node.triggered.wait(5.0), 'the stall against the new limit was not seen'
+        assert dog.stalls == 1 and 'limit 0.05 s' in node.lines[0][1]
+    finally:
+        dog.close()
+    dog._thread.join(5.0)
+    assert not dog._thread.is_alive()

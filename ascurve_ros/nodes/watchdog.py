@@ -51,7 +51,9 @@ class StreamWatchdog:
         self._last_ns = None
         self._stalled_since = None
         self._lock = threading.Lock()
-        self._stop = threading.Event()
+        # Set to wake the thread early: on close, and when the limit changes.
+        self._wake = threading.Event()
+        self._closed = False
         self._gc = node.create_guard_condition(self._restart)
         self._thread = threading.Thread(target=self._watch, name='stream-watchdog', daemon=True)
         self._thread.start()
@@ -79,9 +81,17 @@ class StreamWatchdog:
             self.node.get_logger().warning('setpoint stream resumed: %.3f s without a message '
                                            '(stall limit %g s)' % (gap_s, self.limit_ns * 1e-9))
 
+    def _period_s(self):
+        # A quarter of the limit, read on every wait: a limit lowered at run time is watched
+        # at its own pace from then on (set_limit also ends the wait under way).
+        return max(self.limit_ns * 0.25e-9, 0.005)
+
     def _watch(self):
-        period = max(self.limit_ns * 0.25e-9, 0.005)
-        while not self._stop.wait(period):
+        while True:
+            self._wake.wait(self._period_s())
+            self._wake.clear()
+            if self._closed:
+                return
             now = time.monotonic_ns()
             with self._lock:
                 last = self._last_ns
@@ -102,10 +112,12 @@ class StreamWatchdog:
         self.restart_stream()
 
     def set_limit(self, limit_s):
-        """Change the stall limit [s]."""
+        """Change the stall limit [s]; the thread watches at the new limit's pace at once."""
         self.limit_ns = int(limit_s * 1e9)
+        self._wake.set()
 
     def close(self):
         """Stop the thread (before the node is destroyed)."""
-        self._stop.set()
+        self._closed = True
+        self._wake.set()
         self._thread.join(timeout=1.0)
