@@ -351,3 +351,45 @@ def test_tune_dual_and_robust_over_two_modes():
     robust = ascurve_json('tune', '--mode', 'robust', *args)
     assert robust['worst_settled_at_s'] <= dual['worst_settled_at_s'] + 1e-9
     assert dual['worst_settled_at_s'] < dual['crater_worst_settled_at_s']
+
+
+@pytest.mark.parametrize('args, message', [
+    # Each was accepted and silently replaced or dropped.
+    (['tune', '--fn', 15.87, *PAPER, '--beta', 0.3],
+     '--mode crater sets beta itself: --beta is for --mode chasm (beta) and manual (both)'),
+    (['tune', '--fn', 15.87, *PAPER, '--mode', 'chasm', '--gamma', 2],
+     '--mode chasm sets gamma itself: --gamma is for --mode chasm (beta) and manual (both)'),
+    (['plan', '--distance', 0.27, '--fn', 15.87, *PAPER, '--beta', 0.3, '--gamma', 2],
+     '--mode crater sets beta and gamma itself: --beta, --gamma are for --mode chasm (beta) '
+     'and manual (both)'),
+    (['tune', '--fn', 15.87, *PAPER, '--jmax', 10, '--tol', 0.2],
+     '--jmax, --tol apply to the move: give its --distance too (without it nothing uses '
+     'them)'),
+    (['tune', '--fn', 15.87, *PAPER, '--distance', 0.27, '--jmax', 10],
+     '--mode crater (beta 0.5, gamma 1.26024) moves with jerk 28 m/s^3, above --jmax 10; '
+     '--mode robust keeps the jerk limit'),
+    (['tune', '--fn', 12, '--modes', '15.87,12.5', '--mode', 'robust', *PAPER, '--distance',
+      0.27], '--mode robust tunes over --modes (first 15.87 Hz); --fn 12 would be ignored: '
+     'leave it out'),
+    (['map', '--fn-tau', 1.587, '--png', 'x.png', '--gamma-range', 2, 1],
+     '--gamma-range must be increasing, got 2.0 1.0'),
+    (['plan', '--distance', 0.27, '--fn', 15.87, *PAPER, '--mode', 'robust'],
+     "argument --mode: invalid choice: 'robust' (choose from 'chasm', 'crater', 'manual')"),
+])
+def test_options_a_command_would_not_use_are_refused(args, message):
+    proc = ascurve(*args)
+    check_one_line_exit_2(proc)
+    assert proc.stderr == 'ascurve: error: %s\n' % message
+
+
+def test_options_that_do_apply_still_work():
+    assert ascurve_json('tune', '--fn', 15.87, *PAPER, '--distance', 0.27,
+                        '--jmax', 28)['mode'] == 'crater'
+    manual = ascurve_json('tune', '--fn', 15.87, *PAPER, '--mode', 'manual', '--beta', 0.6,
+                          '--gamma', 1.3)
+    assert (manual['beta'], manual['gamma']) == (0.6, 1.3)
+    # The crater on the second of two modes, judged over both: --fn and --modes together.
+    crater = ascurve_json('tune', '--fn', 12.5, '--modes', '15.87,12.5', *PAPER,
+                          '--distance', 0.27)
+    assert crater['gamma'] == pytest.approx(2 / 1.25, rel=1e-12)
+    assert crater['modes'] == [[15.87, 0.015, 0.1], [12.5, 0.015, 0.1]]

@@ -240,3 +240,12 @@ def test_tune_sync_move_errors_name_the_problem():
     with pytest.raises(AscurveValueError, match='tuning mode must be one of'):
         tune_sync_move([0, 0], [0.1, 0.1], joint_modes=XY_MODES, vmax=[1, 1], amax=[1, 1],
                        tuning='bogus')
+
+
+def test_a_jerk_limit_the_shape_breaks_is_named_by_the_joint():
+    # Y (half of X's distance) has the tighter limit: 0.5 gives it 14 m/s^3 against 5.
+    with pytest.raises(AscurveValueError,
+                       match=r'^beta 0\.5 gives joint y a jerk of 14 m/s\^3, above its limit 5 '
+                             r'\(beta must be >= 1\)$'):
+        plan_sync_move([0.0, 0.0], [0.2, 0.1], vmax=[0.14, 0.14], amax=[1.4, 1.4], beta=0.5,
+                       gamma=1.26, jmax=[28.0, 5.0], names=['x', 'y'])

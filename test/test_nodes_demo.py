@@ -59,3 +59,16 @@ def test_demo_rejects_an_unknown_case(tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
     assert 'unknown case(s) sine; choose from scurve, crater, chasm' in done.stderr
+
+
+@pytest.mark.parametrize('extra, named', [
+    (['--bag', 'b'], '--bag is'), (['--cases', 'crater'], '--cases is'),
+    (['--no-beyond', '--bag', 'b'], '--bag, --no-beyond are')])
+def test_the_xy_demo_refuses_the_paper_demos_options(tmp_path, extra, named):
+    # They were parsed and ignored: no bag written, --cases not even checked.
+    exe = Path(sys.executable).parent / 'ascurve'
+    done = subprocess.run([str(exe), 'demo', '--setup', 'xy_stage', '--out', str(tmp_path)]
+                          + extra, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and done.stdout == ''
+    assert done.stderr == ('ascurve demo: error: %s only for the paper demo (--setup paper); '
+                           'the XY demo runs its four cases\n' % named)

@@ -213,7 +213,7 @@ def test_start_from_joint_states_ignoring_bad_ones(launch, probe):
     refused = plans.wait_for(lambda m: True, 10, 'the plan of the second goal')
     assert refused.level == DiagnosticStatus.ERROR, refused.message
     assert values_of(refused)['reason'] == (
-        '1 goal already waits for the stage position (goal_policy reject, queue_size 16)')
+        '1 goal already waits for the stage position (goal_policy reject: one goal waits)')
 
     def published_until_logged(msg, text):
         # joint_states is read best effort (as a sensor stream): the first messages after

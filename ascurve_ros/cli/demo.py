@@ -39,6 +39,8 @@ CASES = (
     ('chasm', 'chasm (0.75, 1.26)', {'profile': 'ascurve', 'tuning': 'chasm',
                                      'chasm_beta': 0.75}),
 )
+#: ``--cases`` by default: all of them.
+DEFAULT_CASES = ','.join(c[0] for c in CASES)
 #: The paper's reported changes of settling time [%] (Section VI, measured on hardware).
 PAPER = {
     'crater_vs_scurve': -28.7,
@@ -63,7 +65,7 @@ def add_arguments(parser):
                              'the node logs (default: %(default)s)')
     parser.add_argument('--bag', default=None, metavar='DIR',
                         help='also record the topics to a rosbag2 bag in DIR')
-    parser.add_argument('--cases', default=','.join(c[0] for c in CASES), metavar='LIST',
+    parser.add_argument('--cases', default=DEFAULT_CASES, metavar='LIST',
                         help='comma-separated subset of %s (default: all)'
                              % ', '.join(c[0] for c in CASES))
     parser.add_argument('--no-beyond', dest='beyond', action='store_false',
@@ -501,6 +503,16 @@ def run(args):
     """Run the demo (see the module docstring)."""
     if getattr(args, 'setup', 'paper') == 'xy_stage':
         from ascurve_ros.cli import xy_demo
+        # Options of the paper's demo that the XY demo does not have: refused, not ignored.
+        unused = [opt for opt, given in (
+            ('--bag', getattr(args, 'bag', None) is not None),
+            ('--cases', getattr(args, 'cases', DEFAULT_CASES) != DEFAULT_CASES),
+            ('--no-beyond', getattr(args, 'beyond', True) is False)) if given]
+        if unused:
+            verb = 'is' if len(unused) == 1 else 'are'
+            print('ascurve demo: error: %s %s only for the paper demo (--setup paper); the XY '
+                  'demo runs its four cases' % (', '.join(unused), verb), file=sys.stderr)
+            return 2
         source = Path(__file__).resolve().parents[2] / 'config' / 'xy_stage.yaml'
         config = find_config('xy_stage.yaml') or (source if source.is_file() else None)
         if config is None:

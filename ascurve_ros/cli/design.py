@@ -117,13 +117,13 @@ def add_tune_arguments(parser):
         'the move (needed by --mode robust; with any mode, adds the exact worst-case settling '
         'instant over the band)')
     move.add_argument('--distance', type=float, metavar='D', help='length of the move [m]')
-    move.add_argument('--band', type=float, default=0.1, metavar='B',
+    move.add_argument('--band', type=float, metavar='B',
                       help='relative half-width of the uncertainty of fn (default 0.1 = +-10 %%)')
-    move.add_argument('--zeta', type=float, default=0.015, metavar='Z',
+    move.add_argument('--zeta', type=float, metavar='Z',
                       help='damping ratio of the beam (default 0.015)')
     move.add_argument('--jmax', type=float, metavar='J',
                       help='jerk limit [m/s^3] (default: none)')
-    move.add_argument('--tol', type=float, default=0.1, metavar='T',
+    move.add_argument('--tol', type=float, metavar='T',
                       help='settling tolerance on the tip acceleration [m/s^2] (default 0.1)')
     move.add_argument('--modes', metavar='F1,F2', help='model frequencies of several modes [Hz], '
                       'comma-separated (robust covers all, dual needs two); each gets --band')
@@ -160,16 +160,63 @@ def _modes(args):
     return check_modes([(f, z, args.band) for f, z in zip(freqs, zetas)])
 
 
+#: Defaults of the options of the move (given explicitly, they need --distance).
+MOVE_DEFAULTS = {'band': 0.1, 'zeta': 0.015, 'tol': 0.1}
+#: Which of --beta / --gamma each tuning mode takes (the others set both themselves).
+SHAPE_OPTIONS = {'chasm': ('beta',), 'manual': ('beta', 'gamma')}
+
+
+def check_shape_options(mode, args):
+    """Refuse --beta / --gamma where ``mode`` sets them itself (they were silently replaced)."""
+    extra = [opt for opt in ('beta', 'gamma')
+             if getattr(args, opt) is not None and opt not in SHAPE_OPTIONS.get(mode, ())]
+    if extra:
+        raise UsageError('--mode %s sets %s itself: %s %s for --mode chasm (beta) and manual '
+                         '(both)' % (mode, ' and '.join(extra),
+                                     ', '.join('--' + o for o in extra),
+                                     'is' if len(extra) == 1 else 'are'))
+
+
+def _move_options(args):
+    """Refuse move options given without --distance; fill in the defaults of the others."""
+    given = ['--' + name for name in ('band', 'zeta', 'jmax', 'tol', 'zetas')
+             if getattr(args, name) is not None]
+    if args.distance is None and given:
+        raise UsageError('%s %s to the move: give its --distance too (without it nothing '
+                         'uses %s)' % (', '.join(given), 'applies' if len(given) == 1 else 'apply',
+                                       'it' if len(given) == 1 else 'them'))
+    for name, value in MOVE_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, value)
+
+
+def _check_jerk(t, args):
+    """Refuse a crater, chasm or manual shape whose move exceeds --jmax (robust keeps it)."""
+    from ascurve_ros.core.profile import plan_move
+    prof = plan_move(0.0, args.distance, vmax=args.vmax, amax=args.amax, beta=t.beta,
+                     gamma=t.gamma)
+    jerk = max(prof.jerk_accel, prof.jerk_decel)
+    if jerk > args.jmax * (1.0 + 1e-9):
+        raise AscurveValueError('--mode %s (beta %.6g, gamma %.6g) moves with jerk %.6g m/s^3, '
+                                'above --jmax %g; --mode robust keeps the jerk limit'
+                                % (t.mode, t.beta, t.gamma, jerk, args.jmax))
+
+
 def run_tune(args):
     """Tune beta and gamma and report the free-vibration conditions and eq. (12)."""
     import time
 
     from ascurve_ros.core import analysis, robust, tuning
     from ascurve_ros.core.profile import plan_move
+    _move_options(args)
+    check_shape_options(args.mode, args)
     modes = _modes(args) if args.modes is not None else None
     fn = args.fn if args.fn is not None else (modes[0].frequency_hz if modes else None)
     if fn is None:
         raise AscurveValueError('tune needs --fn or --modes (the model frequency)')
+    if args.mode in ('robust', 'dual') and modes and fn != modes[0].frequency_hz:
+        raise UsageError('--mode %s tunes over --modes (first %g Hz); --fn %g would be '
+                         'ignored: leave it out' % (args.mode, modes[0].frequency_hz, fn))
     if args.mode == 'dual' and modes is None:
         raise AscurveValueError('--mode dual needs --modes F1,F2 (two mode frequencies)')
     context = None
@@ -184,6 +231,8 @@ def run_tune(args):
     t = tuning.tune(args.mode, fn, args.vmax, args.amax, beta=args.beta, gamma=args.gamma,
                     context=context)
     elapsed = time.perf_counter() - started
+    if args.jmax is not None and args.mode not in ('robust', 'dual'):
+        _check_jerk(t, args)
     band = analysis.insensitivity(t.beta, t.gamma, t.fn_tau, tol=args.a_star_tol)
     data = dict(t.as_dict(), fn=fn, vmax=args.vmax, amax=args.amax,
                 tau_m=tuning.tau_m(args.vmax, args.amax), tune_time_s=elapsed,
@@ -229,8 +278,11 @@ def add_plan_arguments(parser):
     parser.add_argument('--gamma', type=float, metavar='G', help='asymmetry > 0')
     parser.add_argument('--fn', type=float, metavar='HZ',
                         help='model natural frequency [Hz]: tune beta and gamma with --mode')
-    parser.add_argument('--mode', choices=_tuning_modes(),
-                        help='tuning mode with --fn (default: crater)')
+    parser.add_argument('--mode', choices=[m for m in _tuning_modes()
+                                           if m not in ('robust', 'dual')],
+                        help='tuning mode with --fn (default: crater; for robust or dual, '
+                        'tune with `ascurve tune --mode robust --distance D ...` and plan its '
+                        '--beta and --gamma)')
     _add_json(parser)
 
 
@@ -240,6 +292,7 @@ def run_plan(args):
     from ascurve_ros.core.profile import plan_move
     t = None
     if args.fn is not None:
+        check_shape_options(args.mode or 'crater', args)
         t = tuning.tune(args.mode or 'crater', args.fn, args.vmax, args.amax,
                         beta=args.beta, gamma=args.gamma)
         beta, gamma = t.beta, t.gamma
@@ -411,8 +464,10 @@ def run_map(args):
         raise UsageError('--resolution must be in [2, 4000], got %d' % args.resolution)
     g_lo, g_hi = (check_positive('gamma range', g) for g in args.gamma_range)
     b_lo, b_hi = (check_range('beta range', b, 0.0, 1.0) for b in args.beta_range)
-    if not (g_lo < g_hi and b_lo < b_hi):
-        raise UsageError('--gamma-range and --beta-range must be increasing')
+    if not g_lo < g_hi:
+        raise UsageError('--gamma-range must be increasing, got %r %r' % (g_lo, g_hi))
+    if not b_lo < b_hi:
+        raise UsageError('--beta-range must be increasing, got %r %r' % (b_lo, b_hi))
     check_output(args.png)
     import numpy as np
 

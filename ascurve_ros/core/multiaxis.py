@@ -215,7 +215,7 @@ class SyncMove:
                 np.asarray(sj)[..., None] * d)
 
 
-def plan_sync_move(start, target, *, vmax, amax, beta, gamma, jmax=None):
+def plan_sync_move(start, target, *, vmax, amax, beta, gamma, jmax=None, names=None):
     """
     Plan a synchronized straight-line move of several joints.
 
@@ -230,6 +230,8 @@ def plan_sync_move(start, target, *, vmax, amax, beta, gamma, jmax=None):
     jmax : array_like, shape (n,), optional
         Each joint's jerk limit; checked against the planned path, not used to choose ``beta``
         (:attr:`PathLimits.beta_min` gives the least ``beta`` that keeps it).
+    names : sequence of str, optional
+        The joints' names, for the messages (default ``joint 0``, ``joint 1``, ...).
 
     Returns
     -------
@@ -263,10 +265,11 @@ def plan_sync_move(start, target, *, vmax, amax, beta, gamma, jmax=None):
     path = plan_move(0.0, 1.0, vmax=lim.vmax, amax=lim.amax, beta=beta, gamma=gamma)
     jerk = max(path.jerk_accel, path.jerk_decel)
     if jerk > lim.jmax * (1.0 + 1e-12):
+        k = lim.jmax_joint
+        joint = 'joint %d' % k if names is None else 'joint %s' % names[k]
         raise AscurveValueError(
-            'beta %r gives joint %d a jerk of %.6g, above its limit %.6g (beta must be >= %.6g)'
-            % (beta, lim.jmax_joint, jerk * abs(d[lim.jmax_joint]),
-               lim.jmax * abs(d[lim.jmax_joint]), lim.beta_min))
+            'beta %r gives %s a jerk of %.6g m/s^3, above its limit %.6g (beta must be >= '
+            '%.6g)' % (beta, joint, jerk * abs(d[k]), lim.jmax * abs(d[k]), lim.beta_min))
     for arr in (s0, s1, d):
         arr.setflags(write=False)
     return SyncMove(start=s0, target=s1, distance=d, limits=lim, path=path)
@@ -386,7 +389,7 @@ def _primary(modes):
 
 
 def tune_sync_move(start, target, *, vmax, amax, joint_modes, tuning='robust', jmax=None,
-                   tol=0.1, beta=None, gamma=None):
+                   tol=0.1, beta=None, gamma=None, names=None):
     """
     Plan a synchronized straight-line move with its shape tuned against every joint's modes.
 
@@ -414,6 +417,8 @@ def tune_sync_move(start, target, *, vmax, amax, joint_modes, tuning='robust', j
         Settling band on every axis's tip acceleration [m/s^2], > 0.
     beta, gamma : float or None
         For ``chasm`` (beta) and ``manual`` (both).
+    names : sequence of str, optional
+        The joints' names, for the messages.
 
     Returns
     -------
@@ -456,7 +461,8 @@ def tune_sync_move(start, target, *, vmax, amax, joint_modes, tuning='robust', j
                           modes=modes if mode in ('robust', 'dual') else None)
     t = tune(mode, primary.frequency_hz, lim.vmax, lim.amax, beta=beta, gamma=gamma,
              context=context)
-    move = plan_sync_move(s0, s1, vmax=vmax, amax=amax, beta=t.beta, gamma=t.gamma, jmax=jmax)
+    move = plan_sync_move(s0, s1, vmax=vmax, amax=amax, beta=t.beta, gamma=t.gamma, jmax=jmax,
+                          names=names)
     return SyncPlan(move=move, tuning=t, label=tuning, modes=modes, joints=joints, primary=k,
                     note=note)
 

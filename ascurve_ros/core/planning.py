@@ -291,6 +291,9 @@ def plan_sync_goal(settings, joints, start, target):
     ('dual', 1.613)
 
     """
+    names = settings.get('joint_names') or None
+    if names is not None and len(names) != len(joints):
+        names = None
     vmax = [j['max_velocity'] for j in joints]
     amax = [j['max_acceleration'] for j in joints]
     jmax = [j['max_jerk'] or math.inf for j in joints]
@@ -301,7 +304,7 @@ def plan_sync_goal(settings, joints, start, target):
     if profile in ('trapezoid', 'scurve'):
         beta = 0.0 if profile == 'trapezoid' else settings['beta']
         move = plan_sync_move(start, target, vmax=vmax, amax=amax, beta=beta, gamma=1.0,
-                              jmax=None if profile == 'trapezoid' else jmax)
+                              jmax=None if profile == 'trapezoid' else jmax, names=names)
         shape = Shape(beta, 1.0, 'none', None)
         primary, note = joints[0]['natural_frequency_hz'], None
     else:
@@ -309,7 +312,7 @@ def plan_sync_goal(settings, joints, start, target):
         beta = settings['chasm_beta'] if mode == 'chasm' else settings['beta']
         plan = tune_sync_move(start, target, vmax=vmax, amax=amax, jmax=jmax, joint_modes=modes,
                               tuning=mode, tol=settings['settling_tolerance'], beta=beta,
-                              gamma=settings['gamma'])
+                              gamma=settings['gamma'], names=names)
         move = plan.move
         shape = Shape(plan.tuning.beta, plan.tuning.gamma, mode, plan.tuning)
         primary, note = plan.modes[plan.primary].frequency_hz, plan.note

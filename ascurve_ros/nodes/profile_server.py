@@ -564,12 +564,15 @@ class ProfileServer(Node):
 
     def _hold(self, move_id, target):
         """Keep a goal until the start position is known; return why not, or None."""
-        limit = self.params['queue_size'] if self.params['goal_policy'] == 'queue' else 1
+        if self.params['goal_policy'] == 'queue':
+            limit = self.params['queue_size']
+            rule = 'goal_policy queue, queue_size %d' % limit
+        else:
+            limit, rule = 1, 'goal_policy reject: one goal waits'
         if len(self.queue) >= limit:
-            return ('%d %s already wait%s for the stage position (goal_policy %s, queue_size '
-                    '%d)' % (len(self.queue), 'goal' if len(self.queue) == 1 else 'goals',
-                             's' if len(self.queue) == 1 else '', self.params['goal_policy'],
-                             self.params['queue_size']))
+            return ('%d %s already wait%s for the stage position (%s)'
+                    % (len(self.queue), 'goal' if len(self.queue) == 1 else 'goals',
+                       's' if len(self.queue) == 1 else '', rule))
         self.queue.append((move_id, target))
         self.get_logger().info('goal %d (%r m) waits for the stage position' % (move_id, target))
         return None
