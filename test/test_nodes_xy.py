@@ -231,7 +231,20 @@ def test_settings_read_once_with_several_joints_are_refused_at_run_time(launch, 
     # With several joints the node-wide vmax, beam and servo settings only give the <joint>.*
     # defaults, read at start: a set was accepted ("they apply from the next move") and
     # changed nothing.  Now it is refused and the reason says where to set them.
+    diagnostics = probe.subscribe(DiagnosticArray, '/diagnostics')
     nodes = [launch(exe, params_file=CONFIG) for exe in ('profile_server', 'servo_sim')]
+    # Their /diagnostics give each joint's beam, not the node-wide defaults.
+    want = {'profile_server': {'model_fn_hz': 'x 15.87, y 12.5'},
+            'servo_sim': {'natural_frequency_hz': 'x 15.87, y 12.5',
+                          'damping_ratio': 'x 0.015, y 0.015'}}
+
+    def statuses(node):
+        return [values_of(s) for arr in diagnostics.messages for s in arr.status
+                if s.name == '/' + node]
+    probe.wait_until(lambda: all(statuses(n) for n in want), 30, "both nodes' statuses")
+    for node, values in want.items():
+        got = statuses(node)[-1]
+        assert {k: got[k] for k in values} == values, (node, got)
     refused = {
         'profile_server': {
             'vmax': 'vmax cannot change at run time on a node of several joints (x, y): it is '

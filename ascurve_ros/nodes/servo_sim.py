@@ -85,8 +85,9 @@ class ServoSim(Node):
         self.multi = len(self.joint_names) > 1
         self.joint_name = ','.join(self.joint_names) if self.multi else p['joint_name']
         self.dt_ns = DEFAULT_DT_NS
+        self.joints = joint_settings(NODE_NAME, p) if self.multi else None
         if self.multi:
-            joints = joint_settings(NODE_NAME, p)
+            joints = self.joints
             modes = []
             for j in self.joint_names:
                 s = joints[j]
@@ -390,8 +391,12 @@ class ServoSim(Node):
             'last_ignored': self.last_problem or 'none',
             'changed_samples': self.playback.changed,
             'changed_played_samples': self.playback.changed_played,
-            'realtime': self.realtime, 'natural_frequency_hz': p['natural_frequency_hz'],
-            'damping_ratio': p['damping_ratio'], 'tracking': p['tracking']}
+            'realtime': self.realtime, 'tracking': p['tracking'],
+            # Several joints: each joint's beam (the node-wide values are only defaults).
+            **({k: ', '.join('%s %g' % (j, self.joints[j][k]) for j in self.joint_names)
+                for k in ('natural_frequency_hz', 'damping_ratio')} if self.multi else
+               {'natural_frequency_hz': p['natural_frequency_hz'],
+                'damping_ratio': p['damping_ratio']})}
 
 
 def main(args=None):
