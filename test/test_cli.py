@@ -356,12 +356,12 @@ def test_tune_dual_and_robust_over_two_modes():
 @pytest.mark.parametrize('args, message', [
     # Each was accepted and silently replaced or dropped.
     (['tune', '--fn', 15.87, *PAPER, '--beta', 0.3],
-     '--mode crater sets beta itself: --beta is for --mode chasm (beta) and manual (both)'),
+     '--mode crater sets beta itself: --beta is only for --mode chasm and manual'),
     (['tune', '--fn', 15.87, *PAPER, '--mode', 'chasm', '--gamma', 2],
-     '--mode chasm sets gamma itself: --gamma is for --mode chasm (beta) and manual (both)'),
+     '--mode chasm sets gamma itself: --gamma is only for --mode manual'),
     (['plan', '--distance', 0.27, '--fn', 15.87, *PAPER, '--beta', 0.3, '--gamma', 2],
-     '--mode crater sets beta and gamma itself: --beta, --gamma are for --mode chasm (beta) '
-     'and manual (both)'),
+     '--mode crater sets beta and gamma itself: --beta is only for --mode chasm and manual, '
+     '--gamma is only for --mode manual'),
     (['tune', '--fn', 15.87, *PAPER, '--jmax', 10, '--tol', 0.2],
      '--jmax, --tol apply to the move: give its --distance too (without it nothing uses '
      'them)'),
@@ -371,6 +371,10 @@ def test_tune_dual_and_robust_over_two_modes():
     (['tune', '--fn', 12, '--modes', '15.87,12.5', '--mode', 'robust', *PAPER, '--distance',
       0.27], '--mode robust tunes over --modes (first 15.87 Hz); --fn 12 would be ignored: '
      'leave it out'),
+    (['tune', '--fn', 15.87, *PAPER, '--distance', 0.27, '--jmax', 0],
+     '--jmax must be finite and > 0, got 0.0'),
+    (['tune', '--fn', 15.87, '--modes', '15.87,12.5', *PAPER],
+     '--modes applies to the move: give its --distance too (without it nothing uses it)'),
     (['map', '--fn-tau', 1.587, '--png', 'x.png', '--gamma-range', 2, 1],
      '--gamma-range must be increasing, got 2.0 1.0'),
     (['plan', '--distance', 0.27, '--fn', 15.87, *PAPER, '--mode', 'robust'],

@@ -10,6 +10,7 @@ instants the plan predicted.  Bad ``joint_goal`` messages are ERROR plans with t
 import math
 from pathlib import Path
 import re
+import subprocess
 
 from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -266,9 +267,26 @@ def test_settings_read_once_with_several_joints_are_refused_at_run_time(launch, 
             assert not result.successful, (node, name)
             assert reason in result.reason, (node, name, result.reason)
         assert probe.get_parameters(node, list(reasons)) == before, node
+    # A set to the value it already has changes nothing and is accepted (``ros2 param load``
+    # of the node's own dump).
+    assert probe.set_parameters('profile_server', {'vmax': 0.14})[0].successful
     # What a node of several joints does read per move still changes.
     assert probe.set_parameters('profile_server', {'tuning': 'robust'})[0].successful
     assert probe.get_parameters('profile_server', ['tuning']) == {'tuning': 'robust'}
     for n in nodes:
         assert n.running(), n.describe()
         assert 'Traceback' not in n.log()
+
+
+@pytest.mark.ros
+def test_adaptation_asked_at_start_of_several_joints_is_one_error_line(ros_domain):
+    # The <joint>.* parameters are declared only once the node-wide values are valid: an
+    # error there must not also call each of them "not a parameter".
+    from ascurve_ros.launching.processes import executable
+    done = subprocess.run([executable('profile_server'), '--ros-args', '--params-file',
+                           str(CONFIG), '-p', 'adapt_frequency:=true'], env=ros_domain.env,
+                          capture_output=True, text=True, timeout=60)
+    errors = [ln for ln in (done.stdout + done.stderr).splitlines() if ln.startswith('error')]
+    assert done.returncode == 2 and errors == [
+        'error: profile_server cannot start: adapt_frequency is for a single joint; this server '
+        'has 2 (x, y)'], done.stdout + done.stderr

@@ -9,7 +9,7 @@ values raise ``AscurveValueError`` or :class:`~ascurve_ros.cli.main.UsageError`,
 
 import math
 
-from ascurve_ros.core.validation import AscurveValueError
+from ascurve_ros.core.validation import AscurveValueError, check_positive
 
 from .main import UsageError
 from .output import emit, fmt, markdown_table, text_table
@@ -162,25 +162,31 @@ def _modes(args):
 
 #: Defaults of the options of the move (given explicitly, they need --distance).
 MOVE_DEFAULTS = {'band': 0.1, 'zeta': 0.015, 'tol': 0.1}
-#: Which of --beta / --gamma each tuning mode takes (the others set both themselves).
-SHAPE_OPTIONS = {'chasm': ('beta',), 'manual': ('beta', 'gamma')}
+#: Which of --beta / --gamma each built-in tuning mode takes (the others set them itself; a
+#: tuner registered by a user may take both).
+SHAPE_OPTIONS = {'crater': (), 'chasm': ('beta',), 'manual': ('beta', 'gamma'), 'robust': (),
+                 'dual': ()}
+#: The modes that take each option, for the message.
+TAKEN_BY = {'beta': '--mode chasm and manual', 'gamma': '--mode manual'}
 
 
 def check_shape_options(mode, args):
     """Refuse --beta / --gamma where ``mode`` sets them itself (they were silently replaced)."""
-    extra = [opt for opt in ('beta', 'gamma')
-             if getattr(args, opt) is not None and opt not in SHAPE_OPTIONS.get(mode, ())]
+    takes = SHAPE_OPTIONS.get(mode, ('beta', 'gamma'))
+    extra = [opt for opt in ('beta', 'gamma') if getattr(args, opt) is not None
+             and opt not in takes]
     if extra:
-        raise UsageError('--mode %s sets %s itself: %s %s for --mode chasm (beta) and manual '
-                         '(both)' % (mode, ' and '.join(extra),
-                                     ', '.join('--' + o for o in extra),
-                                     'is' if len(extra) == 1 else 'are'))
+        raise UsageError('--mode %s sets %s itself: %s' % (
+            mode, ' and '.join(extra),
+            ', '.join('--%s is only for %s' % (o, TAKEN_BY[o]) for o in extra)))
 
 
 def _move_options(args):
     """Refuse move options given without --distance; fill in the defaults of the others."""
     given = ['--' + name for name in ('band', 'zeta', 'jmax', 'tol', 'zetas')
              if getattr(args, name) is not None]
+    if args.fn is not None and args.modes is not None:
+        given.append('--modes')  # beside --fn, only the move's worst case uses them
     if args.distance is None and given:
         raise UsageError('%s %s to the move: give its --distance too (without it nothing '
                          'uses %s)' % (', '.join(given), 'applies' if len(given) == 1 else 'apply',
@@ -188,6 +194,8 @@ def _move_options(args):
     for name, value in MOVE_DEFAULTS.items():
         if getattr(args, name) is None:
             setattr(args, name, value)
+    if args.jmax is not None:
+        check_positive('--jmax', args.jmax)
 
 
 def _check_jerk(t, args):

@@ -995,7 +995,8 @@ class ProfileServer(Node):
             'late_ticks': self.late_ticks, 'max_backlog_samples': self.max_backlog,
             'skipped_idle_samples': self.skipped_idle, 'rate_hz': self.rate_hz,
             'model_fn_hz': self.params['natural_frequency_hz'] if not self.multi else ', '.join(
-                '%s %g' % (j, self.joints[j]['natural_frequency_hz']) for j in self.joint_names),
+                '%s %r' % (j, float(self.joints[j]['natural_frequency_hz']))
+                for j in self.joint_names),
             'adaptations': self.adaptations,
             'queued_goals': len(self.queue), 'stops': self.stops,
             'start_position_from': self.start_source or 'not yet',

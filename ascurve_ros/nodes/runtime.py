@@ -523,11 +523,14 @@ class NodeParameters:
         self._declare(params.specs(table))
         # With several joint_names, the <joint>.<setting> parameters, defaulting to the
         # node-wide values just declared.
-        self.extra = params.joint_specs(table, self.values) if not params.validate(
-            table, self.values) else []
+        node_wide = params.validate(table, self.values)
+        self.extra = params.joint_specs(table, self.values) if not node_wide else []
         self._declare(self.extra)
-        errors = unknown_overrides(node, table) + params.validate(table, self.values,
-                                                                  extra=self.extra)
+        errors = params.validate(table, self.values, extra=self.extra)
+        if not node_wide:
+            # Only once every parameter is declared (the <joint>.* ones need valid node-wide
+            # values) can a name be known to be none of them.
+            errors = unknown_overrides(node, table) + errors
         if errors:
             raise InvalidParameters('; '.join(errors))
         node.add_on_set_parameters_callback(self._on_set)
@@ -549,8 +552,10 @@ class NodeParameters:
         proposed = dict(self.values)
         for p in changes:
             proposed[p.name] = p.value
-        errors = params.validate(self.table, proposed, changed=[p.name for p in changes],
-                                 extra=self.extra)
+        # A set to the value a parameter already has changes nothing (``ros2 param load`` of
+        # the node's own dump): only the others count as changed.
+        changed = [p.name for p in changes if p.value != self.values.get(p.name)]
+        errors = params.validate(self.table, proposed, changed=changed, extra=self.extra)
         if errors:
             self.node.get_logger().warning('refused parameter change: ' + '; '.join(errors))
             return SetParametersResult(successful=False, reason='; '.join(errors))

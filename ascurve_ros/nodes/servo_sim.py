@@ -393,7 +393,7 @@ class ServoSim(Node):
             'changed_played_samples': self.playback.changed_played,
             'realtime': self.realtime, 'tracking': p['tracking'],
             # Several joints: each joint's beam (the node-wide values are only defaults).
-            **({k: ', '.join('%s %g' % (j, self.joints[j][k]) for j in self.joint_names)
+            **({k: ', '.join('%s %r' % (j, float(self.joints[j][k])) for j in self.joint_names)
                 for k in ('natural_frequency_hz', 'damping_ratio')} if self.multi else
                {'natural_frequency_hz': p['natural_frequency_hz'],
                 'damping_ratio': p['damping_ratio']})}
