@@ -315,12 +315,15 @@ def test_closed_pipe_is_not_an_error_message():
     assert 'Traceback' not in err and 'Broken pipe' not in err, err
 
 
-def test_ctrl_c_during_the_imports_is_one_line_and_exit_130():
+def test_ctrl_c_during_the_imports_is_one_line_and_exit_130(tmp_path):
     # Ctrl-C just after typing the command: it is still importing numpy and scipy.  Python's
-    # default handler printed a KeyboardInterrupt traceback from inside an import.
+    # default handler printed a KeyboardInterrupt traceback from inside an import.  The
+    # command computes for seconds after its imports (a fine map), so it cannot have ended
+    # before the signal, which lands in the imports or soon after them: both must end so.
     from ros_harness import wait_until_importing_numpy
-    proc = subprocess.Popen(BASE + ['tune', '--fn', '15.87', *PAPER], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(BASE + ['map', '--fn-tau', '1.587', '--resolution', '3000',
+                                    '--png', str(tmp_path / 'map.png')],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert wait_until_importing_numpy(proc), 'the command never imported numpy'
         proc.send_signal(signal.SIGINT)

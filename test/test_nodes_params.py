@@ -96,3 +96,19 @@ def test_server_robust_tuning_uses_the_move_and_band():
     want = tune('robust', 15.87, 0.14, 1.4, context=MoveContext(
         distance=0.27, band=0.05, damping_ratio=0.015, jmax=None, tol=0.1))
     assert shape.label == 'robust' and (shape.beta, shape.gamma) == (want.beta, want.gamma)
+
+
+def test_names_given_for_the_node_itself_are_those_judged(tmp_path):
+    # A shared section (one file given to all nodes by ros2 launch) holds other nodes'
+    # settings and is not judged; the node's own section and -p are.
+    from ascurve_ros.nodes.runtime import named_for
+    shared = tmp_path / 'shared.yaml'
+    shared.write_text('/**:\n  ros__parameters:\n    vmax: 0.02\n'
+                      '/**/servo_sim:\n  ros__parameters:\n    trackin: servo\n'
+                      '/**/profile_server:\n  ros__parameters:\n    x:\n'
+                      '      max_velocty: 0.1\n')
+    args = ['exe', '--ros-args', '--params-file', str(shared), '-p', 'vmx:=1.0',
+            '-p', 'servo_sim:damping:=0.1', '-p', 'profile_server:amx:=2.0', '-r', 'a:=b']
+    assert named_for('profile_server', args) == {'x.max_velocty', 'vmx', 'amx'}
+    assert named_for('servo_sim', args) == {'trackin', 'vmx', 'damping'}
+    assert named_for('profile_server', ['exe', '-p', 'vmx:=1.0']) == set()  # not ROS args

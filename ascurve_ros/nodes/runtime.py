@@ -246,7 +246,9 @@ def run(node_class, args=None):
         0 after a normal or signalled shutdown, 2 when the node could not start.
 
     """
-    problems = params_file_problems(list(sys.argv if args is None else args))
+    global _COMMAND_LINE
+    _COMMAND_LINE = list(sys.argv if args is None else args)
+    problems = params_file_problems(_COMMAND_LINE)
     if problems:
         print('error: cannot start: %s' % problems[0], file=sys.stderr)
         return 2
@@ -451,20 +453,85 @@ def descriptor(p):
     return d
 
 
-def unknown_overrides(node, table):
-    """
-    Return one message per start-up value given for a parameter the node does not have.
+#: The command line of the node being run (set by :func:`run`; empty for nodes made in-process).
+_COMMAND_LINE = []
 
-    rclpy keeps a ``-p name:=value`` or params-file entry for an undeclared name and never
-    applies it, silently: a misspelled ``vmx`` or ``x.max_velocty`` would leave the default
-    (or the node-wide value) in force while the user believes the file applied.
+
+def _flatten(prefix, tree):
+    """Yield the dotted parameter names of a ``ros__parameters`` mapping (nested = dotted)."""
+    for key, value in tree.items():
+        name = '%s%s' % (prefix, key)
+        if isinstance(value, dict):
+            yield from _flatten(name + '.', value)
+        else:
+            yield name
+
+
+def named_for(node_name, args):
+    """
+    Return the parameter names a command line gives for this node in particular.
+
+    That is ``-p name:=value`` (or ``-p <node_name>:name:=value``) after ``--ros-args``, and
+    the names in each ``--params-file`` section whose key names this node (``/**/<node_name>``,
+    ``<node_name>``, ``/ns/<node_name>``).  A shared section (``/**``, ``/**/*``) is left out:
+    one file given to several nodes (``ros2 launch``) holds settings of each of them.
+
+    Parameters
+    ----------
+    node_name : str
+        The node's name (after remapping).
+    args : list of str
+        The command line.
+
+    Returns
+    -------
+    set of str
+        Parameter names.
+
+    """
+    import yaml
+    out = set()
+    if '--ros-args' not in args:
+        return out
+    ros = args[args.index('--ros-args') + 1:]
+    for flag, value in zip(ros, ros[1:]):
+        if flag in ('-p', '--param') and ':=' in value:
+            name = value.split(':=', 1)[0]
+            owner, _, rest = name.rpartition(':')
+            if not owner:
+                out.add(name)
+            elif owner == node_name:
+                out.add(rest)
+        elif flag == '--params-file':
+            try:
+                with open(value) as f:
+                    doc = yaml.safe_load(f)
+            except (OSError, yaml.YAMLError):
+                continue  # rcl reports it
+            for key, section in (doc.items() if isinstance(doc, dict) else ()):
+                params = section.get('ros__parameters') if isinstance(section, dict) else None
+                if isinstance(params, dict) and str(key).rstrip('/').split('/')[-1] == node_name:
+                    out.update(_flatten('', params))
+    return out
+
+
+def unknown_overrides(node, table, args=None):
+    """
+    Return one message per name given for this node that is not one of its parameters.
+
+    rclpy keeps a value given for an undeclared name and never applies it, silently: a
+    misspelled ``vmx`` or ``x.max_velocty`` in ``-p`` or in the node's section of a params
+    file would leave the default (or the node-wide value) in force while the user believes it
+    applied.  Names in a shared section are not judged (see :func:`named_for`).
 
     Parameters
     ----------
     node : rclpy.node.Node
         The node, after its parameters are declared.
     table : str
-        Its name, for the message.
+        Its name in the parameter table, for the message.
+    args : list of str, optional
+        Its command line (default: the one :func:`run` was given).
 
     Returns
     -------
@@ -473,8 +540,8 @@ def unknown_overrides(node, table):
 
     """
     import difflib
-    given = getattr(node, '_parameter_overrides', None) or {}
-    known = sorted(n for n in node._parameters) if hasattr(node, '_parameters') else []
+    given = named_for(node.get_name(), _COMMAND_LINE if args is None else args)
+    known = sorted(node.get_parameters_by_prefix(''))
     out = []
     for name in sorted(given):
         if node.has_parameter(name):
