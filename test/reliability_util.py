@@ -384,18 +384,19 @@ def wait_new_subscriptions(probe, before, timeout=30.0):
 
 def wait_monitor_hears_tips(probe, recs, timeout=20.0):
     """
-    Wait until the monitor's buffered tip samples grow between two of its /diagnostics.
+    Wait until the monitor's count of received tip samples grows between two /diagnostics.
 
     A subscription shows in the graph well before the publisher's writer matches it (more
     than 2 s seen under load), so a goal sent once the graph is complete can start before the
-    monitor receives any tip sample.
+    monitor receives any tip sample.  The count of received samples, not of buffered ones:
+    a short history (``buffer_s``) is full, and stays at its size, once it has heard a while.
     """
     n = len(recs['diag'].messages)
 
     def growing():
         counts = []
         for arr in recs['diag'].snapshot()[n:]:
-            counts += [int(values_of(s)['buffered_samples']) for s in arr.status
+            counts += [int(values_of(s)['samples_received']) for s in arr.status
                        if s.name.endswith('/vibration_monitor')]
         return len(counts) >= 2 and counts[-1] > counts[0]
     probe.wait_until(growing, timeout, 'the monitor to receive tip samples')

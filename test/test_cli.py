@@ -321,9 +321,12 @@ def test_ctrl_c_during_the_imports_is_one_line_and_exit_130(tmp_path):
     # command computes for seconds after its imports (a fine map), so it cannot have ended
     # before the signal, which lands in the imports or soon after them: both must end so.
     from ros_harness import wait_until_importing_numpy
+    # As from a terminal: SIGINT at its default.  A suite started in the background inherits
+    # it ignored, and Python then keeps ignoring it (as a background job should).
     proc = subprocess.Popen(BASE + ['map', '--fn-tau', '1.587', '--resolution', '3000',
                                     '--png', str(tmp_path / 'map.png')],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         assert wait_until_importing_numpy(proc), 'the command never imported numpy'
         proc.send_signal(signal.SIGINT)

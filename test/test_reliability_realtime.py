@@ -72,7 +72,7 @@ class Stack:
         n = len(self.diag.messages)
 
         def growing():
-            counts = [int(s['buffered_samples']) for s in self.status('vibration_monitor', n)]
+            counts = [int(s['samples_received']) for s in self.status('vibration_monitor', n)]
             return len(counts) >= 2 and counts[-1] > counts[0]
         self.probe.wait_until(growing, 30, 'the monitor to receive tip samples')
 
