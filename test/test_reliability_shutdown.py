@@ -194,26 +194,31 @@ def test_bad_start_input_says_why_in_one_line(ros_domain, tmp_path):
         cases.append((node, 'p_misspelled', ['-p', '%ss:=0.5' % name],
                       '%ss is not a parameter of %s' % (name, node)))
         cases.append((node, 'bad_option', ['--bogus'], '--bogus'))
-    procs = []
-    for node, kind, args, why in cases:
-        log = open(tmp_path / ('%s-%s.log' % (node, kind)), 'w+b')
-        proc = subprocess.Popen([executable(node), '--ros-args'] + args, env=ros_domain.env,
-                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-        procs.append((node, kind, why, proc, log))
     failures = []
-    for node, kind, why, proc, log in procs:
-        try:
-            code = proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            code = 'still running'
-        log.seek(0)
-        out = log.read().decode(errors='replace')
-        log.close()
-        errors = [ln for ln in out.splitlines() if ln.startswith('error: ')]
-        others = [ln for ln in out.splitlines() if ln.strip() and not ln.startswith('error: ')]
-        ok = (code == 2 and len(errors) == 1 and why in errors[0] and 'Traceback' not in out
-              and all(ln.startswith('[ERROR] [rcl]') for ln in others))
-        if not ok:
-            failures.append('%s %s: exit %s\n%s' % (node, kind, code, out))
+    # One node's cases at a time (9 processes): 27 starting at once on a busy 2-core machine
+    # took one of them past the bound of its wait.
+    for batch in [[c for c in cases if c[0] == n] for n in TARGET]:
+        procs = []
+        for node, kind, args, why in batch:
+            log = open(tmp_path / ('%s-%s.log' % (node, kind)), 'w+b')
+            proc = subprocess.Popen([executable(node), '--ros-args'] + args, env=ros_domain.env,
+                                    stdout=log, stderr=subprocess.STDOUT,
+                                    stdin=subprocess.DEVNULL)
+            procs.append((node, kind, why, proc, log))
+        for node, kind, why, proc, log in procs:
+            try:
+                code = proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                code = 'still running'
+            log.seek(0)
+            out = log.read().decode(errors='replace')
+            log.close()
+            errors = [ln for ln in out.splitlines() if ln.startswith('error: ')]
+            others = [ln for ln in out.splitlines()
+                      if ln.strip() and not ln.startswith('error: ')]
+            ok = (code == 2 and len(errors) == 1 and why in errors[0] and 'Traceback' not in out
+                  and all(ln.startswith('[ERROR] [rcl]') for ln in others))
+            if not ok:
+                failures.append('%s %s: exit %s\n%s' % (node, kind, code, out))
     assert not failures, '\n\n'.join(failures)
