@@ -193,6 +193,19 @@ class DiagnosticsPublisher:
         self.pub.publish(msg)
 
 
+def _params_files(args):
+    """Yield ``(path, document)`` of each readable YAML ``--params-file`` of ``args``."""
+    import yaml
+    for i, a in enumerate(args[:-1]):
+        if a != '--params-file':
+            continue
+        try:
+            with open(args[i + 1]) as f:
+                yield args[i + 1], yaml.safe_load(f)
+        except (OSError, yaml.YAMLError):
+            continue  # rcl reports it
+
+
 def params_file_problems(args):
     """
     Return what is wrong with the ``--params-file`` files of a command line, that rcl ignores.
@@ -213,15 +226,8 @@ def params_file_problems(args):
         rcl reports itself).
 
     """
-    import yaml
     problems = []
-    files = [args[i + 1] for i, a in enumerate(args[:-1]) if a == '--params-file']
-    for path in files:
-        try:
-            with open(path) as f:
-                doc = yaml.safe_load(f)
-        except (OSError, yaml.YAMLError):
-            continue
+    for path, doc in _params_files(args):
         sections = doc.values() if isinstance(doc, dict) else []
         if not any(isinstance(v, dict) and 'ros__parameters' in v for v in sections):
             problems.append('params file %s is not a ROS 2 parameter file (expected '
@@ -489,7 +495,6 @@ def named_for(node_name, args):
         Parameter names.
 
     """
-    import yaml
     out = set()
     if '--ros-args' not in args:
         return out
@@ -502,16 +507,11 @@ def named_for(node_name, args):
                 out.add(name)
             elif owner == node_name:
                 out.add(rest)
-        elif flag == '--params-file':
-            try:
-                with open(value) as f:
-                    doc = yaml.safe_load(f)
-            except (OSError, yaml.YAMLError):
-                continue  # rcl reports it
-            for key, section in (doc.items() if isinstance(doc, dict) else ()):
-                params = section.get('ros__parameters') if isinstance(section, dict) else None
-                if isinstance(params, dict) and str(key).rstrip('/').split('/')[-1] == node_name:
-                    out.update(_flatten('', params))
+    for _, doc in _params_files(ros):
+        for key, section in (doc.items() if isinstance(doc, dict) else ()):
+            params = section.get('ros__parameters') if isinstance(section, dict) else None
+            if isinstance(params, dict) and str(key).rstrip('/').split('/')[-1] == node_name:
+                out.update(_flatten('', params))
     return out
 
 
