@@ -498,9 +498,8 @@ def _fixed_with_joints(node, also=()):
     the node reads those once at start; ``also`` names the others it fixes at start.  Such a
     set would be accepted and change nothing, so it is refused with where to set it instead.
     """
-    wide = dict.fromkeys(w for _, w in JOINT_PARAMETERS[node])
-    fixed_names = tuple(wide) + tuple(also)
     per_joint = {w: p.name for p, w in JOINT_PARAMETERS[node]}
+    fixed_names = tuple(per_joint) + tuple(also)
 
     def check(values, changed=None):
         names = joint_names(values)
