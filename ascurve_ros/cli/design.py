@@ -166,8 +166,6 @@ MOVE_DEFAULTS = {'band': 0.1, 'zeta': 0.015, 'tol': 0.1}
 #: tuner registered by a user may take both).
 SHAPE_OPTIONS = {'crater': (), 'chasm': ('beta',), 'manual': ('beta', 'gamma'), 'robust': (),
                  'dual': ()}
-#: The modes that take each option, for the message.
-TAKEN_BY = {'beta': '--mode chasm and manual', 'gamma': '--mode manual'}
 
 
 def check_shape_options(mode, args):
@@ -178,7 +176,8 @@ def check_shape_options(mode, args):
     if extra:
         raise UsageError('--mode %s sets %s itself: %s' % (
             mode, ' and '.join(extra),
-            ', '.join('--%s is only for %s' % (o, TAKEN_BY[o]) for o in extra)))
+            ', '.join('--%s is only for --mode %s' % (o, ' and '.join(
+                m for m, takes in SHAPE_OPTIONS.items() if o in takes)) for o in extra)))
 
 
 def _move_options(args):
