@@ -65,6 +65,8 @@ def start_server(launch, probe, params):
     probe.wait_for_subscribers(goal, timeout=20)
     probe.wait_for_publishers(recs['trajectory'], timeout=20)
     recs['setpoint'].wait_for_count(5, timeout=20)
+    # The stop client is matched now, so a stop sent mid-move reaches the server at once.
+    probe.wait_for_service(Trigger, '/profile_server/stop', timeout=20)
     return server, recs, goal
 
 

@@ -38,6 +38,8 @@ def test_joint_states_before_any_setpoint_and_the_report_of_a_stopped_move(launc
                      lambda: 'the server to start from joint_states: ' + server.log())
     probe.wait_for_subscribers(goal, timeout=20)
     wait_monitor_hears_tips(probe, recs)
+    # The stop client is matched before the move, so the stop reaches the server at once.
+    probe.wait_for_service(Trigger, '/profile_server/stop', timeout=20)
 
     goal.publish(Float64(data=0.45))
     plan = recs['plan'].wait_for(lambda m: m.level == DiagnosticStatus.OK, 10, 'the plan')

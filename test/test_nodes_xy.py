@@ -164,7 +164,8 @@ def test_a_stop_ends_the_xy_move_on_its_line(launch, probe):
     goal = probe.publisher(JointState, 'joint_goal')
     probe.wait_for_subscribers(goal, timeout=30)
     setpoints.wait_for(lambda m: list(m.joint_names) == ['x', 'y'], 30, 'setpoints of x, y')
-    # The service is there before the move (a stop while idle is refused with the reason).
+    # The service is there before the move (a stop while idle is refused with the reason),
+    # and the probe keeps that client, so the stop below reaches the server at once.
     idle = probe.call(Trigger, '/profile_server/stop', Trigger.Request(), timeout=20)
     assert not idle.success and idle.message == 'no move is running: idle at [0, 0] m'
     goal.publish(_goal(['x', 'y'], [0.45, 0.225]))  # 3.4 s

@@ -161,6 +161,7 @@ class Probe:
         self.node = rclpy.create_node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self._clients = {}
         self._thread = threading.Thread(target=self._spin, name='probe-executor', daemon=True)
         self._thread.start()
 
@@ -302,9 +303,39 @@ class Probe:
         self.wait_until(lambda: name in self.node.get_node_names(), timeout,
                         lambda: 'node %r (seen %s)' % (name, self.node.get_node_names()))
 
+    def _client(self, srv_type, service):
+        """Return this probe's client of a service, created on first use and then kept."""
+        key = (srv_type, service)
+        if key not in self._clients:
+            self._clients[key] = self.node.create_client(srv_type, service)
+        return self._clients[key]
+
+    def wait_for_service(self, srv_type, service, timeout=10.0):
+        """
+        Wait until this probe's client of a service is matched, ahead of a timed call.
+
+        Discovery of a new client can take seconds on a loaded machine; a call whose moment
+        matters (a stop while the stage cruises) is sent at once by a client made ready here.
+
+        Parameters
+        ----------
+        srv_type : type
+            Service class.
+        service : str
+            Service name.
+        timeout : float
+            Seconds.
+
+        """
+        client = self._client(srv_type, service)
+        self.wait_until(client.service_is_ready, timeout, 'service %s' % service)
+
     def call(self, srv_type, service, request, timeout=10.0):
         """
         Call a service and return its response.
+
+        The client is kept for later calls of the same service (:meth:`wait_for_service`), so
+        only the first call waits for its discovery.
 
         Parameters
         ----------
@@ -323,33 +354,30 @@ class Probe:
             The response.
 
         """
-        client = self.node.create_client(srv_type, service)
+        client = self._client(srv_type, service)
         deadline = time.monotonic() + timeout
+        # Sent once: a service need not be idempotent (a second ~/stop could stop the next
+        # move).  Once the client is ready the request cannot be lost: with rmw_fastrtps
+        # (Jazzy) "ready" means this client's request writer and response reader are both
+        # matched, and the server holds a response until its writer has matched the
+        # reader named in the request.
+        self.wait_until(client.service_is_ready, timeout, 'service %s' % service)
+        future = client.call_async(request)
+
+        def done(_):
+            with self.cond:
+                self.cond.notify_all()
+
+        future.add_done_callback(done)
         try:
-            # Sent once: a service need not be idempotent (a second ~/stop could stop the next
-            # move).  Once the client is ready the request cannot be lost: with rmw_fastrtps
-            # (Jazzy) "ready" means this client's request writer and response reader are both
-            # matched, and the server holds a response until its writer has matched the
-            # reader named in the request.
-            self.wait_until(client.service_is_ready, timeout, 'service %s' % service)
-            future = client.call_async(request)
-
-            def done(_):
-                with self.cond:
-                    self.cond.notify_all()
-
-            future.add_done_callback(done)
-            try:
-                self.wait_until(future.done, max(deadline - time.monotonic(), 0.0),
-                                'the response of %s (sent once)' % service)
-            except WaitTimeout:
-                client.remove_pending_request(future)
-                raise
-            if future.exception() is not None:
-                raise future.exception()
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+            self.wait_until(future.done, max(deadline - time.monotonic(), 0.0),
+                            'the response of %s (sent once)' % service)
+        except WaitTimeout:
+            client.remove_pending_request(future)
+            raise
+        if future.exception() is not None:
+            raise future.exception()
+        return future.result()
 
     def set_parameters(self, node_name, values, timeout=10.0):
         """
