@@ -78,11 +78,12 @@ def test_stop_mid_move_ends_as_the_cores_stop(launch, probe):
     server, recs, goal = start_server(launch, probe, NO_WAIT)
     assert not stop(probe).success  # idle: nothing to stop
     goal.publish(Float64(data=0.27))
-    plan = recs['plan'].wait_for(lambda m: m.level == DiagnosticStatus.OK, 10)
-    start_ns = int(values_of(plan)['start_stamp_ns'])
-    # Stop during the cruise: wait for samples 0.6 s into the move.
-    recs['setpoint'].wait_for(
-        lambda m: to_ns(m.header.stamp) > start_ns + 600_000_000, 10, 'cruise samples')
+    # Stop during the cruise: wait for samples 0.07 m on (about 0.55 s into the move). Read
+    # from the live setpoints, not timed from the plan's arrival: move_plan keeps its last
+    # message for a reader that matches late, which on a loaded machine can get it seconds
+    # after the move began.
+    recs['setpoint'].wait_for(lambda m: m.points and m.points[0].positions[0] > 0.07, 10,
+                              'cruise samples')
     answer = stop(probe)
     assert answer.success, answer.message
     assert 'decelerating now' in answer.message and 'at rest at' in answer.message
@@ -93,6 +94,8 @@ def test_stop_mid_move_ends_as_the_cores_stop(launch, probe):
     assert refused.level == DiagnosticStatus.ERROR
     assert 'is being stopped' in values_of(refused)['reason']
 
+    plan = recs['plan'].wait_for(lambda m: m.level == DiagnosticStatus.OK, 10)
+    start_ns = int(values_of(plan)['start_stamp_ns'])
     stopped_msg = recs['plan'].wait_for(
         lambda m: values_of(m).get('stopped') == 'True', 10, 'the stopped plan')
     stopped = MovePlan.from_values(values_of(stopped_msg))

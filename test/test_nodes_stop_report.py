@@ -42,14 +42,15 @@ def test_joint_states_before_any_setpoint_and_the_report_of_a_stopped_move(launc
     probe.wait_for_service(Trigger, '/profile_server/stop', timeout=20)
 
     goal.publish(Float64(data=0.45))
-    plan = recs['plan'].wait_for(lambda m: m.level == DiagnosticStatus.OK, 10, 'the plan')
-    assert float(values_of(plan)['start_position']) == START
-    # Stop once the move is under way (its first samples have been played by the servo).
-    start_ns = int(values_of(plan)['start_stamp_ns'])
-    states.wait_for(lambda m: m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-                    > start_ns + 700_000_000, 10, 'joint_states 0.7 s into the move')
+    # Stop once the move is under way: the servo has played it 0.05 m on (about 0.45 s in).
+    # Read from the live joint_states, not timed from the plan's arrival: move_plan keeps its
+    # last message for a reader that matches late, which on a loaded machine can get it
+    # seconds after the move began.
+    states.wait_for(lambda m: m.position[0] > START + 0.05, 10, 'the stage 0.05 m on')
     answer = probe.call(Trigger, '/profile_server/stop', Trigger.Request(), timeout=10)
     assert answer.success, answer.message
+    plan = recs['plan'].wait_for(lambda m: m.level == DiagnosticStatus.OK, 10, 'the plan')
+    assert float(values_of(plan)['start_position']) == START
 
     stopped_msg = recs['plan'].wait_for(lambda m: values_of(m).get('stopped') == 'True', 10,
                                         'the stopped plan')

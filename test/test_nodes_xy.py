@@ -168,13 +168,16 @@ def test_a_stop_ends_the_xy_move_on_its_line(launch, probe):
     # and the probe keeps that client, so the stop below reaches the server at once.
     idle = probe.call(Trigger, '/profile_server/stop', Trigger.Request(), timeout=20)
     assert not idle.success and idle.message == 'no move is running: idle at [0, 0] m'
+    states.wait_for_count(1, 30)  # joint_states reaches the probe: what it reads below is live
     goal.publish(_goal(['x', 'y'], [0.45, 0.225]))  # 3.4 s
-    _ok(plans, 30)
-    # Stop once the stage cruises (x past 0.05 m on joint_states).
+    # Stop once the stage cruises (x past 0.05 m on joint_states). Not timed from the plan's
+    # arrival: move_plan keeps its last message for a reader that matches late, which on a
+    # loaded machine can get it seconds after the move began.
     states.wait_for(lambda m: list(m.name) == ['x', 'y'] and m.position[0] > 0.05, 10,
                     'x past 0.05 m')
     answer = probe.call(Trigger, '/profile_server/stop', Trigger.Request(), timeout=10)
     assert answer.success, answer.message
+    _ok(plans, 30)
     stopped = plans.wait_for(lambda m: values_of(m).get('stopped') == 'True', 10,
                              'the stopped plan')
     v = values_of(stopped)
