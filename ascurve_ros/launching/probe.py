@@ -326,9 +326,15 @@ class Probe:
         timeout : float
             Seconds.
 
+        Returns
+        -------
+        rclpy.client.Client
+            The ready client (kept for later calls).
+
         """
         client = self._client(srv_type, service)
         self.wait_until(client.service_is_ready, timeout, 'service %s' % service)
+        return client
 
     def call(self, srv_type, service, request, timeout=10.0):
         """
@@ -354,14 +360,13 @@ class Probe:
             The response.
 
         """
-        client = self._client(srv_type, service)
         deadline = time.monotonic() + timeout
         # Sent once: a service need not be idempotent (a second ~/stop could stop the next
         # move).  Once the client is ready the request cannot be lost: with rmw_fastrtps
         # (Jazzy) "ready" means this client's request writer and response reader are both
         # matched, and the server holds a response until its writer has matched the
         # reader named in the request.
-        self.wait_until(client.service_is_ready, timeout, 'service %s' % service)
+        client = self.wait_for_service(srv_type, service, timeout)
         future = client.call_async(request)
 
         def done(_):
