@@ -2,9 +2,9 @@
 The README's "Sending moves from your own node" snippet, run as a user would: its own process.
 
 The code block is taken from README.md as it stands, started beside the three nodes (the
-paper's set-up) in the test's ROS domain; it must log the report of its move and end cleanly on
-Ctrl-C (SIGINT).  (Its volatile ``move_plan`` subscription may match the server's publisher only
-after the plan went out, so the plan's line is not required.)
+paper's set-up) in the test's ROS domain; it must log the plan and the report of its move and
+end cleanly on Ctrl-C (SIGINT).  Its ``move_plan`` subscription is volatile: the snippet sends
+its goal only once discovery has matched the server's plan and the monitor's report publishers.
 """
 
 from pathlib import Path
@@ -49,4 +49,5 @@ def test_the_readme_snippet_moves_the_stage_and_logs_its_report(launch, probe, r
         code = cell.stop()  # SIGINT first, as Ctrl-C
     log = cell.log()
     assert code == 0 and 'Traceback' not in log, (code, log)
+    assert re.search(r'\[my_cell\]: move 1: \S+ -> 0\.27 m, ', log), log  # its plan
     assert re.search(r'\[my_cell\]: move 1: settled at \d+\.\d+ s \(', log), log
