@@ -99,7 +99,30 @@ def start_stack(launch, probe, params=None, servo_params=None, monitor_params=No
     }
     goal = probe.publisher(Float64, 'move_goal', depth=1000)
     wait_matched(probe, goal)
+    wait_readers(probe, [recs[k] for k in ('plan', 'report', 'setpoint', 'tip')])
     return nodes, recs, goal
+
+
+def wait_readers(probe, recorders, timeout=30.0):
+    """
+    Wait until each of the probe's recorders is matched with a publisher.
+
+    The graph counts of :func:`wait_matched` do not show that the probe's own readers are
+    matched: a plan reader matched late on a loaded machine gets the first plan late, and a
+    test that times an action from that plan then acts late.
+
+    Parameters
+    ----------
+    probe : Probe
+        The probe.
+    recorders : list of Recorder
+        From :meth:`Probe.subscribe`.
+    timeout : float
+        Seconds for each.
+
+    """
+    for rec in recorders:
+        probe.wait_for_publishers(rec, timeout=timeout)
 
 
 def wait_matched(probe, goal, timeout=30.0):

@@ -29,7 +29,8 @@ from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 import pytest
-from reliability_util import by_id, CONFIG, figures, Load, move_samples, NODES, samples_of
+from reliability_util import (by_id, CONFIG, figures, Load, move_samples, NODES, samples_of,
+                              wait_monitor_hears_tips, wait_readers)
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
@@ -64,17 +65,10 @@ class Stack:
                          and g.count_subscribers('setpoint') >= 2
                          and g.count_publishers('vibration_report') >= 1, 30,
                          'the stack to match its topics')
-        self.wait_monitor_hears_tips()
+        wait_readers(probe, [self.plan, self.report, self.setpoint, self.tips])
+        wait_monitor_hears_tips(probe, {'diag': self.diag}, timeout=30.0)
         self.moves = []  # (phase, plan values, report)
         self.target = 0.27
-
-    def wait_monitor_hears_tips(self):
-        n = len(self.diag.messages)
-
-        def growing():
-            counts = [int(s['samples_received']) for s in self.status('vibration_monitor', n)]
-            return len(counts) >= 2 and counts[-1] > counts[0]
-        self.probe.wait_until(growing, 30, 'the monitor to receive tip samples')
 
     def status(self, node, since=0):
         """Return the key/values (with ``_level`` and ``_message``) of a node's statuses."""
