@@ -204,6 +204,40 @@ def test_queued_goals_run_in_order_and_a_stop_clears_the_queue(launch, probe):
     assert server.running() and 'Traceback' not in server.log()
 
 
+def test_a_queued_goal_is_planned_during_the_move_before_it(launch, probe):
+    # A robust tuning takes tens of ms: the first queued goal is planned during the move
+    # before it, from that move's target, and used when its turn comes; with a parameter
+    # changed meanwhile it is planned again with the new value.
+    server, recs, goal = start_server(launch, probe,
+                                      dict(NO_WAIT, goal_policy='queue', tuning='robust'))
+    for x in (0.27, 0.0):
+        goal.publish(Float64(data=x))
+    recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '2', 30, 'the plan of goal 2')
+    got = answers(recs['plan'])
+    one, two = (values_of(got[i][0]) for i in (1, 2))
+    assert got[1][0].level == got[2][0].level == DiagnosticStatus.OK
+    assert (float(one['start_position']), float(two['start_position'])) == (0.0, 0.27)
+    gap_s = (int(two['start_stamp_ns']) - int(one['last_sample_stamp_ns'])) / 1e9
+    print('gap between move 1 and move 2: %.4f s' % gap_s)
+    assert 'goal 2 was planned during the move before it' in server.log()
+    assert 0.0 < gap_s < 0.2, gap_s
+    # Goal 4 is planned during move 3 with vmax 0.14; vmax changes before move 3 ends.
+    last_end = int(two['last_sample_stamp_ns'])
+    recs['setpoint'].wait_for(lambda m: to_ns(m.header.stamp) > last_end, 20, 'move 2 to end')
+    for x in (0.1, 0.2):
+        goal.publish(Float64(data=x))
+    recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '3', 20, 'the plan of goal 3')
+    result = probe.set_parameters('profile_server', {'vmax': 0.1})
+    assert result[0].successful, result[0].reason
+    recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '4', 30, 'the plan of goal 4')
+    got = answers(recs['plan'])
+    three, four = (values_of(got[i][0]) for i in (3, 4))
+    assert (float(three['vmax']), float(four['vmax'])) == (0.14, 0.1)
+    assert float(four['start_position']) == 0.1
+    assert 'goal 4 was planned during the move before it' not in server.log()
+    assert server.running() and 'Traceback' not in server.log()
+
+
 def test_start_from_joint_states_ignoring_bad_ones(launch, probe):
     states = probe.publisher(JointState, 'joint_states')
     server = launch('profile_server', params={'start_position_timeout_s': 30.0})

@@ -216,7 +216,7 @@ def test_a_single_joint_server_takes_joint_goal_too(launch, probe):
 @pytest.mark.ros
 def test_queued_joint_goals_keep_unnamed_joints_where_the_move_before_left_them(launch, probe):
     launch('servo_sim', params_file=CONFIG)
-    launch('profile_server', params_file=CONFIG, params={'goal_policy': 'queue'})
+    server = launch('profile_server', params_file=CONFIG, params={'goal_policy': 'queue'})
     plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
     setpoints = probe.subscribe(JointTrajectory, 'setpoint')
     goal = probe.publisher(JointState, 'joint_goal')
@@ -229,6 +229,8 @@ def test_queued_joint_goals_keep_unnamed_joints_where_the_move_before_left_them(
     assert second.level == DiagnosticStatus.OK, second.message
     assert float(v['x.start_position']) == float(v['x.target_position']) == 0.2
     assert (float(v['y.start_position']), float(v['y.target_position'])) == (0.1, 0.05)
+    # Planned during the first move, from its target (the same plan as at its turn).
+    assert 'goal 2 was planned during the move before it' in server.log()
 
 
 @pytest.mark.ros

@@ -31,8 +31,10 @@ Topics (relative names):
 
 Goals: with ``goal_policy: reject`` a goal that arrives while a move runs or is planned is
 refused; with ``queue`` it waits (at most ``queue_size`` goals) and runs after the moves before
-it.  Every goal is answered on ``move_plan`` exactly once: accepted, or refused with the reason
-(also when a stop clears it from the queue).
+it.  The first queued goal is planned during the move before it (from that move's target), so
+its move follows that move's last sample without waiting for a tuning.  Every goal is answered
+on ``move_plan`` exactly once: accepted, or refused with the reason (also when a stop clears it
+from the queue).
 
 Sample grid: sample ``n`` has the time ``t0 + n / rate_hz``.  Each tick sends every sample
 whose time has come (in window mode: up to ``window_s`` ahead) that has not been sent, in order,
@@ -172,13 +174,14 @@ def _fmt(x):
 
 
 class Planning:
-    """A goal being planned on the planner thread."""
+    """A goal being planned on the planner thread, from ``start``."""
 
-    def __init__(self, move_id, target, settings, future):
+    def __init__(self, move_id, target, settings, future, start):
         self.move_id = move_id
         self.target = target
         self.settings = settings
         self.future = future
+        self.start = start
 
 
 class Move:
@@ -229,6 +232,9 @@ class ProfileServer(Node):
                                   + int(settings['start_position_timeout_s'] * 1e9))
         self.move = None
         self.planning = None
+        # The first queued goal planned ahead, during the move before it (see _plan_ahead).
+        self.ahead = None
+        self.planned_ahead = 0
         self.queue = deque()
         self.stops = 0
         self.bad_joint_states = 0
@@ -590,6 +596,7 @@ class ProfileServer(Node):
             self.queue.append((move_id, target))
             self.get_logger().info('goal %d (%r m) queued: %d waiting'
                                    % (move_id, target, len(self.queue)))
+            self._plan_ahead()
             return None
         if self.planning is not None:
             return ('goal %d is still being planned (goal_policy reject); preemption is not '
@@ -602,28 +609,71 @@ class ProfileServer(Node):
 
     def _plan(self, move_id, target):
         if self.multi:
-            return self._plan_joints(move_id, target)
-        if abs(target - self.position) <= SAME_POSITION_M:
-            self._reject(move_id, target, 'target %r m equals the current position %r m'
-                         % (target, self.position))
+            same = np.all(np.abs(self._goal_position(target, self.position) - self.position)
+                          <= SAME_POSITION_M)
+        else:
+            same = abs(target - self.position) <= SAME_POSITION_M
+        if same:
+            self._reject(move_id, target, 'target %s m equals the current position %s m'
+                         % (_fmt(self._goal_position(target, self.position)),
+                            _fmt(self.position)))
+            return
+        settings = dict(self.params.values)
+        ahead, self.ahead = self.ahead, None
+        if (ahead is not None and ahead.move_id == move_id and ahead.settings == settings
+                and np.array_equal(ahead.start, self.position)):
+            # Planned ahead from where this move starts, with the same parameters: its plan
+            # is this one (placed at once when ready, so the move follows the last one's end).
+            self.planned_ahead += 1
+            self.get_logger().info('goal %d was planned during the move before it' % move_id)
+            self.planning = ahead
+            if ahead.future.done():
+                self._planned()
             return
         # Plan off the executor thread (robust tuning searches for a while), so the stream
         # keeps its pace; the tick that sees the plan ready places it on the grid.
-        settings = dict(self.params.values)
-        future = self.planner.submit(plan_goal, settings, self.position, target)
-        self.planning = Planning(move_id, target, settings, future)
+        self.planning = self._submit(move_id, target, settings, self.position)
 
-    def _plan_joints(self, move_id, goal):
+    def _goal_position(self, goal, start):
+        """Return the positions a goal moves to from ``start`` (several joints: {joint: x})."""
+        if not self.multi:
+            return goal
         # Joints the goal does not name stay where they are when the move starts.
-        target = np.array([goal.get(j, x) for j, x in zip(self.joint_names, self.position)])
-        if np.all(np.abs(target - self.position) <= SAME_POSITION_M):
-            self._reject(move_id, goal, 'target %s m equals the current position %s m'
-                         % (_fmt(target), _fmt(self.position)))
+        return np.array([goal.get(j, x) for j, x in zip(self.joint_names, start)])
+
+    def _submit(self, move_id, target, settings, start):
+        """Plan a goal from ``start`` on the planner thread; return its :class:`Planning`."""
+        if self.multi:
+            joints = [self.joints[j] for j in self.joint_names]
+            future = self.planner.submit(plan_sync_goal, settings, joints, start,
+                                         self._goal_position(target, start))
+        else:
+            future = self.planner.submit(plan_goal, settings, start, target)
+        return Planning(move_id, target, settings, future, start)
+
+    def _plan_ahead(self):
+        """
+        Plan the first queued goal now, from the end of the move before it.
+
+        A queued goal is otherwise planned only once that move has sent its last sample, and a
+        robust tuning (tens of ms) would then pass between the two moves.  Planned ahead, the
+        plan is used when the goal's turn comes if it starts where the stage then is and the
+        parameters are the same (else it is planned again then); a queue of goals is planned
+        one goal ahead at most, so the planner thread never works through the queue before
+        the goal that is due.
+        """
+        if not self.queue or (self.ahead is not None and self.ahead.move_id == self.queue[0][0]):
             return
-        settings = dict(self.params.values)
-        joints = [self.joints[j] for j in self.joint_names]
-        future = self.planner.submit(plan_sync_goal, settings, joints, self.position, target)
-        self.planning = Planning(move_id, goal, settings, future)
+        if self.move is not None and not self.move.stopping:
+            start = self.move.profile.target
+        elif self.move is None and self.planning is not None:
+            start = self._goal_position(self.planning.target, self.position)
+        else:
+            return
+        move_id, target = self.queue[0]
+        same = np.abs(self._goal_position(target, start) - start) <= SAME_POSITION_M
+        if not np.all(same):
+            self.ahead = self._submit(move_id, target, dict(self.params.values), start)
 
     def _next_goal(self):
         """Plan the first queued goal that can run (answering those that cannot)."""
@@ -709,6 +759,7 @@ class ProfileServer(Node):
         self.get_logger().info(summary)
         self._publish_plan(summary, plan, self._joint_plan_values(sync, goal))
         self._publish_trajectory()
+        self._plan_ahead()
 
     def _accept(self, move_id, settings, goal):
         # Start on the grid sample of the moment the plan is ready; the samples sent while it
@@ -747,6 +798,7 @@ class ProfileServer(Node):
         self.get_logger().info(summary)
         self._publish_plan(summary, plan)
         self._publish_trajectory()
+        self._plan_ahead()
 
     def _publish_plan(self, summary, plan, extra=None):
         values = dict(plan.to_values(), **(extra or {}))
@@ -782,6 +834,7 @@ class ProfileServer(Node):
                          'cancelled by a stop before it started')
             done.append('goal %d cancelled before it started' % planning.move_id)
         cleared = len(self.queue)
+        self.ahead = None
         while self.queue:
             move_id, target = self.queue.popleft()
             self._reject(move_id, target, 'cleared from the queue by a stop')
@@ -998,7 +1051,8 @@ class ProfileServer(Node):
                 '%s %r' % (j, float(self.joints[j]['natural_frequency_hz']))
                 for j in self.joint_names),
             'adaptations': self.adaptations,
-            'queued_goals': len(self.queue), 'stops': self.stops,
+            'queued_goals': len(self.queue), 'planned_ahead': self.planned_ahead,
+            'stops': self.stops,
             'start_position_from': self.start_source or 'not yet',
             'ignored_joint_states': self.bad_joint_states,
             'stream_stalls': self.watchdog.stalls, 'timer_restarts': self.watchdog.restarts,
