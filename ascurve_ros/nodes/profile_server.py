@@ -630,9 +630,16 @@ class ProfileServer(Node):
             if ahead.future.done():
                 self._planned()
             return
+        self._drop_ahead(ahead)
         # Plan off the executor thread (robust tuning searches for a while), so the stream
         # keeps its pace; the tick that sees the plan ready places it on the grid.
         self.planning = self._submit(move_id, target, settings, self.position)
+
+    @staticmethod
+    def _drop_ahead(ahead):
+        """Cancel a plan made ahead that is not used (if it has not started yet)."""
+        if ahead is not None:
+            ahead.future.cancel()
 
     def _goal_position(self, goal, start):
         """Return the positions a goal moves to from ``start`` (several joints: {joint: x})."""
@@ -830,10 +837,12 @@ class ProfileServer(Node):
             done.append(self._stop_move())
         if self.planning is not None:
             planning, self.planning = self.planning, None  # its result is not used
+            planning.future.cancel()
             self._reject(planning.move_id, planning.target,
                          'cancelled by a stop before it started')
             done.append('goal %d cancelled before it started' % planning.move_id)
         cleared = len(self.queue)
+        self._drop_ahead(self.ahead)
         self.ahead = None
         while self.queue:
             move_id, target = self.queue.popleft()
