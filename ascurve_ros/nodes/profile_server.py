@@ -608,15 +608,10 @@ class ProfileServer(Node):
         return (self.move.last_index - self.next_index + 1) / self.rate_hz
 
     def _plan(self, move_id, target):
-        if self.multi:
-            same = np.all(np.abs(self._goal_position(target, self.position) - self.position)
-                          <= SAME_POSITION_M)
-        else:
-            same = abs(target - self.position) <= SAME_POSITION_M
-        if same:
+        goal_at = self._goal_position(target, self.position)
+        if self._stays(goal_at, self.position):
             self._reject(move_id, target, 'target %s m equals the current position %s m'
-                         % (_fmt(self._goal_position(target, self.position)),
-                            _fmt(self.position)))
+                         % (_fmt(goal_at), _fmt(self.position)))
             return
         settings = dict(self.params.values)
         ahead, self.ahead = self.ahead, None
@@ -648,6 +643,11 @@ class ProfileServer(Node):
         # Joints the goal does not name stay where they are when the move starts.
         return np.array([goal.get(j, x) for j, x in zip(self.joint_names, start)])
 
+    @staticmethod
+    def _stays(goal_at, start):
+        """Return whether positions ``goal_at`` are ``start`` (every joint, to SAME_POSITION_M)."""
+        return bool(np.all(np.abs(np.asarray(goal_at) - start) <= SAME_POSITION_M))
+
     def _submit(self, move_id, target, settings, start):
         """Plan a goal from ``start`` on the planner thread; return its :class:`Planning`."""
         if self.multi:
@@ -678,8 +678,7 @@ class ProfileServer(Node):
         else:
             return
         move_id, target = self.queue[0]
-        same = np.abs(self._goal_position(target, start) - start) <= SAME_POSITION_M
-        if not np.all(same):
+        if not self._stays(self._goal_position(target, start), start):
             self.ahead = self._submit(move_id, target, dict(self.params.values), start)
 
     def _next_goal(self):
