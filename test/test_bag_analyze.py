@@ -13,6 +13,7 @@ import csv
 import io
 import json
 from pathlib import Path
+import re
 import shutil
 
 from ascurve_ros.bag import analyze, BagError, find_moves, load_loop, read_bag
@@ -65,8 +66,13 @@ def synthetic_run():
     return beam, profiles, starts, n
 
 
-def write_loop_bag(path, storage='mcap', plans=True, reports=True, version=8):
-    """Write the synthetic run as a rosbag2 bag; return the exact settling of each move."""
+def write_loop_bag(path, storage='mcap', plans=True, reports=True, version=8, missing=()):
+    """
+    Write the synthetic run as a rosbag2 bag; return the exact settling of each move.
+
+    ``missing``: ``(from_s, to_s)`` spans of the run (from its first sample) whose setpoint and
+    tip samples the bag does not hold, as when the recording starts late or loses samples.
+    """
     beam, profiles, starts, n = synthetic_run()
     k = np.arange(n)
     t = k * 3e-3
@@ -124,6 +130,8 @@ def write_loop_bag(path, storage='mcap', plans=True, reports=True, version=8):
                 angular_velocity=vec(x=0.0, y=0.0, z=0.0), angular_velocity_covariance=np.zeros(9),
                 linear_acceleration=vec(x=float(tip[j]), y=0.0, z=0.0),
                 linear_acceleration_covariance=np.zeros(9))
+            if any(a <= j * 3e-3 < b for a, b in missing):
+                continue
             # Receive times a little after the sample time, as a recorder would see them.
             events.append((stamp + 400_000, c_sp, sp))
             events.append((stamp + 700_000, c_tip, imu))
@@ -220,6 +228,37 @@ def test_cli_table_json_csv_png(bags, tmp_path):
     assert (tmp_path / 'png' / 'move_1.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
+def test_moves_the_bag_does_not_cover_are_incomplete(tmp_path):
+    _, profiles, starts, _ = synthetic_run()
+    end_2 = starts[1] * 3e-3 + profiles[1].duration
+    # The recording starts 1 s after the second move ends; the plans and reports (transient
+    # local) are still in it, as the recorder gets them from the history.
+    write_loop_bag(tmp_path / 'late', missing=[(0.0, end_2 + 1.0)])
+    rows = analyze(load_loop(tmp_path / 'late'))
+    assert [r['status'] for r in rows] == ['incomplete', 'incomplete']
+    assert rows[0]['reason'] == 'no tip samples during the move'
+    # The first sample held is the first of the 3 ms grid at or after the recording's start.
+    late = re.fullmatch(r'first tip sample (\S+) s after the move start', rows[1]['reason'])
+    assert late and 0 <= float(late[1]) - (end_2 + 1.0 - starts[1] * 3e-3) < 3.5e-3
+    assert 'settled_at_s' not in rows[1]
+    code, out, err = analyze_cli(tmp_path / 'late')
+    assert code == 0, err
+    assert 'move 2 incomplete: %s' % rows[1]['reason'] in out
+    # The monitor's reports are not compared with measurements the bag cannot make.
+    assert 'largest |bag - monitor| difference' not in out
+
+    # 0.2 s of samples lost during the first move: incomplete at the monitor's 0.05 s limit,
+    # measured with --max-gap 0.3 (the tip rings on through the gap).
+    t1 = starts[0] * 3e-3 + 0.5
+    write_loop_bag(tmp_path / 'gap', missing=[(t1, t1 + 0.2)])
+    rows = analyze(load_loop(tmp_path / 'gap'))
+    assert [r['status'] for r in rows] == ['incomplete', 'ok']
+    assert rows[0]['reason'].startswith('gap of 0.20')
+    code, out, err = analyze_cli(tmp_path / 'gap', '--max-gap', '0.3', '--json')
+    assert code == 0, err
+    assert [m['status'] for m in json.loads(out)['moves']] == ['ok', 'ok']
+
+
 def test_single_storage_file_is_read(bags):
     root, _, _ = bags
     raw = read_bag(root / 'mcap' / 'mcap.mcap')
@@ -309,6 +348,9 @@ def test_bad_options(bags):
     code, _, err = analyze_cli(root / 'mcap', '--tolerance', '-1')
     assert (code, err) == (2, 'ascurve analyze: error: --tolerance must be finite and > 0, got '
                               '-1.0\n')
+    code, _, err = analyze_cli(root / 'mcap', '--max-gap', '0')
+    assert (code, err) == (2, 'ascurve analyze: error: --max-gap must be finite and > 0, got '
+                              '0.0\n')
     # A file it cannot write: exit 1 (as for every command), one line naming it.
     code, _, err = analyze_cli(root / 'mcap', '--csv', str(root / 'no_such_dir' / 'moves.csv'))
     assert code == 1 and err.splitlines()[-1] == (

@@ -15,10 +15,15 @@ import math
 
 from ascurve_ros.core.measure import observe_axes, observe_move
 from ascurve_ros.messages import AXIS_REPORT_KEYS, MovePlan, names_of, REPORT_METRICS
+from ascurve_ros.params import defaults
 import numpy as np
 
 #: Settling band used when neither the caller nor a recorded report gives one [m/s^2].
 DEFAULT_TOLERANCE = 0.1
+#: Longest gap between tip samples (and from the move's start to the first) that still covers a
+#: move [s]: the vibration monitor's default ``max_sample_gap_s``, so that a move the bag holds
+#: only part of (a recording started late, samples lost) is incomplete, as the monitor says.
+DEFAULT_MAX_GAP_S = defaults('vibration_monitor')['max_sample_gap_s']
 #: The Imu axes that carry the joints of a move of several, in order.
 TIP_AXES = ('x', 'y', 'z')
 
@@ -105,7 +110,7 @@ def _reports_by_id(data):
     return out
 
 
-def analyze(data, tolerance=None, window_s=None):
+def analyze(data, tolerance=None, window_s=None, max_gap_s=DEFAULT_MAX_GAP_S):
     """
     Recompute every move's settling metrics from the raw tip acceleration.
 
@@ -122,12 +127,17 @@ def analyze(data, tolerance=None, window_s=None):
         Settling band [m/s^2]; default: the one in the recorded report, else 0.1.
     window_s : float, optional
         Seconds after each move's end to observe at most.
+    max_gap_s : float or None
+        Longest gap between tip samples, and from the move's start to the first, that still
+        covers a move [s] (:data:`DEFAULT_MAX_GAP_S`); None checks only that the samples
+        reach the move's end.
 
     Returns
     -------
     list of dict
         One row per move: the plan's parameters, the recomputed metrics, and the monitor's
-        values under ``monitor`` (empty when no report was recorded for it).
+        values under ``monitor`` (empty when no report was recorded for it); an
+        ``incomplete`` row whose samples do not cover the move says why under ``reason``.
 
     """
     moves = find_moves(data)
@@ -181,17 +191,18 @@ def analyze(data, tolerance=None, window_s=None):
             rows.append(row)
             continue
         if names:
-            _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move)
+            _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move, max_gap_s)
             rows.append(row)
             continue
         amax = plan_values.get('amax')
         amax = float(amax) if isinstance(amax, (int, float)) and amax > 0 else None
         fn = plan_values.get('natural_frequency_hz')
         seen = observe_move(tip.stamp_ns, tip['x'], start, end, tol, stop_ns=stop, amax=amax,
+                            max_gap_s=max_gap_s,
                             model_fn_hz=fn if isinstance(fn, (int, float)) else None)
         row['samples'] = seen.samples
         if not seen.complete:
-            row['status'] = 'incomplete'
+            row['status'], row['reason'] = 'incomplete', seen.reason
             rows.append(row)
             continue
         row.update({k: plain(v) for k, v in seen.metrics.items()})
@@ -207,19 +218,21 @@ def _number(value):
     return float(value) if isinstance(value, (int, float)) and value > 0 else None
 
 
-def _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move):
+def _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move, max_gap_s):
     """Fill ``row`` with the per-axis observation of a move of several joints."""
     if len(names) > len(TIP_AXES):
         row['status'] = 'more joints (%d) than tip_accel axes' % len(names)
         return
     columns = np.column_stack([tip[a] for a in TIP_AXES[:len(names)]])
     seen = observe_axes(tip.stamp_ns, columns, start, end, tol, names=names, stop_ns=stop,
+                        max_gap_s=max_gap_s,
                         amax=[_number(plan_values.get(j + '.amax')) for j in names],
                         model_fn_hz=[_number(plan_values.get(j + '.natural_frequency_hz'))
                                      for j in names])
     row['samples'] = seen.axes[0].samples
     if not seen.complete:
         row['status'] = 'incomplete'
+        row['reason'] = seen.reason
         return
     last = seen.axes[seen.metrics['axis']]
     row.update({k: plain(v) for k, v in seen.metrics.items() if k != 'axis'})

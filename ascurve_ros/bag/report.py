@@ -57,6 +57,10 @@ def format_table(rows):
                                  _cell(row, j + '.residual_peak', '{:.4f}'),
                                  _cell(row, j + '.fn_estimate_hz', '{:.2f}'),
                                  '' if row.get(j + '.settled') else ', not settled'))
+    # Why a move was not measured: the samples do not cover it (or the plan's refusal).
+    for row in rows:
+        if row.get('reason'):
+            lines.append('move %s %s: %s' % (row['move_id'], row['status'], row['reason']))
     return '\n'.join(lines)
 
 

@@ -12,6 +12,7 @@ import sys
 
 from ascurve_ros.bag import (analyze, BagError, compare, format_table, load_loop, write_csv,
                              write_json)
+from ascurve_ros.bag.analyze import DEFAULT_MAX_GAP_S
 
 
 def add_arguments(parser):
@@ -28,6 +29,10 @@ def add_arguments(parser):
     parser.add_argument('--window', type=float, default=None, metavar='S',
                         help="observe at most S seconds after each move's end "
                              '(default: until the next move)')
+    parser.add_argument('--max-gap', type=float, default=DEFAULT_MAX_GAP_S, metavar='S',
+                        help='a move whose tip samples have a longer gap (or start later '
+                             'after its start) is incomplete (default: %(default)g s, the '
+                             "monitor's max_sample_gap_s)")
 
 
 def run(args, out=None, err=None):
@@ -42,12 +47,17 @@ def run(args, out=None, err=None):
         print('ascurve analyze: error: --window must be finite and > 0, got %r' % args.window,
               file=err)
         return 2
+    if not (math.isfinite(args.max_gap) and args.max_gap > 0):
+        print('ascurve analyze: error: --max-gap must be finite and > 0, got %r' % args.max_gap,
+              file=err)
+        return 2
     try:
         data = load_loop(args.bag)
     except BagError as exc:
         print('ascurve analyze: error: %s' % exc, file=err)
         return 2
-    rows = analyze(data, tolerance=args.tolerance, window_s=args.window)
+    rows = analyze(data, tolerance=args.tolerance, window_s=args.window,
+                   max_gap_s=args.max_gap)
     for warning in data.warnings:
         print('ascurve analyze: warning: %s' % warning, file=err)
     try:
