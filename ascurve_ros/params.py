@@ -120,7 +120,8 @@ def _joint_names():
     return Param('joint_names', 'string_array', ['stage'],
                  'The joints, moved together on straight lines when there are several (each '
                  'with its <joint>.<setting> parameters below); one name is the single-joint '
-                 'node of joint_name, which it must equal.', read_only=True)
+                 'node of joint_name, which it must equal (the default: [joint_name]).',
+                 read_only=True)
 
 
 def _diagnostics_period():

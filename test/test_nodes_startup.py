@@ -6,6 +6,8 @@ Starting and stopping the node executables: parameter files, bad start-up values
 - A node started with an invalid value (range, type, cross-check) or an unreadable parameter
   file prints one ``error:`` line saying why and exits non-zero.
 - SIGTERM ends a node cleanly: exit code 0 and no traceback.
+- The README's ros2_control wiring (``-p joint_name:=<joint>`` after the paper's file, the
+  trajectory remapped to the controller) names that joint in what the server sends.
 """
 
 from pathlib import Path
@@ -13,6 +15,8 @@ import signal
 
 from ascurve_ros import params
 import pytest
+from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -93,6 +97,27 @@ def test_missing_params_file_exits_non_zero(launch, tmp_path):
     assert proc.proc.wait(timeout=20) != 0
     out = proc.log()
     assert 'error: cannot start' in out and 'Traceback' not in out, out
+
+
+@pytest.mark.ros
+def test_joint_name_alone_renames_the_joint(launch, probe):
+    launch('profile_server', params_file=ROOT / 'config' / 'paper_setup.yaml',
+           params={'joint_name': 'axis1', 'start_position_timeout_s': 0.0},
+           remaps={'joint_trajectory': '/axis_controller/joint_trajectory'})
+    trajectory = probe.subscribe(JointTrajectory, '/axis_controller/joint_trajectory')
+    setpoint = probe.subscribe(JointTrajectory, 'setpoint')
+    goal = probe.publisher(Float64, 'move_goal')
+    probe.wait_for_subscribers(goal, timeout=20)
+    probe.wait_for_publishers(trajectory, timeout=20)
+    # Setpoints arriving show the server has taken this probe's readers.
+    setpoint.wait_for_count(1, timeout=20)
+    assert probe.get_parameters('profile_server', ['joint_name', 'joint_names'],
+                                timeout=20) == {'joint_name': 'axis1', 'joint_names': ['axis1']}
+    goal.publish(Float64(data=0.01))
+    msg = trajectory.wait_for(lambda m: len(m.points) > 1, 20, 'the move on joint_trajectory')
+    assert list(msg.joint_names) == ['axis1']
+    assert msg.points[-1].positions[0] == pytest.approx(0.01)
+    assert list(setpoint.messages[-1].joint_names) == ['axis1']
 
 
 @pytest.mark.ros

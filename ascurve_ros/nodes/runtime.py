@@ -605,8 +605,13 @@ class NodeParameters:
 
     def _declare(self, specs):
         for p in specs:
+            default = p.default
+            if p.name == 'joint_names' and 'joint_name' in self.values:
+                # One joint unless told otherwise: the one joint_name names, so that
+                # ``-p joint_name:=axis1`` alone renames the joint.
+                default = [self.values['joint_name']]
             try:
-                param = self.node.declare_parameter(p.name, p.default, descriptor(p))
+                param = self.node.declare_parameter(p.name, default, descriptor(p))
             except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
                 raise InvalidParameters(str(exc)) from None
             value = param.value
