@@ -20,6 +20,7 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <!-- launch/ascurve.launch.xml: `ros2 launch`, the XML front end and the node action -->
   <exec_depend>ros2launch</exec_depend>
   <exec_depend>launch_xml</exec_depend>

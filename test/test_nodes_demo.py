@@ -72,3 +72,21 @@ def test_the_xy_demo_refuses_the_paper_demos_options(tmp_path, extra, named):
     assert done.returncode == 2 and done.stdout == ''
     assert done.stderr == ('ascurve demo: error: %s only for the paper demo (--setup paper); '
                            'the XY demo runs its four cases\n' % named)
+
+
+@pytest.mark.parametrize('setup', ['paper', 'xy_stage'])
+def test_unusable_output_paths_are_refused_before_any_node_starts(tmp_path, setup):
+    exe = Path(sys.executable).parent / 'ascurve'
+    taken = tmp_path / 'taken'
+    taken.write_text('a file\n')
+    done = subprocess.run([str(exe), 'demo', '--setup', setup, '--out', str(taken)],
+                          capture_output=True, text=True, timeout=60)
+    assert (done.returncode, done.stdout) == (2, '')
+    assert done.stderr == 'ascurve demo: error: --out %s is not a directory\n' % taken
+    if setup == 'paper':
+        out = tmp_path / 'out'
+        done = subprocess.run([str(exe), 'demo', '--out', str(out), '--bag', str(tmp_path)],
+                              capture_output=True, text=True, timeout=60)
+        assert (done.returncode, done.stdout) == (2, '')
+        assert done.stderr == 'ascurve demo: error: bag output %s already exists\n' % tmp_path
+        assert not out.exists()  # nothing started, nothing written

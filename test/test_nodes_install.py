@@ -5,7 +5,9 @@ The package as a ROS 2 workspace sees it: ``colcon build`` layout and the launch
 base path, must give ``install/ascurve_ros/lib/ascurve_ros/<exe>`` for every console script
 (what ``ros2 run ascurve_ros <exe>`` runs), the ament index marker, ``package.xml`` and the
 config and launch files under ``share/ascurve_ros``.  The installed node must import from the
-install space.  Every executable and parameter file the launch file names must exist.
+install space, and the installed ``ascurve demo`` must find its parameter files in the
+install's share directory.  Every executable and parameter file the launch file names must
+exist.
 """
 
 import os
@@ -74,6 +76,25 @@ def test_installed_node_runs_from_the_install_space(install, tmp_path):
     assert done.returncode == 2, out
     assert 'FROM %s' % site[0] in out, out
     assert 'error: servo_sim cannot start: tracking must be one of ideal, servo' in out, out
+
+
+def test_installed_demo_finds_its_parameter_files(install, tmp_path):
+    # As after `source install/setup.bash`: the install's copy of the package first on the
+    # path and the install on AMENT_PREFIX_PATH (the source tree is not where it looks).
+    site = sorted((install / PKG / 'lib').glob('python3*/site-packages'))
+    code = ('import ascurve_ros; from ascurve_ros.cli.demo import find_config; '
+            'print(ascurve_ros.__file__); print(find_config("xy_stage.yaml")); '
+            'print(find_config("paper_setup.yaml"))')
+    env = dict(os.environ, PYTHONPATH=str(site[0]), AMENT_PREFIX_PATH=os.pathsep.join(
+        [str(install / PKG)] + [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(
+            os.pathsep) if p]))
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=60, env=env, cwd=tmp_path)
+    assert done.returncode == 0, done.stdout + done.stderr
+    module, xy, paper = done.stdout.split()
+    share = install / PKG / 'share' / PKG / 'config'
+    assert module.startswith(str(site[0]))
+    assert (xy, paper) == (str(share / 'xy_stage.yaml'), str(share / 'paper_setup.yaml'))
 
 
 def test_launch_file_names_existing_executables_and_files():

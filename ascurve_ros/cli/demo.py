@@ -83,6 +83,9 @@ def find_config(name='paper_setup.yaml'):
     """
     Locate a parameter file of the package (source tree, then install share directories).
 
+    The share directories: the package's in the ament index (a colcon workspace), then
+    ``sys.prefix/share`` (a pip install).
+
     Parameters
     ----------
     name : str
@@ -95,8 +98,15 @@ def find_config(name='paper_setup.yaml'):
 
     """
     here = Path(__file__).resolve().parent
-    candidates = [here.parent / 'config' / name,
-                  Path(sys.prefix) / 'share' / 'ascurve_ros' / 'config' / name]
+    candidates = [here.parent / 'config' / name]
+    try:
+        # A colcon workspace's install (on AMENT_PREFIX_PATH once its setup.bash is sourced,
+        # which also puts its copy of the package first on the Python path).
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(Path(get_package_share_directory('ascurve_ros')) / 'config' / name)
+    except (ImportError, LookupError, OSError, ValueError):
+        pass
+    candidates.append(Path(sys.prefix) / 'share' / 'ascurve_ros' / 'config' / name)
     for c in candidates:
         if c.is_file():
             return c
@@ -499,8 +509,23 @@ def _figure(session, results, path):
                        'per case, 0.27 m moves (those back to 0 drawn mirrored)', t_max=t_max)
 
 
+def _path_problem(args):
+    """Return why ``--out`` or ``--bag`` cannot be used, before any node starts, or None."""
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        return '--out %s is not a directory' % out
+    bag = getattr(args, 'bag', None)
+    if bag and Path(bag).exists():
+        return 'bag output %s already exists' % bag
+    return None
+
+
 def run(args):
     """Run the demo (see the module docstring)."""
+    problem = _path_problem(args)
+    if problem:
+        print('ascurve demo: error: %s' % problem, file=sys.stderr)
+        return 2
     if getattr(args, 'setup', 'paper') == 'xy_stage':
         from ascurve_ros.cli import xy_demo
         # Options of the paper's demo that the XY demo does not have: refused, not ignored.
