@@ -119,6 +119,11 @@ def test_residual_matches_eq_12():
     out = ascurve_json('residual', '--beta', b, '--gamma', g, '--fn-tau', x)
     assert out['a_star'] == pytest.approx(expected, rel=1e-12)
     assert out['label'] == 'AS-curve chasm (m=2)'
+    assert (out['c1'], out['c2'], out['k'], out['m']) == (False, True, None, 2)
+    # The paper's typed crater meets C1 and C2 to 0.02 %: named so, and so in the JSON.
+    crater = ascurve_json('residual', '--beta', 0.5, '--gamma', g, '--fn-tau', x)
+    assert crater['label'] == 'AS-curve crater (k=1, m=2)'
+    assert (crater['c1'], crater['c2'], crater['k'], crater['m']) == (True, True, 1, 2)
     s_curve = ascurve_json('residual', '--beta', 0.5, '--gamma', 1, '--fn-tau', x)
     assert s_curve['label'] == 'S-curve' and s_curve['a_star'] > 0.4
 

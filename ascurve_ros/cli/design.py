@@ -339,9 +339,11 @@ def run_residual(args):
     """Report eq. (12) and the free-vibration conditions for one (beta, gamma)."""
     from ascurve_ros.core import tuning
     a = tuning.a_star(args.beta, args.gamma, args.fn_tau)
-    cond = tuning.free_vibration_conditions(args.beta, args.gamma, args.fn_tau)
+    # The conditions to the tolerance the label is named with, so that the two agree.
+    cond = tuning.free_vibration_conditions(args.beta, args.gamma, args.fn_tau, tol=LABEL_TOL)
     data = {'beta': args.beta, 'gamma': args.gamma, 'fn_tau': args.fn_tau, 'a_star': a,
             'c1': cond['c1'], 'c2': cond['c2'], 'k': cond['k'], 'm': cond['m'],
+            'condition_tolerance': LABEL_TOL,
             'label': profile_label(args.beta, args.gamma, args.fn_tau)}
     text = text_table([('a* (eq. 12)', a), ('profile', data['label']),
                        ('beta gamma fn tau_m', args.beta * args.gamma * args.fn_tau,
