@@ -145,8 +145,11 @@ def test_a_new_mode_can_be_registered():
 def test_unknown_mode_and_missing_manual_values():
     with pytest.raises(AscurveValueError, match=r"tuning mode must be one of .*got 'fast'"):
         tune('fast', FN, VMAX, AMAX)
-    with pytest.raises(AscurveValueError, match='manual tuning needs beta and gamma'):
+    with pytest.raises(AscurveValueError, match='manual tuning needs beta and gamma, but gamma '
+                                                'is not given'):
         tune('manual', FN, VMAX, AMAX, beta=0.5)
+    with pytest.raises(AscurveValueError, match='but beta and gamma are not given'):
+        tune('manual', FN, VMAX, AMAX)
 
 
 # ---------------------------------------------------------------- invalid input

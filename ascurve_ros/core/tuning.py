@@ -302,8 +302,9 @@ def tune_manual(fn, vmax, amax, beta=None, gamma=None, context=None):
     """
     x = _fn_tau(fn, vmax, amax)
     if beta is None or gamma is None:
-        raise AscurveValueError('manual tuning needs beta and gamma, got beta=%r, gamma=%r'
-                                % (beta, gamma))
+        missing = [n for n, v in (('beta', beta), ('gamma', gamma)) if v is None]
+        raise AscurveValueError('manual tuning needs beta and gamma, but %s %s not given'
+                                % (' and '.join(missing), 'is' if len(missing) == 1 else 'are'))
     b = check_range('beta', beta, 0.0, 1.0)
     g = _check_gamma(gamma)
     return _make_tuning('manual', b, g, x)
