@@ -3,9 +3,9 @@ A user's session with the real ``ros2`` tools: launch, a goal, a stop, a late ec
 
 ``ros2 launch`` the three nodes (slow moves, so the ``ros2`` commands, which take seconds to
 start here, come during the move), ``ros2 topic pub`` a goal, ``ros2 service call`` the stop
-during the move and again once idle, then ``ros2 topic echo --once --qos-durability
-transient_local --qos-reliability reliable vibration_report`` started after the report was
-published still prints it.
+during the move and again once idle, ``ros2 param set`` a value out of range, then ``ros2
+topic echo --once --qos-durability transient_local --qos-reliability reliable
+vibration_report`` started after the report was published still prints it.
 """
 
 import pytest
@@ -45,6 +45,11 @@ def test_goal_stop_and_late_echo_with_the_ros2_cli(ros2, ros_domain, tmp_path):
         idle = ros2.run(env, 'service', 'call', '/profile_server/stop', 'std_srvs/srv/Trigger',
                         timeout=90)
         assert 'success=False' in idle.stdout and 'idle at' in idle.stdout, idle.stdout
+        # As the README has it: a refused set says why, and `ros2 param set` still exits 0.
+        refused = ros2.run(env, 'param', 'set', '/profile_server', 'vmax', '500.0', timeout=90)
+        assert refused.returncode == 0, refused.stdout + refused.stderr
+        assert ('Setting parameter failed: Parameter vmax out of range Min: 0.0001, Max: 100.0, '
+                'value: 500.0') in refused.stderr, refused.stdout + refused.stderr
         # (With the type given, echo needs no publisher in its graph cache; transient-local
         # durability is what brings the report published before it started.)
         echo = ros2.run(env, 'topic', 'echo', '--once', '--qos-durability', 'transient_local',
