@@ -17,7 +17,7 @@ Three tables, each measured in this run:
 
 Run::
 
-    .venv/bin/python benchmarks/robust_tuning.py [--recompute] [--json]
+    .venv/bin/python benchmarks/robust_tuning.py [--recompute] [--json] [--png FILE]
 """
 
 import argparse
@@ -37,6 +37,10 @@ import robust_reference
 
 HERE = Path(__file__).resolve().parent
 REFERENCE = HERE / 'robust_reference_seed13.json'
+PLOT = HERE.parent / 'docs' / 'img' / 'robust_vs_brute_force.png'
+#: The targets of the robust tuning: within 0.1 % of the brute force, p99 <= 20 ms per goal.
+RATIO_TARGET = 1.001
+TIME_TARGET_MS = 20.0
 TWO_MODES = (Mode(15.87, 0.015, 0.05), Mode(12.5, 0.01, 0.05))
 TWO_MODE_MOVE = {'distance': 0.27, 'vmax': 0.14, 'amax': 1.4, 'jmax': 28.0, 'tol': 0.1}
 
@@ -143,6 +147,65 @@ def tables(ratios, tune_ms, crater_ms, modes_rows):
     return text
 
 
+def plot(result, path=PLOT):
+    """
+    Draw each plant's ratio to the brute force and the tuning times, beside their targets.
+
+    Parameters
+    ----------
+    result : dict
+        Output of :func:`run`.
+    path : pathlib.Path or str
+        Image file to write.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    excess = 100.0 * (np.asarray(result['ratios']) - 1.0)
+    tune_ms, crater_ms = np.sort(result['tune_ms']), np.sort(result['crater_ms'])
+    fig, (left, right) = plt.subplots(1, 2, figsize=(13, 5))
+    order = np.argsort(excess, kind='stable')
+    left.bar(np.arange(excess.size), excess[order], color=np.where(
+        excess[order] > 100.0 * (RATIO_TARGET - 1.0), 'tab:red', 'tab:blue'))
+    left.axhline(100.0 * (RATIO_TARGET - 1.0), color='tab:red', ls='--', lw=1.2,
+                 label='target: within 0.1 %')
+    left.axhline(0.0, color='k', lw=0.8)
+    left.xaxis.set_major_locator(MaxNLocator(integer=True))
+    left.set_xlabel('plant (sorted)')
+    left.set_ylabel('worst settling instant, tuner vs brute force [%]')
+    left.set_title('near-optimal: %d plants, max %+.3f %%' % (excess.size, excess.max()))
+    left.legend(loc='upper left')
+    left.grid(alpha=0.3, axis='y')
+    share = 100.0 * np.arange(1, tune_ms.size + 1) / tune_ms.size
+    right.step(tune_ms, share, where='post', color='tab:blue', lw=2,
+               label='tune_robust, from scratch (p99 %.1f ms)' % np.percentile(tune_ms, 99))
+    right.step(crater_ms, share, where='post', color='tab:green', lw=2,
+               label='crater (p99 %.2f ms)' % np.percentile(crater_ms, 99))
+    right.axvline(TIME_TARGET_MS, color='tab:red', ls='--', lw=1.2,
+                  label='target: p99 <= %g ms' % TIME_TARGET_MS)
+    right.set_xscale('log')
+    right.set_xlabel('tuning time per goal [ms] (wall clock, this machine)')
+    right.set_ylabel('plants tuned within that time [%]')
+    right.set_title('cost per goal')
+    right.legend(loc='lower right')
+    right.grid(alpha=0.3, which='both')
+    fig.suptitle('tuning: robust on the seeded random plants of benchmarks/robust_reference.py')
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def run():
     """Run the benchmark on the saved reference; return its results as plain values."""
     rows = reference_rows()
@@ -178,6 +241,8 @@ def describe(result):
         '1e-6). Tuning times: one goal per plant from scratch (the cache cleared), after one '
         'warm-up call on the same plant, wall clock in this process.' % (ratios.size - 1), '',
         tables(ratios, tune_ms, crater_ms, result['two_modes']), '',
+        '![tuner against the brute force per plant, and the tuning times](img/%s)' % PLOT.name,
+        '',
         'Ratios by range: below 0.9999 (the tuner found a pocket the reference missed) %d, '
         '0.9999-1.0001 %d, 1.0001-1.001 %d, 1.001-1.01 %d, 1.01-1.1 %d, above 1.1 %d. '
         "Plants above 1.001 (index in the stored reference, 0 = the paper's): %s. "
@@ -201,11 +266,14 @@ def main(argv=None):
     ap.add_argument('--recompute', action='store_true', help='run the brute force again')
     ap.add_argument('--json', action='store_true')
     ap.add_argument('--markdown', action='store_true', help='print the document section')
+    ap.add_argument('--png', metavar='FILE', help='also draw the ratios and tuning times')
     args = ap.parse_args(argv)
     rows = reference_rows(args.recompute)
     ratios, tune_ms, crater_ms = against_reference(rows)
     result = {'ratios': ratios.tolist(), 'tune_ms': tune_ms.tolist(),
               'crater_ms': crater_ms.tolist(), 'two_modes': two_mode_rows()}
+    if args.png:
+        plot(result, args.png)
     if args.json:
         json.dump(dict(result, timing_us=percentiles(tune_ms * 1e3)), sys.stdout)
     elif args.markdown:

@@ -444,6 +444,8 @@ def main(argv=None):
         except cpu_load.CpuUnavailable as exc:
             settings['cpu_skipped'] = str(exc)
     rres = None if args.smoke else robust_tuning.run()
+    if rres is not None:
+        robust_tuning.plot(rres, out.parent / 'img' / robust_tuning.PLOT.name)
     settings['skip_streaming'] = args.skip_streaming
     xres = run_xy(settings, quiet=args.quiet, plot=not args.smoke)
     bres = None
@@ -484,6 +486,7 @@ def only(args, settings, out):
                 result = streaming.run(seconds=settings['stream_seconds'], quiet=args.quiet)
             elif name == 'robust':
                 result = robust_tuning.run()
+                robust_tuning.plot(result, out.parent / 'img' / robust_tuning.PLOT.name)
             elif name == 'xy':
                 result = run_xy(settings, quiet=args.quiet, plot=not args.smoke)
             elif name == 'band':

@@ -15,6 +15,7 @@ sys.path.insert(0, str(BENCH))
 import bench_util  # noqa: E402, I100
 import cpu_load  # noqa: E402
 import planning_cost  # noqa: E402
+import robust_tuning  # noqa: E402
 import settling  # noqa: E402
 import streaming  # noqa: E402
 
@@ -32,6 +33,16 @@ def test_ruckig_adapter_is_exact_and_takes_the_known_time():
     s = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.0)
     np.testing.assert_allclose(m.sample(t)[0], s.sample(t)[0], atol=1e-12)
     assert m.peak_jerk == pytest.approx(28.0)
+
+
+def test_robust_tuning_figure_from_measured_rows(tmp_path):
+    # Three stored reference plants, tuned here, drawn (the full run tunes all of them).
+    rows = robust_tuning.reference_rows()[:3]
+    ratios, tune_ms, crater_ms = robust_tuning.against_reference(rows)
+    assert ratios.shape == (3,) and np.all(ratios < robust_tuning.RATIO_TARGET)
+    path = robust_tuning.plot({'ratios': ratios, 'tune_ms': tune_ms, 'crater_ms': crater_ms},
+                              tmp_path / 'robust.png')
+    assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 20000
 
 
 @pytest.fixture(scope='module')
