@@ -426,6 +426,11 @@ def _close(node):
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
+#: What a value of each parameter type is, for a start value of another type.
+KINDS = {'double': 'a double (with a decimal point: 1.0, not 1)', 'integer': 'an integer',
+         'string': 'a string', 'bool': 'true or false', 'string_array': 'a list of strings'}
+
+
 def descriptor(p):
     """
     Build the ``rcl_interfaces/msg/ParameterDescriptor`` of a parameter.
@@ -612,8 +617,19 @@ class NodeParameters:
                 default = [self.values['joint_name']]
             try:
                 param = self.node.declare_parameter(p.name, default, descriptor(p))
-            except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
-                raise InvalidParameters(str(exc)) from None
+            except InvalidParameterValueException:
+                # Out of the descriptor's range.  rclpy's text ends in the name after its own
+                # (``... value: 500.0: vmax``); the start value, read without the range, is
+                # judged by the check every later set gets (``vmax must be in [...], got``).
+                loose = descriptor(p)
+                loose.floating_point_range, loose.integer_range = [], []
+                value = self.node.declare_parameter(p.name, default, loose).value
+                raise InvalidParameters(p.check(value) or 'parameter %s: %r' % (p.name, value))
+            except InvalidParameterTypeException:
+                # The start value, read with any type, named with the type it needs.
+                loose = ParameterDescriptor(name=p.name, dynamic_typing=True)
+                value = self.node.declare_parameter(p.name, default, loose).value
+                raise InvalidParameters('%s must be %s, got %r' % (p.name, KINDS[p.kind], value))
             value = param.value
             self.values[p.name] = list(value) if p.kind == 'string_array' else value
 
