@@ -41,6 +41,8 @@ PLOT = HERE.parent / 'docs' / 'img' / 'robust_vs_brute_force.png'
 #: The targets of the robust tuning: within 0.1 % of the brute force, p99 <= 20 ms per goal.
 RATIO_TARGET = 1.001
 TIME_TARGET_MS = 20.0
+#: Tunings of each plant from scratch, for the first and the least time.
+REPEATS = 3
 TWO_MODES = (Mode(15.87, 0.015, 0.05), Mode(12.5, 0.01, 0.05))
 TWO_MODE_MOVE = {'distance': 0.27, 'vmax': 0.14, 'amax': 1.4, 'jmax': 28.0, 'tol': 0.1}
 
@@ -67,21 +69,32 @@ def reference_rows(recompute=False, plants=60, seed=13):
     return rows
 
 
-def against_reference(rows):
-    """Return the ratios to the brute force and the timings of the tuner and the crater."""
-    ratios, tune_ms, crater_ms = [], [], []
+def against_reference(rows, repeats=REPEATS):
+    """
+    Return the ratios to the brute force and the timings of the tuner and the crater.
+
+    Each plant is tuned ``repeats`` times from scratch (the cache cleared) after a warm-up:
+    ``tune_ms`` is the first of them (what a goal waits, interruptions of this shared machine
+    included), ``tune_least_ms`` the least (the tuner's own cost).
+    """
+    ratios, tune_ms, least_ms, crater_ms = [], [], [], []
     for row in rows:
         plant = _plant(row)
         _tune(plant)  # warm-up (imports, allocator)
-        robust.clear_cache()
-        t0 = time.perf_counter()
-        r = _tune(plant)
-        tune_ms.append((time.perf_counter() - t0) * 1e3)
+        times = []
+        for _ in range(repeats):
+            robust.clear_cache()
+            t0 = time.perf_counter()
+            r = _tune(plant)
+            times.append((time.perf_counter() - t0) * 1e3)
+        tune_ms.append(times[0])
+        least_ms.append(min(times))
         t0 = time.perf_counter()
         tuning.tune('crater', plant.modes[0].frequency_hz, plant.vmax, plant.amax)
         crater_ms.append((time.perf_counter() - t0) * 1e3)
         ratios.append(r.worst_settled_at_s / row['reference']['worst_settled_at_s'])
-    return np.array(ratios), np.array(tune_ms), np.array(crater_ms)
+    return {'ratios': np.array(ratios), 'tune_ms': np.array(tune_ms),
+            'tune_least_ms': np.array(least_ms), 'crater_ms': np.array(crater_ms)}
 
 
 def _summed_settling(profile, f1, f2, modes, tol):
@@ -126,7 +139,7 @@ def two_mode_rows(modes=TWO_MODES, move=TWO_MODE_MOVE, grid=9):
     return rows
 
 
-def tables(ratios, tune_ms, crater_ms, modes_rows):
+def tables(ratios, tune_ms, crater_ms, modes_rows, least_ms=None):
     """Format the three tables."""
     q = [50, 90, 99, 100]
     text = markdown_table(
@@ -136,8 +149,11 @@ def tables(ratios, tune_ms, crater_ms, modes_rows):
           str(int((ratios > 1.001).sum())), str(int((ratios < 0.9999).sum()))]], pad=False)
     text += '\n\n' + markdown_table(
         ['per goal', 'median [ms]', 'p90 [ms]', 'p99 [ms]', 'max [ms]'],
-        [['tune_robust (from scratch)'] + ['%.1f' % np.percentile(tune_ms, x) for x in q],
-         ['tune crater'] + ['%.3f' % np.percentile(crater_ms, x) for x in q]], pad=False)
+        [['tune_robust (from scratch), first of %d' % REPEATS]
+         + ['%.1f' % np.percentile(tune_ms, x) for x in q]]
+        + ([['tune_robust (from scratch), least of %d' % REPEATS]
+            + ['%.1f' % np.percentile(least_ms, x) for x in q]] if least_ms is not None else [])
+        + [['tune crater'] + ['%.3f' % np.percentile(crater_ms, x) for x in q]], pad=False)
     text += '\n\n' + markdown_table(
         ['tuning', 'beta', 'gamma', 'move [s]', 'jerk [m/s^3]', 'worst, each mode [s]',
          'summed tip, model [s]', 'summed tip, worst [s]'],
@@ -188,7 +204,13 @@ def plot(result, path=PLOT):
     left.grid(alpha=0.3, axis='y')
     share = 100.0 * np.arange(1, tune_ms.size + 1) / tune_ms.size
     right.step(tune_ms, share, where='post', color='tab:blue', lw=2,
-               label='tune_robust, from scratch (p99 %.1f ms)' % np.percentile(tune_ms, 99))
+               label='tune_robust, first of %d (p99 %.1f ms)'
+               % (REPEATS, np.percentile(tune_ms, 99)))
+    if 'tune_least_ms' in result:
+        least = np.sort(result['tune_least_ms'])
+        right.step(least, share, where='post', color='tab:cyan', lw=1.5,
+                   label='tune_robust, least of %d (p99 %.1f ms)'
+                   % (REPEATS, np.percentile(least, 99)))
     right.step(crater_ms, share, where='post', color='tab:green', lw=2,
                label='crater (p99 %.2f ms)' % np.percentile(crater_ms, 99))
     right.axvline(TIME_TARGET_MS, color='tab:red', ls='--', lw=1.2,
@@ -209,15 +231,15 @@ def plot(result, path=PLOT):
 def run():
     """Run the benchmark on the saved reference; return its results as plain values."""
     rows = reference_rows()
-    ratios, tune_ms, crater_ms = against_reference(rows)
-    return {'ratios': ratios.tolist(), 'tune_ms': tune_ms.tolist(),
-            'crater_ms': crater_ms.tolist(), 'two_modes': two_mode_rows(), 'rows': rows}
+    res = {k: v.tolist() for k, v in against_reference(rows).items()}
+    return dict(res, two_modes=two_mode_rows(), rows=rows)
 
 
 def describe(result):
     """Return the section of docs/BENCHMARKS.md for a result of :func:`run`."""
     ratios = np.array(result['ratios'])
     tune_ms, crater_ms = np.array(result['tune_ms']), np.array(result['crater_ms'])
+    least_ms = np.array(result['tune_least_ms']) if 'tune_least_ms' in result else None
     hist = np.histogram(ratios, bins=[0.0, 0.9999, 1.0001, 1.001, 1.01, 1.1, np.inf])[0]
     plants = [r['plant'] for r in result.get('rows', [])]
     over = [(i, r) for i, r in enumerate(ratios) if r > 1.001]
@@ -238,9 +260,11 @@ def describe(result):
         '0.3-5, tolerance and jerk limit binding or not, moves from a tenth to 30 times vmax '
         'tau_m). Both sides use the same exact evaluation (closed-form ringing, checked against '
         '`core.beam` to 1e-10 s; the band worst case against 100k- and 200k-point sweeps to '
-        '1e-6). Tuning times: one goal per plant from scratch (the cache cleared), after one '
-        'warm-up call on the same plant, wall clock in this process.' % (ratios.size - 1), '',
-        tables(ratios, tune_ms, crater_ms, result['two_modes']), '',
+        '1e-6). Tuning times: each plant tuned %d times from scratch (the cache cleared) after '
+        'one warm-up call on the same plant, wall clock in this process; "first" is what a '
+        'goal waits, interruptions of this shared machine included, "least" the tuner\'s own '
+        'cost.' % (ratios.size - 1, REPEATS), '',
+        tables(ratios, tune_ms, crater_ms, result['two_modes'], least_ms), '',
         '![tuner against the brute force per plant, and the tuning times](img/%s)' % PLOT.name,
         '',
         'Ratios by range: below 0.9999 (the tuner found a pocket the reference missed) %d, '
@@ -269,9 +293,10 @@ def main(argv=None):
     ap.add_argument('--png', metavar='FILE', help='also draw the ratios and tuning times')
     args = ap.parse_args(argv)
     rows = reference_rows(args.recompute)
-    ratios, tune_ms, crater_ms = against_reference(rows)
-    result = {'ratios': ratios.tolist(), 'tune_ms': tune_ms.tolist(),
-              'crater_ms': crater_ms.tolist(), 'two_modes': two_mode_rows()}
+    result = {k: v.tolist() for k, v in against_reference(rows).items()}
+    result['two_modes'] = two_mode_rows()
+    ratios = np.array(result['ratios'])
+    tune_ms, crater_ms = np.array(result['tune_ms']), np.array(result['crater_ms'])
     if args.png:
         plot(result, args.png)
     if args.json:
@@ -279,7 +304,8 @@ def main(argv=None):
     elif args.markdown:
         print(describe(dict(result, rows=rows)))
     else:
-        print(tables(ratios, tune_ms, crater_ms, result['two_modes']))
+        print(tables(ratios, tune_ms, crater_ms, result['two_modes'],
+                     np.array(result['tune_least_ms'])))
     return 0
 
 

@@ -38,10 +38,10 @@ def test_ruckig_adapter_is_exact_and_takes_the_known_time():
 def test_robust_tuning_figure_from_measured_rows(tmp_path):
     # Three stored reference plants, tuned here, drawn (the full run tunes all of them).
     rows = robust_tuning.reference_rows()[:3]
-    ratios, tune_ms, crater_ms = robust_tuning.against_reference(rows)
-    assert ratios.shape == (3,) and np.all(ratios < robust_tuning.RATIO_TARGET)
-    path = robust_tuning.plot({'ratios': ratios, 'tune_ms': tune_ms, 'crater_ms': crater_ms},
-                              tmp_path / 'robust.png')
+    res = robust_tuning.against_reference(rows, repeats=2)
+    assert res['ratios'].shape == (3,) and np.all(res['ratios'] < robust_tuning.RATIO_TARGET)
+    assert np.all(res['tune_least_ms'] <= res['tune_ms'])
+    path = robust_tuning.plot(res, tmp_path / 'robust.png')
     assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 20000
 
 
