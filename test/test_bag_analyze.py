@@ -254,9 +254,20 @@ def test_moves_the_bag_does_not_cover_are_incomplete(tmp_path):
     rows = analyze(load_loop(tmp_path / 'gap'))
     assert [r['status'] for r in rows] == ['incomplete', 'ok']
     assert rows[0]['reason'].startswith('gap of 0.20')
-    code, out, err = analyze_cli(tmp_path / 'gap', '--max-gap', '0.3', '--json')
+    code, out, err = analyze_cli(tmp_path / 'gap', '--max-gap', '0.3', '--json', '--csv',
+                                 tmp_path / 'gap.csv')
     assert code == 0, err
     assert [m['status'] for m in json.loads(out)['moves']] == ['ok', 'ok']
+    code, _, err = analyze_cli(tmp_path / 'gap', '--csv', tmp_path / 'gap.csv')
+    with open(tmp_path / 'gap.csv') as f:
+        table = list(csv.DictReader(f))
+    assert [r['reason'] for r in table] == [rows[0]['reason'], '']
+
+    # A gap later than the monitor's observation window after the end, the stage idle: the
+    # monitor never looks there, and neither does the coverage check.
+    ends = [k0 * 3e-3 + prof.duration for prof, k0 in zip(profiles, starts)]
+    write_loop_bag(tmp_path / 'idle_gap', missing=[(e + 3.2, e + 3.3) for e in ends])
+    assert [r['status'] for r in analyze(load_loop(tmp_path / 'idle_gap'))] == ['ok', 'ok']
 
 
 def test_single_storage_file_is_read(bags):
@@ -380,4 +391,4 @@ def test_cut_off_sqlite_bag_yields_what_it_holds(bags, tmp_path):
     # The data stops while the first move's tip still rings: not reported as settled.
     first = json.loads(out)['moves'][0]
     assert first['start_ns'] + exact[0].settled_at_s * 1e9 > got.messages['/tip_accel'][-1][0]
-    assert first['status'] == 'incomplete'
+    assert first['status'] == 'incomplete' and first['reason']

@@ -24,6 +24,9 @@ DEFAULT_TOLERANCE = 0.1
 #: move [s]: the vibration monitor's default ``max_sample_gap_s``, so that a move the bag holds
 #: only part of (a recording started late, samples lost) is incomplete, as the monitor says.
 DEFAULT_MAX_GAP_S = defaults('vibration_monitor')['max_sample_gap_s']
+#: Gaps are checked up to this long after a move's end [s]: the monitor's default
+#: ``observation_window_s``, the longest it looks (a gap later, the stage idle, is no matter).
+GAP_WINDOW_S = defaults('vibration_monitor')['observation_window_s']
 #: The Imu axes that carry the joints of a move of several, in order.
 TIP_AXES = ('x', 'y', 'z')
 
@@ -129,8 +132,8 @@ def analyze(data, tolerance=None, window_s=None, max_gap_s=DEFAULT_MAX_GAP_S):
         Seconds after each move's end to observe at most.
     max_gap_s : float or None
         Longest gap between tip samples, and from the move's start to the first, that still
-        covers a move [s] (:data:`DEFAULT_MAX_GAP_S`); None checks only that the samples
-        reach the move's end.
+        covers a move [s] (:data:`DEFAULT_MAX_GAP_S`), checked up to :data:`GAP_WINDOW_S`
+        after its end; None checks only that the samples reach the move's end.
 
     Returns
     -------
@@ -185,20 +188,22 @@ def analyze(data, tolerance=None, window_s=None, max_gap_s=DEFAULT_MAX_GAP_S):
             cut = end + int(round(window_s * 1e9))
             stop = cut if stop is None else min(stop, cut)
         row['start_ns'], row['end_ns'] = start, end
+        gaps_until = end + int(round(GAP_WINDOW_S * 1e9))
         row['move_time_s'] = (end - start) / 1e9
         if tip is None or not len(tip):
             row['status'] = 'no tip_accel'
             rows.append(row)
             continue
         if names:
-            _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move, max_gap_s)
+            _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move,
+                          {'max_gap_s': max_gap_s, 'gaps_until_ns': gaps_until})
             rows.append(row)
             continue
         amax = plan_values.get('amax')
         amax = float(amax) if isinstance(amax, (int, float)) and amax > 0 else None
         fn = plan_values.get('natural_frequency_hz')
         seen = observe_move(tip.stamp_ns, tip['x'], start, end, tol, stop_ns=stop, amax=amax,
-                            max_gap_s=max_gap_s,
+                            max_gap_s=max_gap_s, gaps_until_ns=gaps_until,
                             model_fn_hz=fn if isinstance(fn, (int, float)) else None)
         row['samples'] = seen.samples
         if not seen.complete:
@@ -208,8 +213,7 @@ def analyze(data, tolerance=None, window_s=None, max_gap_s=DEFAULT_MAX_GAP_S):
         row.update({k: plain(v) for k, v in seen.metrics.items()})
         row['samples'] = seen.samples
         row['observed_s'] = seen.observed_after_end_s
-        if move.get('truncated') or not row['settled']:
-            row['status'] = 'incomplete'
+        _unfinished(row, move)
         rows.append(row)
     return rows
 
@@ -218,14 +222,14 @@ def _number(value):
     return float(value) if isinstance(value, (int, float)) and value > 0 else None
 
 
-def _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move, max_gap_s):
+def _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move, coverage):
     """Fill ``row`` with the per-axis observation of a move of several joints."""
     if len(names) > len(TIP_AXES):
         row['status'] = 'more joints (%d) than tip_accel axes' % len(names)
         return
     columns = np.column_stack([tip[a] for a in TIP_AXES[:len(names)]])
     seen = observe_axes(tip.stamp_ns, columns, start, end, tol, names=names, stop_ns=stop,
-                        max_gap_s=max_gap_s,
+                        **coverage,
                         amax=[_number(plan_values.get(j + '.amax')) for j in names],
                         model_fn_hz=[_number(plan_values.get(j + '.natural_frequency_hz'))
                                      for j in names])
@@ -241,8 +245,19 @@ def _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move, max
     for j, obs in zip(names, seen.axes):
         for k in AXIS_REPORT_KEYS:
             row['%s.%s' % (j, k)] = plain(obs.metrics[k])
-    if move.get('truncated') or not row['settled']:
+    _unfinished(row, move)
+
+
+def _unfinished(row, move):
+    """Mark a measured move incomplete, with the reason, when it is cut off or not settled."""
+    if move.get('truncated'):
         row['status'] = 'incomplete'
+        row['reason'] = ('the recording cuts the move off (its setpoints run to the start or '
+                         'the end of the bag)')
+    elif not row['settled']:
+        row['status'] = 'incomplete'
+        row['reason'] = ('not settled within the samples observed (%.3f s after its end)'
+                         % row['observed_s'])
 
 
 def plain(value):

@@ -64,7 +64,7 @@ def format_table(rows):
     return '\n'.join(lines)
 
 
-CSV_FIELDS = ('move_id', 'source', 'status', 'profile', 'tuning', 'beta', 'gamma',
+CSV_FIELDS = ('move_id', 'source', 'status', 'reason', 'profile', 'tuning', 'beta', 'gamma',
               'natural_frequency_hz', 'start_position', 'target_position', 'start_ns', 'end_ns',
               'move_time_s', 'tolerance', 'settling_time_s', 'settled_at_s', 'residual_peak',
               'settled', 'fn_estimate_hz', 'samples', 'monitor_settling_time_s',

@@ -316,7 +316,7 @@ def history_reason(first_ns, dropped_ns, start_ns):
     return "tip samples start %.3f s after the move's start" % ((first_ns - start_ns) * 1e-9)
 
 
-def _coverage(stamps, start_ns, end_ns, max_gap_ns):
+def _coverage(stamps, start_ns, end_ns, max_gap_ns, gaps_until_ns=None):
     """Return why the window's stamps do not cover the move, or None."""
     if stamps.size < 2:
         return 'no tip samples during the move'
@@ -325,7 +325,12 @@ def _coverage(stamps, start_ns, end_ns, max_gap_ns):
     if stamps[-1] < end_ns:
         return 'tip samples stop %.3f s before the commanded end' % ((end_ns - stamps[-1]) * 1e-9)
     if max_gap_ns is not None:
+        if gaps_until_ns is not None:
+            # Up to the first sample at or after that instant (a gap across it counts).
+            stamps = stamps[:int(np.searchsorted(stamps, gaps_until_ns)) + 1]
         gaps = np.diff(stamps)
+        if not gaps.size:
+            return None
         worst = int(np.argmax(gaps))
         if gaps[worst] > max_gap_ns:
             return 'gap of %.3f s in the tip samples at %.3f s after the start' % (
@@ -334,14 +339,15 @@ def _coverage(stamps, start_ns, end_ns, max_gap_ns):
 
 
 def observe_move(stamps_ns, tip_acc, start_ns, end_ns, tol, *, stop_ns=None, amax=None,
-                 max_gap_s=None, model_fn_hz=None):
+                 max_gap_s=None, model_fn_hz=None, gaps_until_ns=None):
     """
     Measure one move over its observation window of stamped tip samples.
 
     The window runs from the move's start to ``stop_ns`` inclusive (the next move's start, or
     the end of the observation; all later samples when None).  The move is incomplete when the
     window has fewer than two samples, its samples stop before the commanded end, or (with
-    ``max_gap_s``) the first sample comes late or two samples are further apart.  A settling
+    ``max_gap_s``) the first sample comes late or two samples are further apart (up to
+    ``gaps_until_ns`` when given: a gap later in a long window does not matter).  A settling
     instant counts as settled only when a ring period of samples inside the band follows it
     (the fitted period, else the model's, else :data:`DEFAULT_RING_PERIOD_S`): otherwise the
     data merely stopped while the tip still rang.
@@ -365,6 +371,8 @@ def observe_move(stamps_ns, tip_acc, start_ns, end_ns, tol, *, stop_ns=None, ama
         move [s]; gaps are not checked when None.
     model_fn_hz : float, optional
         Model natural frequency, for the ring period when the ring cannot be fitted.
+    gaps_until_ns : int, optional
+        Last instant [ns] up to which gaps are checked (all of the window when None).
 
     Returns
     -------
@@ -396,7 +404,7 @@ def observe_move(stamps_ns, tip_acc, start_ns, end_ns, tol, *, stop_ns=None, ama
     observed = (stamps[-1] - end_ns) * 1e-9 if stamps.size else math.nan
     max_gap = float(np.max(np.diff(stamps))) * 1e-9 if stamps.size > 1 else math.nan
     reason = _coverage(stamps, start_ns, end_ns,
-                       None if max_gap_s is None else max_gap_s * 1e9)
+                       None if max_gap_s is None else max_gap_s * 1e9, gaps_until_ns)
     if reason is not None:
         return Observation(int(stamps.size), reason, None, observed, max_gap)
     t = (stamps - start_ns) * 1e-9
@@ -455,8 +463,9 @@ def observe_axes(stamps_ns, tip_acc, start_ns, end_ns, tol, *, names=None, **kwa
     names : sequence of str, optional
         The joints' names, for the reason of an incomplete axis.
     **kwargs
-        ``stop_ns``, ``amax``, ``max_gap_s``, ``model_fn_hz`` of :func:`observe_move`, each a
-        scalar for every axis or a sequence of one per axis (``amax`` and ``model_fn_hz``).
+        ``stop_ns``, ``amax``, ``max_gap_s``, ``model_fn_hz``, ``gaps_until_ns`` of
+        :func:`observe_move`, each a scalar for every axis or a sequence of one per axis
+        (``amax`` and ``model_fn_hz``).
 
     Returns
     -------
