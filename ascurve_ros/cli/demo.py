@@ -83,8 +83,10 @@ def find_config(name='paper_setup.yaml'):
     """
     Locate a parameter file of the package (source tree, then install share directories).
 
-    The share directories: the package's in the ament index (a colcon workspace), then
-    ``sys.prefix/share`` (a pip install).
+    The share directories: the one of the install this copy of the package belongs to (a
+    colcon workspace's ``<prefix>/lib/pythonX.Y/site-packages/ascurve_ros`` has its files in
+    ``<prefix>/share/ascurve_ros``), ``sys.prefix/share`` (a pip install), then the package's
+    in the ament index.
 
     Parameters
     ----------
@@ -97,16 +99,18 @@ def find_config(name='paper_setup.yaml'):
         The file, or None when not found.
 
     """
-    here = Path(__file__).resolve().parent
-    candidates = [here.parent / 'config' / name]
+    package = Path(__file__).resolve().parents[1]
+    share = Path('share') / 'ascurve_ros' / 'config' / name
+    candidates = [package.parent / 'config' / name]
+    lib = next((p for p in package.parents if p.name == 'lib'), None)
+    if lib is not None:
+        candidates.append(lib.parent / share)
+    candidates.append(Path(sys.prefix) / share)
     try:
-        # A colcon workspace's install (on AMENT_PREFIX_PATH once its setup.bash is sourced,
-        # which also puts its copy of the package first on the Python path).
         from ament_index_python.packages import get_package_share_directory
         candidates.append(Path(get_package_share_directory('ascurve_ros')) / 'config' / name)
     except (ImportError, LookupError, OSError, ValueError):
         pass
-    candidates.append(Path(sys.prefix) / 'share' / 'ascurve_ros' / 'config' / name)
     for c in candidates:
         if c.is_file():
             return c
@@ -509,23 +513,21 @@ def _figure(session, results, path):
                        'per case, 0.27 m moves (those back to 0 drawn mirrored)', t_max=t_max)
 
 
-def _path_problem(args):
-    """Return why ``--out`` or ``--bag`` cannot be used, before any node starts, or None."""
-    out = Path(args.out)
+def _refused_path(args):
+    """Say why ``--out`` or ``--bag`` cannot be used (before any node starts); True if so."""
+    out, bag = Path(args.out), getattr(args, 'bag', None)
+    problem = None
     if out.exists() and not out.is_dir():
-        return '--out %s is not a directory' % out
-    bag = getattr(args, 'bag', None)
-    if bag and Path(bag).exists():
-        return 'bag output %s already exists' % bag
-    return None
+        problem = '--out %s is not a directory' % out
+    elif bag and Path(bag).exists():
+        problem = 'bag output %s already exists' % bag
+    if problem:
+        print('ascurve demo: error: %s' % problem, file=sys.stderr)
+    return problem is not None
 
 
 def run(args):
     """Run the demo (see the module docstring)."""
-    problem = _path_problem(args)
-    if problem:
-        print('ascurve demo: error: %s' % problem, file=sys.stderr)
-        return 2
     if getattr(args, 'setup', 'paper') == 'xy_stage':
         from ascurve_ros.cli import xy_demo
         # Options of the paper's demo that the XY demo does not have: refused, not ignored.
@@ -538,8 +540,9 @@ def run(args):
             print('ascurve demo: error: %s %s only for the paper demo (--setup paper); the XY '
                   'demo runs its four cases' % (', '.join(unused), verb), file=sys.stderr)
             return 2
-        source = Path(__file__).resolve().parents[2] / 'config' / 'xy_stage.yaml'
-        config = find_config('xy_stage.yaml') or (source if source.is_file() else None)
+        if _refused_path(args):
+            return 2
+        config = find_config('xy_stage.yaml')
         if config is None:
             print('ascurve demo: error: config/xy_stage.yaml not found', file=sys.stderr)
             return 2
@@ -555,6 +558,8 @@ def run(args):
               % (', '.join(unknown), ', '.join(known)), file=sys.stderr)
         return 2
     cases = [known[k] for k in keys]
+    if _refused_path(args):
+        return 2
     out = Path(args.out)
     logs = out / 'logs'
     logs.mkdir(parents=True, exist_ok=True)
