@@ -20,6 +20,9 @@ from ascurve_ros.core.validation import AscurveValueError, check_finite, check_r
 
 #: ROS parameter types used here (names as in ``rcl_interfaces/msg/ParameterType``).
 TYPES = ('double', 'integer', 'string', 'bool', 'string_array')
+#: What a value of each type is, for the message about a value of another type.
+TYPE_TEXT = {'double': 'a double', 'integer': 'an integer', 'string': 'a string',
+             'bool': 'a bool', 'string_array': 'a list of strings'}
 
 
 @dataclass(frozen=True)
@@ -58,6 +61,14 @@ class Param:
     read_only: bool = False
     shape: bool = False
 
+    def type_error(self, value):
+        """Return the message for a value of another type than the parameter's."""
+        text = '%s must be %s, got %r' % (self.name, TYPE_TEXT[self.kind], value)
+        if self.kind == 'double' and isinstance(value, int) and not isinstance(value, bool):
+            # ROS types a parameter by how its value is written: 1 is an integer.
+            text += ' (write %r.0)' % value
+        return text
+
     def check(self, value):
         """
         Return an error message for ``value``, or None when it is valid.
@@ -75,7 +86,7 @@ class Param:
         """
         if self.kind == 'double':
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                return '%s must be a double, got %r' % (self.name, value)
+                return self.type_error(value)
             try:
                 check_finite(self.name, value)
                 if self.bounds is not None:
@@ -84,15 +95,15 @@ class Param:
                 return str(exc)
         elif self.kind == 'integer':
             if isinstance(value, bool) or not isinstance(value, int):
-                return '%s must be an integer, got %r' % (self.name, value)
+                return self.type_error(value)
         elif self.kind == 'string':
             if not isinstance(value, str):
-                return '%s must be a string, got %r' % (self.name, value)
+                return self.type_error(value)
         elif self.kind == 'bool' and not isinstance(value, bool):
-            return '%s must be a bool, got %r' % (self.name, value)
+            return self.type_error(value)
         elif self.kind == 'string_array':
             if isinstance(value, str) or not all(isinstance(x, str) for x in value):
-                return '%s must be a list of strings, got %r' % (self.name, value)
+                return self.type_error(value)
             return _check_joint_names(self.name, list(value))
         if self.kind != 'double' and self.bounds is not None and \
                 not self.bounds[0] <= value <= self.bounds[1]:
@@ -653,6 +664,8 @@ def _default_text(p):
         return '`%s`' % p.default
     if p.kind == 'bool':
         return 'true' if p.default else 'false'
+    if p.name == 'joint_names':
+        return '`[joint_name]`'  # declared so by the nodes (the default follows joint_name)
     if p.kind == 'string_array':
         return '`[%s]`' % ', '.join(p.default)
     return '%g' % p.default

@@ -60,8 +60,7 @@ def test_params_files_set_every_value_they_list(launch, probe):
 @pytest.mark.parametrize('node,text,why', [
     # Out of the descriptor's range and of the wrong type: said as every later set is.
     ('profile_server', 'vmax: -1.0', 'cannot start: vmax must be in [0.0001, 100], got -1.0'),
-    ('profile_server', 'vmax: 1', 'cannot start: vmax must be a double (with a decimal point: '
-                                  '1.0, not 1), got 1'),
+    ('profile_server', 'vmax: 1', 'cannot start: vmax must be a double, got 1 (write 1.0)'),
     ('profile_server', 'queue_size: 0', 'cannot start: queue_size must be in [1, 10000], got 0'),
     ('profile_server', 'position_min: 0.7', 'position_min must be < position_max'),
     ('servo_sim', 'tracking: magic', 'tracking must be one of ideal, servo'),

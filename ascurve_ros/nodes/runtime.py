@@ -426,11 +426,6 @@ def _close(node):
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-#: What a value of each parameter type is, for a start value of another type.
-KINDS = {'double': 'a double (with a decimal point: 1.0, not 1)', 'integer': 'an integer',
-         'string': 'a string', 'bool': 'true or false', 'string_array': 'a list of strings'}
-
-
 def descriptor(p):
     """
     Build the ``rcl_interfaces/msg/ParameterDescriptor`` of a parameter.
@@ -629,7 +624,7 @@ class NodeParameters:
                 # The start value, read with any type, named with the type it needs.
                 loose = ParameterDescriptor(name=p.name, dynamic_typing=True)
                 value = self.node.declare_parameter(p.name, default, loose).value
-                raise InvalidParameters('%s must be %s, got %r' % (p.name, KINDS[p.kind], value))
+                raise InvalidParameters(p.type_error(value))
             value = param.value
             self.values[p.name] = list(value) if p.kind == 'string_array' else value
 
