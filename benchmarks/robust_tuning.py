@@ -94,7 +94,8 @@ def against_reference(rows, repeats=REPEATS):
         crater_ms.append((time.perf_counter() - t0) * 1e3)
         ratios.append(r.worst_settled_at_s / row['reference']['worst_settled_at_s'])
     return {'ratios': np.array(ratios), 'tune_ms': np.array(tune_ms),
-            'tune_least_ms': np.array(least_ms), 'crater_ms': np.array(crater_ms)}
+            'tune_least_ms': np.array(least_ms), 'crater_ms': np.array(crater_ms),
+            'repeats': repeats}
 
 
 def _summed_settling(profile, f1, f2, modes, tol):
@@ -139,7 +140,7 @@ def two_mode_rows(modes=TWO_MODES, move=TWO_MODE_MOVE, grid=9):
     return rows
 
 
-def tables(ratios, tune_ms, crater_ms, modes_rows, least_ms=None):
+def tables(ratios, tune_ms, crater_ms, modes_rows, least_ms=None, repeats=REPEATS):
     """Format the three tables."""
     q = [50, 90, 99, 100]
     text = markdown_table(
@@ -149,9 +150,9 @@ def tables(ratios, tune_ms, crater_ms, modes_rows, least_ms=None):
           str(int((ratios > 1.001).sum())), str(int((ratios < 0.9999).sum()))]], pad=False)
     text += '\n\n' + markdown_table(
         ['per goal', 'median [ms]', 'p90 [ms]', 'p99 [ms]', 'max [ms]'],
-        [['tune_robust (from scratch), first of %d' % REPEATS]
+        [['tune_robust (from scratch), first of %d' % repeats]
          + ['%.1f' % np.percentile(tune_ms, x) for x in q]]
-        + ([['tune_robust (from scratch), least of %d' % REPEATS]
+        + ([['tune_robust (from scratch), least of %d' % repeats]
             + ['%.1f' % np.percentile(least_ms, x) for x in q]] if least_ms is not None else [])
         + [['tune crater'] + ['%.3f' % np.percentile(crater_ms, x) for x in q]], pad=False)
     text += '\n\n' + markdown_table(
@@ -203,14 +204,15 @@ def plot(result, path=PLOT):
     left.legend(loc='upper left')
     left.grid(alpha=0.3, axis='y')
     share = 100.0 * np.arange(1, tune_ms.size + 1) / tune_ms.size
+    repeats = result.get('repeats', 1)
     right.step(tune_ms, share, where='post', color='tab:blue', lw=2,
                label='tune_robust, first of %d (p99 %.1f ms)'
-               % (REPEATS, np.percentile(tune_ms, 99)))
+               % (repeats, np.percentile(tune_ms, 99)))
     if 'tune_least_ms' in result:
         least = np.sort(result['tune_least_ms'])
         right.step(least, share, where='post', color='tab:cyan', lw=1.5,
                    label='tune_robust, least of %d (p99 %.1f ms)'
-                   % (REPEATS, np.percentile(least, 99)))
+                   % (repeats, np.percentile(least, 99)))
     right.step(crater_ms, share, where='post', color='tab:green', lw=2,
                label='crater (p99 %.2f ms)' % np.percentile(crater_ms, 99))
     right.axvline(TIME_TARGET_MS, color='tab:red', ls='--', lw=1.2,
@@ -231,7 +233,7 @@ def plot(result, path=PLOT):
 def run():
     """Run the benchmark on the saved reference; return its results as plain values."""
     rows = reference_rows()
-    res = {k: v.tolist() for k, v in against_reference(rows).items()}
+    res = {k: np.asarray(v).tolist() for k, v in against_reference(rows).items()}
     return dict(res, two_modes=two_mode_rows(), rows=rows)
 
 
@@ -263,8 +265,9 @@ def describe(result):
         '1e-6). Tuning times: each plant tuned %d times from scratch (the cache cleared) after '
         'one warm-up call on the same plant, wall clock in this process; "first" is what a '
         'goal waits, interruptions of this shared machine included, "least" the tuner\'s own '
-        'cost.' % (ratios.size - 1, REPEATS), '',
-        tables(ratios, tune_ms, crater_ms, result['two_modes'], least_ms), '',
+        'cost.' % (ratios.size - 1, result.get('repeats', 1)), '',
+        tables(ratios, tune_ms, crater_ms, result['two_modes'], least_ms,
+               result.get('repeats', 1)), '',
         '![tuner against the brute force per plant, and the tuning times](img/%s)' % PLOT.name,
         '',
         'Ratios by range: below 0.9999 (the tuner found a pocket the reference missed) %d, '
@@ -293,7 +296,7 @@ def main(argv=None):
     ap.add_argument('--png', metavar='FILE', help='also draw the ratios and tuning times')
     args = ap.parse_args(argv)
     rows = reference_rows(args.recompute)
-    result = {k: v.tolist() for k, v in against_reference(rows).items()}
+    result = {k: np.asarray(v).tolist() for k, v in against_reference(rows).items()}
     result['two_modes'] = two_mode_rows()
     ratios = np.array(result['ratios'])
     tune_ms, crater_ms = np.array(result['tune_ms']), np.array(result['crater_ms'])
@@ -305,7 +308,7 @@ def main(argv=None):
         print(describe(dict(result, rows=rows)))
     else:
         print(tables(ratios, tune_ms, crater_ms, result['two_modes'],
-                     np.array(result['tune_least_ms'])))
+                     np.array(result['tune_least_ms']), result['repeats']))
     return 0
 
 

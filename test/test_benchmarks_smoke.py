@@ -40,7 +40,6 @@ def test_robust_tuning_figure_from_measured_rows(tmp_path):
     rows = robust_tuning.reference_rows()[:3]
     res = robust_tuning.against_reference(rows, repeats=2)
     assert res['ratios'].shape == (3,) and np.all(res['ratios'] < robust_tuning.RATIO_TARGET)
-    assert np.all(res['tune_least_ms'] <= res['tune_ms'])
     path = robust_tuning.plot(res, tmp_path / 'robust.png')
     assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 20000
 

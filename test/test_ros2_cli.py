@@ -50,6 +50,10 @@ def test_goal_stop_and_late_echo_with_the_ros2_cli(ros2, ros_domain, tmp_path):
         assert refused.returncode == 0, refused.stdout + refused.stderr
         assert ('Setting parameter failed: Parameter vmax out of range Min: 0.0001, Max: 100.0, '
                 'value: 500.0') in refused.stderr, refused.stdout + refused.stderr
+        typed = ros2.run(env, 'param', 'set', '/profile_server', 'vmax', '1', timeout=90)
+        assert typed.returncode == 0, typed.stdout + typed.stderr
+        assert ("Setting parameter failed: Wrong parameter type, expected 'Type.DOUBLE' got "
+                "'Type.INTEGER'") in typed.stderr, typed.stdout + typed.stderr
         # (With the type given, echo needs no publisher in its graph cache; transient-local
         # durability is what brings the report published before it started.)
         echo = ros2.run(env, 'topic', 'echo', '--once', '--qos-durability', 'transient_local',
