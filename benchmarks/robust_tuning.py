@@ -31,6 +31,7 @@ from ascurve_ros.core import ringing, robust, tuning
 from ascurve_ros.core.beam import Beam, tip_response
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.ringing import Mode
+from ascurve_ros.plots.figures import new_figure, save_figure
 from bench_util import percentiles
 import numpy as np
 import robust_reference
@@ -181,16 +182,14 @@ def plot(result, path=PLOT):
         The file written.
 
     """
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     excess = 100.0 * (np.asarray(result['ratios']) - 1.0)
     tune_ms, crater_ms = np.sort(result['tune_ms']), np.sort(result['crater_ms'])
-    fig, (left, right) = plt.subplots(1, 2, figsize=(13, 5))
+    fig = new_figure(13.0, 5.0)
+    left, right = fig.subplots(1, 2)
     order = np.argsort(excess, kind='stable')
     left.bar(np.arange(excess.size), excess[order], color=np.where(
         excess[order] > 100.0 * (RATIO_TARGET - 1.0), 'tab:red', 'tab:blue'))
@@ -224,9 +223,7 @@ def plot(result, path=PLOT):
     right.legend(loc='lower right')
     right.grid(alpha=0.3, which='both')
     fig.suptitle('tuning: robust on the seeded random plants of benchmarks/robust_reference.py')
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
     return path
 
 
