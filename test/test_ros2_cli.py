@@ -8,6 +8,8 @@ topic echo --once --qos-durability transient_local --qos-reliability reliable
 vibration_report`` started after the report was published still prints it.
 """
 
+import time
+
 import pytest
 from ros2_tools import interrupt, stop_group, wait_for_text
 
@@ -17,6 +19,21 @@ PARAMS = """/**:
   ros__parameters:
     vmax: 0.02
 """
+
+
+def param_set(ros2, env, name, value, timeout=60.0):
+    """
+    Run ``ros2 param set /profile_server NAME VALUE`` once the CLI sees the server.
+
+    It looks the node up in the ros2 daemon's graph and says ``Node not found`` until that has
+    it, which on a loaded machine can come after the server has answered a service call (one
+    run beside a busy loop and the suite); each try is a whole CLI run, seconds here.
+    """
+    deadline = time.monotonic() + timeout
+    while True:
+        done = ros2.run(env, 'param', 'set', '/profile_server', name, value, timeout=90)
+        if 'Node not found' not in done.stderr or time.monotonic() > deadline:
+            return done
 
 
 def test_goal_stop_and_late_echo_with_the_ros2_cli(ros2, ros_domain, tmp_path):
@@ -46,11 +63,11 @@ def test_goal_stop_and_late_echo_with_the_ros2_cli(ros2, ros_domain, tmp_path):
                         timeout=90)
         assert 'success=False' in idle.stdout and 'idle at' in idle.stdout, idle.stdout
         # As the README has it: a refused set says why, and `ros2 param set` still exits 0.
-        refused = ros2.run(env, 'param', 'set', '/profile_server', 'vmax', '500.0', timeout=90)
+        refused = param_set(ros2, env, 'vmax', '500.0')
         assert refused.returncode == 0, refused.stdout + refused.stderr
         assert ('Setting parameter failed: Parameter vmax out of range Min: 0.0001, Max: 100.0, '
                 'value: 500.0') in refused.stderr, refused.stdout + refused.stderr
-        typed = ros2.run(env, 'param', 'set', '/profile_server', 'vmax', '1', timeout=90)
+        typed = param_set(ros2, env, 'vmax', '1')
         assert typed.returncode == 0, typed.stdout + typed.stderr
         assert ("Setting parameter failed: Wrong parameter type, expected 'Type.DOUBLE' got "
                 "'Type.INTEGER'") in typed.stderr, typed.stdout + typed.stderr
