@@ -392,3 +392,16 @@ def test_cut_off_sqlite_bag_yields_what_it_holds(bags, tmp_path):
     first = json.loads(out)['moves'][0]
     assert first['start_ns'] + exact[0].settled_at_s * 1e9 > got.messages['/tip_accel'][-1][0]
     assert first['status'] == 'incomplete' and first['reason']
+
+
+def test_rejected_and_unusable_plans_say_why():
+    from types import SimpleNamespace
+    plans = [{'values': {'move_id': 1}, 'level': 2, 'message': 'move 1 rejected: 0.7 m is '
+              'above position_max 0.5 m'},
+             {'values': {'move_id': 2, 'start_position': 0.0, 'target_position': 0.1},
+              'level': 0, 'message': 'move 2: 0 -> 0.1 m'}]
+    data = SimpleNamespace(move_plan=plans, vibration_report=[], tip_accel=None, setpoint=None)
+    rows = analyze(data)
+    assert [(r['status'], r['reason']) for r in rows] == [
+        ('rejected', plans[0]['message']),
+        ('rejected', 'its move_plan has no usable start_stamp_ns / end_stamp_ns')]

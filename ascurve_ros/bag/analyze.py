@@ -173,7 +173,11 @@ def analyze(data, tolerance=None, window_s=None, max_gap_s=DEFAULT_MAX_GAP_S):
         if report:
             row['monitor']['level'] = report['level']
         if move.get('rejected'):
-            row['reason'] = move['plan']['message'] if move['plan'] else ''
+            plan = move['plan']
+            if plan and plan['level'] >= 2:
+                row['reason'] = plan['message']
+            else:  # accepted, but its values give no window on the sample clock
+                row['reason'] = 'its move_plan has no usable start_stamp_ns / end_stamp_ns'
             rows.append(row)
             continue
         tol = tolerance
