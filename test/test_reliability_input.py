@@ -150,6 +150,10 @@ def atomic(probe, node, values):
 @pytest.mark.ros
 def test_invalid_parameter_sets_are_refused_and_change_nothing(launch, probe):
     nodes = [launch(n) for n in NODES]
+    # The server streams once it knows where the stage is (servo_sim's joint_states, 0 m):
+    # until then no position is there to keep inside the travel limits, and position_min 0.2
+    # is rightly accepted (it was, once, beside a busy loop).
+    probe.subscribe(JointTrajectory, 'setpoint').wait_for_count(1, timeout=30)
     before = read_all(probe)
     assert before['profile_server']['vmax'] == 0.14
     refused = 0
