@@ -141,27 +141,29 @@ def two_mode_rows(modes=TWO_MODES, move=TWO_MODE_MOVE, grid=9):
     return rows
 
 
-def tables(ratios, tune_ms, crater_ms, modes_rows, least_ms=None, repeats=REPEATS):
-    """Format the three tables."""
+def tables(result):
+    """Format the three tables of a result of :func:`run`."""
+    ratios = np.asarray(result['ratios'])
     q = [50, 90, 99, 100]
     text = markdown_table(
         ['plants', 'min', 'median', 'p90', 'max', '> 1.001', '< 0.9999'],
         [[str(ratios.size), '%.5f' % ratios.min(), '%.5f' % np.median(ratios),
           '%.5f' % np.percentile(ratios, 90), '%.5f' % ratios.max(),
           str(int((ratios > 1.001).sum())), str(int((ratios < 0.9999).sum()))]], pad=False)
+    n = result['repeats']
+    timings = [('tune_robust (from scratch), first of %d' % n, 'tune_ms', '%.1f'),
+               ('tune_robust (from scratch), least of %d' % n, 'tune_least_ms', '%.1f'),
+               ('tune crater', 'crater_ms', '%.3f')]
     text += '\n\n' + markdown_table(
         ['per goal', 'median [ms]', 'p90 [ms]', 'p99 [ms]', 'max [ms]'],
-        [['tune_robust (from scratch), first of %d' % repeats]
-         + ['%.1f' % np.percentile(tune_ms, x) for x in q]]
-        + ([['tune_robust (from scratch), least of %d' % repeats]
-            + ['%.1f' % np.percentile(least_ms, x) for x in q]] if least_ms is not None else [])
-        + [['tune crater'] + ['%.3f' % np.percentile(crater_ms, x) for x in q]], pad=False)
+        [[label] + [fmt % np.percentile(result[key], x) for x in q]
+         for label, key, fmt in timings], pad=False)
     text += '\n\n' + markdown_table(
         ['tuning', 'beta', 'gamma', 'move [s]', 'jerk [m/s^3]', 'worst, each mode [s]',
          'summed tip, model [s]', 'summed tip, worst [s]'],
         [[r['name'], '%.4f' % r['beta'], '%.4f' % r['gamma'], '%.4f' % r['duration_s'],
           '%.1f' % r['jerk'], '%.4f' % r['worst_per_mode_s'], '%.4f' % r['summed_model_s'],
-          '%.4f' % r['summed_worst_s']] for r in modes_rows], pad=False)
+          '%.4f' % r['summed_worst_s']] for r in result['two_modes']], pad=False)
     return text
 
 
@@ -187,7 +189,7 @@ def plot(result, path=PLOT):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     excess = 100.0 * (np.asarray(result['ratios']) - 1.0)
-    tune_ms, crater_ms = np.sort(result['tune_ms']), np.sort(result['crater_ms'])
+    crater_ms = np.sort(result['crater_ms'])
     fig = new_figure(13.0, 5.0)
     left, right = fig.subplots(1, 2)
     order = np.argsort(excess, kind='stable')
@@ -202,16 +204,13 @@ def plot(result, path=PLOT):
     left.set_title('near-optimal: %d plants, max %+.3f %%' % (excess.size, excess.max()))
     left.legend(loc='upper left')
     left.grid(alpha=0.3, axis='y')
-    share = 100.0 * np.arange(1, tune_ms.size + 1) / tune_ms.size
-    repeats = result.get('repeats', 1)
-    right.step(tune_ms, share, where='post', color='tab:blue', lw=2,
-               label='tune_robust, first of %d (p99 %.1f ms)'
-               % (repeats, np.percentile(tune_ms, 99)))
-    if 'tune_least_ms' in result:
-        least = np.sort(result['tune_least_ms'])
-        right.step(least, share, where='post', color='tab:cyan', lw=1.5,
-                   label='tune_robust, least of %d (p99 %.1f ms)'
-                   % (repeats, np.percentile(least, 99)))
+    share = 100.0 * np.arange(1, crater_ms.size + 1) / crater_ms.size
+    for key, color, lw, which in (('tune_ms', 'tab:blue', 2.0, 'first'),
+                                  ('tune_least_ms', 'tab:cyan', 1.5, 'least')):
+        times = np.sort(result[key])
+        right.step(times, share, where='post', color=color, lw=lw,
+                   label='tune_robust, %s of %d (p99 %.1f ms)'
+                   % (which, result['repeats'], np.percentile(times, 99)))
     right.step(crater_ms, share, where='post', color='tab:green', lw=2,
                label='crater (p99 %.2f ms)' % np.percentile(crater_ms, 99))
     right.axvline(TIME_TARGET_MS, color='tab:red', ls='--', lw=1.2,
@@ -227,9 +226,9 @@ def plot(result, path=PLOT):
     return path
 
 
-def run():
-    """Run the benchmark on the saved reference; return its results as plain values."""
-    rows = reference_rows()
+def run(recompute=False):
+    """Run the benchmark on the saved reference (or a fresh one); return plain values."""
+    rows = reference_rows(recompute)
     res = {k: np.asarray(v).tolist() for k, v in against_reference(rows).items()}
     return dict(res, two_modes=two_mode_rows(), rows=rows)
 
@@ -237,8 +236,6 @@ def run():
 def describe(result):
     """Return the section of docs/BENCHMARKS.md for a result of :func:`run`."""
     ratios = np.array(result['ratios'])
-    tune_ms, crater_ms = np.array(result['tune_ms']), np.array(result['crater_ms'])
-    least_ms = np.array(result['tune_least_ms']) if 'tune_least_ms' in result else None
     hist = np.histogram(ratios, bins=[0.0, 0.9999, 1.0001, 1.001, 1.01, 1.1, np.inf])[0]
     plants = [r['plant'] for r in result.get('rows', [])]
     over = [(i, r) for i, r in enumerate(ratios) if r > 1.001]
@@ -262,9 +259,8 @@ def describe(result):
         '1e-6). Tuning times: each plant tuned %d times from scratch (the cache cleared) after '
         'one warm-up call on the same plant, wall clock in this process; "first" is what a '
         'goal waits, interruptions of this shared machine included, "least" the tuner\'s own '
-        'cost.' % (ratios.size - 1, result.get('repeats', 1)), '',
-        tables(ratios, tune_ms, crater_ms, result['two_modes'], least_ms,
-               result.get('repeats', 1)), '',
+        'cost.' % (ratios.size - 1, result['repeats']), '',
+        tables(result), '',
         '![tuner against the brute force per plant, and the tuning times](img/%s)' % PLOT.name,
         '',
         'Ratios by range: below 0.9999 (the tuner found a pocket the reference missed) %d, '
@@ -292,20 +288,16 @@ def main(argv=None):
     ap.add_argument('--markdown', action='store_true', help='print the document section')
     ap.add_argument('--png', metavar='FILE', help='also draw the ratios and tuning times')
     args = ap.parse_args(argv)
-    rows = reference_rows(args.recompute)
-    result = {k: np.asarray(v).tolist() for k, v in against_reference(rows).items()}
-    result['two_modes'] = two_mode_rows()
-    ratios = np.array(result['ratios'])
-    tune_ms, crater_ms = np.array(result['tune_ms']), np.array(result['crater_ms'])
+    result = run(args.recompute)
     if args.png:
         plot(result, args.png)
     if args.json:
-        json.dump(dict(result, timing_us=percentiles(tune_ms * 1e3)), sys.stdout)
+        json.dump(dict({k: v for k, v in result.items() if k != 'rows'},
+                       timing_us=percentiles(np.array(result['tune_ms']) * 1e3)), sys.stdout)
     elif args.markdown:
-        print(describe(dict(result, rows=rows)))
+        print(describe(result))
     else:
-        print(tables(ratios, tune_ms, crater_ms, result['two_modes'],
-                     np.array(result['tune_least_ms']), result['repeats']))
+        print(tables(result))
     return 0
 
 
