@@ -192,23 +192,23 @@ def analyze(data, tolerance=None, window_s=None, max_gap_s=DEFAULT_MAX_GAP_S):
             cut = end + int(round(window_s * 1e9))
             stop = cut if stop is None else min(stop, cut)
         row['start_ns'], row['end_ns'] = start, end
-        gaps_until = end + int(round(GAP_WINDOW_S * 1e9))
+        # The monitor's coverage rule, for both kinds of move.
+        coverage = {'max_gap_s': max_gap_s,
+                    'gaps_until_ns': end + int(round(GAP_WINDOW_S * 1e9))}
         row['move_time_s'] = (end - start) / 1e9
         if tip is None or not len(tip):
             row['status'] = 'no tip_accel'
             rows.append(row)
             continue
         if names:
-            _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move,
-                          {'max_gap_s': max_gap_s, 'gaps_until_ns': gaps_until})
+            _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move, coverage)
             rows.append(row)
             continue
         amax = plan_values.get('amax')
         amax = float(amax) if isinstance(amax, (int, float)) and amax > 0 else None
         fn = plan_values.get('natural_frequency_hz')
         seen = observe_move(tip.stamp_ns, tip['x'], start, end, tol, stop_ns=stop, amax=amax,
-                            max_gap_s=max_gap_s, gaps_until_ns=gaps_until,
-                            model_fn_hz=fn if isinstance(fn, (int, float)) else None)
+                            **coverage, model_fn_hz=fn if isinstance(fn, (int, float)) else None)
         row['samples'] = seen.samples
         if not seen.complete:
             row['status'], row['reason'] = 'incomplete', seen.reason
