@@ -135,6 +135,18 @@ def _joint_names():
                  read_only=True)
 
 
+#: Parameters whose default is another one's value, as a one-element list: one joint unless
+#: told otherwise, the one ``joint_name`` names (so that ``-p joint_name:=axis1`` alone renames
+#: the joint).  The nodes declare them after that one.
+DEFAULT_FROM = {'joint_names': 'joint_name'}
+
+
+def declared_default(p, values):
+    """Return the default a node declares ``p`` with, given the values declared before it."""
+    source = DEFAULT_FROM.get(p.name)
+    return [values[source]] if source in values else p.default
+
+
 def _diagnostics_period():
     return Param('diagnostics_period_s', 'double', 1.0,
                  "Period of the node's /diagnostics status [s].", (0.05, 60.0))
@@ -664,8 +676,8 @@ def _default_text(p):
         return '`%s`' % p.default
     if p.kind == 'bool':
         return 'true' if p.default else 'false'
-    if p.name == 'joint_names':
-        return '`[joint_name]`'  # declared so by the nodes (the default follows joint_name)
+    if p.name in DEFAULT_FROM:
+        return '`[%s]`' % DEFAULT_FROM[p.name]
     if p.kind == 'string_array':
         return '`[%s]`' % ', '.join(p.default)
     return '%g' % p.default

@@ -605,11 +605,7 @@ class NodeParameters:
 
     def _declare(self, specs):
         for p in specs:
-            default = p.default
-            if p.name == 'joint_names' and 'joint_name' in self.values:
-                # One joint unless told otherwise: the one joint_name names, so that
-                # ``-p joint_name:=axis1`` alone renames the joint.
-                default = [self.values['joint_name']]
+            default = params.declared_default(p, self.values)
             try:
                 param = self.node.declare_parameter(p.name, default, descriptor(p))
             except InvalidParameterValueException:
