@@ -91,10 +91,19 @@ def test_the_move_settles_only_when_every_axis_has():
 
 def test_an_incomplete_axis_names_the_joint():
     stamps = np.arange(0, 2_000_000_000, 3_000_000)
+    # The stamps are common to the axes: samples that stop early fail every axis alike, and
+    # the reason names none of them (it once said `x: ...`, as if only X had stopped).
     obs = observe_axes(stamps, np.zeros((stamps.size, 2)), 0, 3_000_000_000, 0.1,
                        names=['x', 'y'])
-    assert obs.reason == 'x: tip samples stop 1.002 s before the commanded end'
+    assert obs.reason == 'tip samples stop 1.002 s before the commanded end'
     assert obs.metrics is None and not obs.complete
+    # A rule of one axis only (its own max_gap_s) fails that axis, named.
+    gappy = np.delete(stamps, np.arange(100, 110))
+    obs = observe_axes(gappy, np.zeros((gappy.size, 2)), 0, 1_000_000_000, 0.1,
+                       names=['x', 'y'], max_gap_s=[1.0, 0.02])
+    assert obs.axes[0].complete
+    assert obs.axes[1].reason.startswith('gap of 0.033 s in the tip samples')
+    assert obs.reason == 'y: ' + obs.axes[1].reason and not obs.complete
     with pytest.raises(AscurveValueError, match='names must have 2 entries'):
         observe_axes(stamps, np.zeros((stamps.size, 2)), 0, 1, 0.1, names=['x'])
     with pytest.raises(AscurveValueError, match='amax must have 2 entries'):

@@ -428,7 +428,9 @@ class AxesObservation:
     axes : tuple of Observation
         :func:`observe_move` of each joint's tip samples (in joint order).
     reason : str or None
-        Why the samples do not cover the move (the first incomplete axis's reason, named).
+        Why the samples do not cover the move: as it is when every axis has the same reason
+        (the stamps are common to all, so the same coverage rule fails the same way), else
+        each incomplete axis's reason, named.
     metrics : dict or None
         The move as a whole (None when incomplete): ``settled`` when every axis is,
         ``settled_at_s`` and ``settling_time_s`` the latest axis's, ``residual_peak`` the
@@ -461,7 +463,7 @@ def observe_axes(stamps_ns, tip_acc, start_ns, end_ns, tol, *, names=None, **kwa
     tol : float
         Settling band on every axis's ``|tip_acc|`` [m/s^2], > 0.
     names : sequence of str, optional
-        The joints' names, for the reason of an incomplete axis.
+        The joints' names, for the reason of an axis incomplete when another is not.
     **kwargs
         ``stop_ns``, ``amax``, ``max_gap_s``, ``model_fn_hz``, ``gaps_until_ns`` of
         :func:`observe_move`, each a scalar for every axis or a sequence of one per axis
@@ -505,9 +507,11 @@ def observe_axes(stamps_ns, tip_acc, start_ns, end_ns, tol, *, names=None, **kwa
 
     axes = tuple(observe_move(stamps_ns, acc[:, i], start_ns, end_ns, tol,
                               **{k: per_axis(k, i) for k in kwargs}) for i in range(n))
-    for name, obs in zip(names, axes):
-        if not obs.complete:
-            return AxesObservation(axes, '%s: %s' % (name, obs.reason), None)
+    missing = [(name, obs.reason) for name, obs in zip(names, axes) if not obs.complete]
+    if missing:
+        if len(missing) == n and len({why for _, why in missing}) == 1:
+            return AxesObservation(axes, missing[0][1], None)
+        return AxesObservation(axes, '; '.join('%s: %s' % m for m in missing), None)
     k = max(range(n), key=lambda i: (axes[i].metrics['settled_at_s'], -i))
     metrics = {
         'settled': all(obs.metrics['settled'] for obs in axes),
