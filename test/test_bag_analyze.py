@@ -254,11 +254,11 @@ def test_moves_the_bag_does_not_cover_are_incomplete(tmp_path):
     rows = analyze(load_loop(tmp_path / 'gap'))
     assert [r['status'] for r in rows] == ['incomplete', 'ok']
     assert rows[0]['reason'].startswith('gap of 0.20')
-    code, out, err = analyze_cli(tmp_path / 'gap', '--max-gap', '0.3', '--json', '--csv',
-                                 tmp_path / 'gap.csv')
+    code, out, err = analyze_cli(tmp_path / 'gap', '--max-gap', '0.3', '--json')
     assert code == 0, err
     assert [m['status'] for m in json.loads(out)['moves']] == ['ok', 'ok']
     code, _, err = analyze_cli(tmp_path / 'gap', '--csv', tmp_path / 'gap.csv')
+    assert code == 0, err
     with open(tmp_path / 'gap.csv') as f:
         table = list(csv.DictReader(f))
     assert [r['reason'] for r in table] == [rows[0]['reason'], '']
