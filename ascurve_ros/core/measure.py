@@ -467,7 +467,7 @@ def observe_axes(stamps_ns, tip_acc, start_ns, end_ns, tol, *, names=None, **kwa
     **kwargs
         ``stop_ns``, ``amax``, ``max_gap_s``, ``model_fn_hz``, ``gaps_until_ns`` of
         :func:`observe_move`, each a scalar for every axis or a sequence of one per axis
-        (``amax`` and ``model_fn_hz``).
+        (as ``amax`` and ``model_fn_hz`` usually are).
 
     Returns
     -------
