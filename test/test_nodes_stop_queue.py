@@ -207,11 +207,17 @@ def test_queued_goals_run_in_order_and_a_stop_clears_the_queue(launch, probe):
 def test_a_queued_goal_is_planned_during_the_move_before_it(launch, probe):
     # A robust tuning takes tens of ms: the first queued goal is planned during the move
     # before it, from that move's target, and used when its turn comes; with a parameter
-    # changed meanwhile it is planned again with the new value.
+    # that shapes the move changed meanwhile it is planned again with the new value, while a
+    # change of one that does not (diagnostics_period_s) keeps the plan.
     server, recs, goal = start_server(launch, probe,
                                       dict(NO_WAIT, goal_policy='queue', tuning='robust'))
     for x in (0.27, 0.0):
         goal.publish(Float64(data=x))
+    recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '1', 30, 'the plan of goal 1')
+    result = probe.set_parameters('profile_server', {'diagnostics_period_s': 0.5})
+    assert result[0].successful, result[0].reason
+    # Goal 2 was planned ahead when move 1 was accepted: the change came after that.
+    assert not [m for m in recs['plan'].snapshot() if values_of(m)['move_id'] == '2']
     recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '2', 30, 'the plan of goal 2')
     got = answers(recs['plan'])
     one, two = (values_of(got[i][0]) for i in (1, 2))

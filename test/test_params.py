@@ -1,6 +1,8 @@
 """The parameter table's cross-checks (pure: no ROS)."""
 
-from ascurve_ros.params import defaults, validate
+from ascurve_ros.core.planning import plan_goal, plan_sync_goal
+from ascurve_ros.params import defaults, joint_settings, shape_parameters, specs, validate
+import pytest
 
 
 def test_limits_can_be_narrowed_around_a_stage_that_has_moved():
@@ -63,3 +65,40 @@ def test_adaptation_on_a_server_of_several_joints_is_refused_at_start_too():
     xy = dict(defaults('profile_server'), joint_names=['x', 'y'], adapt_frequency=True)
     assert validate('profile_server', xy) == [
         'adapt_frequency is for a single joint; this server has 2 (x, y)']
+
+
+class _Reads(dict):
+    """A settings dict that remembers which names were read."""
+
+    def __init__(self, values):
+        super().__init__(values)
+        self.read = set()
+
+    def __getitem__(self, name):
+        self.read.add(name)
+        return super().__getitem__(name)
+
+    def get(self, name, default=None):
+        self.read.add(name)
+        return super().get(name, default)
+
+
+@pytest.mark.parametrize('changes', [
+    {}, {'tuning': 'chasm'}, {'tuning': 'manual', 'gamma': 1.3},
+    {'tuning': 'robust', 'jerk_max': 28.0}, {'profile': 'scurve'}, {'profile': 'trapezoid'},
+    {'tuning': 'dual', 'mode2_frequency_hz': 12.5},
+    {'tuning': 'robust', 'mode2_frequency_hz': 12.5}])
+def test_planning_reads_only_the_shape_parameters(changes):
+    # The server reuses a plan made ahead when these are unchanged (profile_server._plan): a
+    # parameter that planning reads must be among them, or fixed at start (read-only).
+    allowed = set(shape_parameters('profile_server')) | {
+        p.name for p in specs('profile_server') if p.read_only}
+    settings = _Reads(dict(defaults('profile_server'), **changes))
+    plan_goal(settings, 0.0, 0.27)
+    assert settings.read and settings.read <= allowed, settings.read - allowed
+    xy = _Reads(dict(defaults('profile_server'), joint_names=['x', 'y'], **changes))
+    joints = list(joint_settings('profile_server', dict(xy)).values())
+    # (Dual tuning of a synchronized move takes the two modes of one moving joint.)
+    y = 0.0 if changes.get('tuning') == 'dual' else 0.1
+    plan_sync_goal(xy, joints, [0.0, 0.0], [0.2, y])
+    assert xy.read and xy.read <= allowed, xy.read - allowed

@@ -168,6 +168,11 @@ def joints_schedule_message(schedule, index, joint_names, stamp_ns):
     return msg
 
 
+def _shape_values(settings):
+    """Return the values of the parameters that shape a move (all that planning reads)."""
+    return {name: settings[name] for name in SHAPE_PARAMETERS}
+
+
 def _fmt(x):
     """Format a position (one joint) or positions (several) for the log [m]."""
     return '%r' % x if np.ndim(x) == 0 else '[%s]' % ', '.join('%.6g' % v for v in x)
@@ -615,13 +620,15 @@ class ProfileServer(Node):
             return
         settings = dict(self.params.values)
         ahead, self.ahead = self.ahead, None
-        if (ahead is not None and ahead.move_id == move_id and ahead.settings == settings
+        if (ahead is not None and ahead.move_id == move_id
+                and _shape_values(ahead.settings) == _shape_values(settings)
                 and np.array_equal(ahead.start, self.position)):
-            # Planned ahead from where this move starts, with the same parameters: its plan
-            # is this one (placed at once when ready, so the move follows the last one's end).
+            # Planned ahead from where this move starts, with the same parameters of the shape:
+            # its plan is this one (placed at once when ready, so the move follows the last
+            # one's end). The other parameters (adapt_frequency, ...) are taken as they are now.
             self.planned_ahead += 1
             self.get_logger().info('goal %d was planned during the move before it' % move_id)
-            self.planning = ahead
+            self.planning = Planning(move_id, target, settings, ahead.future, ahead.start)
             if ahead.future.done():
                 self._planned()
             return
@@ -665,7 +672,8 @@ class ProfileServer(Node):
         A queued goal is otherwise planned only once that move has sent its last sample, and a
         robust tuning (tens of ms) would then pass between the two moves.  Planned ahead, the
         plan is used when the goal's turn comes if it starts where the stage then is and the
-        parameters are the same (else it is planned again then); a queue of goals is planned
+        parameters that shape a move (:data:`SHAPE_PARAMETERS`) are the same (else it is planned
+        again then); a queue of goals is planned
         one goal ahead at most, so the planner thread never works through the queue before
         the goal that is due.
         """
