@@ -129,7 +129,7 @@ def test_servo_killed_mid_move(launch, probe):
     wait_move_sent(probe, recs, plan1)   # the server streams on without its servo
     servo = launch('servo_sim', params_file=CONFIG)
     wait_new_subscriptions(probe, gids)
-    assert_incomplete(by_id(recs['report'], 1, timeout=20))
+    assert_incomplete(by_id(recs['report'], int(plan1['move_id']), timeout=20))
     restart_ns = to_ns(recs['setpoint'].messages[-1].header.stamp)
     wait_quiet(probe, recs, restart_ns)
     wait_monitor_hears_tips(probe, recs)
@@ -154,6 +154,9 @@ def diag_of(recs, name, after=0):
 def test_server_killed_mid_move(launch, probe):
     nodes, recs, goal = start_stack(launch, probe, servo_params={'diagnostics_period_s': 0.2},
                                     monitor_params={'diagnostics_period_s': 0.2})
+    # The monitor must hold the plan before the server dies: its reader may match the server's
+    # writer later than the probe's did, and a plan sent before that is lost with the server.
+    wait_monitor_hears_plans(probe, recs, goal, 0)
     plan1 = send(recs, goal, 0.27)
     wait_samples_into(probe, recs, plan1, 0.6)
     gids = endpoint_gids(probe, ['move_goal'])
@@ -164,7 +167,7 @@ def test_server_killed_mid_move(launch, probe):
     # The servo notices, says so on /diagnostics and holds the last setpoint meanwhile.
     recs['diag'].wait_for(lambda a: any(s.name.endswith('/servo_sim') and 'timeout' in s.message
                                         for s in a.status), 10, 'servo_sim timeout status')
-    assert_incomplete(by_id(recs['report'], 1, timeout=20))
+    assert_incomplete(by_id(recs['report'], int(plan1['move_id']), timeout=20))
     probe.wait_until(lambda: len(diag_of(recs, 'servo_sim', n_diag)) >= 5, 10,
                      'servo_sim diagnostics during the outage')
     held = {float(values_of(s)['position']) for s in diag_of(recs, 'servo_sim', n_diag)

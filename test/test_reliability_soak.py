@@ -135,6 +135,7 @@ def counts(node):
             for kind in ('timers', 'subscriptions', 'publishers', 'services', 'clients')}
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('name', NODES)
 def test_parameter_changes_do_not_grow_timers_or_subscriptions(ros_domain, name):
     module = __import__('ascurve_ros.nodes.%s' % name, fromlist=['x'])
