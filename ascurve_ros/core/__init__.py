@@ -21,6 +21,11 @@ The public API, re-exported here (``from ascurve_ros.core import plan_move, tune
   synchronized moves of several joints.
 - :mod:`.validation`: :class:`AscurveValueError` and the validators.
 
+``scipy.optimize`` and ``scipy.linalg`` are imported by the functions that use them, on their
+first call: importing them takes about a second of CPU on a slow machine, which every node paid
+at start-up, though a profile server of one joint never needs them and servo_sim needs only
+``scipy.linalg`` (``test/test_startup_imports.py``).
+
 Examples
 --------
 >>> from ascurve_ros.core import plan_move, tune

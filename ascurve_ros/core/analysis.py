@@ -10,7 +10,6 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .tuning import a_star, a_star_unchecked
 from .validation import check_array, check_positive, check_range
@@ -90,6 +89,7 @@ def _edge(f, start, step, stop, chunk=2048):
     """Find where ``f`` first becomes >= 0 walking from ``start`` (f < 0) towards ``stop``."""
     # The walk evaluates ``f`` on a grid of spacing ``|step|`` (vectorised, chunk by chunk); the
     # first grid interval with a sign change is refined with Brent's method.
+    from scipy.optimize import brentq  # on first use (see ascurve_ros.core)
     x0 = start
     while (stop - x0) * step > 0:
         n = int(min(chunk, math.ceil((stop - x0) / step)))

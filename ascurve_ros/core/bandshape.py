@@ -32,7 +32,6 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from scipy.optimize import linprog
 
 from .beam import Beam
 from .robust import settled_at
@@ -213,6 +212,7 @@ class _Programme:
 
     def solve(self, duration):
         """Return ``(eps, accelerations)`` of the least-ringing move of this duration."""
+        from scipy.optimize import linprog  # on first use (see ascurve_ros.core)
         cruise = duration - self.la - self.ld
         if cruise < 0.0:
             return math.inf, None

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .validation import AscurveValueError, check_damping, check_positive
 
@@ -313,6 +312,7 @@ def _last_outside(resp, i, tol):
     # exp(-sigma s)`` there, decreasing with ``n``; from an extremum to the next zero ``|f|``
     # decreases monotonically, so the last crossing is bracketed exactly and found with Brent's
     # method (absolute tolerance 1e-13 s).
+    from scipy.optimize import brentq  # on first use (see ascurve_ros.core)
     a, b = resp.coef_a[i], resp.coef_b[i]
     length = resp.lengths[i]
     sig, wd = resp.sigma, resp.wd

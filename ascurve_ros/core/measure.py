@@ -15,7 +15,6 @@ import math
 from typing import Optional
 
 import numpy as np
-from scipy.optimize import curve_fit
 
 from .validation import AscurveValueError, check_finite, check_positive
 
@@ -143,6 +142,7 @@ def estimate_ring(t, y):
     basis = np.column_stack([np.exp(-sigma0 * s) * np.cos(w0 * s),
                              np.exp(-sigma0 * s) * np.sin(w0 * s), np.ones_like(s)])
     c0, d0, off0 = np.linalg.lstsq(basis, y, rcond=None)[0]
+    from scipy.optimize import curve_fit  # on first use (see ascurve_ros.core)
     try:
         popt, pcov = curve_fit(_ring, s, y, p0=[w0, sigma0, c0, d0, off0], maxfev=2000)
     except (RuntimeError, ValueError):

@@ -19,7 +19,6 @@ from collections import OrderedDict
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from .validation import AscurveValueError, check_damping, check_positive
 
@@ -110,6 +109,7 @@ class BeamPlant:
         m[:2, :2] = self._a
         m[:2, 2] = [0.0, -1.0]
         m[2, 3] = 1.0
+        from scipy.linalg import expm  # on first use (see ascurve_ros.core)
         e = expm(m * dt)
         return e[:2, :2], e[:2, 2], e[:2, 3]
 
@@ -247,6 +247,7 @@ class StageModel:
         m[0, 1] = 1.0
         m[1, :5] = [-kp, -kd, kp, kd, 1.0]
         m[2, 3] = m[3, 4] = m[4, 5] = 1.0
+        from scipy.linalg import expm  # on first use (see ascurve_ros.core)
         return expm(m * dt)[:2, :]
 
     @property

@@ -26,7 +26,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .validation import AscurveValueError, check_damping, check_positive, check_range
 
@@ -280,6 +279,7 @@ def shaper_insensitivity(shaper, tol=0.05, damping_ratio=None, span=0.9):
 
     if excess(1.0) > 0:
         return ShaperInsensitivity(0.0, 1.0, 1.0)
+    from scipy.optimize import brentq  # on first use (see ascurve_ros.core)
     step = 1e-3
     edges = []
     for sign in (-1.0, 1.0):
