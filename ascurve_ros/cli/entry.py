@@ -1,11 +1,11 @@
 """
 The ``ascurve`` console script: a Ctrl-C ends any command with one line and exit code 130.
 
-The command line imports numpy and scipy (a second or more on a busy machine) and some
-commands compute for seconds; Python's default handler turned a Ctrl-C there into a
-``KeyboardInterrupt`` traceback.  This entry point imports :mod:`ascurve_ros.cli.main` only
-inside its handler, so a Ctrl-C during those imports is caught too, and reports
-``ascurve: interrupted`` with the shell's code for SIGINT (128 + 2).
+The command line imports numpy (and scipy for the commands that need it; a second or more on
+a busy machine) and some commands compute for seconds; Python's default handler turned a
+Ctrl-C there into a ``KeyboardInterrupt`` traceback.  This entry point imports
+:mod:`ascurve_ros.cli.main` only inside its handler, so a Ctrl-C during those imports is
+caught too, and reports ``ascurve: interrupted`` with the shell's code for SIGINT (128 + 2).
 """
 
 import sys

@@ -1,7 +1,7 @@
 """
 The node executables' entry points: Ctrl-C while a node is still importing ends it quietly.
 
-A node's module imports numpy, scipy and rclpy, which takes a second or more on a busy machine;
+A node's module imports numpy and rclpy, which takes a second or more on a busy machine;
 with Python's default handler a Ctrl-C in that second (``ros2 launch`` stopped as soon as it
 started) raised ``KeyboardInterrupt`` inside an import, printed a traceback and killed the node
 by the signal.  Each entry point here records SIGINT and SIGTERM first, imports its node's
