@@ -673,9 +673,8 @@ class ProfileServer(Node):
         robust tuning (tens of ms) would then pass between the two moves.  Planned ahead, the
         plan is used when the goal's turn comes if it starts where the stage then is and the
         parameters that shape a move (:data:`SHAPE_PARAMETERS`) are the same (else it is planned
-        again then); a queue of goals is planned
-        one goal ahead at most, so the planner thread never works through the queue before
-        the goal that is due.
+        again then); a queue of goals is planned one goal ahead at most, so the planner thread
+        never works through the queue before the goal that is due.
         """
         if not self.queue or (self.ahead is not None and self.ahead.move_id == self.queue[0][0]):
             return
