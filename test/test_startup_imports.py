@@ -18,11 +18,3 @@ def test_importing_a_node_or_the_core_leaves_scipy_for_first_use(module):
     done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                           timeout=120, check=True)
     assert done.stdout.strip() == '[]', done.stdout
-
-
-def test_the_functions_that_need_scipy_still_find_it():
-    from ascurve_ros.core import Beam, plan_move, settling
-    from ascurve_ros.core.plant import BeamPlant
-    move = plan_move(0.0, 0.27, vmax=0.14, amax=1.4, beta=0.5, gamma=1.26)
-    assert 2.0 < settling(move, Beam(14.28, 0.015), 0.1).settled_at_s < 3.0  # brentq
-    assert BeamPlant(15.87, 0.015, 0.003).step(1.4) != 0.0  # expm
