@@ -15,7 +15,7 @@ parameters, append a function to :data:`CROSS_CHECKS`.  Pure Python: nothing her
 from dataclasses import dataclass
 from typing import Callable, Dict, List, Optional, Tuple
 
-from ascurve_ros.core.tuning import TUNERS
+from ascurve_ros.core.tuning import check_move_gamma, MOVE_GAMMA, TUNERS
 from ascurve_ros.core.validation import AscurveValueError, check_finite, check_range, DAMPING_MAX
 
 #: ROS parameter types used here (names as in ``rcl_interfaces/msg/ParameterType``).
@@ -49,6 +49,9 @@ class Param:
     shape : bool
         Shapes the next move (the profile server's planning reads it; a change applies from
         the next goal).
+    check_value : callable, optional
+        ``check_value(value, name)`` raising ``AscurveValueError`` with the reason, for a
+        double whose range needs more words than its bounds (it replaces the bounds check).
 
     """
 
@@ -60,6 +63,7 @@ class Param:
     choices: Optional[Tuple[str, ...]] = None
     read_only: bool = False
     shape: bool = False
+    check_value: Optional[Callable[[float, str], float]] = None
 
     def type_error(self, value):
         """Return the message for a value of another type than the parameter's."""
@@ -89,7 +93,9 @@ class Param:
                 return self.type_error(value)
             try:
                 check_finite(self.name, value)
-                if self.bounds is not None:
+                if self.check_value is not None:
+                    self.check_value(value, self.name)
+                elif self.bounds is not None:
                     check_range(self.name, value, *self.bounds)
             except AscurveValueError as exc:
                 return str(exc)
@@ -192,8 +198,9 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('beta', 'double', 0.5,
               'Smoothness for manual tuning and for the scurve profile [-].', (0.0, 1.0),
               shape=True),
-        Param('gamma', 'double', 1.0, 'Asymmetry for manual tuning [-].', (0.05, 20.0),
-              shape=True),
+        Param('gamma', 'double', 1.0,
+              'Asymmetry for manual tuning, at least 1: the deceleration peaks at '
+              'amax/gamma [-].', MOVE_GAMMA, shape=True, check_value=check_move_gamma),
         Param('chasm_beta', 'double', 0.75, 'Smoothness used by chasm tuning [-].',
               (0.0, 1.0), shape=True),
         Param('mode2_frequency_hz', 'double', 0.0,

@@ -204,6 +204,9 @@ BAD = [
     ['plan', '--distance', 0.27, *PAPER],
     ['plan', '--distance', 0.27, *PAPER, '--beta', 1.5, '--gamma', 1],
     ['plan', '--distance', 0.27, *PAPER, '--beta', 0.5, '--gamma', 0],
+    ['plan', '--distance', 0.27, *PAPER, '--beta', 0.5, '--gamma', 0.5],  # decelerates > amax
+    ['plan', '--distance', 0.27, *PAPER, '--beta', 0.5, '--gamma', 1e300],
+    ['tune', '--fn', 15.87, *PAPER, '--mode', 'manual', '--beta', 0.5, '--gamma', 0.7],
     ['plan', '--distance', 'inf', *PAPER, '--beta', 0.5, '--gamma', 1],
     ['plan', '--distance', 0.27, *PAPER, '--beta', 0.5, '--gamma', 1, '--mode', 'crater'],
     ['residual', '--beta', 0.5, '--gamma', -1, '--fn-tau', 1.587],

@@ -80,6 +80,7 @@ def test_invalid_parameter_sets_are_refused(launch, probe):
     refused = [
         ('profile_server', {'vmax': -1.0}, 'vmax'),
         ('profile_server', {'beta': 1.5}, 'beta'),
+        ('profile_server', {'gamma': 0.5}, 'gamma out of range Min: 1.0'),
         ('profile_server', {'tuning': 'best'}, 'tuning must be one of crater, chasm, manual'),
         ('profile_server', {'profile': 'sine'}, 'profile must be one of'),
         ('profile_server', {'position_min': 0.6}, 'position_min must be < position_max'),
@@ -92,10 +93,10 @@ def test_invalid_parameter_sets_are_refused(launch, probe):
         res = probe.set_parameters(node, values)
         assert len(res) == 1 and not res[0].successful, (node, values)
         assert reason in res[0].reason, (values, res[0].reason)
-    now = probe.get_parameters('profile_server', ['vmax', 'beta', 'tuning', 'position_min',
-                                                  'rate_hz'])
-    assert now == {'vmax': 0.14, 'beta': 0.5, 'tuning': 'crater', 'position_min': 0.0,
-                   'rate_hz': 333.0}
+    now = probe.get_parameters('profile_server', ['vmax', 'beta', 'gamma', 'tuning',
+                                                  'position_min', 'rate_hz'])
+    assert now == {'vmax': 0.14, 'beta': 0.5, 'gamma': 1.0, 'tuning': 'crater',
+                   'position_min': 0.0, 'rate_hz': 333.0}
     assert probe.get_parameters('vibration_monitor', ['settle_hold_s']) == {'settle_hold_s': 1.0}
     res = probe.set_parameters('profile_server', {'natural_frequency_hz': 14.28,
                                                   'tuning': 'chasm'})

@@ -24,7 +24,7 @@ def shapes():
     chasm = tune('chasm', FN, VMAX, AMAX, beta=0.75)
     return [('trapezoid', 0.0, 1.0), ('scurve', 0.5, 1.0), ('scurve_beta1', 1.0, 1.0),
             ('crater', crater.beta, crater.gamma), ('chasm', chasm.beta, chasm.gamma),
-            ('manual_gamma_below_1', 0.3, 0.7), ('manual_trapezoid_gamma', 0.0, 1.6)]
+            ('manual_gamma_20', 0.3, 20.0), ('manual_trapezoid_gamma', 0.0, 1.6)]
 
 
 def moves():

@@ -3,9 +3,11 @@
 import math
 
 from ascurve_ros.core import tuning
+from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.tuning import (a_star, free_vibration_conditions, tau_m, tune,
                                      tune_chasm, tune_crater, Tuning)
 from ascurve_ros.core.validation import AscurveValueError
+from ascurve_ros.params import specs
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
@@ -150,6 +152,24 @@ def test_unknown_mode_and_missing_manual_values():
         tune('manual', FN, VMAX, AMAX, beta=0.5)
     with pytest.raises(AscurveValueError, match='but beta and gamma are not given'):
         tune('manual', FN, VMAX, AMAX)
+
+
+def test_a_manual_gamma_below_1_is_refused_with_the_deceleration_it_would_take():
+    # The deceleration phase peaks at amax / gamma: below 1 it would exceed the limit amax.
+    below = r'gamma must be in \[1, 20\], got 0\.5: below 1 the deceleration peaks at amax / gamma'
+    with pytest.raises(AscurveValueError, match=below + ' = 2 amax'):
+        tune('manual', FN, VMAX, AMAX, beta=0.5, gamma=0.5)
+    with pytest.raises(AscurveValueError, match=r'gamma must be in \[1, 20\], got 20\.5$'):
+        tune('manual', FN, VMAX, AMAX, beta=0.5, gamma=20.5)
+    for gamma in (1.0, 20.0):
+        t = tune('manual', FN, VMAX, AMAX, beta=0.5, gamma=gamma)
+        profile = plan_move(0.0, 0.27, vmax=VMAX, amax=AMAX, beta=t.beta, gamma=t.gamma)
+        a = profile.sample(np.linspace(0.0, profile.duration, 20001))[2]
+        assert np.max(np.abs(a)) <= AMAX * (1 + 1e-12)
+    # The server's parameter gives the same reason.
+    gamma = next(p for p in specs('profile_server') if p.name == 'gamma')
+    assert gamma.check(0.5).endswith('= 2 amax, above the acceleration limit')
+    assert gamma.check(1.26) is None
 
 
 # ---------------------------------------------------------------- invalid input

@@ -282,7 +282,8 @@ def add_plan_arguments(parser):
                         help='start position [m] (default 0)')
     _add_limits(parser)
     parser.add_argument('--beta', type=float, metavar='B', help='smoothness in [0, 1]')
-    parser.add_argument('--gamma', type=float, metavar='G', help='asymmetry > 0')
+    parser.add_argument('--gamma', type=float, metavar='G',
+                        help='asymmetry in [1, 20] (below 1 the deceleration exceeds --amax)')
     parser.add_argument('--fn', type=float, metavar='HZ',
                         help='model natural frequency [Hz]: tune beta and gamma with --mode')
     parser.add_argument('--mode', choices=[m for m in _tuning_modes()
@@ -308,7 +309,7 @@ def run_plan(args):
     elif args.beta is None or args.gamma is None:
         raise UsageError('give --beta and --gamma, or --fn (with --mode)')
     else:
-        beta, gamma = args.beta, args.gamma
+        beta, gamma = args.beta, tuning.check_move_gamma(args.gamma, '--gamma')
     m = plan_move(args.start, args.start + args.distance, vmax=args.vmax, amax=args.amax,
                   beta=beta, gamma=gamma)
     data = m.summary()

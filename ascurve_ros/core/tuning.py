@@ -21,6 +21,54 @@ import numpy as np
 from .validation import AscurveValueError, check_array, check_positive, check_range
 
 
+#: Asymmetries a move may be given by hand (the server's ``gamma``, ``ascurve plan --gamma``):
+#: from 1, below which the deceleration would peak at ``amax / gamma``, above the actuator's
+#: ``amax``, to 20, a deceleration twenty times as long as the acceleration.
+MOVE_GAMMA = (1.0, 20.0)
+
+
+def check_move_gamma(gamma, name='gamma'):
+    """
+    Check an asymmetry given by hand for a move: finite and in :data:`MOVE_GAMMA`.
+
+    Parameters
+    ----------
+    gamma : float
+        Asymmetry.
+    name : str
+        Its name in the error message.
+
+    Returns
+    -------
+    float
+        ``float(gamma)``.
+
+    Raises
+    ------
+    AscurveValueError
+        Outside the range; below 1 the message gives the deceleration's peak as a multiple of
+        ``amax``.
+
+    Examples
+    --------
+    >>> check_move_gamma(0.5)
+    Traceback (most recent call last):
+    ...
+    ascurve_ros.core.validation.AscurveValueError: gamma must be in [1, 20], got 0.5: below 1 \
+the deceleration peaks at amax / gamma = 2 amax, above the acceleration limit
+
+    """
+    try:
+        return check_range(name, gamma, *MOVE_GAMMA)
+    except AscurveValueError as e:
+        g = gamma if isinstance(gamma, (int, float)) else math.nan
+        if 0.0 < g < MOVE_GAMMA[0]:
+            raise AscurveValueError('%s: below 1 the deceleration peaks at amax / gamma = %.3g '
+                                    'amax, above the acceleration limit' % (e, 1.0 / g)) \
+                from None
+        raise
+
+
 def tau_m(vmax, amax):
     """
     Return the time the actuator needs to reach ``vmax`` at ``amax`` (eq. 2).
@@ -284,7 +332,7 @@ def tune_manual(fn, vmax, amax, beta=None, gamma=None, context=None):
     beta : float
         Smoothness in [0, 1] (required).
     gamma : float
-        Asymmetry, > 0 (required).
+        Asymmetry in :data:`MOVE_GAMMA` (required).
     context : MoveContext or None
         Not used.
 
@@ -306,7 +354,7 @@ def tune_manual(fn, vmax, amax, beta=None, gamma=None, context=None):
         raise AscurveValueError('manual tuning needs beta and gamma, but %s %s not given'
                                 % (' and '.join(missing), 'is' if len(missing) == 1 else 'are'))
     b = check_range('beta', beta, 0.0, 1.0)
-    g = _check_gamma(gamma)
+    g = check_move_gamma(gamma)
     return _make_tuning('manual', b, g, x)
 
 
