@@ -215,6 +215,9 @@ BAD = [
     ['sensitivity', '--fn-tau', 1.587, '--range', 1.2, 0.8],
     ['map', '--fn-tau', 0, '--png', 'x.png'],
     ['map', '--fn-tau', 1.587],
+    ['map', '--fn-tau', 1.587, '--png', 'map.txt'],  # matplotlib writes no .txt
+    ['map', '--fn-tau', 1.587, '--png', '.'],  # a directory
+    ['sensitivity', '--fn-tau', 1.587, '--png', 'curves'],  # it would write curves.png
     ['tune', '--fn', 1e308, '--vmax', 1e10, '--amax', 1e-10],  # fn tau_m overflows
     ['residual', '--beta', 0.5, '--gamma', 1e300, '--fn-tau', 1e300],
     ['frobnicate'],

@@ -79,20 +79,32 @@ def _tuning_modes():
 
 def check_output(path):
     """
-    Fail early, before any work, when an output file's directory does not exist.
+    Fail early, before any work, when a figure cannot be written where ``path`` says.
 
     Parameters
     ----------
     path : str
-        The output file.
+        The output file; its extension names the format (``.png``, ``.pdf``, ``.svg``, ...).
 
     Raises
     ------
+    UsageError
+        If it names a directory, or has no extension matplotlib writes (it would add
+        ``.png`` and write another file than the one named).
     FileNotFoundError
-        If the directory is missing.
+        If its directory is missing.
 
     """
     import os
+    from matplotlib.backend_bases import FigureCanvasBase
+    if os.path.isdir(path):
+        raise UsageError('--png %s is a directory: give a file name such as %s'
+                         % (path, os.path.join(path, 'figure.png')))
+    formats = FigureCanvasBase.get_supported_filetypes()
+    extension = os.path.splitext(path)[1][1:].lower()
+    if extension not in formats:
+        raise UsageError('--png %r must end in a figure format: .%s'
+                         % (path, ', .'.join(sorted(formats))))
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
         raise FileNotFoundError('cannot write %s: no directory %s' % (path, directory))
