@@ -228,6 +228,29 @@ def test_cli_table_json_csv_png(bags, tmp_path):
     assert (tmp_path / 'png' / 'move_1.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
+def strict_json(text):
+    """Parse JSON as a strict parser does: NaN and Infinity are not JSON."""
+    def refuse(name):
+        raise ValueError('not JSON: %s' % name)
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_a_frequency_no_fit_gives_is_null_in_json_and_a_dash_in_the_table(bags):
+    # 5 ms after each move's end hold under a tenth of a period at 15.87 Hz: no fit.
+    root, _, _ = bags
+    code, out, err = analyze_cli(root / 'mcap', '--json', '--window', 0.005)
+    assert code == 0, err
+    moves = strict_json(out)['moves']
+    assert [m['fn_estimate_hz'] for m in moves] == [None, None]
+    code, out, err = analyze_cli(root / 'mcap', '--window', 0.005)
+    assert code == 0, err
+    lines = out.splitlines()
+    header = next(i for i, ln in enumerate(lines) if ln.split()[:2] == ['move', 'profile'])
+    column = lines[header].split().index('fn_hz')
+    assert [lines[header + k].split()[column] for k in (1, 2)] == ['-', '-']
+    assert 'nan' not in out
+
+
 def test_moves_the_bag_does_not_cover_are_incomplete(tmp_path):
     _, profiles, starts, _ = synthetic_run()
     end_2 = starts[1] * 3e-3 + profiles[1].duration

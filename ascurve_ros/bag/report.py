@@ -2,8 +2,11 @@
 
 import csv
 import json
+import math
 
-from .analyze import compare, plain
+from ascurve_ros.cli.output import jsonable
+
+from .analyze import compare
 
 
 TABLE_COLUMNS = (
@@ -17,7 +20,7 @@ TABLE_COLUMNS = (
 
 def _cell(row, key, fmt):
     value = row.get(key[0], {}).get(key[1]) if isinstance(key, tuple) else row.get(key)
-    if value is None or value == '':
+    if value is None or value == '' or (isinstance(value, float) and math.isnan(value)):
         return '-'
     try:
         return fmt.format(value)
@@ -121,6 +124,9 @@ def write_json(data, rows, path, fileobj):
     """
     Write the :func:`summary` of an analysis (same arguments) as indented JSON to ``fileobj``.
 
+    Undefined numbers (a frequency no fit gave) are ``null``, infinite ones ``"inf"``, as in
+    every ``--json`` output of the CLI: strict JSON, which has no NaN.
+
     Parameters
     ----------
     data, rows, path
@@ -129,5 +135,5 @@ def write_json(data, rows, path, fileobj):
         Text file open for writing.
 
     """
-    json.dump(summary(data, rows, path), fileobj, indent=2, default=plain)
+    json.dump(jsonable(summary(data, rows, path)), fileobj, indent=2, allow_nan=False)
     fileobj.write('\n')
