@@ -388,14 +388,17 @@ def test_tune_dual_and_robust_over_two_modes():
     (['tune', '--fn', 12, '--modes', '15.87,12.5', '--mode', 'robust', *PAPER, '--distance',
       0.27], '--mode robust tunes over --modes (first 15.87 Hz); --fn 12 would be ignored: '
      'leave it out'),
-    (['tune', '--fn', 15.87, *PAPER, '--distance', 0.27, '--jmax', 0],
-     '--jmax must be finite and > 0, got 0.0'),
+    (['tune', '--fn', 15.87, *PAPER, '--distance', 0.27, '--jmax', -1],
+     '--jmax must be finite and >= 0 (0 = no limit), got -1.0'),
     (['tune', '--fn', 15.87, '--modes', '15.87,12.5', *PAPER],
      '--modes applies to the move: give its --distance too (without it nothing uses it)'),
     (['map', '--fn-tau', 1.587, '--png', 'x.png', '--gamma-range', 2, 1],
      '--gamma-range must be increasing, got 2.0 1.0'),
     (['plan', '--distance', 0.27, '--fn', 15.87, *PAPER, '--mode', 'robust'],
      "argument --mode: invalid choice: 'robust' (choose from 'chasm', 'crater', 'manual')"),
+    (['tune', '--fn', 15.87, *PAPER, '--distance', 0.27, '--zetas', 0.01],
+     "--zetas gives the damping ratio of each of --modes: without --modes, give the beam's "
+     'with --zeta'),
 ])
 def test_options_a_command_would_not_use_are_refused(args, message):
     proc = ascurve(*args)
@@ -406,6 +409,11 @@ def test_options_a_command_would_not_use_are_refused(args, message):
 def test_options_that_do_apply_still_work():
     assert ascurve_json('tune', '--fn', 15.87, *PAPER, '--distance', 0.27,
                         '--jmax', 28)['mode'] == 'crater'
+    # --jmax 0 is no jerk limit, as the server's jerk_max: the crater (56 m/s^3) is kept.
+    free = ascurve_json('tune', '--fn', 15.87, *PAPER, '--distance', 0.27, '--jmax', 0)
+    assert (free['mode'], free['beta'], free['jmax']) == ('crater', 0.5, None)
+    assert ascurve('tune', '--fn', 15.87, *PAPER, '--distance', 0.27, '--jmax', 28.0,
+                   '--mode', 'chasm', '--beta', 0.1).returncode == 2
     manual = ascurve_json('tune', '--fn', 15.87, *PAPER, '--mode', 'manual', '--beta', 0.6,
                           '--gamma', 1.3)
     assert (manual['beta'], manual['gamma']) == (0.6, 1.3)

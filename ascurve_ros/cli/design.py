@@ -9,7 +9,7 @@ values raise ``AscurveValueError`` or :class:`~ascurve_ros.cli.main.UsageError`,
 
 import math
 
-from ascurve_ros.core.validation import AscurveValueError, check_positive
+from ascurve_ros.core.validation import AscurveValueError
 
 from .main import UsageError
 from .output import emit, fmt, markdown_table, text_table
@@ -134,7 +134,7 @@ def add_tune_arguments(parser):
     move.add_argument('--zeta', type=float, metavar='Z',
                       help='damping ratio of the beam (default 0.015)')
     move.add_argument('--jmax', type=float, metavar='J',
-                      help='jerk limit [m/s^3] (default: none)')
+                      help="jerk limit [m/s^3] (default, or 0: none, as the server's jerk_max)")
     move.add_argument('--tol', type=float, metavar='T',
                       help='settling tolerance on the tip acceleration [m/s^2] (default 0.1)')
     move.add_argument('--modes', metavar='F1,F2', help='model frequencies of several modes [Hz], '
@@ -198,6 +198,9 @@ def _move_options(args):
              if getattr(args, name) is not None]
     if args.fn is not None and args.modes is not None:
         given.append('--modes')  # beside --fn, only the move's worst case uses them
+    if args.zetas is not None and args.modes is None:
+        raise UsageError('--zetas gives the damping ratio of each of --modes: without --modes, '
+                         "give the beam's with --zeta")
     if args.distance is None and given:
         raise UsageError('%s %s to the move: give its --distance too (without it nothing '
                          'uses %s)' % (', '.join(given), 'applies' if len(given) == 1 else 'apply',
@@ -205,8 +208,11 @@ def _move_options(args):
     for name, value in MOVE_DEFAULTS.items():
         if getattr(args, name) is None:
             setattr(args, name, value)
-    if args.jmax is not None:
-        check_positive('--jmax', args.jmax)
+    if args.jmax is not None and not (math.isfinite(args.jmax) and args.jmax >= 0.0):
+        raise AscurveValueError('--jmax must be finite and >= 0 (0 = no limit), got %r'
+                                % args.jmax)
+    if args.jmax == 0.0:
+        args.jmax = None  # no jerk limit, as the server's jerk_max 0
 
 
 def _check_jerk(t, args):
