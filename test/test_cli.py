@@ -187,6 +187,7 @@ BAD_MODES = [
     (['--modes', '15.87,15.87'], 'got 15.87 Hz twice'),
     (['--modes', '40,1'], 'needs beta = 2.5 > 1'),
     (['--fn', 15.87], '--mode dual needs --modes'),
+    (['--modes', '15.87'], 'two mode frequencies), got 1: 15.87'),
 ]
 
 BAD = [
@@ -313,6 +314,15 @@ def test_command_table_extension_and_missing_module(tmp_path):
     assert usage.returncode == 2
     assert usage.stderr.strip() == ('ascurve: error: the following arguments are required: '
                                     '--name')
+
+
+def test_python_m_runs_the_console_script():
+    # The console script's module run with python -m is the same command.
+    args = ['residual', '--beta', '0.5', '--gamma', '1.26', '--fn-tau', '1.587', '--json']
+    proc = subprocess.run([sys.executable, '-m', 'ascurve_ros.cli.entry', *args],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout) == ascurve_json(*args[:-1])
 
 
 def test_closed_pipe_is_not_an_error_message():

@@ -242,8 +242,10 @@ def run_tune(args):
     if args.mode in ('robust', 'dual') and modes and fn != modes[0].frequency_hz:
         raise UsageError('--mode %s tunes over --modes (first %g Hz); --fn %g would be '
                          'ignored: leave it out' % (args.mode, modes[0].frequency_hz, fn))
-    if args.mode == 'dual' and modes is None:
-        raise AscurveValueError('--mode dual needs --modes F1,F2 (two mode frequencies)')
+    if args.mode == 'dual' and (modes is None or len(modes) != 2):
+        raise AscurveValueError('--mode dual needs --modes F1,F2 (two mode frequencies)%s'
+                                % ('' if modes is None else ', got %d: %s' % (
+                                    len(modes), args.modes)))
     context = None
     if args.distance is not None:
         context = tuning.MoveContext(distance=args.distance, band=args.band,

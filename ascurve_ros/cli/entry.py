@@ -22,3 +22,7 @@ def main():
     except KeyboardInterrupt:
         print('ascurve: interrupted', file=sys.stderr)
         return INTERRUPTED
+
+
+if __name__ == '__main__':  # python -m ascurve_ros.cli.entry, as the console script
+    sys.exit(main())
