@@ -84,6 +84,11 @@ def test_tune_text_output_names_the_numbers():
     lines = dict(line.split(None, 1) for line in proc.stdout.splitlines()
                  if line.startswith(('mode', 'beta', 'gamma')))
     assert lines == {'mode': 'crater', 'beta': '0.5', 'gamma': '1.26024'}
+    assert 'insensitivity  0.144847 (a* < 0.05 for ratios 0.930315 .. 1.07516)' in proc.stdout
+    # The S-curve's a* is 0.47 at the model frequency: no band, and the text says so.
+    proc = ascurve('tune', '--fn', 15.87, *PAPER, '--mode', 'manual', '--beta', 0.5,
+                   '--gamma', 1)
+    assert 'insensitivity  0 (a* >= 0.05 at the model frequency itself)' in proc.stdout
 
 
 def test_plan_paper_move_with_crater_tuning():

@@ -270,7 +270,8 @@ def run_tune(args):
         ('k (C1)', t.k), ('m (C2)', t.m), ('tau_m', data['tau_m'], 's'),
         ('fn tau_m', t.fn_tau), ('a* (eq. 12)', t.a_star),
         ('insensitivity', band.width, '(a* < %g for ratios %s .. %s)'
-         % (band.tol, fmt(band.low), fmt(band.high))),
+         % (band.tol, fmt(band.low), fmt(band.high)) if band.width > 0 else
+         '(a* >= %g at the model frequency itself)' % band.tol),
     ]
     if context is not None:
         prof = plan_move(0.0, args.distance, vmax=args.vmax, amax=args.amax, beta=t.beta,
