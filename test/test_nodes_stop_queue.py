@@ -101,7 +101,7 @@ def test_stop_mid_move_ends_as_the_cores_stop(launch, probe):
     stopped = MovePlan.from_values(values_of(stopped_msg))
     assert stopped.move_id == 1 and stopped.stop_kind == 'deceleration'
     assert 0.0 < stopped.end_position < 0.27
-    assert repr(stopped.end_position) in answer.message
+    assert 'at rest at %.6g m' % stopped.end_position in answer.message, answer.message
     end_ns = int(values_of(stopped_msg)['last_sample_stamp_ns'])
     recs['setpoint'].wait_for(lambda m: to_ns(m.header.stamp) > end_ns + 100_000_000, 10)
 

@@ -58,13 +58,14 @@ def test_joint_states_before_any_setpoint_and_the_report_of_a_stopped_move(launc
     assert stopped.move_id == 1 and START < stopped.end_position < 0.45
     assert stopped.stop_kind == 'deceleration'
     assert 0.0 <= stopped.stop_residual and 0.0 <= stopped.predicted_residual
-    assert repr(stopped.end_position) in answer.message
+    assert 'at rest at %.6g m' % stopped.end_position in answer.message, answer.message
 
     report = recs['report'].wait_for(lambda m: values_of(m).get('move_id') == '1', 20,
                                      'the report of the stopped move')
     v = values_of(report)
     assert v['stopped'] == 'True' and float(v['end_position']) == stopped.end_position, v
-    assert 'move 1 (stopped at %r m)' % stopped.end_position in report.message, report.message
+    # The text gives the position to a micrometre; end_position has it exactly.
+    assert 'move 1 (stopped at %.6g m)' % stopped.end_position in report.message, report.message
     assert v['complete'] == 'True', v
     # The stage came to rest where the stop said.
     probe.wait_until(lambda: states.messages[-1].position[0] == stopped.end_position, 10,

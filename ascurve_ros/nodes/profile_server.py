@@ -891,9 +891,10 @@ class ProfileServer(Node):
         how = {'deceleration': 'decelerating now',
                'rest_of_move': 'it was decelerating already',
                'at_rest': 'it had not started'}[stopped.kind]
-        text = ('move %d stopped %.3f s after its start (%s): at rest at %r m, %.3f s after the '
-                'stop; predicted a* %.3g' % (move.move_id, k_stop / self.rate_hz, how,
-                                             stopped.target, after_s, planned.predicted.a_star))
+        text = ('move %d stopped %.3f s after its start (%s): at rest at %.6g m, %.3f s after '
+                'the stop; predicted a* %.3g' % (move.move_id, k_stop / self.rate_hz, how,
+                                                 stopped.target, after_s,
+                                                 planned.predicted.a_star))
         self._announce_stop(text, move, stopped.kind)
         return text
 

@@ -255,7 +255,7 @@ class VibrationMonitor(Node):
                 'predicted_residual': plan.predicted_residual,
                 'stopped': True if plan.stopped else None,
                 'end_position': plan.end_position if plan.stopped else None}
-        what = ('move %s (stopped at %r m)' % (move.move_id, plan.end_position) if plan.stopped
+        what = ('move %s (stopped at %.6g m)' % (move.move_id, plan.end_position) if plan.stopped
                 else 'move %s' % move.move_id)
         if incomplete is not None:
             samples = int(np.count_nonzero(stamps >= move.start_ns))
