@@ -61,10 +61,9 @@ the deceleration peaks at amax / gamma = 2 amax, above the acceleration limit
     try:
         return check_range(name, gamma, *MOVE_GAMMA)
     except AscurveValueError as e:
-        g = gamma if isinstance(gamma, (int, float)) else math.nan
-        if 0.0 < g < MOVE_GAMMA[0]:
+        if isinstance(gamma, (int, float)) and 0.0 < gamma < MOVE_GAMMA[0]:
             raise AscurveValueError('%s: below 1 the deceleration peaks at amax / gamma = %.3g '
-                                    'amax, above the acceleration limit' % (e, 1.0 / g)) \
+                                    'amax, above the acceleration limit' % (e, 1.0 / gamma)) \
                 from None
         raise
 
