@@ -74,20 +74,58 @@ def _windowed_moves(seed, k=40):
     return beta, gamma, mode, windows
 
 
-def test_window_recurrence_matches_direct_exponentials():
-    beta, gamma, mode, windows = _windowed_moves(seed=8)
+def _numpy_window_worst(beta, gamma, windows, tol):
+    """Return the windows' worst case from the numpy forms (direct phasors, every crossing)."""
     tm = ringing.move_timing(0.27, 0.14, 1.4, beta, gamma)
-    parts = [f for _, f in windows]
-    rec = ringing._window_phasor(tm, gamma, parts, mode.damping_ratio)
-    direct = ringing.end_phasor(tm, gamma, np.concatenate(parts), mode.damping_ratio)
-    np.testing.assert_allclose(rec, direct, rtol=0, atol=1e-12 * np.abs(direct).max())
-    # window_worst takes the recurrence from WINDOW_RECURRENCE moves on: the same instants
-    # as the direct evaluation of one move at a time.
-    assert beta.size >= ringing.WINDOW_RECURRENCE
-    many = ringing.window_worst(0.27, 0.14, 1.4, beta, gamma, windows, 0.1)
+    worst = np.full(beta.size, -np.inf)
+    for mode, f in windows:
+        w = ringing.end_phasor(tm, gamma, f, mode.damping_ratio)
+        after, h, frac, _ = ringing.settle_after(w, f, mode.damping_ratio, tol, tangency=True)
+        tv, _ = ringing.tangent_peaks(h, frac)
+        worst = np.maximum(worst, tm['duration'] + np.maximum(after.max(axis=0),
+                                                              tv.max(axis=0)))
+    return worst
+
+
+def test_compiled_window_worst_matches_the_numpy_forms():
+    # The kernel sweeps even windows by recurrence, solves only the crossings that can be a
+    # move's largest and evaluates one move at a time: the same instants as the numpy forms.
+    beta, gamma, mode, windows = _windowed_moves(seed=8)
+    for tol in (0.02, 0.1, 0.5):
+        compiled = ringing.window_worst(0.27, 0.14, 1.4, beta, gamma, windows, tol)
+        np.testing.assert_allclose(compiled, _numpy_window_worst(beta, gamma, windows, tol),
+                                   rtol=1e-12)
     one = [ringing.window_worst(0.27, 0.14, 1.4, beta[i:i + 1], gamma[i:i + 1], windows, 0.1)[0]
            for i in range(beta.size)]
-    np.testing.assert_allclose(many, one, rtol=1e-12)
+    np.testing.assert_array_equal(ringing.window_worst(0.27, 0.14, 1.4, beta, gamma, windows,
+                                                       0.1), one)
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_compiled_bound_and_phasors_match_the_numpy_forms(seed):
+    # sampled_bound (the tuner's lower bound) against sampled_worst, move_phasors against
+    # end_phasor, on long and short moves, damped and undamped, with and without a band.
+    rng = np.random.default_rng(seed)
+    for _ in range(8):
+        vmax, amax = rng.uniform(0.05, 1.0), rng.uniform(0.5, 20.0)
+        d = vmax * vmax / amax * 10 ** rng.uniform(-1.5, 1.5)
+        zeta = 0.0 if rng.random() < 0.2 else 10 ** rng.uniform(-2.7, -1.3)
+        band = 0.0 if rng.random() < 0.2 else rng.uniform(0.02, 0.25)
+        modes = [Mode(10 ** rng.uniform(0.5, 1.7), zeta, band)]
+        tol = amax * 10 ** rng.uniform(-2.5, -0.7)
+        b, g = rng.uniform(0.0, 1.0, 30), rng.uniform(1.0, 4.0, 30)
+        for n in (10, 48):
+            ref, ref_f, _ = ringing.sampled_worst(d, vmax, amax, b, g, modes, tol, n)
+            got, got_f = ringing.sampled_bound(d, vmax, amax, b, g, modes, tol, n)
+            np.testing.assert_allclose(got, ref, rtol=1e-12)
+            np.testing.assert_array_equal(got_f[np.isfinite(ref)], ref_f[np.isfinite(ref)])
+        f = rng.uniform(3.0, 50.0, 30)
+        tm = ringing.move_timing(d, vmax, amax, b, g)
+        direct = np.array([ringing.end_phasor({k: v[i:i + 1] for k, v in tm.items()},
+                                              g[i:i + 1], f[i:i + 1], zeta)[0, 0]
+                           for i in range(b.size)])
+        np.testing.assert_allclose(ringing.move_phasors(d, vmax, amax, b, g, f, zeta), direct,
+                                   rtol=1e-12, atol=1e-14 * np.abs(direct).max())
 
 
 def test_window_worst_above_keeps_exact_values_below_it():

@@ -21,6 +21,7 @@ the two.
 
 from dataclasses import dataclass
 import math
+import time
 
 import numpy as np
 
@@ -31,10 +32,10 @@ NEWTON_ITERATIONS = 6
 MAX_PHASE_STEP = 0.125
 PHASE_RATE_MARGIN = 1.5
 #: Windows of :func:`window_worst` are evaluated by recurrence along frequency when they are
-#: evenly spaced (steps equal within this fraction of the frequency) and hold at least
-#: this many moves (fewer pay more in overhead than the exponentials cost).
+#: evenly spaced (steps equal within this fraction of the frequency).
 EVEN_STEP = 64 * np.finfo(float).eps
-WINDOW_RECURRENCE = 8
+#: The arrays of :func:`move_timing`, in the order the compiled kernel gives them.
+TIMING_KEYS = ('tj', 't1', 'tv', 'peak', 'duration')
 
 
 def move_timing(distance, vmax, amax, beta, gamma):
@@ -65,33 +66,23 @@ def move_timing(distance, vmax, amax, beta, gamma):
     """
     beta, gamma = np.broadcast_arrays(np.asarray(beta, dtype=float),
                                       np.asarray(gamma, dtype=float))
-    tau = vmax / amax
-    scale = tau * vmax
-    d = float(distance)
-    d_l = (1.0 + beta) * (1.0 + gamma) * scale / 2.0
-    long_ = d >= d_l
-    if long_.all():
-        # Every move cruises (the same expressions as below, without the short cases).
-        tj = beta * tau
-        ta = (1.0 - beta) * tau
-        tv = (d - d_l) / vmax
-        t1 = tj + ta
-        return {'tj': tj, 't1': t1, 'tv': tv, 'peak': np.full(beta.shape, float(amax)),
-                'duration': (2.0 * tj + ta) * (1.0 + gamma) + tv}
-    d_a = (1.0 + gamma) * beta * beta * scale
-    short_v = ~long_ & (d >= d_a)
-    c = 2.0 * (d / scale) / (1.0 + gamma)
-    x = np.clip(2.0 * c / (beta + np.sqrt(beta * beta + 4.0 * c)), beta, 1.0)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        r = np.where(long_ | short_v, 1.0, np.cbrt(d / np.where(d_a > 0.0, d_a, 1.0)))
-    tj = beta * tau * r
-    ta = np.where(long_, (1.0 - beta) * tau, np.where(short_v, np.maximum(x * tau - tj, 0.0),
-                                                      0.0))
-    tv = np.where(long_, (d - d_l) / vmax, 0.0)
-    peak = amax * r
-    t1 = tj + ta
-    duration = (2.0 * tj + ta) * (1.0 + gamma) + tv
-    return {'tj': tj, 't1': t1, 'tv': tv, 'peak': peak, 'duration': duration}
+    t = _kernels().timing_arrays(float(distance), float(vmax), float(amax),
+                                 np.ascontiguousarray(beta.ravel()),
+                                 np.ascontiguousarray(gamma.ravel()))
+    return {key: t[i].reshape(beta.shape) for i, key in enumerate(TIMING_KEYS)}
+
+
+def move_phasors(distance, vmax, amax, beta, gamma, frequencies_hz, zeta):
+    """
+    Return the end-of-move phasor of each move at its own frequency (1-D arrays, one size).
+
+    The same phasor as :func:`end_phasor`, with the move's timing, by the compiled kernels.
+    """
+    beta, gamma = _shapes(beta, gamma)
+    f = np.ascontiguousarray(np.broadcast_to(np.asarray(frequencies_hz, dtype=float),
+                                             beta.shape))
+    return _kernels().phasors(float(distance), float(vmax), float(amax), beta, gamma, f,
+                              float(zeta))
 
 
 def _unit_pole(zeta):
@@ -197,41 +188,6 @@ def end_phasor(timing, gamma, frequencies_hz, zeta):
     grids = [np.exp(pu * f * x) for x in
              (np.atleast_1d(timing['duration']), -tj, -t1, gamma * tj, gamma * t1)]
     return _combine(pu, f, timing, gamma, *grids)
-
-
-def _exp_windows(pu, parts, x):
-    """
-    Return ``exp(pu f x)``, ``(F, K)``, for the frequencies ``f`` of consecutive windows.
-
-    An evenly spaced window (steps equal within :data:`EVEN_STEP` of its frequencies) takes
-    two exponentials per column, at its first frequency and of its step, and the rest by
-    recurrence (rounding errors of a few ulps); any other window is evaluated directly.
-    """
-    out = np.empty((sum(p.size for p in parts), x.size), dtype=complex)
-    row = 0
-    for p in parts:
-        n = p.size
-        block = out[row:row + n]
-        d = p[1:] - p[:-1]
-        if n > 2 and d[0] > 0.0 and np.max(np.abs(d - d[0])) <= EVEN_STEP * p[-1]:
-            block[0] = np.exp(pu * p[0] * x)
-            block[1:] = np.exp(pu * d[0] * x)
-            np.cumprod(block, axis=0, out=block)
-        else:
-            block[:] = np.exp(pu * p[:, None] * x)
-        row += n
-    return out
-
-
-def _window_phasor(timing, gamma, parts, zeta):
-    """Return :func:`end_phasor` at the frequencies of consecutive windows (``parts``)."""
-    pu = _unit_pole(zeta)
-    tj, t1 = timing['tj'], timing['t1']
-    k = gamma.size
-    x = np.concatenate((timing['duration'], -tj, -t1, gamma * tj, gamma * t1))
-    e = _exp_windows(pu, parts, x)
-    f = np.concatenate(parts)[:, None]
-    return _combine(pu, f, timing, gamma, *(e[:, i * k:(i + 1) * k] for i in range(5)))
 
 
 def _crossing(w, r, phi, n_hi, from_peak, wd, kappa, tol, iterations):
@@ -530,89 +486,6 @@ def _largest_after(w, f, zeta, tol, iterations, tangency=False, above=None):
     return lo, h, frac
 
 
-def _phase_rate(w, w_next, eps, kappa):
-    """
-    Return how fast the phase of the last extremum reaching the band turns [half periods/Hz].
-
-    That phase is ``(ln(R cos psi / tol) / kappa + psi - phi) / pi`` (see :func:`settle_after`);
-    with ``w' / w`` the logarithmic derivative of the phasor along frequency (here a forward
-    difference over ``eps`` Hz, ``w_next`` the phasors there) its rate is
-    ``|Re(w' / w) / kappa + Im(w' / w)| / pi``, which no sampling of the band aliases (the
-    measured change between samples does once it exceeds half a half period). Scaled by
-    ``PHASE_RATE_MARGIN``; zero for an undamped mode (which never settles or never leaves).
-    """
-    if kappa == 0.0:
-        return np.zeros(w.shape)
-    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
-        dl = (w_next - w) / (eps * w)
-        rate = np.abs(dl.real / kappa + dl.imag) * (PHASE_RATE_MARGIN / np.pi)
-    return _finite(rate, nan=np.inf, posinf=np.inf)
-
-
-_BIG = np.finfo(float).max
-
-
-def _finite(x, nan=0.0, posinf=_BIG, neginf=-_BIG):
-    """Return :func:`numpy.nan_to_num` of a float array (the same values, less overhead)."""
-    out = np.where(np.isnan(x), nan, x)
-    inf = np.isinf(out)
-    if inf.any():
-        out = np.where(inf, np.where(out > 0.0, posinf, neginf), out)
-    return out
-
-
-def _bulge(x):
-    """Return how far a smooth curve may rise above the ends of each interval (axis 0)."""
-    d2 = np.zeros_like(x)
-    if x.shape[0] > 2:
-        d2[1:-1] = np.abs(x[:-2] - 2.0 * x[1:-1] + x[2:]) / 8.0
-        d2[0], d2[-1] = d2[1], d2[-2]
-    return np.maximum(d2[:-1], d2[1:])
-
-
-def _potential(dur, s, h, frac, wd, unresolved=False):
-    """
-    Return, per interval of a sweep along axis 0, what the settling instant may reach inside.
-
-    Where the phase ``frac`` of the last extremum at or above the band wraps, or may wrap
-    (it is closer to 0 or 1 than it changes, bulge included), an extremum may touch the band
-    inside and the instant reaches up to ``T + h``. Elsewhere the instant
-    follows one extremum: ``T`` plus the crossing after it, or, while that extremum is before
-    the end (the move ends settled), the negative time ``h - frac pi / wd`` of it, which turns
-    positive when the extremum moves past the end; that continuous quantity is at most its
-    larger end plus the bulge its second differences allow. Intervals flagged ``unresolved``
-    (the phase may turn too far within them to tell) are bounded as if they wrapped.
-    """
-    after = s - dur
-    z = np.where(after > 0.0, after, h - frac * np.pi / wd)
-    z = _finite(z, nan=0.0, posinf=np.inf, neginf=-1e300)
-    hh = _finite(h, nan=0.0, neginf=-1e300)
-    with np.errstate(invalid='ignore'):
-        fl, fu = frac[:-1], frac[1:]
-        d = fu - fl
-        du = np.where(d > 0.5, d - 1.0, np.where(d < -0.5, d + 1.0, d))
-        reach = np.abs(du) + _bulge(_finite(frac, nan=0.5))
-        margin = np.minimum(np.minimum(fl, 1.0 - fl), np.minimum(fu, 1.0 - fu))
-        wrap = (np.abs(d) > 0.5) | ~(margin > reach) | unresolved
-    jump = np.maximum(hh[:-1], hh[1:]) + _bulge(hh)
-    smooth = np.maximum(z[:-1], z[1:]) + _bulge(z)
-    return dur + np.maximum(np.where(wrap, np.maximum(jump, smooth), smooth), 0.0)
-
-
-def _undamped_potential(dur, r, tol):
-    """
-    Return, per interval of a sweep along axis 0, what the settling instant may reach inside.
-
-    An undamped mode rings on at the amplitude ``r = |w|`` forever: the instant is the end of
-    the move where ``r < tol`` and ``inf`` where ``r >= tol``. Inside an interval ``r`` (smooth
-    in frequency) is at most its larger end plus the bulge its second differences allow; the
-    phase of the ringing, which decides the damped case, plays no part (with no decay its
-    ``h`` is infinite, which the damped bound cannot take).
-    """
-    reach = np.maximum(r[:-1], r[1:]) + _bulge(r)
-    return np.where(reach >= tol, np.inf, dur)
-
-
 def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivisions=8,
                levels=4, budget=256):
     """
@@ -624,14 +497,17 @@ def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivision
     the bulge its second differences allow, or it jumps where an extremum just touches the
     band, and there it reaches ``T + h`` (:func:`settle_after`). Which of the two holds is
     read from the ringing's phase, which must not turn by more than :data:`MAX_PHASE_STEP`
-    within the interval; its rate comes from the phasor's derivative (:func:`_phase_rate`), and
-    an interval where it may turn further is bounded as a jump. Every interval whose bound
+    within the interval; its rate comes from the phasor's derivative along frequency
+    (``|Re(w'/w) / kappa + Im(w'/w)| / pi`` half periods per Hz, a forward difference, times
+    :data:`PHASE_RATE_MARGIN`), which no sampling aliases, and an interval where it may turn
+    further is bounded as a jump. Every interval whose bound
     exceeds the worst instant found so far is swept again ``subdivisions`` times finer,
     ``levels`` times; on the finest intervals the touching extremum is located by the wrap of
     the ringing's phase (:func:`tangent_peaks`). The result is the largest exact instant found
     (with the located tangencies): a dense check, not a bound, so it can lie a hair below the
     sup; the tests find it within 1e-6 relative of exact sweeps of 100001 and 200001
-    frequencies.
+    frequencies. Computed move by move by the compiled kernels
+    (:func:`ascurve_ros.core.kernels.band_worst`).
 
     Parameters
     ----------
@@ -646,7 +522,7 @@ def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivision
     n, subdivisions, levels : int
         Resolution of the sweep and of its refinement.
     budget : int
-        Most intervals refined per level, per move on average (the highest bounds first).
+        Most intervals refined per level and move (the highest bounds first).
 
     Returns
     -------
@@ -660,77 +536,22 @@ def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivision
     (2.5491, 14.283)
 
     """
-    beta = np.atleast_1d(np.asarray(beta, dtype=float))
-    gamma = np.atleast_1d(np.asarray(gamma, dtype=float))
-    tm = move_timing(distance, vmax, amax, beta, gamma)
-    dur = tm['duration']
+    beta, gamma = _shapes(beta, gamma)
     worst = np.full(beta.shape, -np.inf)
     where = np.zeros(beta.shape)
-    cols = np.arange(beta.size)
-
-    def account(c, values, freqs):
-        j = np.argmax(values, axis=0)
-        v, fv = values[j, np.arange(c.size)], freqs[j, np.arange(c.size)]
-        order = np.lexsort((v, c))  # per move, its largest value last
-        last = np.ones(order.size, dtype=bool)
-        last[:-1] = c[order][1:] != c[order][:-1]
-        pick = order[last]
-        better = v[pick] > worst[c[pick]]
-        worst[c[pick[better]]] = v[pick[better]]
-        where[c[pick[better]]] = fv[pick[better]]
-
     for mode in modes:
         f0, df, m = mode.grid(n)
-        zeta, mtol = mode.damping_ratio, mode.tolerance(tol)
-        wdu = 2.0 * np.pi * math.sqrt(1.0 - zeta * zeta)
-        kappa = zeta / math.sqrt(1.0 - zeta * zeta)
-        fr = np.broadcast_to((f0 + df * np.arange(m))[:, None], (m, beta.size))
-        w = band_phasor(tm, gamma, f0, df, m, zeta)
-        after, h, frac, _ = settle_after(w, fr, zeta, mtol, tangency=True)
-        eps = 1e-7 * f0
-        # How fast the ringing's phase turns, from the phasor's derivative (no aliasing).
-        rate = _phase_rate(w, band_phasor(tm, gamma, f0 + eps, df, m, zeta), eps, kappa)
-        s = dur + after
-        account(cols, s, fr)
-        c, width = cols, df
-        for level in range(levels):
-            if fr.shape[0] < 2:
-                break
-            # Where the phase may turn by more than MAX_PHASE_STEP within an interval a wrap
-            # can hide in it: there the instant is bounded by the jump, T + h.
-            unresolved = np.maximum(rate[1:], rate[:-1]) * width > MAX_PHASE_STEP
-            if kappa == 0.0:
-                pot = _undamped_potential(dur[c], np.abs(w), mtol)
-            else:
-                pot = _potential(dur[c], s, h, frac, wdu * fr, unresolved)  # (q - 1, M)
-            iv = np.nonzero((pot > worst[c] * (1.0 + 1e-9)).T)  # (column, interval) pairs
-            if iv[0].size == 0:
-                break
-            if iv[0].size > budget * beta.size:
-                keep = np.argsort(-pot[iv[1], iv[0]])[:budget * beta.size]
-                iv = (iv[0][keep], iv[1][keep])
-            lo = fr[iv[1], iv[0]]
-            c = c[iv[0]]
-            width = width / subdivisions
-            fr = lo[None, :] + width * np.arange(subdivisions + 1)[:, None]
-            sub = {key: val[c] for key, val in tm.items()}
-            if level < levels - 1:
-                # The phasors and those eps higher (for the phase rate) in one evaluation.
-                both = end_phasor(sub, gamma[c], np.concatenate((fr, fr + eps)), zeta)
-                w = both[:fr.shape[0]]
-                rate = _phase_rate(w, both[fr.shape[0]:], eps, kappa)
-            else:
-                w = end_phasor(sub, gamma[c], fr, zeta)
-            after, h, frac, _ = settle_after(w, fr, zeta, mtol, tangency=True)
-            s = dur[c] + after
-            account(c, s, fr)
-            if level == levels - 1:
-                tv, tt = tangent_peaks(h, frac)
-                account(c, dur[c] + tv, fr[:-1] + tt * width)
+        value, fv = _kernels().band_worst(
+            float(distance), float(vmax), float(amax), beta, gamma, f0, df, m,
+            float(mode.damping_ratio), mode.tolerance(tol), subdivisions, levels, budget,
+            NEWTON_ITERATIONS, MAX_PHASE_STEP, PHASE_RATE_MARGIN)
+        better = value > worst
+        worst = np.where(better, value, worst)
+        where = np.where(better, fv, where)
     return worst, where
 
 
-def window_worst(distance, vmax, amax, beta, gamma, windows, tol, timing=None, above=None):
+def window_worst(distance, vmax, amax, beta, gamma, windows, tol, above=None):
     """
     Return the worst settling instant of moves over several frequency windows of fine sweeps.
 
@@ -750,8 +571,6 @@ def window_worst(distance, vmax, amax, beta, gamma, windows, tol, timing=None, a
         Frequencies [Hz] to evaluate, per mode.
     tol : float
         Tolerance [m/s^2].
-    timing : dict or None
-        :func:`move_timing` of the shapes, if already computed.
     above : numpy.ndarray or None
         Per move, a value beyond which only the fact matters: where a lower bound of the
         worst instant already exceeds it, the crossings are not solved and the result is that
@@ -763,30 +582,98 @@ def window_worst(distance, vmax, amax, beta, gamma, windows, tol, timing=None, a
         Worst instant per move [s] (``K``).
 
     """
-    beta = np.atleast_1d(np.asarray(beta, dtype=float))
-    gamma = np.atleast_1d(np.asarray(gamma, dtype=float))
-    tm = move_timing(distance, vmax, amax, beta, gamma) if timing is None else timing
-    worst = np.full(beta.shape, -np.inf)
+    beta, gamma = _shapes(beta, gamma)
+    cap = np.full(beta.shape, np.inf) if above is None else np.broadcast_to(
+        np.asarray(above, dtype=float), beta.shape)
     by_mode = {}
     for mode, f in windows:
         by_mode.setdefault(mode, []).append(np.atleast_1d(np.asarray(f, dtype=float)))
+    worst = np.full(beta.shape, -np.inf)
     for mode, parts in by_mode.items():
         # One evaluation per mode; tangencies only between neighbours of the same window.
-        f = np.concatenate(parts)
-        inner = np.concatenate([np.arange(p.size) < p.size - 1 for p in parts])[:-1]
-        if gamma.size >= WINDOW_RECURRENCE:
-            w = _window_phasor(tm, gamma, parts, mode.damping_ratio)
-        else:
-            w = end_phasor(tm, gamma, f, mode.damping_ratio)
-        cap = None if above is None else above - tm['duration']
-        after, h, frac = _largest_after(w, f, mode.damping_ratio, mode.tolerance(tol),
-                                        NEWTON_ITERATIONS, tangency=True, above=cap)
-        worst = np.maximum(worst, tm['duration'] + after.max(axis=0))
-        if f.size > 1:
-            tv, _ = tangent_peaks(h, frac)
-            tv = np.where(inner[:, None], tv, -np.inf)
-            worst = np.maximum(worst, tm['duration'] + tv.max(axis=0))
+        value, _ = _windows_worst(distance, vmax, amax, beta, gamma, mode, tol, parts, True,
+                                  cap)
+        worst = np.maximum(worst, value)
     return worst
+
+
+def sampled_bound(distance, vmax, amax, beta, gamma, modes, tol, n,
+                  iterations=NEWTON_ITERATIONS):
+    """
+    Return :func:`sampled_worst`'s worst instant and its frequency, without the samples.
+
+    The maximum over ``n`` evenly spaced frequencies of each mode's band (ends included) of
+    the exact instants: a lower bound of the worst case over the continuous bands, computed
+    move by move by the compiled kernels (:mod:`ascurve_ros.core.kernels`).
+
+    Returns
+    -------
+    (worst, frequency) : tuple of numpy.ndarray
+        Per move, from its start [s], and where [Hz].
+
+    """
+    beta, gamma = _shapes(beta, gamma)
+    worst = np.full(beta.shape, -np.inf)
+    where = np.zeros(beta.shape)
+    cap = np.full(beta.shape, np.inf)
+    for mode in modes:
+        f0, df, m = mode.grid(n)
+        value, fv = _windows_worst(distance, vmax, amax, beta, gamma, mode, tol,
+                                   [f0 + df * np.arange(m)], False, cap, iterations,
+                                   grid=(f0, df))
+        better = value > worst
+        worst = np.where(better, value, worst)
+        where = np.where(better, fv, where)
+    return worst, where
+
+
+def prepare():
+    """
+    Load the compiled kernels, compiling them on their first use on this machine.
+
+    The kernels (:mod:`ascurve_ros.core.kernels`) are compiled the first time they run and
+    kept in numba's on-disk cache; a later process only loads them (about a second with numba
+    itself). A node calls this at start so that its first robust tuning does not wait for it.
+
+    Returns
+    -------
+    float
+        Seconds it took.
+
+    """
+    t0 = time.perf_counter()
+    mode = Mode(10.0, 0.01, 0.1)
+    band_worst(0.05, 0.1, 1.0, 0.5, 1.2, [mode], 0.05)
+    window_worst(0.05, 0.1, 1.0, 0.5, 1.2, [(mode, np.linspace(9.0, 11.0, 5))], 0.05,
+                 above=np.array([1.0]))
+    sampled_bound(0.05, 0.1, 1.0, 0.5, 1.2, [mode], 0.05, 5)
+    move_phasors(0.05, 0.1, 1.0, 0.5, 1.2, 10.0, 0.01)
+    move_timing(0.05, 0.1, 1.0, 0.5, 1.2)
+    return time.perf_counter() - t0
+
+
+def _kernels():
+    """Return :mod:`ascurve_ros.core.kernels` (imported on first use: numba loads slowly)."""
+    from . import kernels
+    return kernels
+
+
+def _shapes(beta, gamma):
+    """Return ``beta`` and ``gamma`` as 1-D float arrays of one size."""
+    beta, gamma = np.broadcast_arrays(np.atleast_1d(np.asarray(beta, dtype=float)),
+                                      np.atleast_1d(np.asarray(gamma, dtype=float)))
+    return np.ascontiguousarray(beta.ravel()), np.ascontiguousarray(gamma.ravel())
+
+
+def _windows_worst(distance, vmax, amax, beta, gamma, mode, tol, parts, tangents, cap,
+                   iterations=NEWTON_ITERATIONS, grid=None):
+    """Evaluate one mode's windows with the compiled kernel; return ``(worst, where)``."""
+    starts = np.zeros(len(parts) + 1, dtype=np.int64)
+    np.cumsum([p.size for p in parts], out=starts[1:])
+    return _kernels().windows_worst(
+        float(distance), float(vmax), float(amax), beta, gamma, float(mode.damping_ratio),
+        mode.tolerance(tol), np.concatenate(parts), starts, (0.0, 0.0) if grid is None else grid,
+        tangents, np.ascontiguousarray(cap, dtype=float), iterations, EVEN_STEP)
 
 
 def peak_frequencies(distance, vmax, amax, beta, gamma, mode, tol, count=4, n=1025):

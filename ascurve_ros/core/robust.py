@@ -289,7 +289,7 @@ class _Problem:
     def bound(self, beta, gamma, n=None):
         """Return an exact lower bound of the worst case (``n`` frequencies per mode)."""
         self.evaluated += np.size(beta)
-        return ringing.sampled_worst(self.distance, self.vmax, self.amax, beta, gamma,
+        return ringing.sampled_bound(self.distance, self.vmax, self.amax, beta, gamma,
                                      self.modes, self.tol, n or N_SEARCH, iterations=3)[0]
 
     def worst(self, beta, gamma):
@@ -375,8 +375,8 @@ def _zeros(problem, pts, freqs, zeta, iterations):
     act = np.arange(b.size)
 
     def phasor(bb, gg, ff):
-        tm = problem.timing(bb, gg)
-        return ringing.end_phasor(tm, gg, ff[None, :], zeta)[0]
+        return ringing.move_phasors(problem.distance, problem.vmax, problem.amax, bb, gg, ff,
+                                    zeta)
 
     for _ in range(iterations):
         bb, gg, ff = b[act], g[act], f[act]
@@ -628,18 +628,16 @@ def _window_values(problem, pts, windows, where, below=math.inf):
         return ringing.window_worst(*args, pts[:, 0], pts[:, 1], windows, problem.tol)
     k = [i for i in range(1, len(windows)) if windows[i][1][0] <= where <= windows[i][1][-1]]
     k = k[-1] if k else 1
-    tm = problem.timing(pts[:, 0], pts[:, 1])
     # Shapes known to be above ``below`` need no exact value (``above``): they are out.
     cap = np.full(len(pts), below)
     v = ringing.window_worst(*args, pts[:, 0], pts[:, 1], windows[k:k + 1], problem.tol,
-                             timing=tm, above=cap)
+                             above=cap)
     need = np.flatnonzero(v < below)
     out = np.full(len(pts), math.inf)
     if need.size:
         # The worst over the other windows, with the screen's own value (the same maximum).
         rest = ringing.window_worst(*args, pts[need, 0], pts[need, 1],
                                     windows[:k] + windows[k + 1:], problem.tol,
-                                    timing={key: val[need] for key, val in tm.items()},
                                     above=cap[need])
         out[need] = np.where(rest < below, np.maximum(rest, v[need]), math.inf)
     return out
@@ -658,15 +656,13 @@ def _settled(problem, pts, windows):
     problem.evaluated += len(pts)
     # Shapes known not to end settled need no exact value (``above``).
     cap = dur * (1.0 + SETTLED_RTOL)
-    v = ringing.window_worst(*args, pts[:, 0], pts[:, 1], windows[:1], problem.tol, timing=tm,
-                             above=cap)
+    v = ringing.window_worst(*args, pts[:, 0], pts[:, 1], windows[:1], problem.tol, above=cap)
     ok = v <= cap
     idx = np.flatnonzero(ok)
     if idx.size and len(windows) > 1:
         # The worst over the other windows, with the first window's (the same maximum).
         problem.evaluated += idx.size
         rest = ringing.window_worst(*args, pts[idx, 0], pts[idx, 1], windows[1:], problem.tol,
-                                    timing={key: val[idx] for key, val in tm.items()},
                                     above=cap[idx])
         ok[idx] = np.maximum(v[idx], rest) <= cap[idx]
     return dur, ok

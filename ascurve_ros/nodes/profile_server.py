@@ -49,6 +49,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 import math
 
+from ascurve_ros.core import ringing
 from ascurve_ros.core.adapt import adapt_frequency
 from ascurve_ros.core.multiaxis import predict_axes
 from ascurve_ros.core.planning import (joint_modes, plan_goal, plan_goal_stop, plan_sync_goal,
@@ -246,6 +247,9 @@ class ProfileServer(Node):
         self.start_source = None
         self.input_logged = {}
         self.planner = ThreadPoolExecutor(max_workers=1, thread_name_prefix='planner')
+        if self.params.values['tuning'] in ('robust', 'dual'):
+            # Ahead of the first goal, which is planned after it on the same worker.
+            self.planner.submit(self._prepare_kernels)
         self.goals = 0
         self.accepted = 0
         self.accepted_id = None
@@ -301,6 +305,11 @@ class ProfileServer(Node):
         self.t0_steady_ns = self.steady.now().nanoseconds
         self.next_index = 0  # the first sample not sent yet
         self.last_due = -1
+
+    def _prepare_kernels(self):
+        """Load (or, the first time on this machine, compile) the robust tuner's kernels."""
+        seconds = ringing.prepare()
+        self.get_logger().info('compiled kernels of the robust tuner ready in %.2f s' % seconds)
 
     def _start_at(self, position, source):
         """Take the stage position and begin streaming from it."""

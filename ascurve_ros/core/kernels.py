@@ -1,0 +1,484 @@
+"""
+Compiled kernels of the exact ringing: the same closed forms as :mod:`ringing`, fused per move.
+
+:mod:`ascurve_ros.core.ringing` states the formulas with numpy on whole grids; a robust tuning
+calls them a few hundred times on grids of a few thousand (shape, frequency) pairs, where
+numpy's temporaries and per-call overhead cost far more than the arithmetic. These kernels
+(numba, compiled on first use and cached on disk) evaluate one move at a time, frequency by
+frequency, without temporaries: the move's timing, the end-of-move phasor (by recurrence along
+an evenly spaced sweep, as :func:`ringing.band_phasor`), the last exit from the band
+(:func:`ringing.settle_after`), the tangencies between neighbouring frequencies
+(:func:`ringing.tangent_peaks`) and the branch and bound over a band
+(:func:`ringing.band_worst`). The tests hold them to the numpy forms and to the
+segment-by-segment beam.
+"""
+
+import math
+
+import numba
+import numpy as np
+
+_JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
+_BIG = np.finfo(np.float64).max
+#: A Newton step of the crossing solve below this [rad] ends it (the next would be ~1e-24).
+NEWTON_DONE = 1e-12
+
+
+@numba.njit(**_JIT)
+def timing(d, vmax, amax, beta, gamma):
+    """Return ``(tj, t1, tv, peak, duration)`` of one move (as ``ringing.move_timing``)."""
+    tau = vmax / amax
+    scale = tau * vmax
+    d_l = (1.0 + beta) * (1.0 + gamma) * scale / 2.0
+    if d >= d_l:
+        tj = beta * tau
+        ta = (1.0 - beta) * tau
+        tv = (d - d_l) / vmax
+        peak = amax
+    else:
+        d_a = (1.0 + gamma) * beta * beta * scale
+        tv = 0.0
+        if d >= d_a:
+            c = 2.0 * (d / scale) / (1.0 + gamma)
+            x = 2.0 * c / (beta + math.sqrt(beta * beta + 4.0 * c))
+            x = min(max(x, beta), 1.0)
+            tj = beta * tau
+            ta = max(x * tau - tj, 0.0)
+            peak = amax
+        else:
+            r = np.cbrt(d / (d_a if d_a > 0.0 else 1.0))
+            tj = beta * tau * r
+            ta = 0.0
+            peak = amax * r
+    t1 = tj + ta
+    return tj, t1, tv, peak, (2.0 * tj + ta) * (1.0 + gamma) + tv
+
+
+@numba.njit(**_JIT)
+def timing_arrays(d, vmax, amax, beta, gamma):
+    """Return the timing of many moves as five arrays (``beta``, ``gamma`` 1-D, equal size)."""
+    n = beta.size
+    out = np.empty((5, n))
+    for k in range(n):
+        t = timing(d, vmax, amax, beta[k], gamma[k])
+        for i in range(5):
+            out[i, k] = t[i]
+    return out
+
+
+@numba.njit(**_JIT)
+def _combine(p, tj, peak, g, e_t, e_tj, e_t1, e_gtj, e_gt1):
+    """Return the phasor from the exponentials of the move's instants (``ringing._combine``)."""
+    wd = abs(p.imag)
+    if tj * math.sqrt(p.real * p.real + p.imag * p.imag) < 1e-7:
+        acc0 = e_t * (1.0 - p * tj / 2.0) * (1.0 - e_t1)
+        dec0 = e_gtj * (1.0 - p * g * tj / 2.0) * (e_gt1 - 1.0) / g
+        w = p * (acc0 - dec0) * peak
+    else:
+        acc = e_t * (1.0 - e_tj) * (1.0 - e_t1)
+        dec = (e_gtj - 1.0) * (e_gt1 - 1.0)
+        q = peak / tj
+        r = q / (g * g)
+        w = complex(acc.real * q - dec.real * r, acc.imag * q - dec.imag * r)
+    iw = 1.0 / wd
+    return complex(-w.imag * iw, w.real * iw)  # w i / wd
+
+
+@numba.njit(**_JIT)
+def _phasor(pu, f, tj, t1, dur, peak, g):
+    """Return the end-of-move phasor of one move at one frequency (direct exponentials)."""
+    p = pu * f
+    return _combine(p, tj, peak, g, np.exp(p * dur), np.exp(-p * tj), np.exp(-p * t1),
+                    np.exp(p * (g * tj)), np.exp(p * (g * t1)))
+
+
+@numba.njit(**_JIT)
+def _sweep(out, pu, f0, df, n, tj, t1, dur, peak, g):
+    """Fill ``out[:n]`` with the phasors on ``f0 + j df``, the exponentials by recurrence."""
+    p0, pd = pu * f0, pu * df
+    e0, e1, e2 = np.exp(p0 * dur), np.exp(p0 * -tj), np.exp(p0 * -t1)
+    e3, e4 = np.exp(p0 * (g * tj)), np.exp(p0 * (g * t1))
+    s0, s1, s2 = np.exp(pd * dur), np.exp(pd * -tj), np.exp(pd * -t1)
+    s3, s4 = np.exp(pd * (g * tj)), np.exp(pd * (g * t1))
+    for j in range(n):
+        if j > 0:
+            e0, e1, e2, e3, e4 = e0 * s0, e1 * s1, e2 * s2, e3 * s3, e4 * s4
+        out[j] = _combine(pu * (f0 + j * df), tj, peak, g, e0, e1, e2, e3, e4)
+
+
+@numba.njit(**_JIT)
+def phasors(d, vmax, amax, beta, gamma, f, zeta):
+    """Return the phasor of move ``k`` at its own frequency ``f[k]`` (all 1-D, equal size)."""
+    pu = 2.0 * np.pi * complex(-zeta, math.sqrt(1.0 - zeta * zeta))
+    out = np.empty(beta.size, dtype=np.complex128)
+    for k in range(beta.size):
+        tj, t1, _, peak, dur = timing(d, vmax, amax, beta[k], gamma[k])
+        out[k] = _phasor(pu, f[k], tj, t1, dur, peak, gamma[k])
+    return out
+
+
+@numba.njit(**_JIT)
+def _pieces(w, wd, kappa, psi, cos_psi, tol):
+    """
+    Return ``(lo, hi, h, frac, n_hi, from_peak, out)`` of one phasor (see ``settle_after``).
+
+    ``lo`` and ``hi`` bracket the instant after the end (``_largest_after``), ``h`` and
+    ``frac`` are the tangency pieces, ``out`` whether the ringing is outside the band after
+    the end at all.
+    """
+    r = math.sqrt(w.real * w.real + w.imag * w.imag)
+    phi = -math.atan2(w.imag, w.real)
+    log_peak = np.log(r * cos_psi / tol)
+    g_phase = (log_peak / kappa + psi - phi) / np.pi
+    n_hi = math.floor(g_phase) if np.isfinite(g_phase) else 0.0
+    t_peak = n_hi * np.pi - psi + phi
+    from_peak = t_peak >= 0.0
+    out = from_peak or abs(w.real) >= tol
+    if not out:
+        lo, hi = 0.0, 0.0
+    elif from_peak:
+        lo, hi = t_peak / wd, (t_peak + psi + np.pi / 2.0) / wd
+    else:
+        n0 = math.floor(0.5 - phi / np.pi)
+        lo, hi = 0.0, (np.pi / 2.0 + n0 * np.pi + phi) / wd
+    h = log_peak / (kappa * wd)
+    frac = g_phase - math.floor(g_phase) if np.isfinite(g_phase) else np.nan
+    return lo, hi, h, frac, n_hi, from_peak, out
+
+
+@numba.njit(**_JIT)
+def _crossing(w, wd, kappa, psi, tol, n_hi, from_peak, iterations):
+    """Return the instant after the end at which ``|x2''|`` last leaves the band (exact)."""
+    r = math.sqrt(w.real * w.real + w.imag * w.imag)
+    phi = -math.atan2(w.imag, w.real)
+    if from_peak:
+        n, u_lo = n_hi, -psi
+    else:
+        if abs(w.real) < tol:
+            return 0.0
+        n = math.floor(0.5 - phi / np.pi)
+        u_lo = -phi - n * np.pi
+    log_c = np.log(tol / r) + kappa * (n * np.pi + phi)
+    u = math.acos(min(max(np.exp(log_c - kappa * psi), 0.0), 1.0))
+    u = max(u, u_lo)
+    for _ in range(iterations):
+        step = (np.log(math.cos(u)) - kappa * u - log_c) / (-math.tan(u) - kappa)
+        if np.isfinite(step):
+            u = max(u - step, u_lo)
+            # Newton converges quadratically here: the remaining steps change nothing.
+            if abs(step) < NEWTON_DONE:
+                break
+    return max((u + n * np.pi + phi) / wd, 0.0)
+
+
+@numba.njit(**_JIT)
+def settle_one(w, f, zeta, tol, iterations):
+    """Return ``(after, h, frac)`` of one phasor at frequency ``f`` (``settle_after``)."""
+    c = math.sqrt(1.0 - zeta * zeta)
+    kappa = zeta / c
+    wd = 2.0 * np.pi * f * c
+    if kappa == 0.0:
+        return (np.inf if abs(w) >= tol else 0.0), np.nan, np.nan
+    psi = math.atan(kappa)
+    lo, hi, h, frac, n_hi, from_peak, out = _pieces(w, wd, kappa, psi, math.cos(psi), tol)
+    after = _crossing(w, wd, kappa, psi, tol, n_hi, from_peak, iterations) if out else 0.0
+    return after, h, frac
+
+
+@numba.njit(**_JIT)
+def _tangent(h0, h1, fr0, fr1):
+    """Return ``(value, t)`` of the tangency between two samples, ``-inf`` if none."""
+    d = fr1 - fr0
+    if not abs(d) > 0.5:
+        return -np.inf, 0.0
+    du = d - 1.0 if d > 0.0 else d + 1.0
+    t = (1.0 - fr0) / du if du > 0.0 else -fr0 / du
+    t = min(max(t, 0.0), 1.0)
+    value = h0 + t * (h1 - h0)
+    if np.isfinite(value) and h0 >= 0.0 and h1 >= 0.0:
+        return value, t
+    return -np.inf, 0.0
+
+
+@numba.njit(**_JIT)
+def windows_worst(d, vmax, amax, beta, gamma, zeta, tol, freqs, starts, grid, tangents, cap,
+                  iterations, even_step):
+    """
+    Return each move's worst instant from its start over frequency windows, and where.
+
+    ``freqs`` holds the windows one after the other, window ``i`` from ``starts[i]`` to
+    ``starts[i + 1]``. An evenly spaced window (steps equal within a fraction ``even_step`` of
+    its frequencies) takes its exponentials by recurrence from its first frequency, any other
+    directly; ``grid = (f0, df)`` with ``df > 0`` makes the only window the sweep ``f0 + j df``
+    instead (the recurrence in exactly that step, as ``ringing.band_phasor``). The crossings
+    are solved only where they can be a move's largest (``ringing._largest_after``: the exact
+    instant at the latest lower end first, then only where the upper end exceeds the largest
+    so far), and not at all for a move whose lower
+    bound already exceeds ``cap[k]`` (its result is then that bound, above ``cap``). With
+    ``tangents``, the tangencies between neighbours of the same window count too.
+    """
+    nf = freqs.size
+    nk = beta.size
+    worst = np.empty(nk)
+    where = np.empty(nk)
+    c = math.sqrt(1.0 - zeta * zeta)
+    kappa = zeta / c
+    psi = math.atan(kappa)
+    cos_psi = math.cos(psi)
+    pu = 2.0 * np.pi * complex(-zeta, c)
+    w = np.empty(nf, dtype=np.complex128)
+    lo = np.empty(nf)
+    hi = np.empty(nf)
+    hh = np.empty(nf)
+    fr = np.empty(nf)
+    nh = np.empty(nf)
+    fp = np.empty(nf, dtype=np.bool_)
+    ot = np.empty(nf, dtype=np.bool_)
+    wds = 2.0 * np.pi * c * freqs
+    nw = starts.size - 1
+    f0s = np.empty(nw)
+    dfs = np.zeros(nw)
+    for i in range(nw):
+        a, b = starts[i], starts[i + 1]
+        f0s[i] = freqs[a]
+        if grid[1] > 0.0:
+            f0s[i], dfs[i] = grid[0], grid[1]
+        elif b - a > 2 and freqs[a + 1] > freqs[a]:
+            d0 = freqs[a + 1] - freqs[a]
+            dfs[i] = d0
+            for j in range(a + 1, b - 1):
+                if abs(freqs[j + 1] - freqs[j] - d0) > even_step * freqs[b - 1]:
+                    dfs[i] = 0.0
+                    break
+    for k in range(nk):
+        g = gamma[k]
+        tj, t1, _, peak, dur = timing(d, vmax, amax, beta[k], g)
+        for i in range(starts.size - 1):
+            a, b = starts[i], starts[i + 1]
+            if dfs[i] > 0.0:
+                _sweep(w[a:b], pu, f0s[i], dfs[i], b - a, tj, t1, dur, peak, g)
+            else:
+                for j in range(a, b):
+                    w[j] = _phasor(pu, freqs[j], tj, t1, dur, peak, g)
+        best, best_f = -np.inf, freqs[0]
+        if kappa == 0.0:
+            for j in range(nf):
+                if abs(w[j]) >= tol:
+                    best, best_f = np.inf, freqs[j]
+                    break
+                if best < 0.0:
+                    best, best_f = 0.0, freqs[j]
+            worst[k], where[k] = dur + best, best_f
+            continue
+        top, jtop = -np.inf, 0
+        for j in range(nf):
+            lo[j], hi[j], hh[j], fr[j], nh[j], fp[j], ot[j] = _pieces(w[j], wds[j], kappa, psi,
+                                                                      cos_psi, tol)
+            if lo[j] > top:
+                top, jtop = lo[j], j
+        if tangents:
+            for i in range(nw):
+                for j in range(starts[i], starts[i + 1] - 1):
+                    v, t = _tangent(hh[j], hh[j + 1], fr[j], fr[j + 1])
+                    if v > best:
+                        best, best_f = v, freqs[j] + t * (freqs[j + 1] - freqs[j])
+        if top > cap[k] - dur:
+            # Above the cap: the lower bound is enough.
+            if top > best:
+                best, best_f = top, freqs[jtop]
+        else:
+            # The exact instant at the latest lower end first; then only the frequencies whose
+            # upper end exceeds the largest instant so far can hold a larger one.
+            v = lo[jtop]
+            if ot[jtop]:
+                v = _crossing(w[jtop], wds[jtop], kappa, psi, tol, nh[jtop], fp[jtop],
+                              iterations)
+            if v > best:
+                best, best_f = v, freqs[jtop]
+            for j in range(nf):
+                if j != jtop and ot[j] and hi[j] > best:
+                    v = _crossing(w[j], wds[j], kappa, psi, tol, nh[j], fp[j], iterations)
+                    if v > best:
+                        best, best_f = v, freqs[j]
+        worst[k], where[k] = dur + best, best_f
+    return worst, where
+
+
+@numba.njit(**_JIT)
+def _second(x, i, n):
+    """Return an eighth of ``|x''|`` at point ``i`` of ``x[:n]`` (an end takes its neighbour's)."""
+    i = min(max(i, 1), n - 2)
+    return abs(x[i - 1] - 2.0 * x[i] + x[i + 1]) / 8.0
+
+
+@numba.njit(**_JIT)
+def _bulge(x, j, n):
+    """Return how far a smooth curve through ``x[:n]`` may rise inside interval ``j``."""
+    if n <= 2:
+        return 0.0
+    return max(_second(x, j, n), _second(x, j + 1, n))
+
+
+@numba.njit(**_JIT)
+def _finite(x, nan, posinf, neginf):
+    """Return ``x`` with NaN and infinities replaced (``numpy.nan_to_num``)."""
+    if np.isnan(x):
+        return nan
+    if np.isinf(x):
+        return posinf if x > 0.0 else neginf
+    return x
+
+
+@numba.njit(**_JIT)
+def _potentials(pot, dur, s, h, frac, wd, rate, width, n, damped, r, tol, max_step):
+    """
+    Fill ``pot[:n - 1]``: what the instant may reach inside each interval of a sweep.
+
+    ``ringing.band_worst`` explains the bound: a jump to ``T + h`` where the phase of the last
+    extremum reaching the band wraps, may wrap, or may turn too fast to tell (``rate``), else
+    the larger end of the smooth quantity plus the bulge its second differences allow; an
+    undamped mode reaches ``inf`` where its amplitude ``r`` (plus bulge) reaches ``tol``.
+    """
+    z = np.empty(n)
+    hf = np.empty(n)
+    ff = np.empty(n)
+    for j in range(n):
+        if damped:
+            after = s[j] - dur
+            zz = after if after > 0.0 else h[j] - frac[j] * np.pi / wd[j]
+            z[j] = _finite(zz, 0.0, np.inf, -1e300)
+            hf[j] = _finite(h[j], 0.0, _BIG, -1e300)
+            ff[j] = _finite(frac[j], 0.5, _BIG, -_BIG)
+    for j in range(n - 1):
+        if not damped:
+            reach = max(r[j], r[j + 1]) + _bulge(r, j, n)
+            pot[j] = np.inf if reach >= tol else dur
+            continue
+        fl, fu = frac[j], frac[j + 1]
+        dd = fu - fl
+        du = dd - 1.0 if dd > 0.5 else (dd + 1.0 if dd < -0.5 else dd)
+        reach = abs(du) + _bulge(ff, j, n)
+        margin = min(min(fl, 1.0 - fl), min(fu, 1.0 - fu))
+        unresolved = max(rate[j], rate[j + 1]) * width > max_step
+        wrap = abs(dd) > 0.5 or not margin > reach or unresolved
+        smooth = max(z[j], z[j + 1]) + _bulge(z, j, n)
+        if wrap:
+            smooth = max(max(hf[j], hf[j + 1]) + _bulge(hf, j, n), smooth)
+        pot[j] = dur + max(smooth, 0.0)
+
+
+@numba.njit(**_JIT)
+def _rate(w, w_next, eps, kappa, margin):
+    """Return how fast the phase of the last extremum reaching the band turns (``_phase_rate``)."""
+    if kappa == 0.0:
+        return 0.0
+    dl = (w_next - w) / (eps * w)
+    rate = abs(dl.real / kappa + dl.imag) * (margin / np.pi)
+    return np.inf if np.isnan(rate) else rate
+
+
+@numba.njit(**_JIT)
+def _evaluate(pts, n, pu, tj, t1, dur, peak, g, zeta, tol, eps, with_rate, w, s, h, frac, wd,
+              rate, iterations, margin):
+    """Evaluate one move at ``pts[:n]``: phasors, instants from the start, tangency pieces."""
+    c = math.sqrt(1.0 - zeta * zeta)
+    for j in range(n):
+        f = pts[j]
+        w[j] = _phasor(pu, f, tj, t1, dur, peak, g)
+        after, h[j], frac[j] = settle_one(w[j], f, zeta, tol, iterations)
+        s[j] = dur + after
+        wd[j] = 2.0 * np.pi * f * c
+        if with_rate:
+            rate[j] = _rate(w[j], _phasor(pu, f + eps, tj, t1, dur, peak, g), eps,
+                            zeta / c, margin)
+
+
+@numba.njit(**_JIT)
+def band_worst(d, vmax, amax, beta, gamma, f0, df, m, zeta, tol, subdivisions, levels,
+               budget, iterations, max_step, margin):
+    """
+    Return each move's worst instant over one mode's continuous band, and where.
+
+    The branch and bound of ``ringing.band_worst``, move by move: a sweep of ``m`` exact
+    instants, then every interval whose bound exceeds the worst found so far is swept again
+    ``subdivisions`` times finer, ``levels`` times, at most ``budget`` intervals per level
+    (the highest bounds first), the finest ones with their tangencies located.
+    """
+    nk = beta.size
+    worst = np.empty(nk)
+    where = np.empty(nk)
+    c = math.sqrt(1.0 - zeta * zeta)
+    kappa = zeta / c
+    damped = kappa > 0.0
+    pu = 2.0 * np.pi * complex(-zeta, c)
+    eps = 1e-7 * f0
+    q = subdivisions + 1
+    cap = max(m, budget * q)
+    w = np.empty(cap, dtype=np.complex128)
+    w2 = np.empty(cap, dtype=np.complex128)
+    s = np.empty(cap)
+    h = np.empty(cap)
+    frac = np.empty(cap)
+    wd = np.empty(cap)
+    rate = np.empty(cap)
+    r = np.empty(cap)
+    pot = np.empty(cap)
+    pts = np.empty(cap)
+    for k in range(nk):
+        g = gamma[k]
+        tj, t1, _, peak, dur = timing(d, vmax, amax, beta[k], g)
+        _sweep(w, pu, f0, df, m, tj, t1, dur, peak, g)
+        _sweep(w2, pu, f0 + eps, df, m, tj, t1, dur, peak, g)
+        best, best_f = -np.inf, f0
+        for j in range(m):
+            f = f0 + df * j
+            pts[j] = f
+            after, h[j], frac[j] = settle_one(w[j], f, zeta, tol, iterations)
+            s[j] = dur + after
+            wd[j] = 2.0 * np.pi * f * c
+            rate[j] = _rate(w[j], w2[j], eps, kappa, margin)
+            r[j] = abs(w[j])
+            if s[j] > best:
+                best, best_f = s[j], f
+        # The live intervals: per group of points (one sweep), its first point and count.
+        starts = np.zeros(1, dtype=np.int64)
+        sizes = np.full(1, m, dtype=np.int64)
+        width = df
+        for level in range(levels):
+            if m < 2:
+                break
+            cand_lo = np.empty(0)
+            cand_pot = np.empty(0)
+            for gi in range(starts.size):
+                a, n = starts[gi], sizes[gi]
+                _potentials(pot, dur, s[a:a + n], h[a:a + n], frac[a:a + n], wd[a:a + n],
+                            rate[a:a + n], width, n, damped, r[a:a + n], tol, max_step)
+                keep = np.flatnonzero(pot[:n - 1] > best * (1.0 + 1e-9))
+                cand_lo = np.concatenate((cand_lo, pts[a + keep]))
+                cand_pot = np.concatenate((cand_pot, pot[keep]))
+            if cand_lo.size == 0:
+                break
+            if cand_lo.size > budget:
+                cand_lo = cand_lo[np.argsort(-cand_pot, kind='mergesort')[:budget]]
+            width = width / subdivisions
+            last = level == levels - 1
+            ng = cand_lo.size
+            starts = np.arange(ng) * q
+            sizes = np.full(ng, q, dtype=np.int64)
+            for gi in range(ng):
+                a = gi * q
+                for j in range(q):
+                    pts[a + j] = cand_lo[gi] + width * j
+                _evaluate(pts[a:], q, pu, tj, t1, dur, peak, g, zeta, tol, eps, not last,
+                          w[a:], s[a:], h[a:], frac[a:], wd[a:], rate[a:], iterations, margin)
+                for j in range(q):
+                    r[a + j] = abs(w[a + j])
+                    if s[a + j] > best:
+                        best, best_f = s[a + j], pts[a + j]
+                if last and damped:
+                    for j in range(q - 1):
+                        v, t = _tangent(h[a + j], h[a + j + 1], frac[a + j], frac[a + j + 1])
+                        if dur + v > best:
+                            best, best_f = dur + v, pts[a + j] + t * width
+        worst[k], where[k] = best, best_f
+    return worst, where
