@@ -20,6 +20,7 @@ import numpy as np
 
 _JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
 _BIG = np.finfo(np.float64).max
+INV_PI = 1.0 / np.pi
 #: A Newton step of the crossing solve below this [rad] ends it (the next would be ~1e-24).
 NEWTON_DONE = 1e-12
 
@@ -118,18 +119,19 @@ def phasors(d, vmax, amax, beta, gamma, f, zeta):
 
 
 @numba.njit(**_JIT)
-def _pieces(w, wd, kappa, psi, cos_psi, tol):
+def _pieces(w, iwd, inv_kappa, psi, log_cos_psi, log_cos_tol, tol):
     """
-    Return ``(lo, hi, h, frac, n_hi, from_peak, out)`` of one phasor (see ``settle_after``).
+    Return ``(lo, hi, h, frac, n_hi, from_peak, out, phi, ln(tol / |w|))`` of one phasor.
 
+    ``iwd`` is ``1 / wd``, ``inv_kappa`` ``1 / kappa``, ``log_cos_tol`` ``ln(cos(psi) / tol)``.
     ``lo`` and ``hi`` bracket the instant after the end (``_largest_after``), ``h`` and
     ``frac`` are the tangency pieces, ``out`` whether the ringing is outside the band after
-    the end at all.
+    the end at all (see ``ringing.settle_after``); the last two are for :func:`_cross`.
     """
     r = math.sqrt(w.real * w.real + w.imag * w.imag)
     phi = -math.atan2(w.imag, w.real)
-    log_peak = np.log(r * cos_psi / tol)
-    g_phase = (log_peak / kappa + psi - phi) / np.pi
+    log_peak = np.log(r) + log_cos_tol
+    g_phase = (log_peak * inv_kappa + psi - phi) * INV_PI
     n_hi = math.floor(g_phase) if np.isfinite(g_phase) else 0.0
     t_peak = n_hi * np.pi - psi + phi
     from_peak = t_peak >= 0.0
@@ -137,32 +139,44 @@ def _pieces(w, wd, kappa, psi, cos_psi, tol):
     if not out:
         lo, hi = 0.0, 0.0
     elif from_peak:
-        lo, hi = t_peak / wd, (t_peak + psi + np.pi / 2.0) / wd
+        lo, hi = t_peak * iwd, (t_peak + psi + np.pi / 2.0) * iwd
     else:
-        n0 = math.floor(0.5 - phi / np.pi)
-        lo, hi = 0.0, (np.pi / 2.0 + n0 * np.pi + phi) / wd
-    h = log_peak / (kappa * wd)
+        n0 = math.floor(0.5 - phi * INV_PI)
+        lo, hi = 0.0, (np.pi / 2.0 + n0 * np.pi + phi) * iwd
+    h = log_peak * inv_kappa * iwd
     frac = g_phase - math.floor(g_phase) if np.isfinite(g_phase) else np.nan
-    return lo, hi, h, frac, n_hi, from_peak, out
+    return lo, hi, h, frac, n_hi, from_peak, out, phi, log_cos_psi - log_peak
 
 
 @numba.njit(**_JIT)
 def _crossing(w, wd, kappa, psi, tol, n_hi, from_peak, iterations):
     """Return the instant after the end at which ``|x2''|`` last leaves the band (exact)."""
     r = math.sqrt(w.real * w.real + w.imag * w.imag)
-    phi = -math.atan2(w.imag, w.real)
+    return _cross(-math.atan2(w.imag, w.real), np.log(tol / r), w.real, wd, kappa, psi, tol,
+                  n_hi, from_peak, iterations)
+
+
+@numba.njit(**_JIT)
+def _cross(phi, log_tr, re, wd, kappa, psi, tol, n_hi, from_peak, iterations):
+    """
+    Return :func:`_crossing` from the phasor's phase ``phi = -arg w``, ``ln(tol / |w|)``, ``Re w``.
+
+    ``ln cos(u) - kappa u = ln(c)`` by Newton's method from the right of the root, where it
+    approaches it monotonically (``ringing.settle_after``).
+    """
     if from_peak:
         n, u_lo = n_hi, -psi
     else:
-        if abs(w.real) < tol:
+        if abs(re) < tol:
             return 0.0
         n = math.floor(0.5 - phi / np.pi)
         u_lo = -phi - n * np.pi
-    log_c = np.log(tol / r) + kappa * (n * np.pi + phi)
+    log_c = log_tr + kappa * (n * np.pi + phi)
     u = math.acos(min(max(np.exp(log_c - kappa * psi), 0.0), 1.0))
     u = max(u, u_lo)
     for _ in range(iterations):
-        step = (np.log(math.cos(u)) - kappa * u - log_c) / (-math.tan(u) - kappa)
+        cu, su = math.cos(u), math.sin(u)
+        step = (np.log(cu) - kappa * u - log_c) / (-su / cu - kappa)
         if np.isfinite(step):
             u = max(u - step, u_lo)
             # Newton converges quadratically here: the remaining steps change nothing.
@@ -180,8 +194,12 @@ def settle_one(w, f, zeta, tol, iterations):
     if kappa == 0.0:
         return (np.inf if abs(w) >= tol else 0.0), np.nan, np.nan
     psi = math.atan(kappa)
-    lo, hi, h, frac, n_hi, from_peak, out = _pieces(w, wd, kappa, psi, math.cos(psi), tol)
-    after = _crossing(w, wd, kappa, psi, tol, n_hi, from_peak, iterations) if out else 0.0
+    lc = np.log(math.cos(psi))
+    lo, hi, h, frac, n_hi, from_peak, out, phi, log_tr = _pieces(w, 1.0 / wd, 1.0 / kappa, psi,
+                                                                 lc, lc - np.log(tol), tol)
+    after = 0.0
+    if out:
+        after = _cross(phi, log_tr, w.real, wd, kappa, psi, tol, n_hi, from_peak, iterations)
     return after, h, frac
 
 
@@ -224,7 +242,9 @@ def windows_worst(d, vmax, amax, beta, gamma, zeta, tol, freqs, starts, grid, ta
     c = math.sqrt(1.0 - zeta * zeta)
     kappa = zeta / c
     psi = math.atan(kappa)
-    cos_psi = math.cos(psi)
+    inv_kappa = 1.0 / kappa
+    log_cos = np.log(math.cos(psi))
+    log_cos_tol = log_cos - np.log(tol)
     pu = 2.0 * np.pi * complex(-zeta, c)
     w = np.empty(nf, dtype=np.complex128)
     lo = np.empty(nf)
@@ -234,7 +254,10 @@ def windows_worst(d, vmax, amax, beta, gamma, zeta, tol, freqs, starts, grid, ta
     nh = np.empty(nf)
     fp = np.empty(nf, dtype=np.bool_)
     ot = np.empty(nf, dtype=np.bool_)
+    ph = np.empty(nf)
+    ltr = np.empty(nf)
     wds = 2.0 * np.pi * c * freqs
+    iwds = 1.0 / wds
     nw = starts.size - 1
     f0s = np.empty(nw)
     dfs = np.zeros(nw)
@@ -272,8 +295,8 @@ def windows_worst(d, vmax, amax, beta, gamma, zeta, tol, freqs, starts, grid, ta
             continue
         top, jtop = -np.inf, 0
         for j in range(nf):
-            lo[j], hi[j], hh[j], fr[j], nh[j], fp[j], ot[j] = _pieces(w[j], wds[j], kappa, psi,
-                                                                      cos_psi, tol)
+            (lo[j], hi[j], hh[j], fr[j], nh[j], fp[j], ot[j], ph[j],
+             ltr[j]) = _pieces(w[j], iwds[j], inv_kappa, psi, log_cos, log_cos_tol, tol)
             if lo[j] > top:
                 top, jtop = lo[j], j
         if tangents:
@@ -291,13 +314,14 @@ def windows_worst(d, vmax, amax, beta, gamma, zeta, tol, freqs, starts, grid, ta
             # upper end exceeds the largest instant so far can hold a larger one.
             v = lo[jtop]
             if ot[jtop]:
-                v = _crossing(w[jtop], wds[jtop], kappa, psi, tol, nh[jtop], fp[jtop],
-                              iterations)
+                v = _cross(ph[jtop], ltr[jtop], w[jtop].real, wds[jtop], kappa, psi, tol,
+                           nh[jtop], fp[jtop], iterations)
             if v > best:
                 best, best_f = v, freqs[jtop]
             for j in range(nf):
                 if j != jtop and ot[j] and hi[j] > best:
-                    v = _crossing(w[j], wds[j], kappa, psi, tol, nh[j], fp[j], iterations)
+                    v = _cross(ph[j], ltr[j], w[j].real, wds[j], kappa, psi, tol, nh[j], fp[j],
+                               iterations)
                     if v > best:
                         best, best_f = v, freqs[j]
         worst[k], where[k] = dur + best, best_f
@@ -482,3 +506,76 @@ def band_worst(d, vmax, amax, beta, gamma, f0, df, m, zeta, tol, subdivisions, l
                             best, best_f = dur + v, pts[a + j] + t * width
         worst[k], where[k] = best, best_f
     return worst, where
+
+
+@numba.njit(**_JIT)
+def zeros(d, vmax, amax, beta, gamma, f, zeta, iterations, lo, step_max, gamma_max, tiny):
+    """
+    Return Newton's method on ``(Re w, Im w)`` from each shape, at its own frequency.
+
+    The iteration of ``robust._zeros``, one start at a time: forward differences of
+    ``1e-7`` for the Jacobian, steps limited to ``step_max`` (both axes), ``beta`` kept in
+    ``[lo - 0.1, 1.1]`` and ``gamma`` in ``[0.9, gamma_max + 0.1]``; a start stops once
+    ``|w| < tiny`` (converged), once a step is not finite, or once it left those bounds.
+    Returns the final ``beta``, ``gamma`` and whether each converged.
+    """
+    eps = 1e-7
+    pu = 2.0 * np.pi * complex(-zeta, math.sqrt(1.0 - zeta * zeta))
+    n = beta.size
+    b_out, g_out = beta.copy(), gamma.copy()
+    done = np.zeros(n, dtype=np.bool_)
+    for k in range(n):
+        b, g, fk = beta[k], gamma[k], f[k]
+        for _ in range(iterations):
+            tj, t1, _, peak, dur = timing(d, vmax, amax, b, g)
+            w0 = _phasor(pu, fk, tj, t1, dur, peak, g)
+            if abs(w0) < tiny:
+                done[k] = True
+                break
+            tj, t1, _, peak, dur = timing(d, vmax, amax, b + eps, g)
+            wb = (_phasor(pu, fk, tj, t1, dur, peak, g) - w0) / eps
+            tj, t1, _, peak, dur = timing(d, vmax, amax, b, g + eps)
+            wg = (_phasor(pu, fk, tj, t1, dur, peak, g + eps) - w0) / eps
+            det = wb.real * wg.imag - wg.real * wb.imag
+            db = -(wg.imag * w0.real - wg.real * w0.imag) / det
+            dg = -(wb.real * w0.imag - wb.imag * w0.real) / det
+            scale = min(1.0, step_max / max(abs(db), abs(dg)))
+            if not (np.isfinite(db) and np.isfinite(dg) and np.isfinite(scale)):
+                break
+            b = min(max(b + scale * db, lo - 0.1), 1.1)
+            g = min(max(g + scale * dg, 0.9), gamma_max + 0.1)
+            if not (b > lo - 0.1 and b < 1.1 and g > 0.9):
+                break
+        b_out[k], g_out[k] = b, g
+    return b_out, g_out, done
+
+
+@numba.njit(**_JIT)
+def diverse(points, scores, count, spacing):
+    """
+    Return indices of up to ``count`` best points at least ``spacing`` apart (greedy).
+
+    In the order of ``scores`` (stable), a point is taken unless an earlier taken one lies
+    within that one's spacing in the max norm (``robust._diverse``).
+    """
+    order = np.argsort(scores, kind='mergesort')
+    n = order.size
+    alive = np.ones(n, dtype=np.bool_)
+    chosen = np.empty(min(count, n), dtype=np.int64)
+    taken = 0
+    for a in range(n):
+        if taken == count:
+            break
+        if not alive[a]:
+            continue
+        i = order[a]
+        chosen[taken] = i
+        taken += 1
+        for c in range(a + 1, n):
+            if alive[c]:
+                j = order[c]
+                far = max(abs((points[j, 0] - points[i, 0]) / spacing[i, 0]),
+                          abs((points[j, 1] - points[i, 1]) / spacing[i, 1]))
+                if not far >= 1.0:
+                    alive[c] = False
+    return chosen[:taken]

@@ -66,7 +66,7 @@ def move_timing(distance, vmax, amax, beta, gamma):
     """
     beta, gamma = np.broadcast_arrays(np.asarray(beta, dtype=float),
                                       np.asarray(gamma, dtype=float))
-    t = _kernels().timing_arrays(float(distance), float(vmax), float(amax),
+    t = kernels().timing_arrays(float(distance), float(vmax), float(amax),
                                  np.ascontiguousarray(beta.ravel()),
                                  np.ascontiguousarray(gamma.ravel()))
     return {key: t[i].reshape(beta.shape) for i, key in enumerate(TIMING_KEYS)}
@@ -78,10 +78,10 @@ def move_phasors(distance, vmax, amax, beta, gamma, frequencies_hz, zeta):
 
     The same phasor as :func:`end_phasor`, with the move's timing, by the compiled kernels.
     """
-    beta, gamma = _shapes(beta, gamma)
+    beta, gamma = shapes(beta, gamma)
     f = np.ascontiguousarray(np.broadcast_to(np.asarray(frequencies_hz, dtype=float),
                                              beta.shape))
-    return _kernels().phasors(float(distance), float(vmax), float(amax), beta, gamma, f,
+    return kernels().phasors(float(distance), float(vmax), float(amax), beta, gamma, f,
                               float(zeta))
 
 
@@ -536,12 +536,12 @@ def band_worst(distance, vmax, amax, beta, gamma, modes, tol, n=129, subdivision
     (2.5491, 14.283)
 
     """
-    beta, gamma = _shapes(beta, gamma)
+    beta, gamma = shapes(beta, gamma)
     worst = np.full(beta.shape, -np.inf)
     where = np.zeros(beta.shape)
     for mode in modes:
         f0, df, m = mode.grid(n)
-        value, fv = _kernels().band_worst(
+        value, fv = kernels().band_worst(
             float(distance), float(vmax), float(amax), beta, gamma, f0, df, m,
             float(mode.damping_ratio), mode.tolerance(tol), subdivisions, levels, budget,
             NEWTON_ITERATIONS, MAX_PHASE_STEP, PHASE_RATE_MARGIN)
@@ -582,7 +582,7 @@ def window_worst(distance, vmax, amax, beta, gamma, windows, tol, above=None):
         Worst instant per move [s] (``K``).
 
     """
-    beta, gamma = _shapes(beta, gamma)
+    beta, gamma = shapes(beta, gamma)
     cap = np.full(beta.shape, np.inf) if above is None else np.broadcast_to(
         np.asarray(above, dtype=float), beta.shape)
     by_mode = {}
@@ -612,7 +612,7 @@ def sampled_bound(distance, vmax, amax, beta, gamma, modes, tol, n,
         Per move, from its start [s], and where [Hz].
 
     """
-    beta, gamma = _shapes(beta, gamma)
+    beta, gamma = shapes(beta, gamma)
     worst = np.full(beta.shape, -np.inf)
     where = np.zeros(beta.shape)
     cap = np.full(beta.shape, np.inf)
@@ -652,13 +652,13 @@ def prepare():
     return time.perf_counter() - t0
 
 
-def _kernels():
+def kernels():
     """Return :mod:`ascurve_ros.core.kernels` (imported on first use: numba loads slowly)."""
     from . import kernels
     return kernels
 
 
-def _shapes(beta, gamma):
+def shapes(beta, gamma):
     """Return ``beta`` and ``gamma`` as 1-D float arrays of one size."""
     beta, gamma = np.broadcast_arrays(np.atleast_1d(np.asarray(beta, dtype=float)),
                                       np.atleast_1d(np.asarray(gamma, dtype=float)))
@@ -670,7 +670,7 @@ def _windows_worst(distance, vmax, amax, beta, gamma, mode, tol, parts, tangents
     """Evaluate one mode's windows with the compiled kernel; return ``(worst, where)``."""
     starts = np.zeros(len(parts) + 1, dtype=np.int64)
     np.cumsum([p.size for p in parts], out=starts[1:])
-    return _kernels().windows_worst(
+    return kernels().windows_worst(
         float(distance), float(vmax), float(amax), beta, gamma, float(mode.damping_ratio),
         mode.tolerance(tol), np.concatenate(parts), starts, (0.0, 0.0) if grid is None else grid,
         tangents, np.ascontiguousarray(cap, dtype=float), iterations, EVEN_STEP)

@@ -362,43 +362,16 @@ def _zeros(problem, pts, freqs, zeta, iterations):
     With damping, a short move or the acceleration phase's ringing, the free-vibration
     conditions no longer give exact zeros; the residual phasor ``w(beta, gamma)`` at one
     frequency still has isolated exact zeros near them (two real equations, two unknowns).
-    Newton's method on ``(Re w, Im w)`` from each start (its own frequency), vectorised, steps
-    limited to :data:`ZERO_STEP`; points leave the iteration once converged. Returns the
+    Newton's method on ``(Re w, Im w)`` from each start (its own frequency), steps limited to
+    :data:`ZERO_STEP`, compiled (:func:`ascurve_ros.core.kernels.zeros`). Returns the
     converged, feasible shapes and their frequencies.
     """
-    b, g = pts[:, 0].copy(), pts[:, 1].copy()
-    f = np.asarray(freqs, dtype=float)
+    b, g = ringing.shapes(pts[:, 0], pts[:, 1])
+    f = np.ascontiguousarray(np.broadcast_to(np.asarray(freqs, dtype=float), b.shape))
     lo = problem.beta_min
-    eps = 1e-7
-    tiny = 1e-10 * problem.amax
-    done = np.zeros(b.size, dtype=bool)
-    act = np.arange(b.size)
-
-    def phasor(bb, gg, ff):
-        return ringing.move_phasors(problem.distance, problem.vmax, problem.amax, bb, gg, ff,
-                                    zeta)
-
-    for _ in range(iterations):
-        bb, gg, ff = b[act], g[act], f[act]
-        w0 = phasor(np.concatenate((bb, bb + eps, bb)), np.concatenate((gg, gg, gg + eps)),
-                    np.concatenate((ff, ff, ff)))
-        w0, wb, wg = w0[:act.size], w0[act.size:2 * act.size], w0[2 * act.size:]
-        conv = np.abs(w0) < tiny
-        done[act[conv]] = True
-        wb, wg = (wb - w0) / eps, (wg - w0) / eps
-        det = wb.real * wg.imag - wg.real * wb.imag
-        with np.errstate(divide='ignore', invalid='ignore'):
-            db = -(wg.imag * w0.real - wg.real * w0.imag) / det
-            dg = -(wb.real * w0.imag - wb.imag * w0.real) / det
-            scale = np.minimum(1.0, ZERO_STEP / np.maximum(np.abs(db), np.abs(dg)))
-        bad = ~np.isfinite(scale)
-        b[act] = np.clip(bb + np.where(bad | conv, 0.0, scale * db), lo - 0.1, 1.1)
-        g[act] = np.clip(gg + np.where(bad | conv, 0.0, scale * dg), 0.9, GAMMA_MAX + 0.1)
-        # Converged points stop; so do those that left the box far behind.
-        keep = ~conv & ~bad & (b[act] > lo - 0.1) & (b[act] < 1.1) & (g[act] > 0.9)
-        act = act[keep]
-        if act.size == 0:
-            break
+    b, g, done = ringing.kernels().zeros(problem.distance, problem.vmax, problem.amax, b, g, f,
+                                         float(zeta), iterations, lo, ZERO_STEP, GAMMA_MAX,
+                                         1e-10 * problem.amax)
     ok = done & (b >= lo) & (b <= 1.0) & (g >= 1.0) & (g <= GAMMA_MAX)
     return np.column_stack((b[ok], g[ok])), f[ok]
 
@@ -448,21 +421,9 @@ def _box(problem, incumbent):
 
 def _diverse(points, scores, count, spacing):
     """Return indices of up to ``count`` best points at least ``spacing`` apart (greedy)."""
-    order = np.argsort(scores, kind='stable')
-    pts, sp = points[order], spacing[order]
-    alive = np.ones(len(order), dtype=bool)
-    chosen = []
-    start = 0
-    while len(chosen) < count:
-        rest = np.flatnonzero(alive[start:])
-        if rest.size == 0:
-            break
-        i = start + int(rest[0])
-        chosen.append(order[i])
-        # Every later point within the chosen one's spacing (max norm) is out.
-        alive &= np.max(np.abs((pts - pts[i]) / sp[i]), axis=1) >= 1.0
-        start = i + 1
-    return np.array(chosen, dtype=int)
+    return ringing.kernels().diverse(np.ascontiguousarray(points, dtype=float),
+                                     np.ascontiguousarray(scores, dtype=float), int(count),
+                                     np.ascontiguousarray(spacing, dtype=float))
 
 
 def _search(problem, seeds, tm, best_seed):
