@@ -67,8 +67,8 @@ def move_timing(distance, vmax, amax, beta, gamma):
     beta, gamma = np.broadcast_arrays(np.asarray(beta, dtype=float),
                                       np.asarray(gamma, dtype=float))
     t = kernels().timing_arrays(float(distance), float(vmax), float(amax),
-                                 np.ascontiguousarray(beta.ravel()),
-                                 np.ascontiguousarray(gamma.ravel()))
+                                np.ascontiguousarray(beta.ravel()),
+                                np.ascontiguousarray(gamma.ravel()))
     return {key: t[i].reshape(beta.shape) for i, key in enumerate(TIMING_KEYS)}
 
 
@@ -82,7 +82,7 @@ def move_phasors(distance, vmax, amax, beta, gamma, frequencies_hz, zeta):
     f = np.ascontiguousarray(np.broadcast_to(np.asarray(frequencies_hz, dtype=float),
                                              beta.shape))
     return kernels().phasors(float(distance), float(vmax), float(amax), beta, gamma, f,
-                              float(zeta))
+                             float(zeta))
 
 
 def _unit_pole(zeta):
