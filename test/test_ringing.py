@@ -115,10 +115,17 @@ def test_compiled_bound_and_phasors_match_the_numpy_forms(seed):
         tol = amax * 10 ** rng.uniform(-2.5, -0.7)
         b, g = rng.uniform(0.0, 1.0, 30), rng.uniform(1.0, 4.0, 30)
         for n in (10, 48):
-            ref, ref_f, _ = ringing.sampled_worst(d, vmax, amax, b, g, modes, tol, n)
+            ref, _, samples = ringing.sampled_worst(d, vmax, amax, b, g, modes, tol, n,
+                                                    tangents=True)
             got, got_f = ringing.sampled_bound(d, vmax, amax, b, g, modes, tol, n)
+            ref = ringing.sampled_worst(d, vmax, amax, b, g, modes, tol, n)[0]
             np.testing.assert_allclose(got, ref, rtol=1e-12)
-            np.testing.assert_array_equal(got_f[np.isfinite(ref)], ref_f[np.isfinite(ref)])
+            # Where the worst instant lies (ties, such as moves that end settled, may go to
+            # any of the frequencies that reach it).
+            f, inst = samples[0]
+            at = np.abs(f[:, None] - got_f[None, :]).argmin(axis=0)
+            ok = np.isfinite(ref)
+            np.testing.assert_allclose(inst[at, np.arange(b.size)][ok], ref[ok], rtol=1e-12)
         f = rng.uniform(3.0, 50.0, 30)
         tm = ringing.move_timing(d, vmax, amax, b, g)
         direct = np.array([ringing.end_phasor({k: v[i:i + 1] for k, v in tm.items()},

@@ -94,13 +94,19 @@ def _phasor(pu, f, tj, t1, dur, peak, g):
 
 
 @numba.njit(**_JIT)
-def _sweep(out, pu, f0, df, n, tj, t1, dur, peak, g):
-    """Fill ``out[:n]`` with the phasors on ``f0 + j df``, the exponentials by recurrence."""
-    p0, pd = pu * f0, pu * df
+def _steps(pd, tj, t1, dur, g):
+    """Return ``exp(pd x)`` for the five instants ``x`` of the phasor (a sweep's step)."""
+    return (np.exp(pd * dur), np.exp(pd * -tj), np.exp(pd * -t1), np.exp(pd * (g * tj)),
+            np.exp(pd * (g * t1)))
+
+
+@numba.njit(**_JIT)
+def _sweep(out, pu, f0, df, n, tj, t1, dur, peak, g, sx):
+    """Fill ``out[:n]`` with the phasors on ``f0 + j df`` by recurrence (``sx``: ``_steps``)."""
+    p0 = pu * f0
     e0, e1, e2 = np.exp(p0 * dur), np.exp(p0 * -tj), np.exp(p0 * -t1)
     e3, e4 = np.exp(p0 * (g * tj)), np.exp(p0 * (g * t1))
-    s0, s1, s2 = np.exp(pd * dur), np.exp(pd * -tj), np.exp(pd * -t1)
-    s3, s4 = np.exp(pd * (g * tj)), np.exp(pd * (g * t1))
+    s0, s1, s2, s3, s4 = sx
     for j in range(n):
         if j > 0:
             e0, e1, e2, e3, e4 = e0 * s0, e1 * s1, e2 * s2, e3 * s3, e4 * s4
@@ -219,33 +225,92 @@ def _tangent(h0, h1, fr0, fr1):
 
 
 @numba.njit(**_JIT)
-def windows_worst(d, vmax, amax, beta, gamma, zeta, tol, freqs, starts, grid, tangents, cap,
-                  iterations, even_step):
+def _group_damped(w, ja, jb, starts, i0, i1, freqs, wds, iwds, kappa, tol, tangents, stop,
+                  iterations, env, lo, hi, hh, fr, nh, fp, ot, ph, ltr, done):
+    """
+    Return the largest instant after the end over the phasors ``w[ja:jb]`` and where it lies.
+
+    The envelope ``ln(|w| / tol) / sigma`` bounds each instant from above (the ringing is
+    inside the band after it) and costs a logarithm; the exact instant (``_pieces``,
+    ``_cross``) is computed at the largest envelope first, then only where the envelope
+    exceeds the largest instant so far, so the result is the exact maximum. A
+    tangency between two neighbours of one window (windows ``i0`` to ``i1``) is at most the
+    larger of their envelopes. Once an instant, or a lower end of one, exceeds ``stop`` the
+    evaluation ends with that lower bound.
+    """
+    psi = math.atan(kappa)
+    inv_kappa = 1.0 / kappa
+    log_cos = np.log(math.cos(psi))
+    log_tol = np.log(tol)
+    log_cos_tol = log_cos - log_tol
+    for j in range(ja, jb):
+        r2 = w[j].real * w[j].real + w[j].imag * w[j].imag
+        env[j] = (0.5 * np.log(r2) - log_tol) * inv_kappa * iwds[j]
+        done[j] = False
+    best, best_f = -np.inf, freqs[ja]
+    jm = ja
+    for j in range(ja + 1, jb):
+        if env[j] > env[jm]:
+            jm = j
+    for n in range(ja - 1, jb):
+        # The largest envelope first (n = ja - 1), then the others in order.
+        j = jm if n < ja else n
+        if (n >= ja and j == jm) or not max(env[j], 0.0) > best:
+            continue
+        (lo[j], hi[j], hh[j], fr[j], nh[j], fp[j], ot[j], ph[j],
+         ltr[j]) = _pieces(w[j], iwds[j], inv_kappa, psi, log_cos, log_cos_tol, tol)
+        done[j] = True
+        if lo[j] > stop:
+            # Above the limit: a lower bound is enough.
+            return max(best, lo[j]), freqs[j]
+        v = lo[j]
+        if ot[j] and hi[j] > best:
+            v = _cross(ph[j], ltr[j], w[j].real, wds[j], kappa, psi, tol, nh[j], fp[j],
+                       iterations)
+        if v > best:
+            best, best_f = v, freqs[j]
+    if not tangents or best > stop:
+        return best, best_f
+    for i in range(i0, i1):
+        for j in range(starts[i], starts[i + 1] - 1):
+            if not max(env[j], env[j + 1]) > best:
+                continue
+            for m in (j, j + 1):
+                if not done[m]:
+                    (lo[m], hi[m], hh[m], fr[m], nh[m], fp[m], ot[m], ph[m],
+                     ltr[m]) = _pieces(w[m], iwds[m], inv_kappa, psi, log_cos, log_cos_tol,
+                                       tol)
+                    done[m] = True
+            v, t = _tangent(hh[j], hh[j + 1], fr[j], fr[j + 1])
+            if v > best:
+                best, best_f = v, freqs[j] + t * (freqs[j + 1] - freqs[j])
+    return best, best_f
+
+
+@numba.njit(**_JIT)
+def windows_worst(d, vmax, amax, beta, gamma, freqs, starts, f0s, dfs, groups, zetas, tols,
+                  tangents, limit, iterations, even_step):
     """
     Return each move's worst instant from its start over frequency windows, and where.
 
     ``freqs`` holds the windows one after the other, window ``i`` from ``starts[i]`` to
-    ``starts[i + 1]``. An evenly spaced window (steps equal within a fraction ``even_step`` of
-    its frequencies) takes its exponentials by recurrence from its first frequency, any other
-    directly; ``grid = (f0, df)`` with ``df > 0`` makes the only window the sweep ``f0 + j df``
-    instead (the recurrence in exactly that step, as ``ringing.band_phasor``). The crossings
-    are solved only where they can be a move's largest (``ringing._largest_after``: the exact
-    instant at the latest lower end first, then only where the upper end exceeds the largest
-    so far), and not at all for a move whose lower
-    bound already exceeds ``cap[k]`` (its result is then that bound, above ``cap``). With
-    ``tangents``, the tangencies between neighbours of the same window count too.
+    ``starts[i + 1]``; the windows of group ``q`` (``groups[q]`` to ``groups[q + 1]``) belong
+    to one mode (damping ``zetas[q]``, tolerance ``tols[q]``). A window with ``dfs[i] > 0`` is
+    the sweep ``f0s[i] + j dfs[i]`` (exponentials by recurrence in exactly that step, as
+    ``ringing.band_phasor``); any other evenly spaced window (steps equal within a fraction
+    ``even_step`` of its frequencies) takes its exponentials by recurrence from its first
+    frequency, the rest directly. With ``tangents`` the tangencies between neighbours of the
+    same window count too.
+
+    Per move, the groups are evaluated in order and the evaluation stops once the worst so
+    far exceeds ``limit[k]``: then the result is a lower bound above ``limit[k]`` (within a
+    group too: the crossings are not solved when the largest lower end already exceeds it);
+    below ``limit[k]`` it is exact. Group 0 may so serve as a screen.
     """
     nf = freqs.size
     nk = beta.size
     worst = np.empty(nk)
     where = np.empty(nk)
-    c = math.sqrt(1.0 - zeta * zeta)
-    kappa = zeta / c
-    psi = math.atan(kappa)
-    inv_kappa = 1.0 / kappa
-    log_cos = np.log(math.cos(psi))
-    log_cos_tol = log_cos - np.log(tol)
-    pu = 2.0 * np.pi * complex(-zeta, c)
     w = np.empty(nf, dtype=np.complex128)
     lo = np.empty(nf)
     hi = np.empty(nf)
@@ -256,75 +321,83 @@ def windows_worst(d, vmax, amax, beta, gamma, zeta, tol, freqs, starts, grid, ta
     ot = np.empty(nf, dtype=np.bool_)
     ph = np.empty(nf)
     ltr = np.empty(nf)
-    wds = 2.0 * np.pi * c * freqs
-    iwds = 1.0 / wds
+    wds = np.empty(nf)
+    iwds = np.empty(nf)
+    env = np.empty(nf)
+    done = np.empty(nf, dtype=np.bool_)
     nw = starts.size - 1
-    f0s = np.empty(nw)
-    dfs = np.zeros(nw)
+    ng = groups.size - 1
+    steps = dfs.copy()
+    f0s = f0s.copy()
+    # Per window the run of distinct frequencies (a window clipped at a band's end repeats
+    # the end frequency, whose phasor is copied) and whether it is evenly spaced.
+    run_a = starts[:-1].copy()
+    run_b = starts[1:].copy()
     for i in range(nw):
+        if steps[i] > 0.0:
+            continue
         a, b = starts[i], starts[i + 1]
-        f0s[i] = freqs[a]
-        if grid[1] > 0.0:
-            f0s[i], dfs[i] = grid[0], grid[1]
-        elif b - a > 2 and freqs[a + 1] > freqs[a]:
+        while a + 1 < b and freqs[a + 1] == freqs[a]:
+            a += 1
+        while b - 2 > a and freqs[b - 2] == freqs[b - 1]:
+            b -= 1
+        run_a[i], run_b[i], f0s[i] = a, b, freqs[a]
+        if b - a > 2 and freqs[a + 1] > freqs[a]:
             d0 = freqs[a + 1] - freqs[a]
-            dfs[i] = d0
+            steps[i] = d0
             for j in range(a + 1, b - 1):
                 if abs(freqs[j + 1] - freqs[j] - d0) > even_step * freqs[b - 1]:
-                    dfs[i] = 0.0
+                    steps[i] = 0.0
                     break
+    for q in range(ng):
+        c = math.sqrt(1.0 - zetas[q] * zetas[q])
+        for j in range(starts[groups[q]], starts[groups[q + 1]]):
+            wds[j] = 2.0 * np.pi * c * freqs[j]
+            iwds[j] = 1.0 / wds[j]
     for k in range(nk):
         g = gamma[k]
         tj, t1, _, peak, dur = timing(d, vmax, amax, beta[k], g)
-        for i in range(starts.size - 1):
-            a, b = starts[i], starts[i + 1]
-            if dfs[i] > 0.0:
-                _sweep(w[a:b], pu, f0s[i], dfs[i], b - a, tj, t1, dur, peak, g)
+        total, total_f = -np.inf, freqs[0]
+        for q in range(ng):
+            if total > limit[k]:
+                break
+            zeta, tol = zetas[q], tols[q]
+            c = math.sqrt(1.0 - zeta * zeta)
+            kappa = zeta / c
+            pu = 2.0 * np.pi * complex(-zeta, c)
+            ja, jb = starts[groups[q]], starts[groups[q + 1]]
+            last = 0.0
+            for i in range(groups[q], groups[q + 1]):
+                a, b = run_a[i], run_b[i]
+                if steps[i] > 0.0:
+                    if steps[i] != last:
+                        # Windows with the same step share its exponentials.
+                        last = steps[i]
+                        sx = _steps(pu * last, tj, t1, dur, g)
+                    _sweep(w[a:b], pu, f0s[i], last, b - a, tj, t1, dur, peak, g, sx)
+                else:
+                    for j in range(a, b):
+                        w[j] = _phasor(pu, freqs[j], tj, t1, dur, peak, g)
+                for j in range(starts[i], a):
+                    w[j] = w[a]
+                for j in range(b, starts[i + 1]):
+                    w[j] = w[b - 1]
+            best, best_f = -np.inf, freqs[ja]
+            if kappa == 0.0:
+                for j in range(ja, jb):
+                    if abs(w[j]) >= tol:
+                        best, best_f = np.inf, freqs[j]
+                        break
+                    if best < 0.0:
+                        best, best_f = 0.0, freqs[j]
             else:
-                for j in range(a, b):
-                    w[j] = _phasor(pu, freqs[j], tj, t1, dur, peak, g)
-        best, best_f = -np.inf, freqs[0]
-        if kappa == 0.0:
-            for j in range(nf):
-                if abs(w[j]) >= tol:
-                    best, best_f = np.inf, freqs[j]
-                    break
-                if best < 0.0:
-                    best, best_f = 0.0, freqs[j]
-            worst[k], where[k] = dur + best, best_f
-            continue
-        top, jtop = -np.inf, 0
-        for j in range(nf):
-            (lo[j], hi[j], hh[j], fr[j], nh[j], fp[j], ot[j], ph[j],
-             ltr[j]) = _pieces(w[j], iwds[j], inv_kappa, psi, log_cos, log_cos_tol, tol)
-            if lo[j] > top:
-                top, jtop = lo[j], j
-        if tangents:
-            for i in range(nw):
-                for j in range(starts[i], starts[i + 1] - 1):
-                    v, t = _tangent(hh[j], hh[j + 1], fr[j], fr[j + 1])
-                    if v > best:
-                        best, best_f = v, freqs[j] + t * (freqs[j + 1] - freqs[j])
-        if top > cap[k] - dur:
-            # Above the cap: the lower bound is enough.
-            if top > best:
-                best, best_f = top, freqs[jtop]
-        else:
-            # The exact instant at the latest lower end first; then only the frequencies whose
-            # upper end exceeds the largest instant so far can hold a larger one.
-            v = lo[jtop]
-            if ot[jtop]:
-                v = _cross(ph[jtop], ltr[jtop], w[jtop].real, wds[jtop], kappa, psi, tol,
-                           nh[jtop], fp[jtop], iterations)
-            if v > best:
-                best, best_f = v, freqs[jtop]
-            for j in range(nf):
-                if j != jtop and ot[j] and hi[j] > best:
-                    v = _cross(ph[j], ltr[j], w[j].real, wds[j], kappa, psi, tol, nh[j], fp[j],
-                               iterations)
-                    if v > best:
-                        best, best_f = v, freqs[j]
-        worst[k], where[k] = dur + best, best_f
+                best, best_f = _group_damped(w, ja, jb, starts, groups[q], groups[q + 1],
+                                             freqs, wds, iwds, kappa, tol, tangents,
+                                             limit[k] - dur, iterations, env, lo, hi, hh, fr,
+                                             nh, fp, ot, ph, ltr, done)
+            if dur + best > total:
+                total, total_f = dur + best, best_f
+        worst[k], where[k] = total, total_f
     return worst, where
 
 
@@ -451,8 +524,9 @@ def band_worst(d, vmax, amax, beta, gamma, f0, df, m, zeta, tol, subdivisions, l
     for k in range(nk):
         g = gamma[k]
         tj, t1, _, peak, dur = timing(d, vmax, amax, beta[k], g)
-        _sweep(w, pu, f0, df, m, tj, t1, dur, peak, g)
-        _sweep(w2, pu, f0 + eps, df, m, tj, t1, dur, peak, g)
+        sx = _steps(pu * df, tj, t1, dur, g)
+        _sweep(w, pu, f0, df, m, tj, t1, dur, peak, g, sx)
+        _sweep(w2, pu, f0 + eps, df, m, tj, t1, dur, peak, g, sx)
         best, best_f = -np.inf, f0
         for j in range(m):
             f = f0 + df * j

@@ -582,19 +582,66 @@ def window_worst(distance, vmax, amax, beta, gamma, windows, tol, above=None):
         Worst instant per move [s] (``K``).
 
     """
-    beta, gamma = shapes(beta, gamma)
-    cap = np.full(beta.shape, np.inf) if above is None else np.broadcast_to(
-        np.asarray(above, dtype=float), beta.shape)
+    return packed_worst(distance, vmax, amax, beta, gamma, pack_windows(windows, tol), above)[0]
+
+
+def pack_windows(windows, tol, first=None, grids=None):
+    """
+    Return windows in the form the compiled kernel takes them (for :func:`packed_worst`).
+
+    The windows are grouped by mode (in the order the modes first appear), each group
+    evaluated as one sweep; with ``first``, the window of that index forms a group of its own
+    ahead of the others, which then screens the moves (see :func:`packed_worst`). ``grids``
+    gives, per window, ``(f0, df)`` when the window is exactly the sweep ``f0 + j df``.
+    """
+    items = list(windows)
+    order = list(range(len(items)))
+    groups = []
+    if first is not None:
+        order.remove(first)
+        groups.append([first])
     by_mode = {}
-    for mode, f in windows:
-        by_mode.setdefault(mode, []).append(np.atleast_1d(np.asarray(f, dtype=float)))
-    worst = np.full(beta.shape, -np.inf)
-    for mode, parts in by_mode.items():
-        # One evaluation per mode; tangencies only between neighbours of the same window.
-        value, _ = _windows_worst(distance, vmax, amax, beta, gamma, mode, tol, parts, True,
-                                  cap)
-        worst = np.maximum(worst, value)
-    return worst
+    for i in order:
+        by_mode.setdefault(items[i][0], []).append(i)
+    groups.extend(by_mode.values())
+    flat = [i for grp in groups for i in grp]
+    parts = [np.atleast_1d(np.asarray(items[i][1], dtype=float)) for i in flat]
+    starts = np.zeros(len(parts) + 1, dtype=np.int64)
+    np.cumsum([p.size for p in parts], out=starts[1:])
+    bounds = np.zeros(len(groups) + 1, dtype=np.int64)
+    np.cumsum([len(grp) for grp in groups], out=bounds[1:])
+    f0s, dfs = np.zeros(len(flat)), np.zeros(len(flat))
+    if grids is not None:
+        for n, i in enumerate(flat):
+            f0s[n], dfs[n] = grids[i]
+    modes = [items[grp[0]][0] for grp in groups]
+    return (np.concatenate(parts), starts, f0s, dfs, bounds,
+            np.array([float(m.damping_ratio) for m in modes]),
+            np.array([m.tolerance(tol) for m in modes]))
+
+
+def packed_worst(distance, vmax, amax, beta, gamma, pack, limit=None, tangents=True,
+                 iterations=NEWTON_ITERATIONS):
+    """
+    Return the worst instant over packed windows (:func:`pack_windows`) and where it lies.
+
+    Below ``limit`` (per move, or None for none) the worst instant is exact; a move whose
+    worst so far exceeds it (on a window group, or already on a lower bound within one) is
+    not evaluated further and gets that lower bound, above ``limit``.
+
+    Returns
+    -------
+    (worst, frequency) : tuple of numpy.ndarray
+        Per move, from its start [s], and where [Hz].
+
+    """
+    beta, gamma = shapes(beta, gamma)
+    cap = (np.full(beta.shape, np.inf) if limit is None
+           else np.ascontiguousarray(np.broadcast_to(np.asarray(limit, dtype=float),
+                                                     beta.shape)))
+    return kernels().windows_worst(float(distance), float(vmax), float(amax), beta, gamma,
+                                   *pack[:4], pack[4], pack[5], pack[6], tangents, cap,
+                                   iterations, EVEN_STEP)
 
 
 def sampled_bound(distance, vmax, amax, beta, gamma, modes, tol, n,
@@ -612,19 +659,14 @@ def sampled_bound(distance, vmax, amax, beta, gamma, modes, tol, n,
         Per move, from its start [s], and where [Hz].
 
     """
-    beta, gamma = shapes(beta, gamma)
-    worst = np.full(beta.shape, -np.inf)
-    where = np.zeros(beta.shape)
-    cap = np.full(beta.shape, np.inf)
+    sweeps, grids = [], []
     for mode in modes:
         f0, df, m = mode.grid(n)
-        value, fv = _windows_worst(distance, vmax, amax, beta, gamma, mode, tol,
-                                   [f0 + df * np.arange(m)], False, cap, iterations,
-                                   grid=(f0, df))
-        better = value > worst
-        worst = np.where(better, value, worst)
-        where = np.where(better, fv, where)
-    return worst, where
+        sweeps.append((mode, f0 + df * np.arange(m)))
+        grids.append((f0, df))
+    return packed_worst(distance, vmax, amax, beta, gamma,
+                        pack_windows(sweeps, tol, grids=grids), tangents=False,
+                        iterations=iterations)
 
 
 def prepare():
@@ -663,17 +705,6 @@ def shapes(beta, gamma):
     beta, gamma = np.broadcast_arrays(np.atleast_1d(np.asarray(beta, dtype=float)),
                                       np.atleast_1d(np.asarray(gamma, dtype=float)))
     return np.ascontiguousarray(beta.ravel()), np.ascontiguousarray(gamma.ravel())
-
-
-def _windows_worst(distance, vmax, amax, beta, gamma, mode, tol, parts, tangents, cap,
-                   iterations=NEWTON_ITERATIONS, grid=None):
-    """Evaluate one mode's windows with the compiled kernel; return ``(worst, where)``."""
-    starts = np.zeros(len(parts) + 1, dtype=np.int64)
-    np.cumsum([p.size for p in parts], out=starts[1:])
-    return kernels().windows_worst(
-        float(distance), float(vmax), float(amax), beta, gamma, float(mode.damping_ratio),
-        mode.tolerance(tol), np.concatenate(parts), starts, (0.0, 0.0) if grid is None else grid,
-        tangents, np.ascontiguousarray(cap, dtype=float), iterations, EVEN_STEP)
 
 
 def peak_frequencies(distance, vmax, amax, beta, gamma, mode, tol, count=4, n=1025):

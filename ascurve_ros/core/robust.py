@@ -277,6 +277,7 @@ class _Problem:
         self.distance, self.vmax, self.amax = distance, vmax, amax
         self.modes, self.tol, self.beta_min = modes, tol, beta_min
         self.evaluated = 0
+        self.packs = {}
 
     def timing(self, beta, gamma):
         """Return the phase timing of moves of the given shapes."""
@@ -291,6 +292,20 @@ class _Problem:
         self.evaluated += np.size(beta)
         return ringing.sampled_bound(self.distance, self.vmax, self.amax, beta, gamma,
                                      self.modes, self.tol, n or N_SEARCH, iterations=3)[0]
+
+    def on_windows(self, pts, windows, first=None, limit=None):
+        """
+        Return the worst case of shapes over windows (:func:`ringing.packed_worst`).
+
+        With ``first``, that window screens the shapes; above ``limit`` only a lower bound.
+        The packed windows are kept for the tuning, which evaluates the same ones many times
+        (keyed by the identity of the window arrays, which the entry keeps alive).
+        """
+        key = (tuple(id(f) for _, f in windows), first)
+        if key not in self.packs:
+            self.packs[key] = (ringing.pack_windows(windows, self.tol, first), list(windows))
+        return ringing.packed_worst(self.distance, self.vmax, self.amax, pts[:, 0], pts[:, 1],
+                                    self.packs[key][0], limit)[0]
 
     def worst(self, beta, gamma):
         """Return the continuous-band worst case and its frequency."""
@@ -583,25 +598,13 @@ def _window_values(problem, pts, windows, where, below=math.inf):
     is not below ``below`` is not evaluated further. A search that only takes shapes better
     than ``below`` makes the same moves as with the full values.
     """
-    args = (problem.distance, problem.vmax, problem.amax)
     problem.evaluated += len(pts)
     if not math.isfinite(below) or len(windows) < 2:
-        return ringing.window_worst(*args, pts[:, 0], pts[:, 1], windows, problem.tol)
+        return problem.on_windows(pts, windows)
     k = [i for i in range(1, len(windows)) if windows[i][1][0] <= where <= windows[i][1][-1]]
-    k = k[-1] if k else 1
-    # Shapes known to be above ``below`` need no exact value (``above``): they are out.
-    cap = np.full(len(pts), below)
-    v = ringing.window_worst(*args, pts[:, 0], pts[:, 1], windows[k:k + 1], problem.tol,
-                             above=cap)
-    need = np.flatnonzero(v < below)
-    out = np.full(len(pts), math.inf)
-    if need.size:
-        # The worst over the other windows, with the screen's own value (the same maximum).
-        rest = ringing.window_worst(*args, pts[need, 0], pts[need, 1],
-                                    windows[:k] + windows[k + 1:], problem.tol,
-                                    above=cap[need])
-        out[need] = np.where(rest < below, np.maximum(rest, v[need]), math.inf)
-    return out
+    # Shapes known to be above ``below`` need no exact value (the limit): they are out.
+    v = problem.on_windows(pts, windows, k[-1] if k else 1, below)
+    return np.where(v < below, v, math.inf)
 
 
 def _settled(problem, pts, windows):
@@ -611,22 +614,11 @@ def _settled(problem, pts, windows):
     The first window (the sweep over the first band) screens them; only the shapes settled
     there are evaluated on the other windows.
     """
-    tm = problem.timing(pts[:, 0], pts[:, 1])
-    dur = tm['duration']
-    args = (problem.distance, problem.vmax, problem.amax)
+    dur = problem.duration(pts[:, 0], pts[:, 1])
     problem.evaluated += len(pts)
-    # Shapes known not to end settled need no exact value (``above``).
+    # Shapes known not to end settled need no exact value (the limit).
     cap = dur * (1.0 + SETTLED_RTOL)
-    v = ringing.window_worst(*args, pts[:, 0], pts[:, 1], windows[:1], problem.tol, above=cap)
-    ok = v <= cap
-    idx = np.flatnonzero(ok)
-    if idx.size and len(windows) > 1:
-        # The worst over the other windows, with the first window's (the same maximum).
-        problem.evaluated += idx.size
-        rest = ringing.window_worst(*args, pts[idx, 0], pts[idx, 1], windows[1:], problem.tol,
-                                    above=cap[idx])
-        ok[idx] = np.maximum(v[idx], rest) <= cap[idx]
-    return dur, ok
+    return dur, problem.on_windows(pts, windows, 0, cap) <= cap
 
 
 def _sweeps(problem):
