@@ -475,19 +475,26 @@ def _rate(w, w_next, eps, kappa, margin):
 
 
 @numba.njit(**_JIT)
-def _evaluate(pts, n, pu, tj, t1, dur, peak, g, zeta, tol, eps, with_rate, w, s, h, frac, wd,
-              rate, iterations, margin):
-    """Evaluate one move at ``pts[:n]``: phasors, instants from the start, tangency pieces."""
+def _evaluate(f0, width, n, pu, tj, t1, dur, peak, g, zeta, tol, eps, with_rate, sx, pts, w,
+              w2, s, h, frac, wd, rate, iterations, margin):
+    """
+    Evaluate one move on the sweep ``f0 + j width`` (``j < n``, ``sx`` its step exponentials).
+
+    Fills the frequencies, phasors, instants from the start, tangency pieces and, with
+    ``with_rate``, the phase rates (from the phasors ``eps`` higher).
+    """
     c = math.sqrt(1.0 - zeta * zeta)
+    _sweep(w, pu, f0, width, n, tj, t1, dur, peak, g, sx)
+    if with_rate:
+        _sweep(w2, pu, f0 + eps, width, n, tj, t1, dur, peak, g, sx)
     for j in range(n):
-        f = pts[j]
-        w[j] = _phasor(pu, f, tj, t1, dur, peak, g)
+        f = f0 + width * j
+        pts[j] = f
         after, h[j], frac[j] = settle_one(w[j], f, zeta, tol, iterations)
         s[j] = dur + after
         wd[j] = 2.0 * np.pi * f * c
         if with_rate:
-            rate[j] = _rate(w[j], _phasor(pu, f + eps, tj, t1, dur, peak, g), eps,
-                            zeta / c, margin)
+            rate[j] = _rate(w[j], w2[j], eps, zeta / c, margin)
 
 
 @numba.njit(**_JIT)
@@ -521,6 +528,8 @@ def band_worst(d, vmax, amax, beta, gamma, f0, df, m, zeta, tol, subdivisions, l
     r = np.empty(cap)
     pot = np.empty(cap)
     pts = np.empty(cap)
+    cand_lo = np.empty(cap)
+    cand_pot = np.empty(cap)
     for k in range(nk):
         g = gamma[k]
         tj, t1, _, peak, dur = timing(d, vmax, amax, beta[k], g)
@@ -538,37 +547,38 @@ def band_worst(d, vmax, amax, beta, gamma, f0, df, m, zeta, tol, subdivisions, l
             r[j] = abs(w[j])
             if s[j] > best:
                 best, best_f = s[j], f
-        # The live intervals: per group of points (one sweep), its first point and count.
-        starts = np.zeros(1, dtype=np.int64)
-        sizes = np.full(1, m, dtype=np.int64)
+        # The live groups of points: one sweep of m points, then ng sweeps of q points.
+        ng, size = 1, m
         width = df
         for level in range(levels):
             if m < 2:
                 break
-            cand_lo = np.empty(0)
-            cand_pot = np.empty(0)
-            for gi in range(starts.size):
-                a, n = starts[gi], sizes[gi]
-                _potentials(pot, dur, s[a:a + n], h[a:a + n], frac[a:a + n], wd[a:a + n],
-                            rate[a:a + n], width, n, damped, r[a:a + n], tol, max_step)
-                keep = np.flatnonzero(pot[:n - 1] > best * (1.0 + 1e-9))
-                cand_lo = np.concatenate((cand_lo, pts[a + keep]))
-                cand_pot = np.concatenate((cand_pot, pot[keep]))
-            if cand_lo.size == 0:
+            nc = 0
+            for gi in range(ng):
+                a = gi * size
+                _potentials(pot, dur, s[a:a + size], h[a:a + size], frac[a:a + size],
+                            wd[a:a + size], rate[a:a + size], width, size, damped,
+                            r[a:a + size], tol, max_step)
+                for j in range(size - 1):
+                    if pot[j] > best * (1.0 + 1e-9):
+                        cand_lo[nc], cand_pot[nc] = pts[a + j], -pot[j]
+                        nc += 1
+            if nc == 0:
                 break
-            if cand_lo.size > budget:
-                cand_lo = cand_lo[np.argsort(-cand_pot, kind='mergesort')[:budget]]
+            if nc > budget:
+                keep = np.argsort(cand_pot[:nc], kind='mergesort')[:budget]
+                chosen = cand_lo[keep]
+                nc = budget
+                cand_lo[:nc] = chosen
             width = width / subdivisions
             last = level == levels - 1
-            ng = cand_lo.size
-            starts = np.arange(ng) * q
-            sizes = np.full(ng, q, dtype=np.int64)
+            ng, size = nc, q
+            sx = _steps(pu * width, tj, t1, dur, g)
             for gi in range(ng):
                 a = gi * q
-                for j in range(q):
-                    pts[a + j] = cand_lo[gi] + width * j
-                _evaluate(pts[a:], q, pu, tj, t1, dur, peak, g, zeta, tol, eps, not last,
-                          w[a:], s[a:], h[a:], frac[a:], wd[a:], rate[a:], iterations, margin)
+                _evaluate(cand_lo[gi], width, q, pu, tj, t1, dur, peak, g, zeta, tol, eps,
+                          not last, sx, pts[a:], w[a:], w2[a:], s[a:], h[a:], frac[a:], wd[a:],
+                          rate[a:], iterations, margin)
                 for j in range(q):
                     r[a + j] = abs(w[a + j])
                     if s[a + j] > best:
