@@ -663,3 +663,36 @@ def diverse(points, scores, count, spacing):
                 if not far >= 1.0:
                     alive[c] = False
     return chosen[:taken]
+
+
+@numba.njit(**_JIT)
+def comb_fixed_point(d, vmax, amax, beta, gamma, tau, beta_min, beta_hi, gamma_hi, rounds):
+    """
+    Return comb shapes moved so that their teeth fall where they were meant to on a short move.
+
+    The fixed point of ``gamma t1 = gamma0 tau`` and ``gamma tj = gamma0 beta0 tau`` with
+    ``t1``, ``tj`` from each move's own timing (``robust._comb_candidates``), ``beta`` kept in
+    ``[beta_min, beta_hi]`` and ``gamma`` in ``[1, gamma_hi]`` (a NaN to their lower ends), at
+    most ``rounds`` rounds, until every shape moves by less than ``1e-9 + 1e-6 |x|``.
+    """
+    n = beta.size
+    g_t1 = gamma * tau
+    g_tj = gamma * beta * tau
+    b, g = beta.copy(), gamma.copy()
+    nb, ng = np.empty(n), np.empty(n)
+    for _ in range(rounds):
+        close = True
+        for i in range(n):
+            tj, t1, _, _, _ = timing(d, vmax, amax, b[i], g[i])
+            g_new = g_t1[i] / t1
+            b_new = b[i] * (g_tj[i] / g_new) / tj
+            b_new = beta_min if np.isnan(b_new) else min(max(b_new, beta_min), beta_hi)
+            g_new = 1.0 if np.isnan(g_new) else min(max(g_new, 1.0), gamma_hi)
+            nb[i], ng[i] = b_new, g_new
+            if (abs(b_new - b[i]) > 1e-9 + 1e-6 * abs(b[i])
+                    or abs(g_new - g[i]) > 1e-9 + 1e-6 * abs(g[i])):
+                close = False
+        if close:
+            break
+        b[:], g[:] = nb, ng
+    return b, g

@@ -21,7 +21,6 @@ the two.
 
 from dataclasses import dataclass
 import math
-import time
 
 import numpy as np
 
@@ -667,31 +666,6 @@ def sampled_bound(distance, vmax, amax, beta, gamma, modes, tol, n,
     return packed_worst(distance, vmax, amax, beta, gamma,
                         pack_windows(sweeps, tol, grids=grids), tangents=False,
                         iterations=iterations)
-
-
-def prepare():
-    """
-    Load the compiled kernels, compiling them on their first use on this machine.
-
-    The kernels (:mod:`ascurve_ros.core.kernels`) are compiled the first time they run and
-    kept in numba's on-disk cache; a later process only loads them (about a second with numba
-    itself). A node calls this at start so that its first robust tuning does not wait for it.
-
-    Returns
-    -------
-    float
-        Seconds it took.
-
-    """
-    t0 = time.perf_counter()
-    mode = Mode(10.0, 0.01, 0.1)
-    band_worst(0.05, 0.1, 1.0, 0.5, 1.2, [mode], 0.05)
-    window_worst(0.05, 0.1, 1.0, 0.5, 1.2, [(mode, np.linspace(9.0, 11.0, 5))], 0.05,
-                 above=np.array([1.0]))
-    sampled_bound(0.05, 0.1, 1.0, 0.5, 1.2, [mode], 0.05, 5)
-    move_phasors(0.05, 0.1, 1.0, 0.5, 1.2, 10.0, 0.01)
-    move_timing(0.05, 0.1, 1.0, 0.5, 1.2)
-    return time.perf_counter() - t0
 
 
 def kernels():

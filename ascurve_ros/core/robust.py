@@ -31,6 +31,7 @@ it, the crater is returned with the reason.
 from dataclasses import dataclass
 import functools
 import math
+import time
 from typing import Optional
 
 import numpy as np
@@ -355,19 +356,10 @@ def _comb_candidates(problem, tm, b_hi, g_hi):
     # On a short move the phases are shorter than tau_m: move the shapes so that the teeth
     # fall where they were meant to (fixed point of gamma t1 = gamma0 tau_m and gamma tj =
     # gamma0 beta0 tau_m, with t1 and tj from the move's own timing).
-    g_t1, g_tj = pts[:, 1] * tm, pts[:, 1] * pts[:, 0] * tm
-    for _ in range(8):
-        t = problem.timing(pts[:, 0], pts[:, 1])
-        with np.errstate(divide='ignore', invalid='ignore'):
-            g_new = g_t1 / t['t1']
-            b_new = pts[:, 0] * (g_tj / g_new) / t['tj']
-        new = np.column_stack((np.clip(np.nan_to_num(b_new, nan=problem.beta_min),
-                                       problem.beta_min, b_hi),
-                               np.clip(np.nan_to_num(g_new, nan=1.0), 1.0, g_hi)))
-        if np.allclose(new, pts, rtol=1e-6, atol=1e-9):
-            break
-        pts = new
-    return pts, steps
+    b, g = ringing.kernels().comb_fixed_point(
+        problem.distance, problem.vmax, problem.amax, np.ascontiguousarray(pts[:, 0]),
+        np.ascontiguousarray(pts[:, 1]), tm, problem.beta_min, b_hi, g_hi, 8)
+    return np.column_stack((b, g)), steps
 
 
 def _zeros(problem, pts, freqs, zeta, iterations):
@@ -995,6 +987,29 @@ def _tune_robust_cached(modes, vmax, amax, distance, beta_min, tol):
                         move_duration_s=float(problem.duration(beta, gamma)),
                         band=modes[0].band, fallback=fallback,
                         candidates=problem.evaluated)
+
+
+def prepare():
+    """
+    Load the compiled kernels of the tuners, compiling them on their first use on this machine.
+
+    The kernels (:mod:`ascurve_ros.core.kernels`) are compiled the first time they run and
+    kept in numba's on-disk cache; a later process only loads them (about a second with numba
+    itself). A node calls this at start so that its first robust tuning does not wait for
+    them: it tunes a small problem, which runs every kernel, without keeping the result.
+
+    Returns
+    -------
+    float
+        Seconds it took.
+
+    """
+    t0 = time.perf_counter()
+    mode = Mode(10.0, 0.01, 0.1)
+    _tune_robust_cached.__wrapped__((mode,), 0.1, 1.0, 0.05, 0.0, 0.05)
+    ringing.window_worst(0.05, 0.1, 1.0, 0.5, 1.2, [(mode, np.linspace(9.0, 11.0, 5))], 0.05)
+    ringing.move_timing(0.05, 0.1, 1.0, 0.5, 1.2)
+    return time.perf_counter() - t0
 
 
 def clear_cache():

@@ -49,7 +49,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 import math
 
-from ascurve_ros.core import ringing
+from ascurve_ros.core import robust
 from ascurve_ros.core.adapt import adapt_frequency
 from ascurve_ros.core.multiaxis import predict_axes
 from ascurve_ros.core.planning import (joint_modes, plan_goal, plan_goal_stop, plan_sync_goal,
@@ -308,7 +308,7 @@ class ProfileServer(Node):
 
     def _prepare_kernels(self):
         """Load (or, the first time on this machine, compile) the robust tuner's kernels."""
-        seconds = ringing.prepare()
+        seconds = robust.prepare()
         self.get_logger().info('compiled kernels of the robust tuner ready in %.2f s' % seconds)
 
     def _start_at(self, position, source):
