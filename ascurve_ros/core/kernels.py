@@ -226,9 +226,12 @@ def _tangent(h0, h1, fr0, fr1):
 
 @numba.njit(**_JIT)
 def _group_damped(w, ja, jb, starts, i0, i1, freqs, wds, iwds, kappa, tol, tangents, stop,
-                  iterations, env, lo, hi, hh, fr, nh, fp, ot, ph, ltr, done):
+                  iterations, env, lo, hi, hh, fr, nh, fp, ot, ph, ltr, done, best, best_f):
     """
     Return the largest instant after the end over the phasors ``w[ja:jb]`` and where it lies.
+
+    ``best`` (at ``best_f``) is the largest instant so far, on other windows: the result is
+    the larger of it and the windows' own, and it prunes them as their own maxima do.
 
     The envelope ``ln(|w| / tol) / sigma`` bounds each instant from above (the ringing is
     inside the band after it) and costs a logarithm; the exact instant (``_pieces``,
@@ -247,7 +250,6 @@ def _group_damped(w, ja, jb, starts, i0, i1, freqs, wds, iwds, kappa, tol, tange
         r2 = w[j].real * w[j].real + w[j].imag * w[j].imag
         env[j] = (0.5 * np.log(r2) - log_tol) * inv_kappa * iwds[j]
         done[j] = False
-    best, best_f = -np.inf, freqs[ja]
     jm = ja
     for j in range(ja + 1, jb):
         if env[j] > env[jm]:
@@ -382,7 +384,7 @@ def windows_worst(d, vmax, amax, beta, gamma, freqs, starts, f0s, dfs, groups, z
                     w[j] = w[a]
                 for j in range(b, starts[i + 1]):
                     w[j] = w[b - 1]
-            best, best_f = -np.inf, freqs[ja]
+            best, best_f = total - dur, total_f
             if kappa == 0.0:
                 for j in range(ja, jb):
                     if abs(w[j]) >= tol:
@@ -391,10 +393,12 @@ def windows_worst(d, vmax, amax, beta, gamma, freqs, starts, f0s, dfs, groups, z
                     if best < 0.0:
                         best, best_f = 0.0, freqs[j]
             else:
+                # The worst so far on the other groups prunes this one (the same instants
+                # after the end of the same move, whatever the mode).
                 best, best_f = _group_damped(w, ja, jb, starts, groups[q], groups[q + 1],
                                              freqs, wds, iwds, kappa, tol, tangents,
                                              limit[k] - dur, iterations, env, lo, hi, hh, fr,
-                                             nh, fp, ot, ph, ltr, done)
+                                             nh, fp, ot, ph, ltr, done, best, best_f)
             if dur + best > total:
                 total, total_f = dur + best, best_f
         worst[k], where[k] = total, total_f
