@@ -107,10 +107,23 @@ def _sweep(out, pu, f0, df, n, tj, t1, dur, peak, g, sx):
     e0, e1, e2 = np.exp(p0 * dur), np.exp(p0 * -tj), np.exp(p0 * -t1)
     e3, e4 = np.exp(p0 * (g * tj)), np.exp(p0 * (g * t1))
     s0, s1, s2, s3, s4 = sx
+    # |p| = 2 pi f: below this frequency the jerk time counts as none (``_combine``).
+    f_small = 1e-7 / (2.0 * np.pi * tj) if tj > 0.0 else np.inf
+    q = peak / tj
+    r = q / (g * g)
+    wu = abs(pu.imag)
     for j in range(n):
         if j > 0:
             e0, e1, e2, e3, e4 = e0 * s0, e1 * s1, e2 * s2, e3 * s3, e4 * s4
-        out[j] = _combine(pu * (f0 + j * df), tj, peak, g, e0, e1, e2, e3, e4)
+        f = f0 + j * df
+        if f < f_small:
+            out[j] = _combine(pu * f, tj, peak, g, e0, e1, e2, e3, e4)
+            continue
+        # _combine's general case, with the move's constants taken out of the loop.
+        acc = e0 * (1.0 - e1) * (1.0 - e2)
+        dec = (e3 - 1.0) * (e4 - 1.0)
+        iw = 1.0 / (wu * f)
+        out[j] = complex(-(acc.imag * q - dec.imag * r) * iw, (acc.real * q - dec.real * r) * iw)
 
 
 @numba.njit(**_JIT)
