@@ -115,7 +115,9 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=60):
     ]
     if robust_tuner() is not None:
         # The robust search is a grid search per goal (milliseconds): fewer repetitions.
-        from ascurve_ros.core.robust import clear_cache
+        # Its compiled kernels are loaded first, as profile_server does at start.
+        from ascurve_ros.core.robust import clear_cache, prepare
+        prepare()
 
         def robust_and_plan():
             t = tune_robust_for(setup)

@@ -567,6 +567,12 @@ def run(args):
     session = recorder = None
     codes = {}
     try:
+        if getattr(args, 'beyond', True):
+            # Compiled on first use and cached on disk: the server, which switches to robust
+            # tuning during the demo, then only loads them (its plan is awaited for 5 s).
+            from ascurve_ros.core import robust
+            progress('robust tuner kernels ready in %.1f s (compiled once, on first use)'
+                     % robust.prepare())
         progress('starting %s in ROS domain %d (logs in %s)'
                  % (', '.join(NODES), lease.domain_id, logs))
         if getattr(args, 'bag', None):

@@ -254,6 +254,10 @@ def run_tune(args):
     elif args.mode in ('robust', 'dual'):
         raise AscurveValueError('--mode %s needs --distance (the length of the move)'
                                 % args.mode)
+    if args.mode in ('robust', 'dual'):
+        # Load the compiled kernels first (about a second), so that the tuning time is the
+        # tuner's, as a node's goals see it once the node has started.
+        robust.prepare()
     started = time.perf_counter()
     t = tuning.tune(args.mode, fn, args.vmax, args.amax, beta=args.beta, gamma=args.gamma,
                     context=context)

@@ -247,9 +247,8 @@ class ProfileServer(Node):
         self.start_source = None
         self.input_logged = {}
         self.planner = ThreadPoolExecutor(max_workers=1, thread_name_prefix='planner')
-        if self.params.values['tuning'] in ('robust', 'dual'):
-            # Ahead of the first goal, which is planned after it on the same worker.
-            self.planner.submit(self._prepare_kernels)
+        self.kernels_ready = False
+        self._prepare_kernels_if_needed()
         self.goals = 0
         self.accepted = 0
         self.accepted_id = None
@@ -305,6 +304,14 @@ class ProfileServer(Node):
         self.t0_steady_ns = self.steady.now().nanoseconds
         self.next_index = 0  # the first sample not sent yet
         self.last_due = -1
+
+    def _prepare_kernels_if_needed(self):
+        """With ``tuning`` robust or dual, load the tuner's compiled kernels on the planner."""
+        if self.kernels_ready or self.params.values['tuning'] not in ('robust', 'dual'):
+            return
+        self.kernels_ready = True
+        # Ahead of the next goal, which is planned after it on the same worker.
+        self.planner.submit(self._prepare_kernels)
 
     def _prepare_kernels(self):
         """Load (or, the first time on this machine, compile) the robust tuner's kernels."""
@@ -1037,6 +1044,8 @@ class ProfileServer(Node):
             self.get_logger().warning('test_cancel_stream_timer: the setpoint timer is cancelled')
         if set(names) & SHAPE_PARAMETERS:
             self.get_logger().info('shape parameters changed: they apply from the next move')
+        if 'tuning' in names:
+            self._prepare_kernels_if_needed()
 
     def _health(self):
         if self.position is None:
