@@ -214,8 +214,9 @@ def test_a_queued_goal_is_planned_during_the_move_before_it(launch, probe):
     for x in (0.27, 0.0):
         goal.publish(Float64(data=x))
     recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '1', 30, 'the plan of goal 1')
-    # The robust tuner's kernels were loaded at start, before goal 1 was planned.
-    assert 'compiled kernels of the robust tuner ready in' in server.log()
+    # The robust tuner's kernels are loaded at start, in the background.
+    probe.wait_until(lambda: 'compiled kernels of the robust tuner ready in' in server.log(),
+                     30, 'the log line of the kernels loaded')
     result = probe.set_parameters('profile_server', {'diagnostics_period_s': 0.5})
     assert result[0].successful, result[0].reason
     # Goal 2 was planned ahead when move 1 was accepted: the change came after that.

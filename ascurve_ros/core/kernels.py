@@ -9,8 +9,8 @@ frequency, without temporaries: the move's timing, the end-of-move phasor (by re
 an evenly spaced sweep, as :func:`ringing.band_phasor`), the last exit from the band
 (:func:`ringing.settle_after`), the tangencies between neighbouring frequencies
 (:func:`ringing.tangent_peaks`) and the branch and bound over a band
-(:func:`ringing.band_worst`). The tests hold them to the numpy forms and to the
-segment-by-segment beam.
+(:func:`ringing.band_worst`). The tests hold them to the numpy forms, which they hold to the
+segment-by-segment beam of :mod:`ascurve_ros.core.beam`.
 """
 
 import math
@@ -327,19 +327,12 @@ def windows_worst(d, vmax, amax, beta, gamma, freqs, starts, f0s, dfs, groups, z
     worst = np.empty(nk)
     where = np.empty(nk)
     w = np.empty(nf, dtype=np.complex128)
-    lo = np.empty(nf)
-    hi = np.empty(nf)
-    hh = np.empty(nf)
-    fr = np.empty(nf)
-    nh = np.empty(nf)
-    fp = np.empty(nf, dtype=np.bool_)
-    ot = np.empty(nf, dtype=np.bool_)
-    ph = np.empty(nf)
-    ltr = np.empty(nf)
-    wds = np.empty(nf)
-    iwds = np.empty(nf)
-    env = np.empty(nf)
-    done = np.empty(nf, dtype=np.bool_)
+    # Per frequency: the pieces of _pieces, its wd and 1 / wd, the envelope, three flags.
+    real = np.empty((10, nf))
+    lo, hi, hh, fr, nh = real[0], real[1], real[2], real[3], real[4]
+    ph, ltr, wds, iwds, env = real[5], real[6], real[7], real[8], real[9]
+    flags = np.empty((3, nf), dtype=np.bool_)
+    fp, ot, done = flags[0], flags[1], flags[2]
     nw = starts.size - 1
     ng = groups.size - 1
     steps = dfs.copy()

@@ -48,6 +48,7 @@ from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 import math
+import threading
 
 from ascurve_ros.core import robust
 from ascurve_ros.core.adapt import adapt_frequency
@@ -306,17 +307,25 @@ class ProfileServer(Node):
         self.last_due = -1
 
     def _prepare_kernels_if_needed(self):
-        """With ``tuning`` robust or dual, load the tuner's compiled kernels on the planner."""
+        """With ``tuning`` robust or dual, load the tuner's compiled kernels in the background."""
         if self.kernels_ready or self.params.values['tuning'] not in ('robust', 'dual'):
             return
         self.kernels_ready = True
-        # Ahead of the next goal, which is planned after it on the same worker.
-        self.planner.submit(self._prepare_kernels)
+        # A thread of its own that the process does not wait for at exit: the first start
+        # after an install compiles them (a quarter of a minute), and a Ctrl-C must not wait.
+        # A goal planned meanwhile waits for the kernels it needs (numba's compile lock).
+        self.get_logger().info('loading the compiled kernels of the robust tuner (compiled on '
+                               'the first start after an install, then cached)')
+        threading.Thread(target=self._prepare_kernels, name='kernels', daemon=True).start()
 
     def _prepare_kernels(self):
-        """Load (or, the first time on this machine, compile) the robust tuner's kernels."""
+        """Load (or, the first time after an install, compile) the robust tuner's kernels."""
         seconds = robust.prepare()
-        self.get_logger().info('compiled kernels of the robust tuner ready in %.2f s' % seconds)
+        try:
+            self.get_logger().info('compiled kernels of the robust tuner ready in %.2f s'
+                                   % seconds)
+        except Exception:  # noqa: B902  (the node was destroyed meanwhile: nobody to tell)
+            pass
 
     def _start_at(self, position, source):
         """Take the stage position and begin streaming from it."""
