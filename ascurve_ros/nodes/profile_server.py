@@ -312,7 +312,7 @@ class ProfileServer(Node):
             return
         self.kernels_ready = True
         # A thread of its own that the process does not wait for at exit: the first start
-        # after an install compiles them (a quarter of a minute), and a Ctrl-C must not wait.
+        # after an install compiles them (about 20 s), and a Ctrl-C must not wait.
         # A goal planned meanwhile waits for the kernels it needs (numba's compile lock).
         self.get_logger().info('loading the compiled kernels of the robust tuner (compiled on '
                                'the first start after an install, then cached)')
