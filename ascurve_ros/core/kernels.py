@@ -543,20 +543,14 @@ def band_worst(d, vmax, amax, beta, gamma, f0, df, m, zeta, tol, subdivisions, l
     for k in range(nk):
         g = gamma[k]
         tj, t1, _, peak, dur = timing(d, vmax, amax, beta[k], g)
-        sx = _steps(pu * df, tj, t1, dur, g)
-        _sweep(w, pu, f0, df, m, tj, t1, dur, peak, g, sx)
-        _sweep(w2, pu, f0 + eps, df, m, tj, t1, dur, peak, g, sx)
+        _evaluate(f0, df, m, pu, tj, t1, dur, peak, g, zeta, tol, eps, True,
+                  _steps(pu * df, tj, t1, dur, g), pts, w, w2, s, h, frac, wd, rate,
+                  iterations, margin)
         best, best_f = -np.inf, f0
         for j in range(m):
-            f = f0 + df * j
-            pts[j] = f
-            after, h[j], frac[j] = settle_one(w[j], f, zeta, tol, iterations)
-            s[j] = dur + after
-            wd[j] = 2.0 * np.pi * f * c
-            rate[j] = _rate(w[j], w2[j], eps, kappa, margin)
             r[j] = abs(w[j])
             if s[j] > best:
-                best, best_f = s[j], f
+                best, best_f = s[j], pts[j]
         # The live groups of points: one sweep of m points, then ng sweeps of q points.
         ng, size = 1, m
         width = df
