@@ -102,10 +102,11 @@ def test_compiled_window_worst_matches_the_numpy_forms():
 
 
 @pytest.mark.parametrize('seed', [0, 1, 2])
-def test_compiled_bound_and_phasors_match_the_numpy_forms(seed):
-    # sampled_bound (the tuner's lower bound) against sampled_worst, move_phasors against
+def test_compiled_bound_and_zero_search_match_the_numpy_forms(seed):
+    # sampled_bound (the tuner's lower bound) against sampled_worst, the zero search against
     # end_phasor, on long and short moves, damped and undamped, with and without a band.
     rng = np.random.default_rng(seed)
+    zeros_found = 0
     for _ in range(8):
         vmax, amax = rng.uniform(0.05, 1.0), rng.uniform(0.5, 20.0)
         d = vmax * vmax / amax * 10 ** rng.uniform(-1.5, 1.5)
@@ -126,13 +127,16 @@ def test_compiled_bound_and_phasors_match_the_numpy_forms(seed):
             at = np.abs(f[:, None] - got_f[None, :]).argmin(axis=0)
             ok = np.isfinite(ref)
             np.testing.assert_allclose(inst[at, np.arange(b.size)][ok], ref[ok], rtol=1e-12)
-        f = rng.uniform(3.0, 50.0, 30)
-        tm = ringing.move_timing(d, vmax, amax, b, g)
-        direct = np.array([ringing.end_phasor({k: v[i:i + 1] for k, v in tm.items()},
-                                              g[i:i + 1], f[i:i + 1], zeta)[0, 0]
-                           for i in range(b.size)])
-        np.testing.assert_allclose(ringing.move_phasors(d, vmax, amax, b, g, f, zeta), direct,
-                                   rtol=1e-12, atol=1e-14 * np.abs(direct).max())
+        # The compiled zero search (direct phasors, Newton): where it says the ringing at a
+        # frequency vanishes, the numpy phasor does.
+        f = np.full(b.size, modes[0].frequency_hz)
+        zb, zg, done = ringing.kernels().zeros(d, vmax, amax, b, g, f, zeta, 10, 0.0, 0.05,
+                                               4.0, 1e-10 * amax)
+        tm = ringing.move_timing(d, vmax, amax, zb[done], zg[done])
+        w = ringing.end_phasor(tm, zg[done], f[:1], zeta)[0]
+        assert np.all(np.abs(w) < 1e-9 * amax), np.abs(w).max()
+        zeros_found += int(done.sum())
+    assert zeros_found > 0
 
 
 def test_window_worst_above_keeps_exact_values_below_it():

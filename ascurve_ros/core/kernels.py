@@ -127,17 +127,6 @@ def _sweep(out, pu, f0, df, n, tj, t1, dur, peak, g, sx):
 
 
 @numba.njit(**_JIT)
-def phasors(d, vmax, amax, beta, gamma, f, zeta):
-    """Return the phasor of move ``k`` at its own frequency ``f[k]`` (all 1-D, equal size)."""
-    pu = 2.0 * np.pi * complex(-zeta, math.sqrt(1.0 - zeta * zeta))
-    out = np.empty(beta.size, dtype=np.complex128)
-    for k in range(beta.size):
-        tj, t1, _, peak, dur = timing(d, vmax, amax, beta[k], gamma[k])
-        out[k] = _phasor(pu, f[k], tj, t1, dur, peak, gamma[k])
-    return out
-
-
-@numba.njit(**_JIT)
 def _pieces(w, iwd, inv_kappa, psi, log_cos_psi, log_cos_tol, tol):
     """
     Return ``(lo, hi, h, frac, n_hi, from_peak, out, phi, ln(tol / |w|))`` of one phasor.

@@ -71,19 +71,6 @@ def move_timing(distance, vmax, amax, beta, gamma):
     return {key: t[i].reshape(beta.shape) for i, key in enumerate(TIMING_KEYS)}
 
 
-def move_phasors(distance, vmax, amax, beta, gamma, frequencies_hz, zeta):
-    """
-    Return the end-of-move phasor of each move at its own frequency (1-D arrays, one size).
-
-    The same phasor as :func:`end_phasor`, with the move's timing, by the compiled kernels.
-    """
-    beta, gamma = shapes(beta, gamma)
-    f = np.ascontiguousarray(np.broadcast_to(np.asarray(frequencies_hz, dtype=float),
-                                             beta.shape))
-    return kernels().phasors(float(distance), float(vmax), float(amax), beta, gamma, f,
-                             float(zeta))
-
-
 def _unit_pole(zeta):
     """Return ``p / fn`` for a damping ratio: ``2 pi (-zeta + i sqrt(1 - zeta^2))``."""
     return 2.0 * np.pi * complex(-zeta, math.sqrt(1.0 - zeta * zeta))
