@@ -1,5 +1,5 @@
 """
-Pure numpy/scipy core of ascurve_ros: planning, tuning, analysis, plant models (no rclpy).
+The numpy/scipy core of ascurve_ros: planning, tuning, analysis, plant models (no rclpy).
 
 The public API, re-exported here (``from ascurve_ros.core import plan_move, tune``):
 
@@ -24,7 +24,9 @@ The public API, re-exported here (``from ascurve_ros.core import plan_move, tune
 ``scipy.optimize`` and ``scipy.linalg`` are imported by the functions that use them, on their
 first call: importing them takes about a second of CPU on a slow machine, which every node paid
 at start-up, though a profile server of one joint never needs them and servo_sim needs only
-``scipy.linalg`` (``test/test_startup_imports.py``).
+``scipy.linalg`` (``test/test_startup_imports.py``). numba, which compiles the robust tuner's
+kernels (:mod:`.kernels`), is imported the same way, on the first robust or dual tuning (or by
+:func:`ascurve_ros.core.robust.prepare`).
 
 Examples
 --------
