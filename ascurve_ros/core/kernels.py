@@ -89,13 +89,12 @@ def _combine(p, tj, peak, g, e_t, e_tj, e_t1, e_gtj, e_gt1):
 def _phasor(pu, f, tj, t1, dur, peak, g):
     """Return the end-of-move phasor of one move at one frequency (direct exponentials)."""
     p = pu * f
-    return _combine(p, tj, peak, g, np.exp(p * dur), np.exp(-p * tj), np.exp(-p * t1),
-                    np.exp(p * (g * tj)), np.exp(p * (g * t1)))
+    return _combine(p, tj, peak, g, *_steps(p, tj, t1, dur, g))
 
 
 @numba.njit(**_JIT)
 def _steps(pd, tj, t1, dur, g):
-    """Return ``exp(pd x)`` for the five instants ``x`` of the phasor (a sweep's step)."""
+    """Return ``exp(pd x)`` for the five instants ``x`` of the phasor (``pd``: ``p`` or a step)."""
     return (np.exp(pd * dur), np.exp(pd * -tj), np.exp(pd * -t1), np.exp(pd * (g * tj)),
             np.exp(pd * (g * t1)))
 
@@ -103,9 +102,7 @@ def _steps(pd, tj, t1, dur, g):
 @numba.njit(**_JIT)
 def _sweep(out, pu, f0, df, n, tj, t1, dur, peak, g, sx):
     """Fill ``out[:n]`` with the phasors on ``f0 + j df`` by recurrence (``sx``: ``_steps``)."""
-    p0 = pu * f0
-    e0, e1, e2 = np.exp(p0 * dur), np.exp(p0 * -tj), np.exp(p0 * -t1)
-    e3, e4 = np.exp(p0 * (g * tj)), np.exp(p0 * (g * t1))
+    e0, e1, e2, e3, e4 = _steps(pu * f0, tj, t1, dur, g)
     s0, s1, s2, s3, s4 = sx
     # |p| = 2 pi f: below this frequency the jerk time counts as none (``_combine``).
     f_small = 1e-7 / (2.0 * np.pi * tj) if tj > 0.0 else np.inf
@@ -157,17 +154,11 @@ def _pieces(w, iwd, inv_kappa, psi, log_cos_psi, log_cos_tol, tol):
 
 
 @numba.njit(**_JIT)
-def _crossing(w, wd, kappa, psi, tol, n_hi, from_peak, iterations):
-    """Return the instant after the end at which ``|x2''|`` last leaves the band (exact)."""
-    r = math.sqrt(w.real * w.real + w.imag * w.imag)
-    return _cross(-math.atan2(w.imag, w.real), np.log(tol / r), w.real, wd, kappa, psi, tol,
-                  n_hi, from_peak, iterations)
-
-
-@numba.njit(**_JIT)
 def _cross(phi, log_tr, re, wd, kappa, psi, tol, n_hi, from_peak, iterations):
     """
-    Return :func:`_crossing` from the phasor's phase ``phi = -arg w``, ``ln(tol / |w|)``, ``Re w``.
+    Return the instant after the end at which ``|x2''|`` last leaves the band (exact).
+
+    From the phasor's phase ``phi = -arg w``, ``ln(tol / |w|)`` and ``Re w`` (``_pieces``):
 
     ``ln cos(u) - kappa u = ln(c)`` by Newton's method from the right of the root, where it
     approaches it monotonically (``ringing.settle_after``).
@@ -191,24 +182,6 @@ def _cross(phi, log_tr, re, wd, kappa, psi, tol, n_hi, from_peak, iterations):
             if abs(step) < NEWTON_DONE:
                 break
     return max((u + n * np.pi + phi) / wd, 0.0)
-
-
-@numba.njit(**_JIT)
-def settle_one(w, f, zeta, tol, iterations):
-    """Return ``(after, h, frac)`` of one phasor at frequency ``f`` (``settle_after``)."""
-    c = math.sqrt(1.0 - zeta * zeta)
-    kappa = zeta / c
-    wd = 2.0 * np.pi * f * c
-    if kappa == 0.0:
-        return (np.inf if abs(w) >= tol else 0.0), np.nan, np.nan
-    psi = math.atan(kappa)
-    lc = np.log(math.cos(psi))
-    lo, hi, h, frac, n_hi, from_peak, out, phi, log_tr = _pieces(w, 1.0 / wd, 1.0 / kappa, psi,
-                                                                 lc, lc - np.log(tol), tol)
-    after = 0.0
-    if out:
-        after = _cross(phi, log_tr, w.real, wd, kappa, psi, tol, n_hi, from_peak, iterations)
-    return after, h, frac
 
 
 @numba.njit(**_JIT)
@@ -483,17 +456,30 @@ def _evaluate(f0, width, n, pu, tj, t1, dur, peak, g, zeta, tol, eps, with_rate,
     ``with_rate``, the phase rates (from the phasors ``eps`` higher).
     """
     c = math.sqrt(1.0 - zeta * zeta)
+    kappa = zeta / c
+    psi = math.atan(kappa)
+    log_cos = np.log(math.cos(psi))
+    log_cos_tol = log_cos - np.log(tol)
     _sweep(w, pu, f0, width, n, tj, t1, dur, peak, g, sx)
     if with_rate:
         _sweep(w2, pu, f0 + eps, width, n, tj, t1, dur, peak, g, sx)
     for j in range(n):
         f = f0 + width * j
         pts[j] = f
-        after, h[j], frac[j] = settle_one(w[j], f, zeta, tol, iterations)
-        s[j] = dur + after
         wd[j] = 2.0 * np.pi * f * c
+        if kappa == 0.0:
+            # Undamped: it rings on for ever above the band, or never leaves it.
+            after, h[j], frac[j] = (np.inf if abs(w[j]) >= tol else 0.0), np.nan, np.nan
+        else:
+            _, _, h[j], frac[j], n_hi, from_peak, out, phi, log_tr = _pieces(
+                w[j], 1.0 / wd[j], 1.0 / kappa, psi, log_cos, log_cos_tol, tol)
+            after = 0.0
+            if out:
+                after = _cross(phi, log_tr, w[j].real, wd[j], kappa, psi, tol, n_hi, from_peak,
+                               iterations)
+        s[j] = dur + after
         if with_rate:
-            rate[j] = _rate(w[j], w2[j], eps, zeta / c, margin)
+            rate[j] = _rate(w[j], w2[j], eps, kappa, margin)
 
 
 @numba.njit(**_JIT)

@@ -248,7 +248,7 @@ class ProfileServer(Node):
         self.start_source = None
         self.input_logged = {}
         self.planner = ThreadPoolExecutor(max_workers=1, thread_name_prefix='planner')
-        self.kernels_ready = False
+        self.kernels_asked = False
         self._prepare_kernels_if_needed()
         self.goals = 0
         self.accepted = 0
@@ -308,9 +308,9 @@ class ProfileServer(Node):
 
     def _prepare_kernels_if_needed(self):
         """With ``tuning`` robust or dual, load the tuner's compiled kernels in the background."""
-        if self.kernels_ready or self.params.values['tuning'] not in ('robust', 'dual'):
+        if self.kernels_asked or self.params.values['tuning'] not in ('robust', 'dual'):
             return
-        self.kernels_ready = True
+        self.kernels_asked = True
         # A thread of its own that the process does not wait for at exit: the first start
         # after an install compiles them (about 20 s), and a Ctrl-C must not wait.
         # A goal planned meanwhile waits for the kernels it needs (numba's compile lock).
