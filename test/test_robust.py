@@ -141,3 +141,65 @@ def test_undamped_mode_rings_on_and_raises_no_warning():
     assert r.worst_settled_at_s == pytest.approx(r.move_duration_s, rel=1e-12)
     tm_r = ringing.move_timing(D, 0.14, 1.4, r.beta, r.gamma)
     assert np.abs(ringing.end_phasor(tm_r, np.array([r.gamma]), freqs, 0.0)).max() < 0.3
+
+
+def _paper_problem():
+    mode = ringing.Mode(FN, ZETA, 0.1)
+    problem, _ = robust._problem((mode,), 0.14, 1.4, D, 28.0, TOL)
+    start = np.array([0.5, 1.26])
+    windows = robust._windows(problem, start)
+    worst, where = problem.worst(start[0], start[1])
+    return problem, start, windows, float(where[0])
+
+
+def test_compiled_pattern_search_makes_the_moves_of_one_step_at_a_time():
+    # The kernel evaluates batches of steps, screened and limited by the centre's value; a
+    # plain search, one step at a time on the full windows, must end at the same shape.
+    problem, start, windows, where = _paper_problem()
+    step = np.array([0.02, 0.03])
+    estimate = robust._start_value(problem, start, windows)
+    got, value = problem.search('pattern_search', start, estimate, windows, where,
+                                float(step[0]), float(step[1]), robust.POLISH_OFFSETS,
+                                robust.POLISH_STEPS, robust.POLISH_BATCH,
+                                robust.POLISH_BATCH_AFTER_MOVE)
+    lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, robust.GAMMA_MAX])
+    centre, best, moves = start, estimate, 0
+    for _ in range(robust.POLISH_STEPS):
+        pts = np.clip(centre + robust.POLISH_OFFSETS * step, lo, hi)
+        v = problem.on_windows(pts, windows)
+        j = int(np.argmin(v))
+        if v[j] < best:
+            centre, best, moves = pts[j], float(v[j]), moves + 1
+        else:
+            step = step / 2.0
+    assert moves >= 2 and best < estimate
+    np.testing.assert_allclose(got, centre, rtol=0, atol=1e-15)
+    assert value == pytest.approx(best, rel=1e-12)
+    assert value == pytest.approx(problem.on_windows(got[None], windows)[0], rel=1e-12)
+
+
+def test_compiled_walk_makes_the_moves_of_one_step_at_a_time():
+    problem, start, windows, where = _paper_problem()
+    ang = np.arange(robust.VALLEY_DIRECTIONS) * (2.0 * np.pi / robust.VALLEY_DIRECTIONS)
+    dirs = np.column_stack((np.cos(ang), np.sin(ang))) * np.array([0.01, 0.02])
+    lengths = np.array([1.0, 0.25])
+    estimate = robust._start_value(problem, start, windows)
+    got, value = problem.search('walk_search', start, estimate, windows, where, dirs, lengths,
+                                robust.WALK_SHRINK, robust.EDGE_LEAST, robust.EDGE_STEPS,
+                                robust.VALLEY_BATCH, robust.VALLEY_BATCH_AFTER_MOVE)
+    lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, robust.GAMMA_MAX])
+    centre, best, r, moves = start, estimate, 1.0, 0
+    for _ in range(robust.EDGE_STEPS):
+        pts = np.clip(centre + r * lengths[:, None, None] * dirs[None], lo, hi).reshape(-1, 2)
+        v = problem.on_windows(pts, windows)
+        j = int(np.argmin(v))
+        if v[j] < best:
+            centre, best, moves = pts[j], float(v[j]), moves + 1
+            r = r * 2.0 * lengths[j // len(dirs)]
+        else:
+            r = r * lengths[-1] / robust.WALK_SHRINK
+            if r < robust.EDGE_LEAST:
+                break
+    assert moves >= 2 and best < estimate
+    np.testing.assert_allclose(got, centre, rtol=0, atol=1e-15)
+    assert value == pytest.approx(best, rel=1e-12)

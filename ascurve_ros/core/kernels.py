@@ -374,6 +374,116 @@ def windows_worst(d, vmax, amax, beta, gamma, freqs, starts, f0s, dfs, groups, z
 
 
 @numba.njit(**_JIT)
+def _least_below(v, a, b, below):
+    """Return the index in ``[a, b)`` of the first least ``v`` below ``below``, else -1."""
+    j, best = -1, below
+    for i in range(a, b):
+        if v[i] < best:
+            j, best = i, v[i]
+    return j
+
+
+@numba.njit(**_JIT)
+def pattern_search(d, vmax, amax, cb, cg, lo_b, hi_b, lo_g, hi_g, estimate, sb, sg, offsets,
+                   steps, batch, batch_after, freqs, starts, f0s, dfs, groups, zetas, tols,
+                   iterations, even_step):
+    """
+    Return ``(beta, gamma, worst, evaluated)`` of a pattern search on windows from one shape.
+
+    From ``(cb, cg)`` whose worst instant on the windows is ``estimate``, each of ``steps``
+    steps tries ``offsets`` (per axis in units of the step ``(sb, sg)``, clipped to the box
+    ``[lo_b, hi_b] x [lo_g, hi_g]``);
+    the first least value below the centre's moves the centre there, else the step halves.
+    The next steps are evaluated as one batch, each at half the step of the one before
+    (``batch``, ``batch_after`` after a move; the values are those of one step at a time,
+    those after a move are not used), the windows' group 0 screening the shapes and the
+    centre's value their limit (``robust._polish``).
+    """
+    no = offsets.shape[0]
+    left, depth, evaluated = steps, batch, 0
+    while left > 0:
+        depth = min(left, depth)
+        n = depth * no
+        bb, gg = np.empty(n), np.empty(n)
+        for k in range(depth):
+            scale = 0.5 ** k
+            for j in range(no):
+                bb[k * no + j] = min(max(cb + offsets[j, 0] * sb * scale, lo_b), hi_b)
+                gg[k * no + j] = min(max(cg + offsets[j, 1] * sg * scale, lo_g), hi_g)
+        v, _ = windows_worst(d, vmax, amax, bb, gg, freqs, starts, f0s, dfs, groups, zetas,
+                             tols, True, np.full(n, estimate), iterations, even_step)
+        evaluated += n
+        moved = False
+        for k in range(depth):
+            left -= 1
+            j = _least_below(v, k * no, (k + 1) * no, estimate)
+            if j >= 0:
+                cb, cg, estimate = bb[j], gg[j], v[j]
+                moved = True
+                break
+            sb, sg = sb / 2.0, sg / 2.0
+        depth = batch_after if moved else batch
+    return cb, cg, estimate, evaluated
+
+
+@numba.njit(**_JIT)
+def walk_search(d, vmax, amax, cb, cg, lo_b, hi_b, lo_g, hi_g, estimate, dirs, lengths, shrink,
+                least, steps, batch, batch_after, freqs, starts, f0s, dfs, groups, zetas, tols,
+                iterations, even_step):
+    """
+    Return ``(beta, gamma, worst, evaluated)`` of a walk in many directions on windows.
+
+    Each step tries the directions ``dirs`` (per axis, clipped to the box) at the radius
+    ``r`` times each of ``lengths``; the first least value below the centre's moves the
+    centre there and the next radius is twice the length that found it, else ``r`` shrinks by
+    ``shrink`` (times the last length) until it is below ``least``. Batches of radii as in
+    :func:`pattern_search` (``robust._valley_walk``).
+    """
+    nd, nl = dirs.shape[0], lengths.size
+    per = nd * nl
+    radii = np.empty(max(batch, batch_after, 1))
+    r, left, depth, evaluated = 1.0, steps, batch, 0
+    while left > 0:
+        count = 1
+        radii[0] = r
+        while count < min(depth, left):
+            nxt = radii[count - 1] * lengths[nl - 1] / shrink
+            if nxt < least:
+                break
+            radii[count] = nxt
+            count += 1
+        n = count * per
+        bb, gg = np.empty(n), np.empty(n)
+        for k in range(count):
+            for m in range(nl):
+                for j in range(nd):
+                    i = (k * nl + m) * nd + j
+                    s = radii[k] * lengths[m]
+                    bb[i] = min(max(cb + s * dirs[j, 0], lo_b), hi_b)
+                    gg[i] = min(max(cg + s * dirs[j, 1], lo_g), hi_g)
+        v, _ = windows_worst(d, vmax, amax, bb, gg, freqs, starts, f0s, dfs, groups, zetas,
+                             tols, True, np.full(n, estimate), iterations, even_step)
+        evaluated += n
+        moved = False
+        for k in range(count):
+            left -= 1
+            j = _least_below(v, k * per, (k + 1) * per, estimate)
+            if j >= 0:
+                cb, cg, estimate = bb[j], gg[j], v[j]
+                r = radii[k] * 2.0 * lengths[(j - k * per) // nd]
+                moved = True
+                break
+        if moved:
+            depth = batch_after
+            continue
+        r = radii[count - 1] * lengths[nl - 1] / shrink
+        if r < least:
+            break
+        depth = batch
+    return cb, cg, estimate, evaluated
+
+
+@numba.njit(**_JIT)
 def _second(x, i, n):
     """Return an eighth of ``|x''|`` at point ``i`` of ``x[:n]`` (an end takes its neighbour's)."""
     i = min(max(i, 1), n - 2)

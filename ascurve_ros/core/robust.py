@@ -294,19 +294,43 @@ class _Problem:
         return ringing.sampled_bound(self.distance, self.vmax, self.amax, beta, gamma,
                                      self.modes, self.tol, n or N_SEARCH, iterations=3)[0]
 
+    def pack(self, windows, first=None):
+        """
+        Return windows packed for the kernels (:func:`ringing.pack_windows`).
+
+        With ``first``, that window forms the group that screens the shapes. The tuning
+        evaluates the same windows many times: the packs are kept, keyed by the identity of
+        the window arrays, which the entry keeps alive.
+        """
+        key = (tuple(id(f) for _, f in windows), first)
+        if key not in self.packs:
+            self.packs[key] = (ringing.pack_windows(windows, self.tol, first), list(windows))
+        return self.packs[key][0]
+
     def on_windows(self, pts, windows, first=None, limit=None):
         """
         Return the worst case of shapes over windows (:func:`ringing.packed_worst`).
 
         With ``first``, that window screens the shapes; above ``limit`` only a lower bound.
-        The packed windows are kept for the tuning, which evaluates the same ones many times
-        (keyed by the identity of the window arrays, which the entry keeps alive).
         """
-        key = (tuple(id(f) for _, f in windows), first)
-        if key not in self.packs:
-            self.packs[key] = (ringing.pack_windows(windows, self.tol, first), list(windows))
         return ringing.packed_worst(self.distance, self.vmax, self.amax, pts[:, 0], pts[:, 1],
-                                    self.packs[key][0], limit)[0]
+                                    self.pack(windows, first), limit)[0]
+
+    def search(self, name, start, estimate, windows, where, *args):
+        """
+        Run the compiled local search ``name`` from ``start`` on the windows; return its result.
+
+        ``estimate`` is the start's worst case on the windows; the window holding the
+        frequency ``where`` screens the shapes (:func:`_screen`). Returns the best shape and
+        its worst case on the windows.
+        """
+        pack = self.pack(windows, _screen(windows, where))
+        b, g, value, count = getattr(ringing.kernels(), name)(
+            self.distance, self.vmax, self.amax, float(start[0]), float(start[1]),
+            self.beta_min, 1.0, 1.0, GAMMA_MAX, float(estimate), *args, *pack,
+            ringing.NEWTON_ITERATIONS, ringing.EVEN_STEP)
+        self.evaluated += count
+        return np.array([b, g]), float(value)
 
     def worst(self, beta, gamma):
         """Return the continuous-band worst case and its frequency."""
@@ -533,45 +557,23 @@ def _polish(problem, start, h, worst, where):
     """
     Return a pattern search's best shape near ``start``, its exact worst case and frequency.
 
-    The pattern search runs on fine windows around the maxima of the start's settling instant
-    (cheap, exact instants); its result is checked over the continuous bands. Where that finds
-    a worse frequency than the windows saw, a window goes there and the search runs again
-    from the best shape so far (the exchange of a minimax search), at most
-    :data:`POLISH_ROUNDS` times.
+    The pattern search (:func:`ascurve_ros.core.kernels.pattern_search`: the directions
+    :data:`POLISH_OFFSETS`, :data:`POLISH_STEPS` steps, batches of :data:`POLISH_BATCH` and
+    :data:`POLISH_BATCH_AFTER_MOVE`) runs on fine windows around the maxima of the start's
+    settling instant (cheap, exact instants); its result is checked over the continuous
+    bands. Where that finds a worse frequency than the windows saw, a window goes there and
+    the search runs again from the best shape so far (the exchange of a minimax search), at
+    most :data:`POLISH_ROUNDS` times, each round's first step :data:`POLISH_SHRINK` times
+    shorter than the last's.
     """
     windows = _windows(problem, start)
-    lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_MAX])
-    offsets = POLISH_OFFSETS
-
-    def value(pts, below=math.inf):
-        return _window_values(problem, pts, windows, best[2], below)
-
     best = (worst, np.asarray(start, dtype=float), where)
     for n in range(POLISH_ROUNDS):
-        centre, step = best[1], h / POLISH_SHRINK ** n
-        estimate, left, depth = None, POLISH_STEPS, POLISH_BATCH
-        while left > 0:
-            # The next steps as one batch: a step that finds nothing better is halved, so the
-            # halved steps around the same centre are evaluated with it (the values are the
-            # same as one by one; those after a success are not used).
-            depth = min(left, depth)
-            scales = step[None, :] * 0.5 ** np.arange(depth)[:, None]
-            pts = np.clip(centre + offsets[None, :, :] * scales[:, None, :], lo, hi)
-            flat = pts.reshape(-1, 2)
-            if estimate is None:
-                estimate = float(value(centre[None])[0])
-            v = value(flat, estimate)
-            v = v.reshape(depth, len(offsets))
-            for k in range(depth):
-                left -= 1
-                j = int(np.argmin(v[k]))
-                if v[k, j] < estimate:
-                    centre, estimate = pts[k, j], float(v[k, j])
-                    depth = POLISH_BATCH_AFTER_MOVE
-                    break
-                step = step / 2.0
-            else:
-                depth = POLISH_BATCH
+        step = h / POLISH_SHRINK ** n
+        estimate = _start_value(problem, best[1], windows)
+        centre, estimate = problem.search(
+            'pattern_search', best[1], estimate, windows, best[2], float(step[0]),
+            float(step[1]), POLISH_OFFSETS, POLISH_STEPS, POLISH_BATCH, POLISH_BATCH_AFTER_MOVE)
         if np.allclose(centre, best[1]):
             break
         best, confirmed = _confirm(problem, centre, estimate, best, windows)
@@ -580,23 +582,26 @@ def _polish(problem, start, h, worst, where):
     return best[1], best[0], best[2], windows
 
 
-def _window_values(problem, pts, windows, where, below=math.inf):
+def _start_value(problem, point, windows):
+    """Return the worst case of one shape on the windows (exact, all of them)."""
+    problem.evaluated += 1
+    return float(problem.on_windows(np.asarray(point, dtype=float)[None], windows)[0])
+
+
+def _screen(windows, where):
     """
-    Return the worst case of shapes on the windows, or ``inf`` where it cannot be below ``below``.
+    Return the index of the window that screens a local search's shapes, or None.
 
     The window holding the frequency ``where`` (the worst of the shape the search is at; the
-    first fine window when none holds it) screens the shapes first: the worst over a subset of
-    the windows is a lower bound of the worst over all of them, so a shape whose screen value
-    is not below ``below`` is not evaluated further. A search that only takes shapes better
-    than ``below`` makes the same moves as with the full values.
+    first fine window when none holds it) is evaluated first: the worst over a subset of the
+    windows is a lower bound of the worst over all of them, so a shape whose screen value is
+    not below the centre's is not evaluated further, and the search makes the same moves as
+    with the full values.
     """
-    problem.evaluated += len(pts)
-    if not math.isfinite(below) or len(windows) < 2:
-        return problem.on_windows(pts, windows)
+    if len(windows) < 2:
+        return None
     k = [i for i in range(1, len(windows)) if windows[i][1][0] <= where <= windows[i][1][-1]]
-    # Shapes known to be above ``below`` need no exact value (the limit): they are out.
-    v = problem.on_windows(pts, windows, k[-1] if k else 1, below)
-    return np.where(v < below, v, math.inf)
+    return k[-1] if k else 1
 
 
 def _settled(problem, pts, windows):
@@ -634,51 +639,16 @@ def _valley_walk(problem, start, worst, where, windows, reach):
     result is checked over the continuous bands and a worse frequency exchanged into the
     windows, at most :data:`EDGE_ROUNDS` times.
     """
-    lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_MAX])
     ang = np.arange(VALLEY_DIRECTIONS) * (2.0 * np.pi / VALLEY_DIRECTIONS)
     dirs = np.column_stack((np.cos(ang), np.sin(ang))) * np.asarray(reach, dtype=float)
     best = (worst, np.asarray(start, dtype=float), where)
     windows = list(windows)
-
-    def value(pts, below=math.inf):
-        return _window_values(problem, pts, windows, best[2], below)
-
-    shrink = WALK_SHRINK ** -np.arange(WALK_LENGTHS)
-    per = WALK_LENGTHS * len(dirs)
+    lengths = WALK_SHRINK ** -np.arange(WALK_LENGTHS)
     for _ in range(EDGE_ROUNDS):
-        centre = best[1]
-        estimate, r = float(value(centre[None])[0]), 1.0
-        left, depth = EDGE_STEPS, VALLEY_BATCH
-        while left > 0:
-            # The next steps as one batch: after a step that finds nothing better all lengths
-            # shrink, so the shrunk steps around the same centre are evaluated with it (the
-            # same values as one by one; those after a success are not used).
-            radii = [r]
-            while len(radii) < min(depth, left):
-                nxt = radii[-1] * shrink[-1] / WALK_SHRINK
-                if nxt < EDGE_LEAST:
-                    break
-                radii.append(nxt)
-            scale = np.asarray(radii)[:, None] * shrink[None, :]
-            pts = np.clip(centre + scale.reshape(-1)[:, None, None] * dirs[None], lo, hi)
-            pts = pts.reshape(-1, 2)
-            v = value(pts, estimate).reshape(len(radii), per)
-            moved = False
-            for k, rk in enumerate(radii):
-                left -= 1
-                j = int(np.argmin(v[k]))
-                if v[k, j] < estimate:
-                    centre, estimate = pts[k * per + j], float(v[k, j])
-                    r = rk * 2.0 * shrink[j // len(dirs)]
-                    moved = True
-                    break
-            if moved:
-                depth = VALLEY_BATCH_AFTER_MOVE
-                continue
-            r = radii[-1] * shrink[-1] / WALK_SHRINK
-            if r < EDGE_LEAST:
-                break
-            depth = VALLEY_BATCH
+        estimate = _start_value(problem, best[1], windows)
+        centre, estimate = problem.search(
+            'walk_search', best[1], estimate, windows, best[2], dirs, lengths, WALK_SHRINK,
+            EDGE_LEAST, EDGE_STEPS, VALLEY_BATCH, VALLEY_BATCH_AFTER_MOVE)
         if np.allclose(centre, best[1]):
             break
         best, confirmed = _confirm(problem, centre, estimate, best, windows)
