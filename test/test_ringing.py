@@ -139,6 +139,37 @@ def test_compiled_bound_and_zero_search_match_the_numpy_forms(seed):
     assert zeros_found > 0
 
 
+@pytest.mark.parametrize('seed', [0, 1])
+def test_compiled_sweep_pieces_match_the_numpy_forms(seed):
+    # The kernel behind the tuner's peak and margin windows: settle_after with its tangency
+    # pieces and tangent_peaks, on the band_phasor sweep, damped and undamped.
+    rng = np.random.default_rng(seed)
+    tangencies = 0
+    for i in range(6):
+        vmax, amax = rng.uniform(0.05, 1.0), rng.uniform(0.5, 20.0)
+        d = vmax * vmax / amax * 10 ** rng.uniform(-1.5, 1.5)
+        zeta = 0.0 if i == 0 else 10 ** rng.uniform(-2.7, -1.3)
+        mode = Mode(10 ** rng.uniform(0.5, 1.7), zeta, rng.uniform(0.02, 0.25))
+        tol = amax * 10 ** rng.uniform(-2.5, -0.7)
+        b, g = rng.uniform(0.0, 1.0), rng.uniform(1.0, 4.0)
+        f, after, h, frac, value, position = ringing.sweep_pieces(d, vmax, amax, b, g, mode,
+                                                                  tol, 257)
+        f0, df, m = mode.grid(257)
+        tm = ringing.move_timing(d, vmax, amax, b, g)
+        w = ringing.band_phasor(tm, np.array([g]), f0, df, m, zeta)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            ref, ref_h, ref_frac, _ = ringing.settle_after(w, f, zeta, mode.tolerance(tol),
+                                                           tangency=True)
+            ref_value, ref_position = ringing.tangent_peaks(ref_h, ref_frac)
+        np.testing.assert_allclose(after, ref[:, 0], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(h, ref_h[:, 0], rtol=1e-12)
+        np.testing.assert_allclose(frac, ref_frac[:, 0], rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(value, ref_value[:, 0], rtol=1e-9)
+        np.testing.assert_allclose(position, ref_position[:, 0], rtol=1e-6, atol=1e-9)
+        tangencies += int(np.isfinite(value).sum())
+    assert tangencies > 0
+
+
 def test_window_worst_above_keeps_exact_values_below_it():
     beta, gamma, _, windows = _windowed_moves(seed=9)
     exact = ringing.window_worst(0.27, 0.14, 1.4, beta, gamma, windows, 0.1)

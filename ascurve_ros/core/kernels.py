@@ -374,6 +374,43 @@ def windows_worst(d, vmax, amax, beta, gamma, freqs, starts, f0s, dfs, groups, z
 
 
 @numba.njit(**_JIT)
+def sweep_pieces(d, vmax, amax, beta, gamma, f0, df, m, zeta, tol, iterations):
+    """
+    Return one move's instants after the end on the sweep ``f0 + j df`` and their pieces.
+
+    ``(after, h, frac, value, position)``: ``ringing.settle_after`` with ``tangency`` (the
+    instant after the end, ``h`` and ``frac``) per frequency and ``ringing.tangent_peaks``
+    between neighbours (``m - 1``), from the phasors by recurrence.
+    """
+    tj, t1, _, peak, dur = timing(d, vmax, amax, beta, gamma)
+    c = math.sqrt(1.0 - zeta * zeta)
+    kappa = zeta / c
+    pu = 2.0 * np.pi * complex(-zeta, c)
+    w = np.empty(m, dtype=np.complex128)
+    _sweep(w, pu, f0, df, m, tj, t1, dur, peak, gamma, _steps(pu * df, tj, t1, dur, gamma))
+    psi = math.atan(kappa)
+    inv_kappa = 1.0 / kappa if kappa > 0.0 else np.inf
+    log_cos = np.log(math.cos(psi))
+    log_cos_tol = log_cos - np.log(tol)
+    after, h, frac = np.empty(m), np.empty(m), np.empty(m)
+    for j in range(m):
+        wd = 2.0 * np.pi * c * (f0 + j * df)
+        _, _, h[j], frac[j], n_hi, from_peak, out, phi, log_tr = _pieces(
+            w[j], 1.0 / wd, inv_kappa, psi, log_cos, log_cos_tol, tol)
+        if kappa == 0.0:
+            after[j] = np.inf if abs(w[j]) >= tol else 0.0
+        elif out:
+            after[j] = _cross(phi, log_tr, w[j].real, wd, kappa, psi, tol, n_hi, from_peak,
+                              iterations)
+        else:
+            after[j] = 0.0
+    value, position = np.empty(max(m - 1, 0)), np.empty(max(m - 1, 0))
+    for j in range(m - 1):
+        value[j], position[j] = _tangent(h[j], h[j + 1], frac[j], frac[j + 1])
+    return after, h, frac, value, position
+
+
+@numba.njit(**_JIT)
 def _least_below(v, a, b, below):
     """Return the index in ``[a, b)`` of the first least ``v`` below ``below``, else -1."""
     j, best = -1, below

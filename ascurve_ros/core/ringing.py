@@ -668,6 +668,28 @@ def shapes(beta, gamma):
     return np.ascontiguousarray(beta.ravel()), np.ascontiguousarray(gamma.ravel())
 
 
+def sweep_pieces(distance, vmax, amax, beta, gamma, mode, tol, n):
+    """
+    Return one move's settling after its end on an even sweep of a mode's band, and pieces.
+
+    The compiled form (:func:`ascurve_ros.core.kernels.sweep_pieces`) of :func:`band_phasor`,
+    :func:`settle_after` with ``tangency`` and :func:`tangent_peaks` on ``n`` frequencies.
+
+    Returns
+    -------
+    (frequencies, after, h, frac, value, position) : tuple of numpy.ndarray
+        The sweep [Hz], the instants after the end [s], the tangency pieces of
+        :func:`settle_after` and the tangencies between neighbours (``value`` [s] after the
+        end, ``-inf`` where none; ``position`` a fraction of the step), of :func:`tangent_peaks`.
+
+    """
+    f0, df, m = mode.grid(n)
+    out = kernels().sweep_pieces(float(distance), float(vmax), float(amax), float(beta),
+                                 float(gamma), f0, df, m, float(mode.damping_ratio),
+                                 mode.tolerance(tol), NEWTON_ITERATIONS)
+    return (f0 + df * np.arange(m),) + out
+
+
 def peak_frequencies(distance, vmax, amax, beta, gamma, mode, tol, count=4, n=1025):
     """
     Return the frequencies of the highest local maxima of one move's settling instant.
@@ -693,20 +715,12 @@ def peak_frequencies(distance, vmax, amax, beta, gamma, mode, tol, count=4, n=10
         Up to ``count`` frequencies [Hz], highest first, and the sweep's step [Hz].
 
     """
-    f0, df, m = mode.grid(n)
-    b, g = np.atleast_1d(float(beta)), np.atleast_1d(float(gamma))
-    tm = move_timing(distance, vmax, amax, b, g)
-    f = f0 + df * np.arange(m)
-    w = band_phasor(tm, g, f0, df, m, mode.damping_ratio)
-    after, h, frac, _ = settle_after(w, f, mode.damping_ratio, mode.tolerance(tol),
-                                     tangency=True)
-    s = after[:, 0]
-    if m > 1:
-        tv, tt = tangent_peaks(h, frac)
-        tv = tv[:, 0]
+    f, s, _, _, tv, tt = sweep_pieces(distance, vmax, amax, beta, gamma, mode, tol, n)
+    df = mode.grid(n)[1]
+    if f.size > 1:
         use = tv > np.maximum(s[:-1], s[1:])
         s = np.concatenate((s, tv[use]))
-        f = np.concatenate((f, f[:-1][use] + tt[use, 0] * df))
+        f = np.concatenate((f, f[:-1][use] + tt[use] * df))
     order = np.argsort(-s, kind='stable')
     out = []
     for i in order:

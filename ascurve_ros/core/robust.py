@@ -666,20 +666,16 @@ def _margin_windows(problem, point, count=4, n=1025):
     where that margin is least, a small change of the shape lets the ringing out first.
     """
     out = []
-    b, g = np.atleast_1d(float(point[0])), np.atleast_1d(float(point[1]))
-    tm = problem.timing(b, g)
     for mode in problem.modes:
         f0, df, m = mode.grid(n)
         if m < 2:
             continue
-        f = f0 + df * np.arange(m)
+        f, _, h, frac, _, _ = ringing.sweep_pieces(problem.distance, problem.vmax, problem.amax,
+                                                   point[0], point[1], mode, problem.tol, n)
         zeta = mode.damping_ratio
-        w = ringing.band_phasor(tm, g, f0, df, m, zeta)
-        _, h, frac, _ = ringing.settle_after(w, f, zeta, mode.tolerance(problem.tol),
-                                             tangency=True)
         wd = 2.0 * np.pi * math.sqrt(1.0 - zeta * zeta) * f
         with np.errstate(invalid='ignore'):
-            z = np.nan_to_num(h[:, 0] - frac[:, 0] * np.pi / wd, nan=-np.inf)
+            z = np.nan_to_num(h - frac * np.pi / wd, nan=-np.inf)
         lo, hi = mode.limits
         # Its local maxima over the band (ends included), the least margins first.
         zp = np.concatenate(([-np.inf], z, [-np.inf]))
