@@ -1,5 +1,6 @@
 """What the executables import before they start: scipy and numba are imported where used."""
 
+import json
 import subprocess
 import sys
 
@@ -19,3 +20,40 @@ def test_importing_a_node_or_the_core_leaves_scipy_and_numba_for_first_use(modul
     done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                           timeout=120, check=True)
     assert done.stdout.strip() == '[]', done.stdout
+
+
+def test_prepare_loads_every_kernel_the_tuners_then_call():
+    # numba compiles a kernel per type of its arguments (a read-only view is another type):
+    # after robust.prepare(), tuning the benchmark's 61 plants (settled edges, valleys, short
+    # moves, jerk limits), an undamped mode, two modes and a dual placement must not compile
+    # or load anything more, else the goal that first needs it waits seconds.
+    code = """if True:
+        import json, sys
+        sys.path.insert(0, 'benchmarks')
+        import numba
+        from ascurve_ros.core import ringing, robust
+        from ascurve_ros.core.ringing import Mode
+        import robust_tuning as rt
+
+        def compiled():
+            k = ringing.kernels()
+            return {n: [str(s) for s in getattr(k, n).signatures] for n in dir(k)
+                    if isinstance(getattr(k, n), numba.core.registry.CPUDispatcher)}
+
+        robust.prepare()
+        before = compiled()
+        for row in rt.reference_rows():
+            rt._tune(rt._plant(row))
+        robust.tune_robust(15.87, 0.14, 1.4, 0.27, band=0.1, damping_ratio=0.0, jmax=28.0,
+                           tol=0.3)
+        two = (Mode(15.87, 0.015, 0.05), Mode(12.5, 0.015, 0.05))
+        robust.tune_robust(15.87, 0.14, 1.4, 0.27, jmax=28.0, tol=0.1, modes=two)
+        robust.tune_dual(two, 0.14, 1.4, 0.27, jmax=28.0, tol=0.1)
+        print(json.dumps([before, compiled()]))
+    """
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=300, check=True)
+    before, after = json.loads(done.stdout)
+    assert after == before
+    assert max(len(s) for s in after.values()) == 1
+    assert len(after['windows_worst']) == 1 and len(after['walk_search']) == 1

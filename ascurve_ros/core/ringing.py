@@ -66,8 +66,7 @@ def move_timing(distance, vmax, amax, beta, gamma):
     beta, gamma = np.broadcast_arrays(np.asarray(beta, dtype=float),
                                       np.asarray(gamma, dtype=float))
     t = kernels().timing_arrays(float(distance), float(vmax), float(amax),
-                                np.ascontiguousarray(beta.ravel()),
-                                np.ascontiguousarray(gamma.ravel()))
+                                as_kernel_array(beta.ravel()), as_kernel_array(gamma.ravel()))
     return {key: t[i].reshape(beta.shape) for i, key in enumerate(TIMING_KEYS)}
 
 
@@ -623,8 +622,7 @@ def packed_worst(distance, vmax, amax, beta, gamma, pack, limit=None, tangents=T
     """
     beta, gamma = shapes(beta, gamma)
     cap = (np.full(beta.shape, np.inf) if limit is None
-           else np.ascontiguousarray(np.broadcast_to(np.asarray(limit, dtype=float),
-                                                     beta.shape)))
+           else as_kernel_array(np.broadcast_to(np.asarray(limit, dtype=float), beta.shape)))
     return kernels().windows_worst(float(distance), float(vmax), float(amax), beta, gamma,
                                    *pack[:4], pack[4], pack[5], pack[6], tangents, cap,
                                    iterations, EVEN_STEP)
@@ -665,7 +663,18 @@ def shapes(beta, gamma):
     """Return ``beta`` and ``gamma`` as 1-D float arrays of one size."""
     beta, gamma = np.broadcast_arrays(np.atleast_1d(np.asarray(beta, dtype=float)),
                                       np.atleast_1d(np.asarray(gamma, dtype=float)))
-    return np.ascontiguousarray(beta.ravel()), np.ascontiguousarray(gamma.ravel())
+    return as_kernel_array(beta.ravel()), as_kernel_array(gamma.ravel())
+
+
+def as_kernel_array(x):
+    """
+    Return ``x`` as a C-contiguous, writable float array (a copy only where needed).
+
+    The kernels are compiled per type of their arguments, and a read-only view (such as a
+    broadcast) is another type: it would compile them again (seconds) on the goal that first
+    passed one.
+    """
+    return np.require(x, dtype=float, requirements=('C', 'W'))
 
 
 def sweep_pieces(distance, vmax, amax, beta, gamma, mode, tol, n):

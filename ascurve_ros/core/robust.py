@@ -381,8 +381,8 @@ def _comb_candidates(problem, tm, b_hi, g_hi):
     # fall where they were meant to (fixed point of gamma t1 = gamma0 tau_m and gamma tj =
     # gamma0 beta0 tau_m, with t1 and tj from the move's own timing).
     b, g = ringing.kernels().comb_fixed_point(
-        problem.distance, problem.vmax, problem.amax, np.ascontiguousarray(pts[:, 0]),
-        np.ascontiguousarray(pts[:, 1]), tm, problem.beta_min, b_hi, g_hi, 8)
+        problem.distance, problem.vmax, problem.amax, ringing.as_kernel_array(pts[:, 0]),
+        ringing.as_kernel_array(pts[:, 1]), tm, problem.beta_min, b_hi, g_hi, 8)
     return np.column_stack((b, g)), steps
 
 
@@ -398,7 +398,7 @@ def _zeros(problem, pts, freqs, zeta, iterations):
     converged, feasible shapes and their frequencies.
     """
     b, g = ringing.shapes(pts[:, 0], pts[:, 1])
-    f = np.ascontiguousarray(np.broadcast_to(np.asarray(freqs, dtype=float), b.shape))
+    f = ringing.as_kernel_array(np.broadcast_to(np.asarray(freqs, dtype=float), b.shape))
     lo = problem.beta_min
     b, g, done = ringing.kernels().zeros(problem.distance, problem.vmax, problem.amax, b, g, f,
                                          float(zeta), iterations, lo, ZERO_STEP, GAMMA_MAX,
@@ -452,9 +452,9 @@ def _box(problem, incumbent):
 
 def _diverse(points, scores, count, spacing):
     """Return indices of up to ``count`` best points at least ``spacing`` apart (greedy)."""
-    return ringing.kernels().diverse(np.ascontiguousarray(points, dtype=float),
-                                     np.ascontiguousarray(scores, dtype=float), int(count),
-                                     np.ascontiguousarray(spacing, dtype=float))
+    return ringing.kernels().diverse(ringing.as_kernel_array(points),
+                                     ringing.as_kernel_array(scores), int(count),
+                                     ringing.as_kernel_array(spacing))
 
 
 def _search(problem, seeds, tm, best_seed):
@@ -962,7 +962,8 @@ def prepare():
     The kernels (:mod:`ascurve_ros.core.kernels`) are compiled the first time they run and
     kept in numba's on-disk cache; a later process only loads them (about a second with numba
     itself). A node calls this at start so that its first robust tuning does not wait for
-    them: it tunes a small problem, which runs every kernel, without keeping the result.
+    them: it tunes a small problem and runs the kernel that problem does not need, without
+    keeping the result.
 
     Returns
     -------
@@ -973,6 +974,11 @@ def prepare():
     t0 = time.perf_counter()
     mode = Mode(10.0, 0.01, 0.1)
     _tune_robust_cached.__wrapped__((mode,), 0.1, 1.0, 0.05, 0.0, 0.05)
+    # The valley walk, which that problem does not need.
+    problem, _ = _problem((mode,), 0.1, 1.0, 0.05, None, 0.05)
+    start, windows = np.array([0.5, 1.2]), _sweeps(problem)
+    problem.search('walk_search', start, _start_value(problem, start, windows), windows,
+                   mode.frequency_hz, np.eye(2), np.ones(1), WALK_SHRINK, EDGE_LEAST, 1, 1, 1)
     ringing.window_worst(0.05, 0.1, 1.0, 0.5, 1.2, [(mode, np.linspace(9.0, 11.0, 5))], 0.05)
     ringing.move_timing(0.05, 0.1, 1.0, 0.5, 1.2)
     return time.perf_counter() - t0
