@@ -43,7 +43,7 @@ def _timed(func, *args):
     return (time.perf_counter_ns() - t0) / 1000.0
 
 
-def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=60):
+def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=160):
     """
     Measure the planning and sampling costs.
 
@@ -59,8 +59,9 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=60):
     quiet : bool
         No progress lines.
     robust_plants : int
-        Seeded random plants (``benchmarks/robust_reference.py``) the robust tuning is timed
-        on, one goal each.
+        Seeded random plants the robust tuning is timed on, one goal each: the first of those
+        of the stored references (``robust_reference.stored_plants``: 60 of seed 13, the
+        tuner's development set, then 40 of seed 29 and 60 of seed 31, held out).
 
     Returns
     -------
@@ -132,9 +133,9 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=60):
     if robust_tuner() is not None and robust_plants:
         # The robust tuning on seeded random plants of the wide ranges (one goal each, after
         # one warm-up call per plant), the figure the p99 target is about.
-        from robust_reference import random_plants
-        plant_us = []
-        for plant in random_plants(robust_plants, 13):
+        from robust_reference import stored_plants
+        plant_us, plants = [], stored_plants(robust_plants)
+        for plant in plants:
             mode = plant.modes[0]
 
             def tune_plant(plant=plant, mode=mode):
@@ -144,7 +145,7 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=60):
             tune_plant()
             clear_cache()
             plant_us.append(_timed(tune_plant))
-        rows.append(row('ascurve tune_robust, %d random plants' % robust_plants, 'per goal',
+        rows.append(row('ascurve tune_robust, %d random plants' % len(plants), 'per goal',
                         plant_us))
         rows.append(row('ascurve tune_robust(band %g), the same goal again (cached)'
                         % setup.band, 'per goal', cached_us))
@@ -190,7 +191,7 @@ def main(argv=None):
     def add(ap):
         ap.add_argument('--goals', type=int, default=5000, help='timed goals per row')
         ap.add_argument('--mode', default='crater', help='tuning mode to time')
-        ap.add_argument('--robust-plants', type=int, default=60,
+        ap.add_argument('--robust-plants', type=int, default=160,
                         help='random plants the robust tuning is timed on')
     return bench_main(argv, __doc__.splitlines()[1], add,
                       lambda a: run(goals=a.goals, mode=a.mode, quiet=a.quiet,

@@ -18,8 +18,9 @@ Run::
 
     .venv/bin/python benchmarks/robust_reference.py [--plants 40] [--seed 13] [--json]
 
-The stored reference of the benchmark is
-``robust_reference.py --plants 60 --seed 13 --json > benchmarks/robust_reference_seed13.json``.
+The stored references of the benchmark are
+``robust_reference.py --plants 60 --seed 13 --json > benchmarks/robust_reference_seed13.json``
+and the same with ``--plants 40 --seed 29`` and ``--plants 60 --seed 31`` (:data:`STORED`).
 It is not proven optimal: on a few plants the tuner finds a thin pocket it misses (ratio
 below 1 in docs/BENCHMARKS.md).
 """
@@ -48,6 +49,10 @@ PATTERN_STARTS = 10
 #: Exact zeros of the ringing: band frequencies, grid of Newton starts (beta, gamma).
 ZERO_FREQUENCIES = 9
 ZERO_GRID = (30, 90)
+#: The stored references (``robust_reference_seed<seed>.json``): seed and random plants after
+#: the paper's. Seed 13 is the development set of the tuner, 29 and 31 are held out.
+STORED = ((13, 60), (29, 40), (31, 60))
+DEVELOPMENT_SEED = 13
 
 
 @dataclass(frozen=True)
@@ -101,6 +106,12 @@ def random_plants(count, seed):
     """Return ``count`` seeded random plants."""
     rng = np.random.default_rng(seed)
     return [random_plant(rng) for _ in range(count)]
+
+
+def stored_plants(count=None):
+    """Return the random plants of the stored references (:data:`STORED`), the first ``count``."""
+    plants = [p for seed, n in STORED for p in random_plants(n, seed)]
+    return plants if count is None else plants[:count]
 
 
 def _dense(plant, beta, gamma):

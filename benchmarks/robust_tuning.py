@@ -4,11 +4,13 @@ Robust tuning against the exact brute force, its cost per goal, and a two-mode p
 Three tables, each measured in this run:
 
 1. The ratio ``tuner / brute force`` of the worst settling instant over the continuous band on
-   the seeded random plants of ``robust_reference.py`` (the reference is read from
-   ``robust_reference_seed13.json``, which that script wrote; ``--recompute`` runs it again,
-   minutes per plant).
-2. The tuner's wall time per goal on the same plants (one call each, from scratch: the cache
-   is cleared first), beside the crater's.
+   the seeded random plants of ``robust_reference.py``, per set: seed 13, the development set
+   (the tuner's constants were chosen on it), and seeds 29 and 31, held out (computed after
+   the tuner was fixed, never used to choose anything in it). The references are read from
+   ``robust_reference_seed<seed>.json``, which that script wrote; ``--recompute`` runs it
+   again (seconds per plant).
+2. The tuner's wall time per goal on all those plants (from scratch: the cache is cleared
+   first), beside the crater's.
 3. A two-mode plant (15.87 Hz and 12.5 Hz, each +-5 %, the paper's limits, jerk <= 28):
    the crater on either mode, ``dual`` and ``robust`` over both modes, side by side: the worst
    settling instant with each mode judged on its own over its band, and the settling instant
@@ -37,7 +39,9 @@ import numpy as np
 import robust_reference
 
 HERE = Path(__file__).resolve().parent
-REFERENCE = HERE / 'robust_reference_seed13.json'
+#: The reference sets: seed, random plants (after the paper's), role.
+SETS = tuple((seed, n, 'development' if seed == robust_reference.DEVELOPMENT_SEED
+              else 'held out') for seed, n in robust_reference.STORED)
 PLOT = HERE.parent / 'docs' / 'img' / 'robust_vs_brute_force.png'
 #: The targets of the robust tuning: within 0.1 % of the brute force, p99 <= 20 ms per goal.
 RATIO_TARGET = 1.001
@@ -61,13 +65,28 @@ def _tune(plant):
 
 
 def reference_rows(recompute=False, plants=60, seed=13):
-    """Return ``[{'plant', 'reference'}]``: the saved reference, or a fresh one."""
-    if not recompute and REFERENCE.exists():
-        return json.loads(REFERENCE.read_text())
+    """Return ``[{'plant', 'reference'}]`` of one seed: the saved reference, or a fresh one."""
+    path = HERE / ('robust_reference_seed%d.json' % seed)
+    if not recompute and path.exists():
+        return json.loads(path.read_text())
     rows = []
     for plant in [robust_reference.PAPER_PLANT] + robust_reference.random_plants(plants, seed):
         rows.append({'plant': plant.as_dict(), 'reference': robust_reference.brute_force(plant)})
     return rows
+
+
+def reference_sets(recompute=False):
+    """
+    Return ``[(seed, role, rows)]`` of :data:`SETS`.
+
+    Each stored reference starts with the paper's plant; the held-out sets leave it out (it
+    is in the development set).
+    """
+    out = []
+    for seed, plants, role in SETS:
+        rows = reference_rows(recompute, plants, seed)
+        out.append((seed, role, rows if role == 'development' else rows[1:]))
+    return out
 
 
 def against_reference(rows, repeats=REPEATS):
@@ -141,22 +160,34 @@ def two_mode_rows(modes=TWO_MODES, move=TWO_MODE_MOVE, grid=9):
     return rows
 
 
+def _ratio_row(label, ratios):
+    """Return one row of the ratio table."""
+    return [label, str(ratios.size), '%.5f' % ratios.min(), '%.5f' % np.median(ratios),
+            '%.5f' % np.percentile(ratios, 90), '%.5f' % ratios.max(),
+            str(int((ratios > RATIO_TARGET).sum())), str(int((ratios < 0.9999).sum()))]
+
+
+def _set_label(s):
+    """Return how a set is named in the tables."""
+    return 'seed %d, %s' % (s['seed'], s['role'])
+
+
 def tables(result):
     """Format the three tables of a result of :func:`run`."""
-    ratios = np.asarray(result['ratios'])
     q = [50, 90, 99, 100]
-    text = markdown_table(
-        ['plants', 'min', 'median', 'p90', 'max', '> 1.001', '< 0.9999'],
-        [[str(ratios.size), '%.5f' % ratios.min(), '%.5f' % np.median(ratios),
-          '%.5f' % np.percentile(ratios, 90), '%.5f' % ratios.max(),
-          str(int((ratios > 1.001).sum())), str(int((ratios < 0.9999).sum()))]], pad=False)
+    sets = result.get('sets', [dict(result, seed=13, role='development')])
+    rows = [_ratio_row(_set_label(s), np.asarray(s['ratios'])) for s in sets]
+    if sum(s['role'] == 'held out' for s in sets) > 1:
+        rows.append(_ratio_row('held out, together', pooled(result, 'ratios', 'held out')))
+    text = markdown_table(['set', 'plants', 'min', 'median', 'p90', 'max', '> 1.001',
+                           '< 0.9999'], rows, pad=False)
     n = result['repeats']
     timings = [('tune_robust (from scratch), first of %d' % n, 'tune_ms', '%.1f'),
                ('tune_robust (from scratch), least of %d' % n, 'tune_least_ms', '%.1f'),
                ('tune crater', 'crater_ms', '%.3f')]
     text += '\n\n' + markdown_table(
         ['per goal', 'median [ms]', 'p90 [ms]', 'p99 [ms]', 'max [ms]'],
-        [[label] + [fmt % np.percentile(result[key], x) for x in q]
+        [[label] + [fmt % np.percentile(pooled(result, key), x) for x in q]
          for label, key, fmt in timings], pad=False)
     text += '\n\n' + markdown_table(
         ['tuning', 'beta', 'gamma', 'move [s]', 'jerk [m/s^3]', 'worst, each mode [s]',
@@ -188,26 +219,33 @@ def plot(result, path=PLOT):
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    excess = 100.0 * (np.asarray(result['ratios']) - 1.0)
-    crater_ms = np.sort(result['crater_ms'])
+    excess = 100.0 * (pooled(result, 'ratios') - 1.0)
+    sets = result.get('sets', [dict(result, role='development')])
+    held = np.concatenate([np.full(len(s['ratios']), s['role'] == 'held out') for s in sets])
+    crater_ms = np.sort(pooled(result, 'crater_ms'))
     fig = new_figure(13.0, 5.0)
     left, right = fig.subplots(1, 2)
     order = np.argsort(excess, kind='stable')
-    left.bar(np.arange(excess.size), excess[order], color=np.where(
-        excess[order] > 100.0 * (RATIO_TARGET - 1.0), 'tab:red', 'tab:blue'))
-    left.axhline(100.0 * (RATIO_TARGET - 1.0), color='tab:red', ls='--', lw=1.2,
-                 label='target: within 0.1 %')
+    x = np.arange(excess.size)
+    line = 100.0 * (RATIO_TARGET - 1.0)
+    for mask, color, label in ((~held[order], 'tab:blue', 'development set (seed 13)'),
+                               (held[order], 'tab:orange', 'held-out sets (seeds 29, 31)')):
+        if mask.any():
+            left.bar(x[mask], excess[order][mask], color=color, label=label)
+    left.axhline(line, color='tab:red', ls='--', lw=1.2, label='target: within 0.1 %')
     left.axhline(0.0, color='k', lw=0.8)
+    left.set_yscale('symlog', linthresh=0.1)
     left.xaxis.set_major_locator(MaxNLocator(integer=True))
     left.set_xlabel('plant (sorted)')
     left.set_ylabel('worst settling instant, tuner vs brute force [%]')
-    left.set_title('near-optimal: %d plants, max %+.3f %%' % (excess.size, excess.max()))
+    left.set_title('%d plants: %d above the target, max %+.2f %%'
+                   % (excess.size, int((excess > line).sum()), excess.max()))
     left.legend(loc='upper left')
     left.grid(alpha=0.3, axis='y')
     share = 100.0 * np.arange(1, crater_ms.size + 1) / crater_ms.size
     for key, color, lw, which in (('tune_ms', 'tab:blue', 2.0, 'first'),
                                   ('tune_least_ms', 'tab:cyan', 1.5, 'least')):
-        times = np.sort(result[key])
+        times = np.sort(pooled(result, key))
         right.step(times, share, where='post', color=color, lw=lw,
                    label='tune_robust, %s of %d (p99 %.1f ms)'
                    % (which, result['repeats'], np.percentile(times, 99)))
@@ -227,50 +265,74 @@ def plot(result, path=PLOT):
 
 
 def run(recompute=False):
-    """Run the benchmark on the saved reference (or a fresh one); return plain values."""
-    rows = reference_rows(recompute)
-    res = {k: np.asarray(v).tolist() for k, v in against_reference(rows).items()}
-    return dict(res, two_modes=two_mode_rows(), rows=rows)
+    """Run the benchmark on the saved references (or fresh ones); return plain values."""
+    sets = []
+    for seed, role, rows in reference_sets(recompute):
+        res = {k: np.asarray(v).tolist() for k, v in against_reference(rows).items()}
+        sets.append(dict(res, seed=seed, role=role, rows=rows))
+    return {'sets': sets, 'repeats': REPEATS, 'two_modes': two_mode_rows()}
+
+
+def pooled(result, key, role=None):
+    """Return ``key`` of every set of a :func:`run` result (of one ``role``) as one array."""
+    if 'sets' not in result:  # one set, from against_reference
+        return np.asarray(result[key])
+    return np.concatenate([np.asarray(s[key], dtype=float) for s in result['sets']
+                           if role is None or s['role'] == role])
+
+
+def _over(s):
+    """Return the plants of a set above the target, as text (index in the stored file)."""
+    first = 0 if s['role'] == 'development' else 1  # the held-out sets leave out plant 0
+    out = []
+    for i, r in enumerate(np.asarray(s['ratios'])):
+        if r > RATIO_TARGET:
+            mode = s['rows'][i]['plant']['modes'][0] if s.get('rows') else None
+            out.append('%d (%s%.4f)' % (i + first, 'band %.3f, ' % mode[2] if mode else '', r))
+    return ', '.join(out) or 'none'
 
 
 def describe(result):
     """Return the section of docs/BENCHMARKS.md for a result of :func:`run`."""
-    ratios = np.array(result['ratios'])
-    hist = np.histogram(ratios, bins=[0.0, 0.9999, 1.0001, 1.001, 1.01, 1.1, np.inf])[0]
-    plants = [r['plant'] for r in result.get('rows', [])]
-    over = [(i, r) for i, r in enumerate(ratios) if r > 1.001]
-    if plants:
-        detail = ', '.join('%d (band %.3f, %.4f)' % (i, plants[i]['modes'][0][2], r)
-                           for i, r in over) or 'none'
-    else:
-        detail = ', '.join('%d (%.4f)' % (i, r) for i, r in over) or 'none'
-    below = [(i, r) for i, r in enumerate(ratios) if r < 0.9999]
+    sets = result.get('sets', [dict(result, seed=13, role='development')])
+    held = [s for s in sets if s['role'] == 'held out']
+    bins = [0.0, 0.9999, 1.0001, 1.001, 1.01, 1.1, np.inf]
+    per_set = []
+    for s in sets:
+        hist = np.histogram(np.asarray(s['ratios']), bins=bins)[0]
+        per_set.append(
+            'Seed %d (%s), ratios by range: below 0.9999 %d, 0.9999-1.0001 %d, 1.0001-1.001 %d, '
+            '1.001-1.01 %d, 1.01-1.1 %d, above 1.1 %d; above 1.001 (index in '
+            "`robust_reference_seed%d.json`, 0 = the paper's plant): %s."
+            % ((s['seed'], s['role']) + tuple(hist) + (s['seed'], _over(s))))
+    n_held = sum(len(s['ratios']) for s in held)
+    over_held = int((pooled(result, 'ratios', 'held out') > RATIO_TARGET).sum()) if held else 0
     lines = [
         'The worst settling instant over the continuous band of `tune_robust` divided by that '
         'of the exhaustive brute force of `benchmarks/robust_reference.py` (a 0.005 grid over '
         'the whole box where a better shape can lie, pruned by exact lower bounds, finer grids '
         'around the best, the exact zeros of the ringing at nine band frequencies, then a '
         'pattern search in sixteen directions on the continuous-band worst case from the best '
-        'ten; stored in `benchmarks/robust_reference_seed13.json`), on the plant of the paper '
-        'and %d seeded random plants (fn 3-50 Hz, band 0-25 %%, zeta 0.002-0.05, fn tau_m '
+        'ten), on seeded random plants (fn 3-50 Hz, band 0-25 %%, zeta 0.002-0.05, fn tau_m '
         '0.3-5, tolerance and jerk limit binding or not, moves from a tenth to 30 times vmax '
-        'tau_m). Both sides use the same exact evaluation (closed-form ringing, checked against '
-        '`core.beam` to 1e-10 s; the band worst case against 100k- and 200k-point sweeps to '
-        '1e-6). Tuning times: each plant tuned %d times from scratch (the cache cleared) after '
-        'one warm-up call on the same plant, wall clock in this process; "first" is what a '
-        'goal waits, interruptions of this shared machine included, "least" the tuner\'s own '
-        'cost.' % (ratios.size - 1, result['repeats']), '',
+        "tau_m). Seed 13 (the paper's plant and 60 random ones) is the development set: the "
+        "tuner's constants were chosen on it, so its ratios flatter the tuner. Seeds 29 and 31 "
+        '(40 and 60 plants, stored as `robust_reference_seed29.json` and `..._seed31.json`) '
+        'are held out: drawn after the tuner was fixed and never used to choose anything in '
+        'it; they are what a new plant can expect. Both sides use the same exact evaluation '
+        '(closed-form ringing, checked against `core.beam` to 1e-10 s; the band worst case '
+        'against 100k- and 200k-point sweeps to 1e-6). Tuning times: each plant tuned %d times '
+        'from scratch (the cache cleared) after one warm-up call on the same plant, wall clock '
+        'in this process, over all %d plants; "first" is what a goal waits, interruptions of '
+        'this shared machine included, and "least" the cost of the tuner itself.'
+        % (result['repeats'], pooled(result, 'ratios').size), '',
         tables(result), '',
         '![tuner against the brute force per plant, and the tuning times](img/%s)' % PLOT.name,
-        '',
-        'Ratios by range: below 0.9999 (the tuner found a pocket the reference missed) %d, '
-        '0.9999-1.0001 %d, 1.0001-1.001 %d, 1.001-1.01 %d, 1.01-1.1 %d, above 1.1 %d. '
-        "Plants above 1.001 (index in the stored reference, 0 = the paper's): %s. "
-        'Below 0.9999: %s; the best shapes of such plants lie at the edge of a cliff of the '
-        'worst case (where one more extremum of the ringing reaches the band), in pockets '
-        "thinner than the reference's grids."
-        % (tuple(hist) + (detail, ', '.join('%d (%.4f)' % (i, r) for i, r in below)
-                          or 'none')), '',
+        '', ' '.join(per_set), '',
+        'On the held-out plants %d of %d are more than 0.1 %% above the brute force: the target '
+        'is not met on new plants.' % (over_held, n_held) if held else '', '',
+        'Below 0.9999 the tuner found a pocket of the worst case thinner than the grids of '
+        'the reference.', '',
         'Two-mode plant: "worst, each mode" judges the ringing of each mode on its own over its '
         '+-5 % band (what `robust` minimises and `dual` is ranked by, as for an XY stage with '
         'one mode per axis); "summed tip" adds the exact responses of both modes, at the model '
