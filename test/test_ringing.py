@@ -101,6 +101,22 @@ def test_compiled_window_worst_matches_the_numpy_forms():
                                                        0.1), one)
 
 
+def _random_problem(rng, undamped=None, banded=None):
+    """
+    Return ``(distance, vmax, amax, mode, tol)`` of a random move and mode.
+
+    Long and short moves; undamped and without a band a fifth of the time each, unless told.
+    """
+    vmax, amax = rng.uniform(0.05, 1.0), rng.uniform(0.5, 20.0)
+    d = vmax * vmax / amax * 10 ** rng.uniform(-1.5, 1.5)
+    undamped = rng.random() < 0.2 if undamped is None else undamped
+    zeta = 0.0 if undamped else 10 ** rng.uniform(-2.7, -1.3)
+    banded = rng.random() >= 0.2 if banded is None else banded
+    band = rng.uniform(0.02, 0.25) if banded else 0.0
+    mode = Mode(10 ** rng.uniform(0.5, 1.7), zeta, band)
+    return d, vmax, amax, mode, amax * 10 ** rng.uniform(-2.5, -0.7)
+
+
 @pytest.mark.parametrize('seed', [0, 1, 2])
 def test_compiled_bound_and_zero_search_match_the_numpy_forms(seed):
     # sampled_bound (the tuner's lower bound) against sampled_worst, the zero search against
@@ -108,12 +124,8 @@ def test_compiled_bound_and_zero_search_match_the_numpy_forms(seed):
     rng = np.random.default_rng(seed)
     zeros_found = 0
     for _ in range(8):
-        vmax, amax = rng.uniform(0.05, 1.0), rng.uniform(0.5, 20.0)
-        d = vmax * vmax / amax * 10 ** rng.uniform(-1.5, 1.5)
-        zeta = 0.0 if rng.random() < 0.2 else 10 ** rng.uniform(-2.7, -1.3)
-        band = 0.0 if rng.random() < 0.2 else rng.uniform(0.02, 0.25)
-        modes = [Mode(10 ** rng.uniform(0.5, 1.7), zeta, band)]
-        tol = amax * 10 ** rng.uniform(-2.5, -0.7)
+        d, vmax, amax, mode, tol = _random_problem(rng)
+        modes, zeta = [mode], mode.damping_ratio
         b, g = rng.uniform(0.0, 1.0, 30), rng.uniform(1.0, 4.0, 30)
         for n in (10, 48):
             ref, _, samples = ringing.sampled_worst(d, vmax, amax, b, g, modes, tol, n,
@@ -146,11 +158,8 @@ def test_compiled_sweep_pieces_match_the_numpy_forms(seed):
     rng = np.random.default_rng(seed)
     tangencies = 0
     for i in range(6):
-        vmax, amax = rng.uniform(0.05, 1.0), rng.uniform(0.5, 20.0)
-        d = vmax * vmax / amax * 10 ** rng.uniform(-1.5, 1.5)
-        zeta = 0.0 if i == 0 else 10 ** rng.uniform(-2.7, -1.3)
-        mode = Mode(10 ** rng.uniform(0.5, 1.7), zeta, rng.uniform(0.02, 0.25))
-        tol = amax * 10 ** rng.uniform(-2.5, -0.7)
+        d, vmax, amax, mode, tol = _random_problem(rng, undamped=i == 0, banded=True)
+        zeta = mode.damping_ratio
         b, g = rng.uniform(0.0, 1.0), rng.uniform(1.0, 4.0)
         f, after, h, frac, value, position = ringing.sweep_pieces(d, vmax, amax, b, g, mode,
                                                                   tol, 257)

@@ -411,13 +411,21 @@ def sweep_pieces(d, vmax, amax, beta, gamma, f0, df, m, zeta, tol, iterations):
 
 
 @numba.njit(**_JIT)
-def _least_below(v, a, b, below):
-    """Return the index in ``[a, b)`` of the first least ``v`` below ``below``, else -1."""
-    j, best = -1, below
-    for i in range(a, b):
-        if v[i] < best:
-            j, best = i, v[i]
-    return j
+def _first_better(v, count, per, below):
+    """
+    Return the first of ``count`` blocks of ``per`` values with one below ``below``.
+
+    ``(k, j)``: the block and the index of its first least value; ``(count, -1)`` when no
+    block has one (the pick of one step after another of a batch of steps).
+    """
+    for k in range(count):
+        j, best = -1, below
+        for i in range(k * per, (k + 1) * per):
+            if v[i] < best:
+                j, best = i, v[i]
+        if j >= 0:
+            return k, j
+    return count, -1
 
 
 @numba.njit(**_JIT)
@@ -450,16 +458,15 @@ def pattern_search(d, vmax, amax, cb, cg, lo_b, hi_b, lo_g, hi_g, estimate, sb, 
         v, _ = windows_worst(d, vmax, amax, bb, gg, freqs, starts, f0s, dfs, groups, zetas,
                              tols, True, np.full(n, estimate), iterations, even_step)
         evaluated += n
-        moved = False
-        for k in range(depth):
-            left -= 1
-            j = _least_below(v, k * no, (k + 1) * no, estimate)
-            if j >= 0:
-                cb, cg, estimate = bb[j], gg[j], v[j]
-                moved = True
-                break
-            sb, sg = sb / 2.0, sg / 2.0
-        depth = batch_after if moved else batch
+        # Each step that found nothing better halved the step (exactly, a power of two).
+        k, j = _first_better(v, depth, no, estimate)
+        left -= min(k + 1, depth)
+        sb, sg = sb * 0.5 ** k, sg * 0.5 ** k
+        if j >= 0:
+            cb, cg, estimate = bb[j], gg[j], v[j]
+            depth = batch_after
+        else:
+            depth = batch
     return cb, cg, estimate, evaluated
 
 
@@ -501,16 +508,11 @@ def walk_search(d, vmax, amax, cb, cg, lo_b, hi_b, lo_g, hi_g, estimate, dirs, l
         v, _ = windows_worst(d, vmax, amax, bb, gg, freqs, starts, f0s, dfs, groups, zetas,
                              tols, True, np.full(n, estimate), iterations, even_step)
         evaluated += n
-        moved = False
-        for k in range(count):
-            left -= 1
-            j = _least_below(v, k * per, (k + 1) * per, estimate)
-            if j >= 0:
-                cb, cg, estimate = bb[j], gg[j], v[j]
-                r = radii[k] * 2.0 * lengths[(j - k * per) // nd]
-                moved = True
-                break
-        if moved:
+        k, j = _first_better(v, count, per, estimate)
+        left -= min(k + 1, count)
+        if j >= 0:
+            cb, cg, estimate = bb[j], gg[j], v[j]
+            r = radii[k] * 2.0 * lengths[(j - k * per) // nd]
             depth = batch_after
             continue
         r = radii[count - 1] * lengths[nl - 1] / shrink
