@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 from reliability_util import by_id, move_samples, start_stack, wait_monitor_hears_tips
 from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory
 
 #: Stall limit of the server's watchdog in this test [s].
 STALL_LIMIT_S = 0.2
@@ -135,9 +136,13 @@ def test_a_stall_of_the_idle_xy_server_is_logged_with_its_positions(launch, prob
     # once killed the watchdog thread of the XY server with a TypeError).
     from pathlib import Path
     xy = Path(__file__).resolve().parents[1] / 'config' / 'xy_stage.yaml'
+    setpoints = probe.subscribe(JointTrajectory, 'setpoint')
     server = launch('profile_server', params_file=xy,
                     params={'stall_timeout_s': STALL_LIMIT_S, 'start_position_timeout_s': 0.0})
     probe.wait_for_node('profile_server', timeout=20)
+    # The watchdog measures from the last message sent: it is armed by the first one (on a
+    # busy machine the node answers parameter sets before its first timer tick).
+    setpoints.wait_for_count(1, 20)
     result = probe.set_parameters('profile_server', {'test_cancel_stream_timer': True})
     assert result[0].successful, result[0].reason
     wait_log(probe, server, r'stalled: no message for [0-9.]+ s \(limit [0-9.]+ s\) while '
