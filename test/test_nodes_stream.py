@@ -127,7 +127,10 @@ def test_stream_complete_and_monitor_matches_core(launch, probe, mode):
     assert np.median(lag) < MAX_MEDIAN_LAG_S, (np.median(lag), lag.max())
     samples = samples_of(setpoints)
     steps = np.rint(np.diff(samples['stamp_ns']) * RATE_HZ / 1e9).astype(int)
-    assert steps.size > 1500 and np.all(steps == 1), 'stream gaps/repeats at %s' % (
+    # Both moves and the idle stream around them, gap-free (how much idle stream the
+    # recording holds depends on how fast the machine runs the stack).
+    n_moves = int(plan1['samples']) + int(plan2['samples'])
+    assert steps.size >= n_moves and np.all(steps == 1), 'stream gaps/repeats at %s' % (
         np.flatnonzero(steps != 1)[:10])
     if mode == 'point':
         assert all(len(m.points) == 1 for m in setpoints)
