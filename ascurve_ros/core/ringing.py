@@ -624,8 +624,7 @@ def packed_worst(distance, vmax, amax, beta, gamma, pack, limit=None, tangents=T
     cap = (np.full(beta.shape, np.inf) if limit is None
            else as_kernel_array(np.broadcast_to(np.asarray(limit, dtype=float), beta.shape)))
     return kernels().windows_worst(float(distance), float(vmax), float(amax), beta, gamma,
-                                   *pack[:4], pack[4], pack[5], pack[6], tangents, cap,
-                                   iterations, EVEN_STEP)
+                                   *pack, tangents, cap, iterations, EVEN_STEP)
 
 
 def sampled_bound(distance, vmax, amax, beta, gamma, modes, tol, n,

@@ -568,18 +568,34 @@ def _polish(problem, start, h, worst, where):
     """
     windows = _windows(problem, start)
     best = (worst, np.asarray(start, dtype=float), where)
-    for n in range(POLISH_ROUNDS):
+
+    def arguments(n):
         step = h / POLISH_SHRINK ** n
+        return (float(step[0]), float(step[1]), POLISH_OFFSETS, POLISH_STEPS, POLISH_BATCH,
+                POLISH_BATCH_AFTER_MOVE)
+    best = _exchange(problem, 'pattern_search', best, windows, POLISH_ROUNDS, arguments)
+    return best[1], best[0], best[2], windows
+
+
+def _exchange(problem, name, best, windows, rounds, arguments):
+    """
+    Return the best ``(worst, shape, frequency)`` of rounds of a compiled local search.
+
+    Each round runs ``name`` (:meth:`_Problem.search`, with ``arguments(round)``) from the
+    best shape so far on the windows and checks its result over the continuous bands
+    (:func:`_confirm`); the rounds end when the search stays put, when the bands agree with
+    the windows, or after ``rounds`` (a worse frequency the bands found is in the windows).
+    """
+    for n in range(rounds):
         estimate = _start_value(problem, best[1], windows)
-        centre, estimate = problem.search(
-            'pattern_search', best[1], estimate, windows, best[2], float(step[0]),
-            float(step[1]), POLISH_OFFSETS, POLISH_STEPS, POLISH_BATCH, POLISH_BATCH_AFTER_MOVE)
+        centre, estimate = problem.search(name, best[1], estimate, windows, best[2],
+                                          *arguments(n))
         if np.allclose(centre, best[1]):
             break
         best, confirmed = _confirm(problem, centre, estimate, best, windows)
         if confirmed:
             break
-    return best[1], best[0], best[2], windows
+    return best
 
 
 def _start_value(problem, point, windows):
@@ -641,19 +657,11 @@ def _valley_walk(problem, start, worst, where, windows, reach):
     """
     ang = np.arange(VALLEY_DIRECTIONS) * (2.0 * np.pi / VALLEY_DIRECTIONS)
     dirs = np.column_stack((np.cos(ang), np.sin(ang))) * np.asarray(reach, dtype=float)
-    best = (worst, np.asarray(start, dtype=float), where)
-    windows = list(windows)
     lengths = WALK_SHRINK ** -np.arange(WALK_LENGTHS)
-    for _ in range(EDGE_ROUNDS):
-        estimate = _start_value(problem, best[1], windows)
-        centre, estimate = problem.search(
-            'walk_search', best[1], estimate, windows, best[2], dirs, lengths, WALK_SHRINK,
-            EDGE_LEAST, EDGE_STEPS, VALLEY_BATCH, VALLEY_BATCH_AFTER_MOVE)
-        if np.allclose(centre, best[1]):
-            break
-        best, confirmed = _confirm(problem, centre, estimate, best, windows)
-        if confirmed:
-            break
+    args = (dirs, lengths, WALK_SHRINK, EDGE_LEAST, EDGE_STEPS, VALLEY_BATCH,
+            VALLEY_BATCH_AFTER_MOVE)
+    best = _exchange(problem, 'walk_search', (worst, np.asarray(start, dtype=float), where),
+                     list(windows), EDGE_ROUNDS, lambda n: args)
     return best[1], best[0], best[2]
 
 
