@@ -175,7 +175,7 @@ def _set_label(s):
 def tables(result):
     """Format the three tables of a result of :func:`run`."""
     q = [50, 90, 99, 100]
-    sets = result.get('sets', [dict(result, seed=13, role='development')])
+    sets = _sets(result)
     rows = [_ratio_row(_set_label(s), np.asarray(s['ratios'])) for s in sets]
     if sum(s['role'] == 'held out' for s in sets) > 1:
         rows.append(_ratio_row('held out, together', pooled(result, 'ratios', 'held out')))
@@ -220,7 +220,7 @@ def plot(result, path=PLOT):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     excess = 100.0 * (pooled(result, 'ratios') - 1.0)
-    sets = result.get('sets', [dict(result, role='development')])
+    sets = _sets(result)
     held = np.concatenate([np.full(len(s['ratios']), s['role'] == 'held out') for s in sets])
     crater_ms = np.sort(pooled(result, 'crater_ms'))
     fig = new_figure(13.0, 5.0)
@@ -273,6 +273,12 @@ def run(recompute=False):
     return {'sets': sets, 'repeats': REPEATS, 'two_modes': two_mode_rows()}
 
 
+def _sets(result):
+    """Return the sets of a :func:`run` result (one result of against_reference: seed 13's)."""
+    one = dict(result, seed=robust_reference.DEVELOPMENT_SEED, role='development')
+    return result.get('sets', [one])
+
+
 def pooled(result, key, role=None):
     """Return ``key`` of every set of a :func:`run` result (of one ``role``) as one array."""
     if 'sets' not in result:  # one set, from against_reference
@@ -294,7 +300,7 @@ def _over(s):
 
 def describe(result):
     """Return the section of docs/BENCHMARKS.md for a result of :func:`run`."""
-    sets = result.get('sets', [dict(result, seed=13, role='development')])
+    sets = _sets(result)
     held = [s for s in sets if s['role'] == 'held out']
     bins = [0.0, 0.9999, 1.0001, 1.001, 1.01, 1.1, np.inf]
     per_set = []
