@@ -15,7 +15,7 @@ parameters, append a function to :data:`CROSS_CHECKS`.  Pure Python: nothing her
 from dataclasses import dataclass
 from typing import Callable, Dict, List, Optional, Tuple
 
-from ascurve_ros.core.tuning import check_move_gamma, MOVE_GAMMA, TUNERS
+from ascurve_ros.core.tuning import check_move_gamma, MOVE_GAMMA, SEARCHES, TUNERS
 from ascurve_ros.core.validation import AscurveValueError, check_finite, check_range, DAMPING_MAX
 
 #: ROS parameter types used here (names as in ``rcl_interfaces/msg/ParameterType``).
@@ -216,6 +216,11 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('settling_tolerance', 'double', 0.1,
               'Band on the tip acceleration whose worst-case settling robust tuning minimises '
               '[m/s^2].', (1e-9, 1e6), shape=True),
+        Param('robust_search', 'string', 'fast',
+              'Search of robust tuning: fast (p99 about 20 ms per new move here) or thorough '
+              '(adds a scan of a fine beta x gamma grid: nearer the optimum where it is a narrow '
+              'pocket, about three times the time; docs/BENCHMARKS.md section 5).',
+              choices=SEARCHES, shape=True),
         Param('adapt_frequency', 'bool', False,
               "Take the vibration monitor's fit of each move's ringing as the model "
               'natural_frequency_hz of the next move (fits of moves that stayed inside the '

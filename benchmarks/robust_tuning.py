@@ -58,10 +58,10 @@ def _plant(row):
                                   tuple(Mode(*m) for m in p['modes']), p['tol'], p['jmax'])
 
 
-def _tune(plant):
+def _tune(plant, search='fast'):
     mode = plant.modes[0]
     return robust.tune_robust(mode.frequency_hz, plant.vmax, plant.amax, plant.distance,
-                              jmax=plant.jmax, tol=plant.tol, modes=plant.modes)
+                              jmax=plant.jmax, tol=plant.tol, modes=plant.modes, search=search)
 
 
 def reference_rows(recompute=False, plants=60, seed=13):
@@ -95,9 +95,11 @@ def against_reference(rows, repeats=REPEATS):
 
     Each plant is tuned ``repeats`` times from scratch (the cache cleared) after a warm-up:
     ``tune_ms`` is the first of them (what a goal waits, interruptions of this shared machine
-    included), ``tune_least_ms`` the least (the tuner's own cost).
+    included), ``tune_least_ms`` the least (the tuner's own cost). The thorough search is
+    tuned once per plant from scratch (``thorough_ratios``, ``thorough_ms``).
     """
     ratios, tune_ms, least_ms, crater_ms = [], [], [], []
+    thorough, thorough_ms = [], []
     for row in rows:
         plant = _plant(row)
         _tune(plant)  # warm-up (imports, allocator)
@@ -113,8 +115,14 @@ def against_reference(rows, repeats=REPEATS):
         tuning.tune('crater', plant.modes[0].frequency_hz, plant.vmax, plant.amax)
         crater_ms.append((time.perf_counter() - t0) * 1e3)
         ratios.append(r.worst_settled_at_s / row['reference']['worst_settled_at_s'])
+        robust.clear_cache()
+        t0 = time.perf_counter()
+        r = _tune(plant, 'thorough')
+        thorough_ms.append((time.perf_counter() - t0) * 1e3)
+        thorough.append(r.worst_settled_at_s / row['reference']['worst_settled_at_s'])
     return {'ratios': np.array(ratios), 'tune_ms': np.array(tune_ms),
             'tune_least_ms': np.array(least_ms), 'crater_ms': np.array(crater_ms),
+            'thorough_ratios': np.array(thorough), 'thorough_ms': np.array(thorough_ms),
             'repeats': repeats}
 
 
@@ -176,14 +184,18 @@ def tables(result):
     """Format the three tables of a result of :func:`run`."""
     q = [50, 90, 99, 100]
     sets = _sets(result)
-    rows = [_ratio_row(_set_label(s), np.asarray(s['ratios'])) for s in sets]
-    if sum(s['role'] == 'held out' for s in sets) > 1:
-        rows.append(_ratio_row('held out, together', pooled(result, 'ratios', 'held out')))
+    rows = []
+    for key, search in (('ratios', 'fast'), ('thorough_ratios', 'thorough')):
+        rows += [_ratio_row(_set_label(s) + ', ' + search, np.asarray(s[key])) for s in sets]
+        if sum(s['role'] == 'held out' for s in sets) > 1:
+            rows.append(_ratio_row('held out, together, ' + search,
+                                   pooled(result, key, 'held out')))
     text = markdown_table(['set', 'plants', 'min', 'median', 'p90', 'max', '> 1.001',
                            '< 0.9999'], rows, pad=False)
     n = result['repeats']
     timings = [('tune_robust (from scratch), first of %d' % n, 'tune_ms', '%.1f'),
                ('tune_robust (from scratch), least of %d' % n, 'tune_least_ms', '%.1f'),
+               ('tune_robust, thorough search (from scratch), once', 'thorough_ms', '%.1f'),
                ('tune crater', 'crater_ms', '%.3f')]
     text += '\n\n' + markdown_table(
         ['per goal', 'median [ms]', 'p90 [ms]', 'p99 [ms]', 'max [ms]'],
@@ -232,14 +244,17 @@ def plot(result, path=PLOT):
                                (held[order], 'tab:orange', 'held-out sets (seeds 29, 31)')):
         if mask.any():
             left.bar(x[mask], excess[order][mask], color=color, label=label)
+    thorough = 100.0 * (pooled(result, 'thorough_ratios') - 1.0)
+    left.plot(x, thorough[order], 'k.', ms=4, label='thorough search, same plant')
     left.axhline(line, color='tab:red', ls='--', lw=1.2, label='target: within 0.1 %')
     left.axhline(0.0, color='k', lw=0.8)
     left.set_yscale('symlog', linthresh=0.1)
     left.xaxis.set_major_locator(MaxNLocator(integer=True))
     left.set_xlabel('plant (sorted)')
     left.set_ylabel('worst settling instant, tuner vs brute force [%]')
-    left.set_title('%d plants: %d above the target, max %+.2f %%'
-                   % (excess.size, int((excess > line).sum()), excess.max()))
+    left.set_title('%d plants: %d above the target, max %+.2f %% (thorough: %d, %+.2f %%)'
+                   % (excess.size, int((excess > line).sum()), excess.max(),
+                      int((thorough > line).sum()), thorough.max()))
     left.legend(loc='upper left')
     left.grid(alpha=0.3, axis='y')
     share = 100.0 * np.arange(1, crater_ms.size + 1) / crater_ms.size
@@ -249,6 +264,9 @@ def plot(result, path=PLOT):
         right.step(times, share, where='post', color=color, lw=lw,
                    label='tune_robust, %s of %d (p99 %.1f ms)'
                    % (which, result['repeats'], np.percentile(times, 99)))
+    times = np.sort(pooled(result, 'thorough_ms'))
+    right.step(times, share, where='post', color='k', lw=1.5,
+               label='thorough search, once (p99 %.1f ms)' % np.percentile(times, 99))
     right.step(crater_ms, share, where='post', color='tab:green', lw=2,
                label='crater (p99 %.2f ms)' % np.percentile(crater_ms, 99))
     right.axvline(TIME_TARGET_MS, color='tab:red', ls='--', lw=1.2,
@@ -335,8 +353,11 @@ def describe(result):
         tables(result), '',
         '![tuner against the brute force per plant, and the tuning times](img/%s)' % PLOT.name,
         '', ' '.join(per_set), '',
-        'On the held-out plants %d of %d are more than 0.1 %% above the brute force: the target '
-        'is not met on new plants.' % (over_held, n_held) if held else '', '',
+        'On the held-out plants %d of %d are more than 0.1 %% above the brute force with the '
+        "fast search (the default), %d with the thorough one (`search='thorough'`, "
+        'parameter `robust_search`): the target is not met on new plants.'
+        % (over_held, n_held, int((pooled(result, 'thorough_ratios', 'held out')
+                                   > RATIO_TARGET).sum())) if held else '', '',
         'Below 0.9999 the tuner found a pocket of the worst case thinner than the grids of '
         'the reference.', '',
         'Two-mode plant: "worst, each mode" judges the ringing of each mode on its own over its '
@@ -360,8 +381,9 @@ def main(argv=None):
     if args.png:
         plot(result, args.png)
     if args.json:
-        json.dump(dict({k: v for k, v in result.items() if k != 'rows'},
-                       timing_us=percentiles(np.array(result['tune_ms']) * 1e3)), sys.stdout)
+        sets = [{k: v for k, v in s.items() if k != 'rows'} for s in _sets(result)]
+        json.dump(dict(result, sets=sets,
+                       timing_us=percentiles(pooled(result, 'tune_ms') * 1e3)), sys.stdout)
     elif args.markdown:
         print(describe(result))
     else:

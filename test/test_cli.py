@@ -78,6 +78,21 @@ def test_tune_robust_meets_the_target_and_reports_the_crater_beside_it():
     assert crater['worst_settled_at_s'] == pytest.approx(out['crater_worst_settled_at_s'])
 
 
+def test_tune_robust_thorough_search_finds_the_narrow_pocket():
+    # Plant 30 of the held-out seed 29 (rounded): the fast search ends 4.6 % above the brute
+    # force's 4.7934 s; the thorough search's scan of a fine grid reaches it.
+    plant = ['--mode', 'robust', '--fn', 4.939, '--band', 0.1828, '--zeta', 0.0167, '--vmax',
+             4.065, '--amax', 4.732, '--distance', 9.226, '--tol', 0.0992, '--jmax', 15.01]
+    fast = ascurve_json('tune', *plant)
+    thorough = ascurve_json('tune', *plant, '--search', 'thorough')
+    assert (fast['search'], thorough['search']) == ('fast', 'thorough')
+    assert fast['worst_settled_at_s'] > 4.9
+    assert thorough['worst_settled_at_s'] == pytest.approx(4.7934, abs=0.002)
+    proc = ascurve('tune', '--fn', 15.87, *PAPER, '--search', 'thorough')
+    assert proc.returncode == 2
+    assert '--search is the search of --mode robust; --mode crater has none' in proc.stderr
+
+
 def test_tune_text_output_names_the_numbers():
     proc = ascurve('tune', '--fn', 15.87, *PAPER)
     assert proc.returncode == 0, proc.stderr

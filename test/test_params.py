@@ -87,7 +87,8 @@ class _Reads(dict):
     {}, {'tuning': 'chasm'}, {'tuning': 'manual', 'gamma': 1.3},
     {'tuning': 'robust', 'jerk_max': 28.0}, {'profile': 'scurve'}, {'profile': 'trapezoid'},
     {'tuning': 'dual', 'mode2_frequency_hz': 12.5},
-    {'tuning': 'robust', 'mode2_frequency_hz': 12.5}])
+    {'tuning': 'robust', 'mode2_frequency_hz': 12.5},
+    {'tuning': 'robust', 'robust_search': 'thorough'}])
 def test_planning_reads_only_the_shape_parameters(changes):
     # The server reuses a plan made ahead when these are unchanged (profile_server._plan): a
     # parameter that planning reads must be among them, or fixed at start (read-only).
@@ -102,3 +103,22 @@ def test_planning_reads_only_the_shape_parameters(changes):
     y = 0.0 if changes.get('tuning') == 'dual' else 0.1
     plan_sync_goal(xy, joints, [0.0, 0.0], [0.2, y])
     assert xy.read and xy.read <= allowed, xy.read - allowed
+
+
+def test_robust_search_reaches_the_tuner_of_single_and_synchronized_moves():
+    # A plant of the held-out references (seed 29, plant 30, rounded) on which the two
+    # searches end apart (test_robust_reference.py).
+    plant = dict(defaults('profile_server'), tuning='robust', natural_frequency_hz=4.939,
+                 damping_ratio=0.0167, frequency_band=0.1828, vmax=4.065, amax=4.732,
+                 jerk_max=15.01, settling_tolerance=0.0992, position_max=20.0)
+    out = {}
+    for search in ('fast', 'thorough'):
+        settings = dict(plant, robust_search=search)
+        single = plan_goal(settings, 0.0, 9.226).shape.tuning
+        xy = dict(settings, joint_names=['x', 'y'])
+        joints = list(joint_settings('profile_server', xy).values())
+        sync = plan_sync_goal(xy, joints, [0.0, 0.0], [9.226, 0.0]).shape.tuning
+        out[search] = single, sync
+    for fast, thorough in zip(out['fast'], out['thorough']):
+        assert thorough.worst_settled_at_s < 0.97 * fast.worst_settled_at_s
+    assert validate('profile_server', dict(plant, robust_search='slow')) != []

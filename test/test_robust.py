@@ -61,7 +61,7 @@ def test_short_move_is_tuned_for_its_own_timing():
 def test_falls_back_to_crater_with_reason(monkeypatch):
     # A search that finds only the plain S-curve (worse than the crater on this plant): the
     # crater is returned, as a fallback with its reason, not as a robust result.
-    def s_curve_only(problem, seeds, tm, best_seed):
+    def s_curve_only(problem, seeds, tm, best_seed, search):
         w, f = problem.worst(0.5, 1.0)
         return (0.5, 1.0), float(w[0]), float(f[0])
     monkeypatch.setattr(robust, '_search', s_curve_only)
@@ -92,6 +92,7 @@ def test_a_repeated_problem_is_tuned_once():
     ({'jmax': -1.0}, 'jmax'),
     ({'tol': 0.0}, 'tol'),
     ({'damping_ratio': 1.5}, 'damping_ratio'),
+    ({'search': 'slow'}, "search must be one of fast, thorough, got 'slow'"),
 ])
 def test_invalid_input_names_the_value(kwargs, match):
     args = {'distance': D, 'band': 0.1, 'damping_ratio': ZETA, 'jmax': 28.0, 'tol': TOL}
@@ -110,6 +111,12 @@ def test_registered_as_a_tuning_mode():
     assert (r.mode, r.beta, r.gamma) == ('robust', direct.beta, direct.gamma)
     with pytest.raises(AscurveValueError, match='robust tuning needs the move'):
         tune('robust', FN, **PAPER)
+    # The context's search reaches the tuner (and its cache keeps the two apart).
+    thorough = tune('robust', FN, context=MoveContext(**dict(vars(ctx), search='thorough')),
+                    **PAPER)
+    assert thorough is tune_robust(FN, distance=D, band=0.1, damping_ratio=ZETA, jmax=28.0,
+                                   tol=TOL, search='thorough', **PAPER)
+    assert thorough is not direct and thorough.candidates > direct.candidates
 
 
 def test_jerk_limit_is_held_exactly_at_the_edge_of_the_search():

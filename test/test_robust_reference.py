@@ -1,5 +1,6 @@
 """Robust tuning against the exact brute-force reference of benchmarks/robust_reference.py."""
 
+import json
 from pathlib import Path
 import sys
 
@@ -21,10 +22,48 @@ FIXED = [
 ]
 
 
-def _tune(plant):
+def _tune(plant, search='fast'):
     mode = plant.modes[0]
     return tune_robust(mode.frequency_hz, plant.vmax, plant.amax, plant.distance,
-                       jmax=plant.jmax, tol=plant.tol, modes=plant.modes)
+                       jmax=plant.jmax, tol=plant.tol, modes=plant.modes, search=search)
+
+
+def _stored(seed, row):
+    """Return a plant of a stored reference and the brute force's worst case on it."""
+    path = Path(robust_reference.__file__).with_name('robust_reference_seed%d.json' % seed)
+    entry = json.loads(path.read_text())[row]
+    p = entry['plant']
+    plant = robust_reference.Plant(p['distance'], p['vmax'], p['amax'],
+                                   tuple(Mode(*m) for m in p['modes']), p['tol'], p['jmax'])
+    return plant, entry['reference']['worst_settled_at_s']
+
+
+#: Held-out plants (seed, row of the stored reference) on which the fast search ends more than
+#: 0.1 % above the brute force, in a pocket narrower than its grids (docs/BENCHMARKS.md,
+#: section 5), and the thorough search's scan reaches it.
+POCKETS = [(29, 27), (29, 30), (29, 31), (31, 7), (31, 24)]
+
+
+@pytest.mark.parametrize('seed, row', POCKETS)
+def test_thorough_search_reaches_a_pocket_the_fast_search_misses(seed, row):
+    plant, reference = _stored(seed, row)
+    fast, thorough = _tune(plant), _tune(plant, 'thorough')
+    assert fast.worst_settled_at_s / reference > 1.001
+    assert 0.999 < thorough.worst_settled_at_s / reference <= 1.001
+    assert thorough.beta >= plant.beta_min and thorough.gamma >= 1.0
+    # Its worst case is the continuous band's, like the fast search's.
+    args = (plant.distance, plant.vmax, plant.amax, thorough.beta, thorough.gamma)
+    dense = ringing.sampled_worst(*args, plant.modes, plant.tol, 20001)[0][0]
+    assert dense <= thorough.worst_settled_at_s * (1.0 + 1e-9)
+    assert thorough.worst_settled_at_s == pytest.approx(dense, rel=1e-4)
+
+
+@pytest.mark.parametrize('seed, row', [(13, 0), (13, 5), (29, 3), (31, 2), (31, 40)])
+def test_thorough_search_is_never_worse_than_the_fast_one(seed, row):
+    plant, _ = _stored(seed, row)
+    fast, thorough = _tune(plant), _tune(plant, 'thorough')
+    assert thorough.worst_settled_at_s <= fast.worst_settled_at_s
+    assert thorough.candidates > fast.candidates
 
 
 @pytest.mark.parametrize('plant, reference', FIXED)

@@ -25,8 +25,9 @@ def test_importing_a_node_or_the_core_leaves_scipy_and_numba_for_first_use(modul
 def test_prepare_loads_every_kernel_the_tuners_then_call():
     # numba compiles a kernel per type of its arguments (a read-only view is another type):
     # after robust.prepare(), tuning the benchmark's 61 plants (settled edges, valleys, short
-    # moves, jerk limits), an undamped mode, two modes and a dual placement must not compile
-    # or load anything more, else the goal that first needs it waits seconds.
+    # moves, jerk limits) with both searches, an undamped mode, two modes (thorough too) and a
+    # dual placement must not compile or load anything more, else the goal that first needs
+    # it waits seconds.
     code = """if True:
         import json, sys
         sys.path.insert(0, 'benchmarks')
@@ -44,10 +45,13 @@ def test_prepare_loads_every_kernel_the_tuners_then_call():
         before = compiled()
         for row in rt.reference_rows():
             rt._tune(rt._plant(row))
+            rt._tune(rt._plant(row), 'thorough')
         robust.tune_robust(15.87, 0.14, 1.4, 0.27, band=0.1, damping_ratio=0.0, jmax=28.0,
                            tol=0.3)
         two = (Mode(15.87, 0.015, 0.05), Mode(12.5, 0.015, 0.05))
         robust.tune_robust(15.87, 0.14, 1.4, 0.27, jmax=28.0, tol=0.1, modes=two)
+        robust.tune_robust(15.87, 0.14, 1.4, 0.27, jmax=28.0, tol=0.1, modes=two,
+                           search='thorough')
         robust.tune_dual(two, 0.14, 1.4, 0.27, jmax=28.0, tol=0.1)
         print(json.dumps([before, compiled()]))
     """

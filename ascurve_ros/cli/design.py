@@ -9,6 +9,7 @@ values raise ``AscurveValueError`` or :class:`~ascurve_ros.cli.main.UsageError`,
 
 import math
 
+from ascurve_ros.core.tuning import SEARCHES
 from ascurve_ros.core.validation import AscurveValueError
 
 from .main import UsageError
@@ -123,6 +124,9 @@ def add_tune_arguments(parser):
     parser.add_argument('--beta', type=float, metavar='B',
                         help='smoothness for chasm (default 0.75) and manual tuning')
     parser.add_argument('--gamma', type=float, metavar='G', help='asymmetry for manual tuning')
+    parser.add_argument('--search', choices=SEARCHES,
+                        help='search of --mode robust (default fast; thorough adds a scan of a '
+                        'fine beta x gamma grid, about three times the time)')
     parser.add_argument('--a-star-tol', type=float, default=0.05, metavar='X',
                         help='a* tolerance of the insensitivity band (default 0.05)')
     move = parser.add_argument_group(
@@ -246,11 +250,14 @@ def run_tune(args):
         raise AscurveValueError('--mode dual needs --modes F1,F2 (two mode frequencies)%s'
                                 % ('' if modes is None else ', got %d: %s' % (
                                     len(modes), args.modes)))
+    if args.search is not None and args.mode != 'robust':
+        raise UsageError('--search is the search of --mode robust; --mode %s has none'
+                         % args.mode)
     context = None
     if args.distance is not None:
         context = tuning.MoveContext(distance=args.distance, band=args.band,
                                      damping_ratio=args.zeta, jmax=args.jmax, tol=args.tol,
-                                     modes=modes)
+                                     modes=modes, search=args.search or 'fast')
     elif args.mode in ('robust', 'dual'):
         raise AscurveValueError('--mode %s needs --distance (the length of the move)'
                                 % args.mode)
@@ -292,6 +299,9 @@ def run_tune(args):
                   % ('fn' if modes is None else 'each of ' + ', '.join(
                       fmt(m.frequency_hz) for m in modes) + ' Hz', args.band, fmt(worst_f)))]
         if t.mode in ('robust', 'dual'):
+            if t.mode == 'robust':
+                rows.append(('search', context.search))
+                data.update(search=context.search)
             rows += [('crater worst', t.crater_worst_settled_at_s, 's (same move and band)'),
                      ('fallback', t.fallback or 'none'),
                      ('tuning time', elapsed * 1e3, 'ms (%d candidates)' % t.candidates)]

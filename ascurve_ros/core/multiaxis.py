@@ -389,7 +389,7 @@ def _primary(modes):
 
 
 def tune_sync_move(start, target, *, vmax, amax, joint_modes, tuning='robust', jmax=None,
-                   tol=0.1, beta=None, gamma=None, names=None):
+                   tol=0.1, beta=None, gamma=None, names=None, search='fast'):
     """
     Plan a synchronized straight-line move with its shape tuned against every joint's modes.
 
@@ -419,6 +419,8 @@ def tune_sync_move(start, target, *, vmax, amax, joint_modes, tuning='robust', j
         For ``chasm`` (beta) and ``manual`` (both).
     names : sequence of str, optional
         The joints' names, for the messages.
+    search : str
+        The search of ``robust`` tuning (:data:`ascurve_ros.core.tuning.SEARCHES`).
 
     Returns
     -------
@@ -458,7 +460,7 @@ def tune_sync_move(start, target, *, vmax, amax, joint_modes, tuning='robust', j
     primary = modes[k]
     context = MoveContext(distance=1.0, band=primary.band, damping_ratio=primary.damping_ratio,
                           jmax=None if math.isinf(lim.jmax) else lim.jmax, tol=tol,
-                          modes=modes if mode in ('robust', 'dual') else None)
+                          modes=modes if mode in ('robust', 'dual') else None, search=search)
     t = tune(mode, primary.frequency_hz, lim.vmax, lim.amax, beta=beta, gamma=gamma,
              context=context)
     move = plan_sync_move(s0, s1, vmax=vmax, amax=amax, beta=t.beta, gamma=t.gamma, jmax=jmax,

@@ -6,8 +6,9 @@ snapshot of its parameter values; the settings are keyed by the names of the par
 (``params.PARAMETERS['profile_server']``): ``profile``, ``tuning``, ``beta``, ``gamma``,
 ``chasm_beta``, ``vmax``, ``amax``, ``natural_frequency_hz``, ``damping_ratio``,
 ``mode2_frequency_hz`` and ``mode2_damping_ratio`` (a second mode when the frequency is > 0),
-``frequency_band``, ``jerk_max``, ``settling_tolerance``.  :func:`plan_goal_stop` plans the
-stop of a running move with the settings it was planned with.  A server of several joints
+``frequency_band``, ``jerk_max``, ``settling_tolerance``, ``robust_search`` (``fast`` when
+absent).  :func:`plan_goal_stop` plans the stop of a running move with the settings it was
+planned with.  A server of several joints
 plans with :func:`plan_sync_goal` (and stops with :func:`plan_sync_stop`), from the same
 settings and each joint's ``<joint>.<setting>`` values (``params.joint_settings``).
 """
@@ -110,7 +111,7 @@ def shape_for(settings, distance):
     context = MoveContext(distance=abs(distance), band=band,
                           damping_ratio=settings['damping_ratio'],
                           jmax=settings['jerk_max'] or None, tol=settings['settling_tolerance'],
-                          modes=modes)
+                          modes=modes, search=settings.get('robust_search', 'fast'))
     t = tune(mode, fn=settings['natural_frequency_hz'], vmax=settings['vmax'],
              amax=settings['amax'], beta=beta, gamma=settings['gamma'], context=context)
     return Shape(t.beta, t.gamma, mode, t)
@@ -312,7 +313,8 @@ def plan_sync_goal(settings, joints, start, target):
         beta = settings['chasm_beta'] if mode == 'chasm' else settings['beta']
         plan = tune_sync_move(start, target, vmax=vmax, amax=amax, jmax=jmax, joint_modes=modes,
                               tuning=mode, tol=settings['settling_tolerance'], beta=beta,
-                              gamma=settings['gamma'], names=names)
+                              gamma=settings['gamma'], names=names,
+                              search=settings.get('robust_search', 'fast'))
         move = plan.move
         shape = Shape(plan.tuning.beta, plan.tuning.gamma, mode, plan.tuning)
         primary, note = plan.modes[plan.primary].frequency_hz, plan.note

@@ -576,15 +576,16 @@ def pack_windows(windows, tol, first=None, grids=None):
 
     The windows are grouped by mode (in the order the modes first appear), each group
     evaluated as one sweep; with ``first``, the window of that index forms a group of its own
-    ahead of the others, which then screens the moves (see :func:`packed_worst`). ``grids``
+    ahead of the others, which then screens the moves (see :func:`packed_worst`); with a
+    sequence of indices, each of those windows is such a group, in that order. ``grids``
     gives, per window, ``(f0, df)`` when the window is exactly the sweep ``f0 + j df``.
     """
     items = list(windows)
     order = list(range(len(items)))
     groups = []
-    if first is not None:
-        order.remove(first)
-        groups.append([first])
+    for i in ([] if first is None else np.atleast_1d(first).tolist()):
+        order.remove(i)
+        groups.append([i])
     by_mode = {}
     for i in order:
         by_mode.setdefault(items[i][0], []).append(i)

@@ -39,7 +39,7 @@ import numpy as np
 from . import ringing
 from .beam import settling
 from .ringing import Mode
-from .tuning import a_star, free_vibration_conditions, tau_m, tune_crater, Tuning
+from .tuning import a_star, free_vibration_conditions, SEARCHES, tau_m, tune_crater, Tuning
 from .validation import AscurveValueError, check_damping, check_positive, check_range
 
 #: Problems whose tuning is kept (the same plant, limits and distance are tuned once).
@@ -95,6 +95,10 @@ VALLEY_BATCH_AFTER_MOVE = 2
 #: it can follow a narrow valley that runs obliquely.
 POLISH_OFFSETS = np.array([(i, j) for i in (-2, -1, 0, 1, 2) for j in (-2, -1, 0, 1, 2)
                            if max(abs(i), abs(j)) == 1 or abs(i) + abs(j) == 3], dtype=float)
+#: The thorough search's scan (:func:`_scan`): its grid steps in beta and gamma, and how many
+#: of the shapes it finds below the fast search's worst case get the continuous-band check.
+SCAN_STEP = (0.005, 0.02)
+SCAN_CHECK = 10
 #: Exact zeros of the ringing: grid of starts per side, Newton iterations from them and in
 #: the continuation across the band, largest step, frequencies per band.
 ZERO_GRID = 10
@@ -457,8 +461,12 @@ def _diverse(points, scores, count, spacing):
                                      ringing.as_kernel_array(spacing))
 
 
-def _search(problem, seeds, tm, best_seed):
-    """Return the best shape found, its continuous-band worst case and the frequency of it."""
+def _search(problem, seeds, tm, best_seed, search='fast'):
+    """
+    Return the best shape found, its continuous-band worst case and the frequency of it.
+
+    ``search='thorough'`` adds the scan of a fine grid (:func:`_scan`) from that result.
+    """
     seeds = np.array(seeds, dtype=float).reshape(-1, 2)
     b_lo = problem.beta_min
     b_hi, g_hi = _box(problem, best_seed)
@@ -507,6 +515,8 @@ def _search(problem, seeds, tm, best_seed):
     elif worst < before * (1.0 - VALLEY_GAIN):
         point, worst, where = _valley_walk(problem, point, worst, where, windows,
                                            np.full(2, h.min()))
+    if search == 'thorough':
+        point, worst, where = _scan(problem, point, worst, where)
     return point, worst, where
 
 
@@ -525,6 +535,11 @@ def _windows(problem, point):
             windows.append((mode, np.clip(fp + step * np.linspace(-3.0, 3.0, WINDOW),
                                           lo, hi)))
     return windows
+
+
+def _mode_at(problem, frequency):
+    """Return the mode whose model frequency is nearest (relative) to ``frequency``."""
+    return min(problem.modes, key=lambda m: abs(m.frequency_hz - frequency) / m.frequency_hz)
 
 
 def _window_at(problem, mode, frequency):
@@ -548,8 +563,7 @@ def _confirm(problem, centre, estimate, best, windows):
         best = (w, centre, f)
     if w <= estimate * (1.0 + 1e-9):
         return best, True
-    mode = min(problem.modes, key=lambda m: abs(m.frequency_hz - f) / m.frequency_hz)
-    windows.append(_window_at(problem, mode, f))
+    windows.append(_window_at(problem, _mode_at(problem, f), f))
     return best, False
 
 
@@ -826,8 +840,7 @@ def _settled_edge(problem, point, worst, where, reach):
             best = (w, centre, f)
         if w <= estimate * (1.0 + SETTLED_RTOL):
             break
-        mode = min(problem.modes, key=lambda m: abs(m.frequency_hz - f) / m.frequency_hz)
-        windows.append(_window_at(problem, mode, f))
+        windows.append(_window_at(problem, _mode_at(problem, f), f))
         starts = [best[1]]
     return best[1], best[0], best[2]
 
@@ -853,6 +866,48 @@ def _least_worst(problem, points, bound, batches=1):
             if (w[k], dur[k]) < best[:2]:
                 best = (float(w[k]), float(dur[k]), int(idx[k]), float(f[k]))
     return best[2], best[0], best[3]
+
+
+def _scan(problem, point, worst, where):
+    """
+    Return a better shape than ``point`` from a scan of a fine grid, its worst case, frequency.
+
+    Every point of a grid of steps :data:`SCAN_STEP` over the box in which a shape can beat
+    ``worst`` (:func:`_box`) whose move alone ends before it is evaluated on the windows of
+    ``point`` (:func:`_windows`), each point stopped as soon as a lower bound of its worst
+    case reaches ``worst``: the single frequencies ``where`` and the windows' centres come
+    first, each a screen of its own, so most points cost one or two frequencies. A point that
+    gets through is below ``worst`` on the windows; the best :data:`SCAN_CHECK` of those get
+    the continuous-band check (:func:`_least_worst`) and the best of them, if below ``worst``,
+    a pattern search (:func:`_polish`). The screens are exact lower bounds, so every grid point
+    that beats ``worst`` over the bands is among those that get through; what the scan can
+    miss is an optimum narrower than its grid. About 10 ms per tuning here on large boxes
+    (docs/BENCHMARKS.md, section 5).
+    """
+    b_lo = problem.beta_min
+    b_hi, g_hi = _box(problem, worst)
+    nb = max(2, int(math.ceil((b_hi - b_lo) / SCAN_STEP[0])) + 1)
+    ng = max(2, int(math.ceil((g_hi - 1.0) / SCAN_STEP[1])) + 1)
+    bb, gg = np.meshgrid(np.linspace(b_lo, b_hi, nb), np.linspace(1.0, g_hi, ng))
+    pts = np.column_stack((bb.ravel(), gg.ravel()))
+    pts = pts[problem.duration(pts[:, 0], pts[:, 1]) < worst]
+    if not len(pts):
+        return point, worst, where
+    windows = _windows(problem, point)
+    singles = list(dict.fromkeys([float(where)] + [float(f[len(f) // 2]) for _, f in windows]))
+    staged = [(_mode_at(problem, f), np.array([f])) for f in singles] + windows
+    problem.evaluated += len(pts)
+    value = problem.on_windows(pts, staged, tuple(range(len(singles))), worst)
+    below = np.nonzero(value < worst * (1.0 - SETTLED_RTOL))[0]
+    if not len(below):
+        return point, worst, where
+    batches = -(-SCAN_CHECK // N_CHECK)
+    i, w, f = _least_worst(problem, pts[below], value[below], batches)
+    if not w < worst:
+        return point, worst, where
+    start = pts[below[i]]
+    found, w, f, _ = _polish(problem, start, np.array(SCAN_STEP) / 2.0, w, f)
+    return (found, w, f) if w < worst else (point, worst, where)
 
 
 def _problem(modes, vmax, amax, distance, jmax, tol):
@@ -882,7 +937,7 @@ def _crater_worst(problem, modes, vmax, amax):
 
 
 def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=None, tol=0.1,
-                modes=None):
+                modes=None, search='fast'):
     """
     Choose beta and gamma minimising the worst-case settling instant over frequency bands.
 
@@ -905,6 +960,11 @@ def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=N
     modes : sequence of Mode or None
         Several modes (frequency, damping, band each) instead of ``fn, band,
         damping_ratio``; each mode rings on its own and the worst over all is minimised.
+    search : str
+        ``'fast'`` (the search the module describes; a p99 of about 20 ms per tuning here)
+        or ``'thorough'``, which adds the scan of a fine grid (:func:`_scan`): nearer the
+        optimum on plants where it is a narrow pocket, at two to four times the time
+        (docs/BENCHMARKS.md, section 5).
 
     Returns
     -------
@@ -928,11 +988,19 @@ def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=N
     modes = check_modes(modes)
     problem, _ = _problem(modes, vmax, amax, distance, jmax, tol)
     return _tune_robust_cached(modes, problem.vmax, problem.amax, problem.distance,
-                               problem.beta_min, problem.tol)
+                               problem.beta_min, problem.tol, check_search(search))
+
+
+def check_search(search):
+    """Return ``search`` if it names a search of :data:`SEARCHES`; else raise."""
+    if search not in SEARCHES:
+        raise AscurveValueError('search must be one of %s, got %r'
+                                % (', '.join(SEARCHES), search))
+    return search
 
 
 @functools.lru_cache(maxsize=CACHE_SIZE)
-def _tune_robust_cached(modes, vmax, amax, distance, beta_min, tol):
+def _tune_robust_cached(modes, vmax, amax, distance, beta_min, tol, search='fast'):
     """Tune a validated problem (cached: a plant's repeated moves are tuned once)."""
     problem = _Problem(distance, vmax, amax, modes, tol, beta_min)
     fn, tm = modes[0].frequency_hz, vmax / amax
@@ -945,7 +1013,7 @@ def _tune_robust_cached(modes, vmax, amax, distance, beta_min, tol):
     crater_worst = (float(seed_w[0]), float(seed_f[0]))
     if not crater_ok:
         seeds, seed_w = seeds[1:], seed_w[1:]
-    (beta, gamma), worst, worst_f = _search(problem, seeds, tm, float(np.min(seed_w)))
+    (beta, gamma), worst, worst_f = _search(problem, seeds, tm, float(np.min(seed_w)), search)
     fallback = None
     if crater_ok and worst >= crater_worst[0]:
         fallback = ("no (beta, gamma) found with a worst case below the crater's %.4f s"
@@ -1105,7 +1173,7 @@ def _robust_mode(fn, vmax, amax, beta=None, gamma=None, context=None):
                                 'jerk limit, tolerance): pass context=MoveContext(...)')
     return tune_robust(fn, vmax, amax, context.distance, band=context.band,
                        damping_ratio=context.damping_ratio, jmax=context.jmax, tol=context.tol,
-                       modes=context.modes)
+                       modes=context.modes, search=context.search)
 
 
 def _dual_mode(fn, vmax, amax, beta=None, gamma=None, context=None):

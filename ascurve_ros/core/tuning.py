@@ -357,6 +357,10 @@ def tune_manual(fn, vmax, amax, beta=None, gamma=None, context=None):
     return _make_tuning('manual', b, g, x)
 
 
+#: The searches of ``robust`` tuning (:func:`ascurve_ros.core.robust.tune_robust`).
+SEARCHES = ('fast', 'thorough')
+
+
 @dataclass(frozen=True)
 class MoveContext:
     """
@@ -378,6 +382,9 @@ class MoveContext:
         Several modes ``(frequency_hz, damping_ratio, band)`` instead of the model frequency,
         ``band`` and ``damping_ratio`` (``robust`` minimises the worst over all; ``dual``
         needs two).
+    search : str
+        The search of ``robust`` tuning: ``'fast'`` or ``'thorough'``
+        (:func:`ascurve_ros.core.robust.tune_robust`).
 
     """
 
@@ -387,6 +394,7 @@ class MoveContext:
     jmax: Optional[float] = None
     tol: float = 0.1
     modes: Optional[tuple] = None
+    search: str = 'fast'
 
 
 def _tune_robust(fn, vmax, amax, beta=None, gamma=None, context=None):
