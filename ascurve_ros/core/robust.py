@@ -25,7 +25,8 @@ pattern search gained more than :data:`VALLEY_GAIN`, it may have stopped part of
 down a narrow valley, which a walk with steps in many directions follows
 (:func:`_valley_walk`). The reported worst case is the final continuous check. The crater is
 a seed, so the result is never worse than the crater on the same check; when nothing beats
-it, the crater is returned with the reason.
+it, the crater is returned with the reason. ``search='thorough'`` then scans a fine grid of the
+box for the pockets narrower than those grids (:func:`_scan`).
 """
 
 from dataclasses import dataclass
