@@ -93,6 +93,17 @@ def test_tune_robust_thorough_search_finds_the_narrow_pocket():
     assert '--search is the search of --mode robust; --mode crater has none' in proc.stderr
 
 
+def test_tune_robust_says_when_the_crater_breaks_the_jerk_limit():
+    # jerk <= 20 needs beta >= 0.7 on the paper's limits; the crater's beta is 0.5.
+    args = ['tune', '--mode', 'robust', '--fn', 15.87, *PAPER, '--distance', 0.27, '--jmax', 20]
+    out = ascurve_json(*args)
+    assert out['crater_exceeds_jerk'] is True and out['beta'] >= 0.7 - 1e-12
+    proc = ascurve(*args)
+    assert proc.returncode == 0, proc.stderr
+    assert 's (same move and band; it breaks --jmax, so it was not a candidate)' in proc.stdout
+    assert ascurve_json(*args[:-1], 28)['crater_exceeds_jerk'] is False
+
+
 def test_tune_text_output_names_the_numbers():
     proc = ascurve('tune', '--fn', 15.87, *PAPER)
     assert proc.returncode == 0, proc.stderr

@@ -113,3 +113,17 @@ def test_reported_worst_case_is_the_sup_of_a_dense_sweep(index):
     local = float(tm['duration'] + ringing.settle_after(w, freqs, mode.damping_ratio,
                                                         plant.tol).max())
     assert local == pytest.approx(r.worst_settled_at_s, rel=1e-6)
+
+
+def test_a_crater_that_breaks_the_jerk_limit_is_reported_as_such():
+    # Plant 35 of seed 13: the crater's beta 0.2 is below the jerk limit's beta_min 0.375, so
+    # it is no candidate and its worst case (reported beside the tuned one) may be lower.
+    plant, _ = _stored(13, 35)
+    r = _tune(plant)
+    assert r.crater_exceeds_jerk and r.as_dict()['crater_exceeds_jerk'] is True
+    assert r.fallback is None and r.beta >= plant.beta_min
+    assert np.isfinite(r.crater_worst_settled_at_s)
+    assert r.worst_settled_at_s > r.crater_worst_settled_at_s
+    paper = _tune(robust_reference.PAPER_PLANT)
+    assert not paper.crater_exceeds_jerk
+    assert paper.worst_settled_at_s < paper.crater_worst_settled_at_s

@@ -302,7 +302,9 @@ def run_tune(args):
             if t.mode == 'robust':
                 rows.append(('search', context.search))
                 data.update(search=context.search)
-            rows += [('crater worst', t.crater_worst_settled_at_s, 's (same move and band)'),
+            rows += [('crater worst', t.crater_worst_settled_at_s, 's (same move and band%s)'
+                      % ('; it breaks --jmax, so it was not a candidate'
+                         if t.crater_exceeds_jerk else '')),
                      ('fallback', t.fallback or 'none'),
                      ('tuning time', elapsed * 1e3, 'ms (%d candidates)' % t.candidates)]
     emit(args, data, text_table(rows))

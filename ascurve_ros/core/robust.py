@@ -127,6 +127,9 @@ class RobustTuning(Tuning):
         reaches the worst case within 1e-6).
     crater_worst_settled_at_s : float
         The same figure for the paper's crater on the first mode, on the same move and bands.
+    crater_exceeds_jerk : bool
+        Whether that crater breaks the jerk limit (its beta is below ``beta_min``): then it was
+        not a candidate, and its worst case may be below the tuned one.
     move_duration_s : float
         Duration of the chosen move.
     band : float
@@ -141,6 +144,7 @@ class RobustTuning(Tuning):
     worst_settled_at_s: float = math.nan
     worst_frequency_hz: float = math.nan
     crater_worst_settled_at_s: float = math.nan
+    crater_exceeds_jerk: bool = False
     move_duration_s: float = math.nan
     band: float = math.nan
     fallback: Optional[str] = None
@@ -152,6 +156,7 @@ class RobustTuning(Tuning):
         out.update(worst_settled_at_s=self.worst_settled_at_s,
                    worst_frequency_hz=self.worst_frequency_hz,
                    crater_worst_settled_at_s=self.crater_worst_settled_at_s,
+                   crater_exceeds_jerk=self.crater_exceeds_jerk,
                    move_duration_s=self.move_duration_s, band=self.band,
                    fallback=self.fallback, candidates=self.candidates)
         return out
@@ -930,11 +935,10 @@ def _problem(modes, vmax, amax, distance, jmax, tol):
 
 
 def _crater_worst(problem, modes, vmax, amax):
-    """Return the worst case of the paper's crater on the first mode (NaN if jerk-limited)."""
+    """Return the worst case of the paper's crater on the first mode and if it breaks jerk."""
     crater = tune_crater(modes[0].frequency_hz, vmax, amax)
-    if crater.beta < problem.beta_min - 1e-12:
-        return math.nan
-    return float(problem.worst(crater.beta, crater.gamma)[0][0])
+    return (float(problem.worst(crater.beta, crater.gamma)[0][0]),
+            bool(crater.beta < problem.beta_min - 1e-12))
 
 
 def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=None, tol=0.1,
@@ -1027,6 +1031,7 @@ def _tune_robust_cached(modes, vmax, amax, distance, beta_min, tol, search='fast
                         m=cond['m'], fn_tau=x, a_star=float(a_star(beta, gamma, x)),
                         worst_settled_at_s=worst, worst_frequency_hz=worst_f,
                         crater_worst_settled_at_s=crater_worst[0],
+                        crater_exceeds_jerk=not crater_ok,
                         move_duration_s=float(problem.duration(beta, gamma)),
                         band=modes[0].band, fallback=fallback,
                         candidates=problem.evaluated)
@@ -1159,10 +1164,12 @@ def tune_dual(modes, vmax, amax, distance, *, jmax=None, tol=0.1):
     (i, worst, where) = _least_worst(problem, arr, problem.bound(arr[:, 0], arr[:, 1]))
     beta, gamma, a, _, k, m = found[i]
     x = modes[a].frequency_hz * tm
+    crater_worst, crater_exceeds_jerk = _crater_worst(problem, modes, vmax, amax)
     return RobustTuning(beta=float(beta), gamma=float(gamma), mode='dual', k=k, m=m, fn_tau=x,
                         a_star=float(a_star(beta, gamma, x)),
                         worst_settled_at_s=worst, worst_frequency_hz=where,
-                        crater_worst_settled_at_s=_crater_worst(problem, modes, vmax, amax),
+                        crater_worst_settled_at_s=crater_worst,
+                        crater_exceeds_jerk=crater_exceeds_jerk,
                         move_duration_s=float(problem.duration(beta, gamma)),
                         band=modes[0].band, fallback=None, candidates=len(found))
 
