@@ -134,19 +134,22 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=160):
         # The robust tuning on seeded random plants of the wide ranges (one goal each, after
         # one warm-up call per plant), the figure the p99 target is about.
         from robust_reference import stored_plants
-        plant_us, plants = [], stored_plants(robust_plants)
-        for plant in plants:
-            mode = plant.modes[0]
+        plants = stored_plants(robust_plants)
+        for search in ('fast', 'thorough'):
+            plant_us = []
+            for plant in plants:
+                mode = plant.modes[0]
 
-            def tune_plant(plant=plant, mode=mode):
-                return robust_tuner()(mode.frequency_hz, plant.vmax, plant.amax,
-                                      plant.distance, jmax=plant.jmax, tol=plant.tol,
-                                      modes=plant.modes)
-            tune_plant()
-            clear_cache()
-            plant_us.append(_timed(tune_plant))
-        rows.append(row('ascurve tune_robust, %d random plants' % len(plants), 'per goal',
-                        plant_us))
+                def tune_plant(plant=plant, mode=mode):
+                    return robust_tuner()(mode.frequency_hz, plant.vmax, plant.amax,
+                                          plant.distance, jmax=plant.jmax, tol=plant.tol,
+                                          modes=plant.modes, search=search)
+                tune_plant()
+                clear_cache()
+                plant_us.append(_timed(tune_plant))
+            rows.append(row('ascurve tune_robust, %d random plants%s'
+                            % (len(plants), ', thorough search' if search == 'thorough' else ''),
+                            'per goal', plant_us))
         rows.append(row('ascurve tune_robust(band %g), the same goal again (cached)'
                         % setup.band, 'per goal', cached_us))
     med = {r['name']: r['p50'] for r in rows}
