@@ -96,7 +96,8 @@ def test_planning_cost_smoke():
                          'ascurve MoveProfile.sample(t), scalar',
                          'Ruckig Trajectory.at_time(t), scalar',
                          'ascurve MoveProfile.sample(grid), vectorised']
-    assert len(names) == 5 + 3 * (bench_util.robust_tuner() is not None)
+    assert len(names) == 5 + 4 * (bench_util.robust_tuner() is not None)
+    assert sum('thorough search' in n for n in names) == (bench_util.robust_tuner() is not None)
     for r in res['rows']:
         assert r['n'] >= (3 if 'random plants' in r['name'] else 5)
         assert 0 < r['p50'] <= r['p99'] <= r['max'] < 1e6  # below a second per call
