@@ -41,7 +41,7 @@ def _stored(seed, row):
 #: Held-out plants (seed, row of the stored reference) on which the fast search ends more than
 #: 0.1 % above the brute force, in a pocket narrower than its grids (docs/BENCHMARKS.md,
 #: section 5), and the thorough search's scan reaches it.
-POCKETS = [(29, 27), (29, 30), (29, 31), (31, 7), (31, 24)]
+POCKETS = [(29, 27), (29, 30), (29, 31), (31, 3), (31, 7), (31, 24), (31, 54)]
 
 
 @pytest.mark.parametrize('seed, row', POCKETS)

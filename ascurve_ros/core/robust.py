@@ -883,7 +883,8 @@ def _scan(problem, point, worst, where):
     ``point`` (:func:`_windows`), each point stopped as soon as a lower bound of its worst
     case reaches ``worst``: the single frequencies ``where`` and the windows' centres come
     first, each a screen of its own, so most points cost one or two frequencies. A point that
-    gets through is below ``worst`` on the windows; the best :data:`SCAN_CHECK` of those get
+    gets through is below ``worst`` on the windows; ranked by the larger of that and its worst
+    over :data:`N_SEARCH` frequencies of each band, the best :data:`SCAN_CHECK` of those get
     the continuous-band check (:func:`_least_worst`) and the best of them, if below ``worst``,
     a pattern search (:func:`_polish`). The screens are exact lower bounds, so every grid point
     that beats ``worst`` over the bands is among those that get through; what the scan can
@@ -907,11 +908,14 @@ def _scan(problem, point, worst, where):
     below = np.nonzero(value < worst * (1.0 - SETTLED_RTOL))[0]
     if not len(below):
         return point, worst, where
-    batches = -(-SCAN_CHECK // N_CHECK)
-    i, w, f = _least_worst(problem, pts[below], value[below], batches)
+    # The windows are around the maxima of ``point``, not of these shapes: ranked by the
+    # larger of that bound and one over the whole bands (both exact lower bounds).
+    pts = pts[below]
+    value = np.maximum(value[below], problem.bound(pts[:, 0], pts[:, 1]))
+    i, w, f = _least_worst(problem, pts, value, -(-SCAN_CHECK // N_CHECK))
     if not w < worst:
         return point, worst, where
-    start = pts[below[i]]
+    start = pts[i]
     found, w, f, _ = _polish(problem, start, np.array(SCAN_STEP) / 2.0, w, f)
     return (found, w, f) if w < worst else (point, worst, where)
 
