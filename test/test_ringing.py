@@ -179,6 +179,50 @@ def test_compiled_sweep_pieces_match_the_numpy_forms(seed):
     assert tangencies > 0
 
 
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_compiled_grid_screen_is_the_last_extremum_of_the_numpy_forms(seed):
+    # The thorough search's screen: a grid point is out when its move lasts the limit or when
+    # at a screening frequency its last extremum at or above the tolerance (settle_after's
+    # h minus frac half periods, a lower bound of the exact instant) comes at or after it.
+    # Long moves (the kernel's products along a row) and short ones (direct), damped and
+    # undamped, two dampings and tolerances among the frequencies.
+    rng = np.random.default_rng(seed)
+    kept = out = 0
+    for i in range(6):
+        d, vmax, amax, mode, tol = _random_problem(rng, undamped=i == 0 and seed == 0)
+        other = Mode(mode.frequency_hz * 1.3, mode.damping_ratio * 0.5, 0.0)
+        freqs = np.concatenate((mode.frequency_hz * rng.uniform(0.8, 1.2, 3),
+                                [other.frequency_hz]))
+        zetas = np.array([mode.damping_ratio] * 3 + [other.damping_ratio])
+        tols = np.array([tol] * 3 + [2.0 * tol])
+        betas, gammas = np.linspace(0.05, 1.0, 40), np.linspace(1.0, 4.0, 30)
+        bb, gg = np.meshgrid(betas, gammas)
+        b, g = bb.ravel(), gg.ravel()
+        tm = ringing.move_timing(d, vmax, amax, b, g)
+        lower = np.zeros(b.size)
+        for f, zeta, tol_f in zip(freqs, zetas, tols):
+            w = ringing.end_phasor(tm, g, np.array([f]), zeta)
+            with np.errstate(divide='ignore', invalid='ignore'):
+                that, h, frac, _ = ringing.settle_after(w, np.array([f]), zeta, tol_f,
+                                                        tangency=True)
+                wd = 2.0 * np.pi * f * math.sqrt(1.0 - zeta * zeta)
+                last = np.nan_to_num(h - frac * np.pi / wd, nan=0.0, neginf=0.0)
+            last = np.where(np.abs(w) >= tol_f, np.inf, 0.0) if zeta == 0.0 else last
+            assert np.all(that[0] >= np.maximum(last[0], 0.0) - 1e-12)  # a lower bound
+            lower = np.maximum(lower, np.maximum(last[0], 0.0))
+        dur = tm['duration']
+        bound = dur + lower
+        limit = float(np.median(bound[np.isfinite(bound)]))
+        want = (dur < limit) & (bound < limit)
+        got = ringing.kernels().grid_screen(d, vmax, amax, betas[0], betas[1] - betas[0],
+                                            betas.size, gammas[0], gammas[1] - gammas[0],
+                                            gammas.size, freqs, zetas, tols, limit)
+        clear = np.abs(bound - limit) > 1e-9 * limit
+        np.testing.assert_array_equal(got[clear], want[clear])
+        kept, out = kept + int(got.sum()), out + int((~got).sum())
+    assert kept > 0 and out > 0
+
+
 def test_window_worst_above_keeps_exact_values_below_it():
     beta, gamma, _, windows = _windowed_moves(seed=9)
     exact = ringing.window_worst(0.27, 0.14, 1.4, beta, gamma, windows, 0.1)

@@ -55,6 +55,10 @@ def test_prepare_loads_every_kernel_the_tuners_then_call():
         robust.tune_dual(two, 0.14, 1.4, 0.27, jmax=28.0, tol=0.1)
         print(json.dumps([before, compiled()]))
     """
+    # As on a user's machine, the kernels are compiled once before (scripts/setup does it): a
+    # process that compiles them also lists the helpers its kernels call, per caller's types.
+    subprocess.run([sys.executable, '-c', 'from ascurve_ros.core import robust; '
+                    'robust.prepare()'], capture_output=True, timeout=300, check=True)
     done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                           timeout=300, check=True)
     before, after = json.loads(done.stdout)

@@ -23,6 +23,9 @@ _BIG = np.finfo(np.float64).max
 INV_PI = 1.0 / np.pi
 #: A Newton step of the crossing solve below this [rad] ends it (the next would be ~1e-24).
 NEWTON_DONE = 1e-12
+#: Steps of beta along a grid row that :func:`grid_screen` catches up on by products; a
+#: longer gap takes the exponentials directly.
+GRID_CATCH_UP = 4
 
 
 @numba.njit(**_JIT)
@@ -408,6 +411,97 @@ def sweep_pieces(d, vmax, amax, beta, gamma, f0, df, m, zeta, tol, iterations):
     for j in range(m - 1):
         value[j], position[j] = _tangent(h[j], h[j + 1], frac[j], frac[j + 1])
     return after, h, frac, value, position
+
+
+@numba.njit(**_JIT)
+def grid_screen(d, vmax, amax, b0, db, nb, g0, dg, ng, freqs, zetas, tols, limit):
+    """
+    Return which points of the grid ``(b0 + i db, g0 + k dg)`` can be below ``limit``.
+
+    The mask is in the order of ``np.meshgrid(betas, gammas)`` raveled (rows of gamma). A
+    point is out when its move alone lasts ``limit`` or longer, or when at one of ``freqs``
+    (each with its damping ratio and tolerance, taken in order, the first the likeliest to
+    decide) the last extremum of the ringing at or above the tolerance comes after
+    ``limit``: that instant (``_pieces``' lower end, closed form) is a lower bound of the
+    settling instant there, so no point that is out can beat ``limit``. The frequency that
+    put the last point out is tried first on the next (neighbours are out for the same
+    reason). Along a row of constant gamma, where the move reaches vmax, the move's instants
+    are linear in beta, so the exponentials of the phasor follow from those of an earlier
+    point by products (at most :data:`GRID_CATCH_UP` steps, else three ``exp``); elsewhere
+    they are computed directly.
+    """
+    nf = freqs.size
+    keep = np.zeros(nb * ng, dtype=np.bool_)
+    tau = vmax / amax
+    units, pus = np.empty(nf, dtype=np.complex128), np.empty(nf, dtype=np.complex128)
+    kappas, psis, inv_kappas, log_coss, log_cos_tols = (np.empty(nf), np.empty(nf),
+                                                        np.empty(nf), np.empty(nf),
+                                                        np.empty(nf))
+    wds = np.empty(nf)
+    at = np.empty(nf, dtype=np.int64)
+    first = 0
+    for j in range(nf):
+        c = math.sqrt(1.0 - zetas[j] * zetas[j])
+        units[j] = 2.0 * np.pi * complex(-zetas[j], c)
+        pus[j] = units[j] * freqs[j]
+        kappas[j] = zetas[j] / c
+        psis[j] = math.atan(kappas[j])
+        inv_kappas[j] = 1.0 / kappas[j] if kappas[j] > 0.0 else np.inf
+        log_coss[j] = np.log(math.cos(psis[j]))
+        log_cos_tols[j] = log_coss[j] - np.log(tols[j])
+        wds[j] = 2.0 * np.pi * c * freqs[j]
+    e0, e1, e3 = (np.empty(nf, dtype=np.complex128), np.empty(nf, dtype=np.complex128),
+                  np.empty(nf, dtype=np.complex128))
+    s0, s1, s3, e2, e4 = (np.empty(nf, dtype=np.complex128), np.empty(nf, dtype=np.complex128),
+                          np.empty(nf, dtype=np.complex128), np.empty(nf, dtype=np.complex128),
+                          np.empty(nf, dtype=np.complex128))
+    for k in range(ng):
+        g = g0 + k * dg
+        # The instants of a move that reaches vmax: tj = beta tau, t1 = tau and the duration
+        # (1 + beta)(1 + gamma) tau / 2 + d / vmax, each linear in beta.
+        for j in range(nf):
+            p = pus[j]
+            e2[j] = np.exp(p * -tau)
+            e4[j] = np.exp(p * (g * tau))
+            s0[j] = np.exp(p * ((1.0 + g) * tau * db / 2.0))
+            s1[j] = np.exp(p * -(tau * db))
+            s3[j] = np.exp(p * (g * tau * db))
+            at[j] = -GRID_CATCH_UP - 1
+        for i in range(nb):
+            b = b0 + i * db
+            tj, t1, _, peak, dur = timing(d, vmax, amax, b, g)
+            if dur >= limit:
+                continue
+            cruise = d >= (1.0 + b) * (1.0 + g) * tau * vmax / 2.0
+            out = False
+            for n in range(nf):
+                j = (first + n) % nf
+                if cruise:
+                    if i - at[j] > GRID_CATCH_UP:
+                        p = pus[j]
+                        e0[j] = np.exp(p * ((1.0 + b) * (1.0 + g) * tau / 2.0 + d / vmax))
+                        e1[j] = np.exp(p * -(b * tau))
+                        e3[j] = np.exp(p * (g * b * tau))
+                    else:
+                        for _ in range(i - at[j]):
+                            e0[j] *= s0[j]
+                            e1[j] *= s1[j]
+                            e3[j] *= s3[j]
+                    at[j] = i
+                    w = _combine(pus[j], b * tau, amax, g, e0[j], e1[j], e2[j], e3[j], e4[j])
+                else:
+                    w = _phasor(units[j], freqs[j], tj, t1, dur, peak, g)
+                if kappas[j] == 0.0:
+                    out = abs(w) >= tols[j]
+                else:
+                    lo = _pieces(w, 1.0 / wds[j], inv_kappas[j], psis[j], log_coss[j],
+                                 log_cos_tols[j], tols[j])[0]
+                    out = dur + lo >= limit
+                if out:
+                    first = j
+                    break
+            keep[k * nb + i] = not out
+    return keep
 
 
 @numba.njit(**_JIT)

@@ -879,31 +879,35 @@ def _scan(problem, point, worst, where):
     Return a better shape than ``point`` from a scan of a fine grid, its worst case, frequency.
 
     Every point of a grid of steps :data:`SCAN_STEP` over the box in which a shape can beat
-    ``worst`` (:func:`_box`) whose move alone ends before it is evaluated on the windows of
-    ``point`` (:func:`_windows`), each point stopped as soon as a lower bound of its worst
-    case reaches ``worst``: the single frequencies ``where`` and the windows' centres come
-    first, each a screen of its own, so most points cost one or two frequencies. A point that
-    gets through is below ``worst`` on the windows; ranked by the larger of that and its worst
-    over :data:`N_SEARCH` frequencies of each band, the best :data:`SCAN_CHECK` of those get
-    the continuous-band check (:func:`_least_worst`) and the best of them, if below ``worst``,
-    a pattern search (:func:`_polish`). The screens are exact lower bounds, so every grid point
-    that beats ``worst`` over the bands is among those that get through; what the scan can
-    miss is an optimum narrower than its grid. About 10 ms per tuning here on large boxes
-    (docs/BENCHMARKS.md, section 5).
+    ``worst`` (:func:`_box`) is screened by a compiled sweep of the grid
+    (:func:`ascurve_ros.core.kernels.grid_screen`): out when its move alone lasts ``worst`` or
+    longer, or when the last extremum of its ringing at or above the tolerance comes later
+    at one of ``where``, the centres of the windows of ``point`` (:func:`_windows`) and the
+    coarse sweep of each band. Those that get through are evaluated on those windows, each
+    stopped once a lower bound of its worst case reaches ``worst``. A point below ``worst``
+    on the windows is ranked by the larger of that and its worst over :data:`N_SEARCH`
+    frequencies of each band; the best :data:`SCAN_CHECK` get the continuous-band check
+    (:func:`_least_worst`) and the best of them, if below ``worst``, a pattern search
+    (:func:`_polish`). Every screen is an exact lower bound, so every grid point that beats
+    ``worst`` over the bands is among those that get through; what the scan can miss is an
+    optimum narrower than its grid. A few ms per tuning here (docs/BENCHMARKS.md, section 5).
     """
     b_lo = problem.beta_min
     b_hi, g_hi = _box(problem, worst)
     nb = max(2, int(math.ceil((b_hi - b_lo) / SCAN_STEP[0])) + 1)
     ng = max(2, int(math.ceil((g_hi - 1.0) / SCAN_STEP[1])) + 1)
-    bb, gg = np.meshgrid(np.linspace(b_lo, b_hi, nb), np.linspace(1.0, g_hi, ng))
-    pts = np.column_stack((bb.ravel(), gg.ravel()))
-    pts = pts[problem.duration(pts[:, 0], pts[:, 1]) < worst]
-    if not len(pts):
-        return point, worst, where
+    betas, gammas = np.linspace(b_lo, b_hi, nb), np.linspace(1.0, g_hi, ng)
     windows = _windows(problem, point)
     singles = list(dict.fromkeys([float(where)] + [float(f[len(f) // 2]) for _, f in windows]))
     staged = [(_mode_at(problem, f), np.array([f])) for f in singles] + windows
-    problem.evaluated += len(pts)
+    screen = staged[:len(singles)] + [(m, np.array([f])) for m, fs in _sweeps(problem)
+                                      for f in fs]
+    keep = _grid_screen(problem, betas, gammas, screen, worst)
+    problem.evaluated += int(keep.size)
+    bb, gg = np.meshgrid(betas, gammas)
+    pts = np.column_stack((bb.ravel()[keep], gg.ravel()[keep]))
+    if not len(pts):
+        return point, worst, where
     value = problem.on_windows(pts, staged, tuple(range(len(singles))), worst)
     below = np.nonzero(value < worst * (1.0 - SETTLED_RTOL))[0]
     if not len(below):
@@ -918,6 +922,17 @@ def _scan(problem, point, worst, where):
     start = pts[i]
     found, w, f, _ = _polish(problem, start, np.array(SCAN_STEP) / 2.0, w, f)
     return (found, w, f) if w < worst else (point, worst, where)
+
+
+def _grid_screen(problem, betas, gammas, screen, limit):
+    """Return :func:`ascurve_ros.core.kernels.grid_screen` of an even grid (its mask)."""
+    freqs = np.array([f[0] for _, f in screen], dtype=float)
+    zetas = np.array([float(m.damping_ratio) for m, _ in screen])
+    tols = np.array([m.tolerance(problem.tol) for m, _ in screen])
+    step = [float(x[1] - x[0]) if x.size > 1 else 0.0 for x in (betas, gammas)]
+    return ringing.kernels().grid_screen(
+        problem.distance, problem.vmax, problem.amax, float(betas[0]), step[0], int(betas.size),
+        float(gammas[0]), step[1], int(gammas.size), freqs, zetas, tols, float(limit))
 
 
 def _problem(modes, vmax, amax, distance, jmax, tol):
@@ -1066,6 +1081,9 @@ def prepare():
     problem.search('walk_search', start, _start_value(problem, start, windows), windows,
                    mode.frequency_hz, np.eye(2), np.ones(1), WALK_SHRINK, EDGE_LEAST, 1, 1, 1)
     ringing.window_worst(0.05, 0.1, 1.0, 0.5, 1.2, [(mode, np.linspace(9.0, 11.0, 5))], 0.05)
+    # And the thorough search's screen of a grid.
+    _grid_screen(problem, np.linspace(0.4, 0.6, 3), np.linspace(1.0, 1.2, 3),
+                 [(mode, np.array([10.0]))], 1.0)
     ringing.move_timing(0.05, 0.1, 1.0, 0.5, 1.2)
     return time.perf_counter() - t0
 
