@@ -219,7 +219,7 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('robust_search', 'string', 'fast',
               'Search of robust tuning: fast (p99 about 20 ms per new move here) or thorough '
               '(adds a scan of a fine beta x gamma grid: nearer the optimum where it is a narrow '
-              'pocket, about three times the time; docs/BENCHMARKS.md section 5).',
+              'pocket, about 1.5 to 2 times the time here; docs/BENCHMARKS.md section 5).',
               choices=SEARCHES, shape=True),
         Param('adapt_frequency', 'bool', False,
               "Take the vibration monitor's fit of each move's ringing as the model "

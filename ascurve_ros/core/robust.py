@@ -987,7 +987,7 @@ def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=N
     search : str
         ``'fast'`` (the search the module describes; a p99 of about 20 ms per tuning here)
         or ``'thorough'``, which adds the scan of a fine grid (:func:`_scan`): nearer the
-        optimum on plants where it is a narrow pocket, at two to four times the time
+        optimum on plants where it is a narrow pocket, at 1.5 to 2 times the time
         (docs/BENCHMARKS.md, section 5).
 
     Returns
