@@ -17,6 +17,7 @@ Real processes over DDS.  Checked:
 """
 
 from ascurve_ros.core.planning import plan_goal, plan_goal_stop
+from ascurve_ros.core.tuning import MoveContext, tune
 from ascurve_ros.messages import MovePlan, to_ns
 from ascurve_ros.nodes.runtime import values_of
 from ascurve_ros.params import defaults
@@ -225,6 +226,11 @@ def test_a_queued_goal_is_planned_during_the_move_before_it(launch, probe):
     got = answers(recs['plan'])
     one, two = (values_of(got[i][0]) for i in (1, 2))
     assert got[1][0].level == got[2][0].level == DiagnosticStatus.OK
+    # The summary names the search and the tuning's worst case over the band.
+    want = tune('robust', 15.87, 0.14, 1.4, context=MoveContext(distance=0.27, band=0.1,
+                                                                damping_ratio=0.015))
+    assert ('; robust, fast search: worst settling %.4g s from the start over the band, at '
+            '%.4g Hz' % (want.worst_settled_at_s, want.worst_frequency_hz)) in got[1][0].message
     assert (float(one['start_position']), float(two['start_position'])) == (0.0, 0.27)
     gap_s = (int(two['start_stamp_ns']) - int(one['last_sample_stamp_ns'])) / 1e9
     print('gap between move 1 and move 2: %.4f s' % gap_s)

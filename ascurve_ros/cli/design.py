@@ -300,8 +300,7 @@ def run_tune(args):
                       fmt(m.frequency_hz) for m in modes) + ' Hz', args.band, fmt(worst_f)))]
         if t.mode in ('robust', 'dual'):
             if t.mode == 'robust':
-                rows.append(('search', context.search))
-                data.update(search=context.search)
+                rows.append(('search', t.search))
             rows += [('crater worst', t.crater_worst_settled_at_s, 's (same move and band%s)'
                       % ('; it breaks --jmax, so it was not a candidate'
                          if t.crater_exceeds_jerk else '')),

@@ -138,6 +138,8 @@ class RobustTuning(Tuning):
         Why the crater was kept, when it was.
     candidates : int
         Number of (beta, gamma) pairs evaluated.
+    search : str or None
+        The search of a ``robust`` tuning (``'fast'`` or ``'thorough'``); None for ``dual``.
 
     """
 
@@ -149,6 +151,7 @@ class RobustTuning(Tuning):
     band: float = math.nan
     fallback: Optional[str] = None
     candidates: int = 0
+    search: Optional[str] = None
 
     def as_dict(self):
         """Return the fields as a plain dict (for JSON and diagnostics)."""
@@ -158,7 +161,7 @@ class RobustTuning(Tuning):
                    crater_worst_settled_at_s=self.crater_worst_settled_at_s,
                    crater_exceeds_jerk=self.crater_exceeds_jerk,
                    move_duration_s=self.move_duration_s, band=self.band,
-                   fallback=self.fallback, candidates=self.candidates)
+                   fallback=self.fallback, candidates=self.candidates, search=self.search)
         return out
 
 
@@ -1053,7 +1056,7 @@ def _tune_robust_cached(modes, vmax, amax, distance, beta_min, tol, search='fast
                         crater_exceeds_jerk=not crater_ok,
                         move_duration_s=float(problem.duration(beta, gamma)),
                         band=modes[0].band, fallback=fallback,
-                        candidates=problem.evaluated)
+                        candidates=problem.evaluated, search=search)
 
 
 def prepare():

@@ -175,6 +175,16 @@ def _shape_values(settings):
     return {name: settings[name] for name in SHAPE_PARAMETERS}
 
 
+def _band_note(tuning):
+    """Return what a robust or dual tuning adds to a plan's summary: its worst case."""
+    worst = getattr(tuning, 'worst_settled_at_s', None)
+    if worst is None:
+        return ''
+    how = '%s, %s search' % (tuning.mode, tuning.search) if tuning.search else tuning.mode
+    return '; %s: worst settling %.4g s from the start over the band, at %.4g Hz' % (
+        how, worst, tuning.worst_frequency_hz)
+
+
 def _fmt(x):
     """Format a position (one joint) or positions (several) for the log [m]."""
     return '%r' % x if np.ndim(x) == 0 else '[%s]' % ', '.join('%.6g' % v for v in x)
@@ -832,7 +842,8 @@ class ProfileServer(Node):
                    'peak v %.4g m/s, predicted a* %.3g at fn %g Hz'
                    % (move_id, profile.start, profile.target, settings['profile'], shape.label,
                       profile.beta, profile.gamma, profile.case, profile.duration,
-                      profile.peak_velocity, predicted.a_star, settings['natural_frequency_hz']))
+                      profile.peak_velocity, predicted.a_star, settings['natural_frequency_hz'])
+                   + _band_note(tuning))
         self.get_logger().info(summary)
         self._publish_plan(summary, plan)
         self._publish_trajectory()
