@@ -68,6 +68,8 @@ def test_xy_move_is_synchronized_and_settles_per_axis(launch, probe):
     plan = _ok(plans, 30)
     v = values_of(plan)
     assert v['joint_names'] == 'x,y' and v['tuning'] == 'dual'
+    assert '; dual: worst settling ' in plan.message and ' s from the start over the band, at ' \
+        in plan.message, plan.message
     assert 'target_position' not in v
     assert (float(v['x.start_position']), float(v['y.start_position'])) == (0.0, 0.0)
     assert (float(v['x.target_position']), float(v['y.target_position'])) == (0.2, 0.1)

@@ -803,7 +803,7 @@ class ProfileServer(Node):
                        move_id, _fmt(sync.start), _fmt(sync.target), self.joint_name,
                        settings['profile'], goal.shape.label, path.beta, path.gamma,
                        path.duration, _fmt([p.settled_at_s for p in goal.predicted]))
-                   + ('; ' + goal.note if goal.note else ''))
+                   + ('; ' + goal.note if goal.note else '') + _band_note(goal.shape.tuning))
         self.get_logger().info(summary)
         self._publish_plan(summary, plan, self._joint_plan_values(sync, goal))
         self._publish_trajectory()
