@@ -138,15 +138,9 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=160):
         for search in ('fast', 'thorough'):
             plant_us = []
             for plant in plants:
-                mode = plant.modes[0]
-
-                def tune_plant(plant=plant, mode=mode):
-                    return robust_tuner()(mode.frequency_hz, plant.vmax, plant.amax,
-                                          plant.distance, jmax=plant.jmax, tol=plant.tol,
-                                          modes=plant.modes, search=search)
-                tune_plant()
+                plant.tune(search)
                 clear_cache()
-                plant_us.append(_timed(tune_plant))
+                plant_us.append(_timed(plant.tune, search))
             rows.append(row('ascurve tune_robust, %d random plants%s'
                             % (len(plants), ', thorough search' if search == 'thorough' else ''),
                             'per goal', plant_us))

@@ -29,12 +29,16 @@ import argparse
 from dataclasses import dataclass
 import json
 import math
+from pathlib import Path
 import sys
 import time
 
 from ascurve_ros.core import ringing
 from ascurve_ros.core.ringing import Mode
+from ascurve_ros.core.robust import tune_robust
 import numpy as np
+
+HERE = Path(__file__).resolve().parent
 
 #: The search box: beta in [beta_min, 1], gamma in [1, GAMMA_MAX] (the tuner's box).
 GAMMA_MAX = 4.0
@@ -79,6 +83,18 @@ class Plant:
                 'modes': [[m.frequency_hz, m.damping_ratio, m.band] for m in self.modes],
                 'tol': self.tol, 'jmax': self.jmax}
 
+    @classmethod
+    def from_dict(cls, values):
+        """Return the plant of the plain values of :meth:`as_dict`."""
+        return cls(values['distance'], values['vmax'], values['amax'],
+                   tuple(Mode(*m) for m in values['modes']), values['tol'], values['jmax'])
+
+    def tune(self, search='fast'):
+        """Return the tuner's result on this plant (``tune_robust`` with ``search``)."""
+        mode = self.modes[0]
+        return tune_robust(mode.frequency_hz, self.vmax, self.amax, self.distance,
+                           jmax=self.jmax, tol=self.tol, modes=self.modes, search=search)
+
 
 PAPER_PLANT = Plant(0.27, 0.14, 1.4, (Mode(15.87, 0.015, 0.1),), 0.1, 28.0)
 
@@ -106,6 +122,11 @@ def random_plants(count, seed):
     """Return ``count`` seeded random plants."""
     rng = np.random.default_rng(seed)
     return [random_plant(rng) for _ in range(count)]
+
+
+def stored_path(seed):
+    """Return the file of the stored reference of a seed (:data:`STORED`)."""
+    return HERE / ('robust_reference_seed%d.json' % seed)
 
 
 def stored_plants(count=None):

@@ -52,21 +52,9 @@ TWO_MODES = (Mode(15.87, 0.015, 0.05), Mode(12.5, 0.01, 0.05))
 TWO_MODE_MOVE = {'distance': 0.27, 'vmax': 0.14, 'amax': 1.4, 'jmax': 28.0, 'tol': 0.1}
 
 
-def _plant(row):
-    p = row['plant']
-    return robust_reference.Plant(p['distance'], p['vmax'], p['amax'],
-                                  tuple(Mode(*m) for m in p['modes']), p['tol'], p['jmax'])
-
-
-def _tune(plant, search='fast'):
-    mode = plant.modes[0]
-    return robust.tune_robust(mode.frequency_hz, plant.vmax, plant.amax, plant.distance,
-                              jmax=plant.jmax, tol=plant.tol, modes=plant.modes, search=search)
-
-
 def reference_rows(recompute=False, plants=60, seed=13):
     """Return ``[{'plant', 'reference'}]`` of one seed: the saved reference, or a fresh one."""
-    path = HERE / ('robust_reference_seed%d.json' % seed)
+    path = robust_reference.stored_path(seed)
     if not recompute and path.exists():
         return json.loads(path.read_text())
     rows = []
@@ -101,13 +89,13 @@ def against_reference(rows, repeats=REPEATS):
     ratios, tune_ms, least_ms, crater_ms = [], [], [], []
     thorough, thorough_ms = [], []
     for row in rows:
-        plant = _plant(row)
-        _tune(plant)  # warm-up (imports, allocator)
+        plant = robust_reference.Plant.from_dict(row['plant'])
+        plant.tune()  # warm-up (imports, allocator)
         times = []
         for _ in range(repeats):
             robust.clear_cache()
             t0 = time.perf_counter()
-            r = _tune(plant)
+            r = plant.tune()
             times.append((time.perf_counter() - t0) * 1e3)
         tune_ms.append(times[0])
         least_ms.append(min(times))
@@ -117,7 +105,7 @@ def against_reference(rows, repeats=REPEATS):
         ratios.append(r.worst_settled_at_s / row['reference']['worst_settled_at_s'])
         robust.clear_cache()
         t0 = time.perf_counter()
-        r = _tune(plant, 'thorough')
+        r = plant.tune('thorough')
         thorough_ms.append((time.perf_counter() - t0) * 1e3)
         thorough.append(r.worst_settled_at_s / row['reference']['worst_settled_at_s'])
     return {'ratios': np.array(ratios), 'tune_ms': np.array(tune_ms),

@@ -6,7 +6,6 @@ import sys
 
 from ascurve_ros.core import ringing
 from ascurve_ros.core.ringing import Mode
-from ascurve_ros.core.robust import tune_robust
 import numpy as np
 import pytest
 
@@ -22,20 +21,11 @@ FIXED = [
 ]
 
 
-def _tune(plant, search='fast'):
-    mode = plant.modes[0]
-    return tune_robust(mode.frequency_hz, plant.vmax, plant.amax, plant.distance,
-                       jmax=plant.jmax, tol=plant.tol, modes=plant.modes, search=search)
-
-
 def _stored(seed, row):
     """Return a plant of a stored reference and the brute force's worst case on it."""
-    path = Path(robust_reference.__file__).with_name('robust_reference_seed%d.json' % seed)
-    entry = json.loads(path.read_text())[row]
-    p = entry['plant']
-    plant = robust_reference.Plant(p['distance'], p['vmax'], p['amax'],
-                                   tuple(Mode(*m) for m in p['modes']), p['tol'], p['jmax'])
-    return plant, entry['reference']['worst_settled_at_s']
+    entry = json.loads(robust_reference.stored_path(seed).read_text())[row]
+    return (robust_reference.Plant.from_dict(entry['plant']),
+            entry['reference']['worst_settled_at_s'])
 
 
 #: Held-out plants (seed, row of the stored reference) on which the fast search ends more than
@@ -47,7 +37,7 @@ POCKETS = [(29, 27), (29, 30), (29, 31), (31, 3), (31, 7), (31, 24), (31, 54)]
 @pytest.mark.parametrize('seed, row', POCKETS)
 def test_thorough_search_reaches_a_pocket_the_fast_search_misses(seed, row):
     plant, reference = _stored(seed, row)
-    fast, thorough = _tune(plant), _tune(plant, 'thorough')
+    fast, thorough = plant.tune(), plant.tune('thorough')
     assert fast.worst_settled_at_s / reference > 1.001
     assert 0.999 < thorough.worst_settled_at_s / reference <= 1.001
     assert thorough.beta >= plant.beta_min and thorough.gamma >= 1.0
@@ -61,14 +51,14 @@ def test_thorough_search_reaches_a_pocket_the_fast_search_misses(seed, row):
 @pytest.mark.parametrize('seed, row', [(13, 0), (13, 5), (29, 3), (31, 2), (31, 40)])
 def test_thorough_search_is_never_worse_than_the_fast_one(seed, row):
     plant, _ = _stored(seed, row)
-    fast, thorough = _tune(plant), _tune(plant, 'thorough')
+    fast, thorough = plant.tune(), plant.tune('thorough')
     assert thorough.worst_settled_at_s <= fast.worst_settled_at_s
     assert thorough.candidates > fast.candidates
 
 
 @pytest.mark.parametrize('plant, reference', FIXED)
 def test_within_a_thousandth_of_the_brute_force_on_fixed_plants(plant, reference):
-    r = _tune(plant)
+    r = plant.tune()
     assert 0.999 < r.worst_settled_at_s / reference <= 1.001
     assert r.beta >= plant.beta_min and r.gamma >= 1.0
 
@@ -80,7 +70,7 @@ def test_random_plants_against_a_fresh_brute_force():
     ratios = []
     for plant in robust_reference.random_plants(8, seed=2013):
         ref = robust_reference.brute_force(plant)['worst_settled_at_s']
-        ratios.append(_tune(plant).worst_settled_at_s / ref)
+        ratios.append(plant.tune().worst_settled_at_s / ref)
     ratios = np.array(ratios)
     assert ratios.min() > 0.995
     assert np.median(ratios) <= 1.001
@@ -98,7 +88,7 @@ def test_reported_worst_case_is_the_sup_of_a_dense_sweep(index):
     # (a sweep of +-1e-4 of it) reaches the reported worst case.
     plant = (robust_reference.PAPER_PLANT if index is None
              else robust_reference.random_plants(12, seed=78)[index])
-    r = _tune(plant)
+    r = plant.tune()
     args = (plant.distance, plant.vmax, plant.amax, r.beta, r.gamma)
     dense, _, _ = ringing.sampled_worst(*args, plant.modes, plant.tol, 100001)
     assert r.worst_settled_at_s >= dense[0] * (1.0 - 1e-6)
@@ -119,11 +109,11 @@ def test_a_crater_that_breaks_the_jerk_limit_is_reported_as_such():
     # Plant 35 of seed 13: the crater's beta 0.2 is below the jerk limit's beta_min 0.375, so
     # it is no candidate and its worst case (reported beside the tuned one) may be lower.
     plant, _ = _stored(13, 35)
-    r = _tune(plant)
+    r = plant.tune()
     assert r.crater_exceeds_jerk and r.as_dict()['crater_exceeds_jerk'] is True
     assert r.fallback is None and r.beta >= plant.beta_min
     assert np.isfinite(r.crater_worst_settled_at_s)
     assert r.worst_settled_at_s > r.crater_worst_settled_at_s
-    paper = _tune(robust_reference.PAPER_PLANT)
+    paper = robust_reference.PAPER_PLANT.tune()
     assert not paper.crater_exceeds_jerk
     assert paper.worst_settled_at_s < paper.crater_worst_settled_at_s

@@ -44,8 +44,9 @@ def test_prepare_loads_every_kernel_the_tuners_then_call():
         robust.prepare()
         before = compiled()
         for row in rt.reference_rows():
-            rt._tune(rt._plant(row))
-            rt._tune(rt._plant(row), 'thorough')
+            plant = rt.robust_reference.Plant.from_dict(row['plant'])
+            plant.tune()
+            plant.tune('thorough')
         robust.tune_robust(15.87, 0.14, 1.4, 0.27, band=0.1, damping_ratio=0.0, jmax=28.0,
                            tol=0.3)
         two = (Mode(15.87, 0.015, 0.05), Mode(12.5, 0.015, 0.05))
