@@ -236,19 +236,27 @@ def test_a_queued_goal_is_planned_during_the_move_before_it(launch, probe):
     print('gap between move 1 and move 2: %.4f s' % gap_s)
     assert 'goal 2 was planned during the move before it' in server.log()
     assert 0.0 < gap_s < 0.2, gap_s
-    # Goal 4 is planned during move 3 with vmax 0.14; vmax changes before move 3 ends.
+    # Goal 4 is planned during move 3 with vmax 0.14 and the fast search; vmax and the
+    # search change before move 3 ends.
     last_end = int(two['last_sample_stamp_ns'])
     recs['setpoint'].wait_for(lambda m: to_ns(m.header.stamp) > last_end, 20, 'move 2 to end')
     for x in (0.1, 0.2):
         goal.publish(Float64(data=x))
     recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '3', 20, 'the plan of goal 3')
-    result = probe.set_parameters('profile_server', {'vmax': 0.1})
-    assert result[0].successful, result[0].reason
+    result = probe.set_parameters('profile_server', {'vmax': 0.1, 'robust_search': 'thorough'})
+    assert all(r.successful for r in result), [r.reason for r in result]
     recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '4', 30, 'the plan of goal 4')
     got = answers(recs['plan'])
     three, four = (values_of(got[i][0]) for i in (3, 4))
     assert (float(three['vmax']), float(four['vmax'])) == (0.14, 0.1)
     assert float(four['start_position']) == 0.1
+    want = tune('robust', 15.87, 0.1, 1.4, context=MoveContext(
+        distance=0.1, band=0.1, damping_ratio=0.015, search='thorough'))
+    assert (float(four['beta']), float(four['gamma'])) == pytest.approx(
+        (want.beta, want.gamma), abs=1e-9)
+    assert ('; robust, thorough search: worst settling %.4g s from the start over the band, '
+            'at %.4g Hz' % (want.worst_settled_at_s, want.worst_frequency_hz)
+            ) in got[4][0].message
     assert 'goal 4 was planned during the move before it' not in server.log()
     assert server.running() and 'Traceback' not in server.log()
 
