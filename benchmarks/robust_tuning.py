@@ -1,7 +1,7 @@
 """
 Robust tuning against the exact brute force, its cost per goal, and a two-mode plant.
 
-Three tables, each measured in this run:
+Four tables, each measured in this run:
 
 1. The ratio ``tuner / brute force`` of the worst settling instant over the continuous band on
    the seeded random plants of ``robust_reference.py``, per set: seed 13, the development set
@@ -16,6 +16,10 @@ Three tables, each measured in this run:
    settling instant with each mode judged on its own over its band, and the settling instant
    of the summed tip (both modes ringing together) at the model frequencies and its worst
    over a 9 x 9 grid of true frequency pairs.
+4. In the document (``--markdown``): each held-out plant where a search stays more than 0.1 %
+   above the brute force, judged again with the tolerance changed by 1 % and the damping
+   ratios by 5 % (:func:`fragility`): whether the reference's margin outlasts a small error
+   of the model.
 
 Run::
 
@@ -23,6 +27,7 @@ Run::
 """
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 import sys
@@ -48,6 +53,10 @@ RATIO_TARGET = 1.001
 TIME_TARGET_MS = 20.0
 #: Tunings of each plant from scratch, for the first and the least time.
 REPEATS = 3
+#: Changes of the model under which a miss is judged again (:func:`fragility`): label,
+#: factor of the tolerance, factor of every damping ratio.
+PERTURBED = (('tol -1 %', 0.99, 1.0), ('tol +1 %', 1.01, 1.0), ('zeta -5 %', 1.0, 0.95),
+             ('zeta +5 %', 1.0, 1.05))
 TWO_MODES = (Mode(15.87, 0.015, 0.05), Mode(12.5, 0.01, 0.05))
 TWO_MODE_MOVE = {'distance': 0.27, 'vmax': 0.14, 'amax': 1.4, 'jmax': 28.0, 'tol': 0.1}
 
@@ -87,7 +96,7 @@ def against_reference(rows, repeats=REPEATS):
     tuned once per plant from scratch (``thorough_ratios``, ``thorough_ms``).
     """
     ratios, tune_ms, least_ms, crater_ms = [], [], [], []
-    thorough, thorough_ms = [], []
+    thorough, thorough_ms, shapes = [], [], []
     for row in rows:
         plant = robust_reference.Plant.from_dict(row['plant'])
         plant.tune()  # warm-up (imports, allocator)
@@ -103,15 +112,53 @@ def against_reference(rows, repeats=REPEATS):
         tuning.tune('crater', plant.modes[0].frequency_hz, plant.vmax, plant.amax)
         crater_ms.append((time.perf_counter() - t0) * 1e3)
         ratios.append(r.worst_settled_at_s / row['reference']['worst_settled_at_s'])
+        shape = [r.beta, r.gamma]
         robust.clear_cache()
         t0 = time.perf_counter()
         r = plant.tune('thorough')
         thorough_ms.append((time.perf_counter() - t0) * 1e3)
         thorough.append(r.worst_settled_at_s / row['reference']['worst_settled_at_s'])
+        shapes.append(shape + [r.beta, r.gamma])
     return {'ratios': np.array(ratios), 'tune_ms': np.array(tune_ms),
             'tune_least_ms': np.array(least_ms), 'crater_ms': np.array(crater_ms),
             'thorough_ratios': np.array(thorough), 'thorough_ms': np.array(thorough_ms),
-            'repeats': repeats}
+            'shapes': np.array(shapes), 'repeats': repeats}
+
+
+def perturbed_worst(plant, beta, gamma, tol_factor=1.0, zeta_factor=1.0):
+    """Return a shape's continuous-band worst case on the plant, tolerance and damping scaled."""
+    modes = tuple(dataclasses.replace(m, damping_ratio=m.damping_ratio * zeta_factor)
+                  for m in plant.modes)
+    w, _ = ringing.band_worst(plant.distance, plant.vmax, plant.amax, np.array([beta]),
+                              np.array([gamma]), modes, plant.tol * tol_factor)
+    return float(w[0])
+
+
+def fragility(sets):
+    """
+    Return, per held-out miss (a search above :data:`RATIO_TARGET`), its ratio on changed plants.
+
+    The tuner's shape and the reference's are both judged again with the tolerance or the
+    damping ratio changed by the factors of :data:`PERTURBED`: a margin of the reference
+    that vanishes there rests on knowing the model to better than that.
+    """
+    out = []
+    for s in sets:
+        if s['role'] != 'held out':
+            continue
+        for i, row in enumerate(s['rows']):
+            plant = robust_reference.Plant.from_dict(row['plant'])
+            ref = row['reference']
+            for search, key, shape in (('fast', 'ratios', s['shapes'][i][:2]),
+                                       ('thorough', 'thorough_ratios', s['shapes'][i][2:])):
+                if not s[key][i] > RATIO_TARGET:
+                    continue
+                changed = [perturbed_worst(plant, *shape, tf, zf)
+                           / perturbed_worst(plant, ref['beta'], ref['gamma'], tf, zf)
+                           for _, tf, zf in PERTURBED]
+                out.append({'seed': s['seed'], 'plant': i + 1, 'search': search,
+                            'ratio': float(s[key][i]), 'changed': changed})
+    return out
 
 
 def _summed_settling(profile, f1, f2, modes, tol):
@@ -276,7 +323,8 @@ def run(recompute=False):
     for seed, role, rows in reference_sets(recompute):
         res = {k: np.asarray(v).tolist() for k, v in against_reference(rows).items()}
         sets.append(dict(res, seed=seed, role=role, rows=rows))
-    return {'sets': sets, 'repeats': REPEATS, 'two_modes': two_mode_rows()}
+    return {'sets': sets, 'repeats': REPEATS, 'two_modes': two_mode_rows(),
+            'fragility': fragility(sets)}
 
 
 def _sets(result):
@@ -302,6 +350,28 @@ def _over(s):
             mode = s['rows'][i]['plant']['modes'][0] if s.get('rows') else None
             out.append('%d (%s%.4f)' % (i + first, 'band %.3f, ' % mode[2] if mode else '', r))
     return ', '.join(out) or 'none'
+
+
+def fragility_lines(result):
+    """Return the lines of the document on the misses judged on changed models."""
+    rows = result.get('fragility') or []
+    if not rows:
+        return []
+    every = sum(max(r['changed']) <= RATIO_TARGET for r in rows)
+    some = sum(min(r['changed']) <= RATIO_TARGET for r in rows)
+    table = markdown_table(
+        ['plant (seed, index)', 'search', 'ratio'] + [label for label, _, _ in PERTURBED],
+        [['%d, %d' % (r['seed'], r['plant']), r['search'], '%.4f' % r['ratio']]
+         + ['%.4f' % x for x in r['changed']] for r in rows], pad=False)
+    return [
+        "The held-out misses judged again with the model changed a little: the tuner's shape "
+        "and the reference's, each on the same plant with the tolerance 1 % lower or higher, "
+        'or every damping ratio 5 % lower or higher (exact continuous-band worst cases, '
+        'their ratio):', '', table, '',
+        'Of these %d misses, %d are within 0.1 %% of the reference (or better) under every one '
+        "of the changes: there the reference's margin holds only for a tolerance known to "
+        'better than 1 %% and a damping known to better than 5 %%. %d are within 0.1 %% under '
+        'at least one of them.' % (len(rows), every, some), '']
 
 
 def describe(result):
@@ -348,6 +418,7 @@ def describe(result):
                                    > RATIO_TARGET).sum())) if held else '', '',
         'Below 0.9999 the tuner found a pocket of the worst case thinner than the grids of '
         'the reference.', '',
+    ] + fragility_lines(result) + [
         'Two-mode plant: "worst, each mode" judges the ringing of each mode on its own over its '
         '+-5 % band (what `robust` minimises and `dual` is ranked by, as for an XY stage with '
         'one mode per axis); "summed tip" adds the exact responses of both modes, at the model '

@@ -15,6 +15,7 @@ sys.path.insert(0, str(BENCH))
 import bench_util  # noqa: E402, I100
 import cpu_load  # noqa: E402
 import planning_cost  # noqa: E402
+import robust_reference  # noqa: E402
 import robust_tuning  # noqa: E402
 import settling  # noqa: E402
 import streaming  # noqa: E402
@@ -42,6 +43,28 @@ def test_robust_tuning_figure_from_measured_rows(tmp_path):
     assert res['ratios'].shape == (3,) and np.all(res['ratios'] < robust_tuning.RATIO_TARGET)
     path = robust_tuning.plot(res, tmp_path / 'robust.png')
     assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 20000
+
+
+def test_fragility_judges_a_held_out_miss_on_changed_models():
+    # Plant 2 of seed 31: both searches stop 0.85 % above the reference, whose shape lies on
+    # a sliver about 1e-5 wide in beta; with the tolerance or the damping changed a little
+    # the reference's shape loses its margin (measured 0.9998-1.0000).
+    rows = robust_tuning.reference_rows(seed=31)
+    plant = robust_reference.Plant.from_dict(rows[2]['plant'])
+    ref = rows[2]['reference']
+    assert robust_tuning.perturbed_worst(plant, ref['beta'], ref['gamma']) == pytest.approx(
+        ref['worst_settled_at_s'], rel=1e-9)
+    # As in the benchmark, a held-out set leaves out the paper's plant (index 0).
+    res = robust_tuning.against_reference(rows[1:3], repeats=1)
+    got = robust_tuning.fragility([dict(res, seed=31, role='held out', rows=rows[1:3])])
+    assert [(r['search'], r['plant']) for r in got] == [('fast', 2), ('thorough', 2)]
+    for r in got:
+        assert r['ratio'] > 1.005
+        assert len(r['changed']) == len(robust_tuning.PERTURBED)
+        assert max(r['changed']) <= robust_tuning.RATIO_TARGET, r
+    lines = robust_tuning.fragility_lines({'fragility': got})
+    assert 'Of these 2 misses, 2 are within 0.1 %' in ' '.join(lines)
+    assert '2 are within 0.1 % under at least one' in ' '.join(lines)
 
 
 @pytest.fixture(scope='module')
