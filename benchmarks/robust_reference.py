@@ -9,20 +9,22 @@ each grid point ranked by an exact lower bound (its worst over 129 sampled frequ
 checked with :func:`ascurve_ros.core.ringing.band_worst` in that order until no unchecked
 point can win, then the same on finer grids around the best forty, ten and five and on the
 exact zeros of the ringing at nine band frequencies (Newton from a 30 x 90 grid; with no band
-the best shapes are islands around them, smaller than any grid), and last a pattern search
+the best shapes are islands around them, smaller than any grid), then a pattern search
 in sixteen directions on that continuous worst case itself from the best ten shapes at least
-two grid steps apart, down to steps of 1e-7. Every
+two grid steps apart, down to steps of 1e-7, and last a walk in 64 directions from the best
+along valleys narrower than the grids and oblique to both axes. Every
 settling instant is exact (the last exit of ``|x2''|`` from the band, in closed form, which
 the tests check against :mod:`ascurve_ros.core.beam`). It takes seconds to minutes per plant.
 Run::
 
     .venv/bin/python benchmarks/robust_reference.py [--plants 40] [--seed 13] [--json]
+    .venv/bin/python benchmarks/robust_reference.py --refine FILE   # the last stage only
 
 The stored references of the benchmark are
 ``robust_reference.py --plants 60 --seed 13 --json > benchmarks/robust_reference_seed13.json``
 and the same with ``--plants 40 --seed 29`` and ``--plants 60 --seed 31`` (:data:`STORED`).
-It is not proven optimal: on a few plants the tuner finds a thin pocket it misses (ratio
-below 1 in docs/BENCHMARKS.md).
+It is not proven optimal: an optimum thinner than its grids that its walks do not reach would
+show as a tuning below it (ratio below 1 in docs/BENCHMARKS.md).
 """
 
 import argparse
@@ -48,8 +50,13 @@ STEP = 0.005
 LOCAL = ((40, 3.0, 12), (10, 0.5, 8), (5, 0.1, 8))
 #: Frequencies per mode of the lower bound used to order and prune the grid.
 N_BOUND = 129
-#: Starts of the final pattern search on the exact worst case.
+#: Starts of the pattern search on the exact worst case.
 PATTERN_STARTS = 10
+#: The last stage's walk (:func:`_walk`): directions, their length per axis in grid steps
+#: (beta, gamma), and the least radius.
+WALK_DIRECTIONS = 64
+WALK_REACH = (0.5, 2.0)
+WALK_LEAST = 1e-5
 #: Exact zeros of the ringing: band frequencies, grid of Newton starts (beta, gamma).
 ZERO_FREQUENCIES = 9
 ZERO_GRID = (30, 90)
@@ -281,7 +288,7 @@ def brute_force(plant, step=STEP):
         best, checked = _search(plant, zb, zg, best)
         n_checked += len(checked)
         everything += checked
-    # Last, a pattern search on the continuous-band worst case itself from the best few, in
+    # Then a pattern search on the continuous-band worst case itself from the best few, in
     # sixteen directions (the neighbours and the knight's moves: valleys run obliquely).
     b_lo = np.array([b_min, 1.0])
     b_hi = np.array([1.0, GAMMA_MAX])
@@ -308,9 +315,59 @@ def brute_force(plant, step=STEP):
             else:
                 h /= 2.0
             n_checked += len(pts)
+    best, walked = _walk(plant, best)
     return {'worst_settled_at_s': best[0], 'beta': best[1], 'gamma': best[2],
-            'worst_frequency_hz': best[3], 'checked': n_checked, 'box': [b_max, g_max],
+            'worst_frequency_hz': best[3], 'checked': n_checked + walked, 'box': [b_max, g_max],
             'seconds': time.perf_counter() - t_start}
+
+
+def _walk(plant, best):
+    """
+    Return ``(best, checked)`` after a walk in many directions from the best shape.
+
+    The worst case can be least along a valley narrower than every grid above and oblique to
+    both axes (where, across the band, one more extremum of the ringing stays inside the
+    tolerance), which a pattern search in a few directions only reaches the tip of. Each
+    step tries :data:`WALK_DIRECTIONS` directions all around, per axis :data:`WALK_REACH`
+    grid steps long times a radius; the least continuous-band worst case below the best
+    moves there and doubles the radius (at most 1), else the radius halves, down to
+    :data:`WALK_LEAST`.
+    """
+    ang = np.arange(WALK_DIRECTIONS) * (2.0 * np.pi / WALK_DIRECTIONS)
+    dirs = np.column_stack((np.cos(ang) * WALK_REACH[0], np.sin(ang) * WALK_REACH[1])) * STEP
+    lo, hi = np.array([plant.beta_min, 1.0]), np.array([1.0, GAMMA_MAX])
+    centre, radius, checked = np.array(best[1:3], dtype=float), 1.0, 0
+    while radius >= WALK_LEAST:
+        pts = np.clip(centre + radius * dirs, lo, hi)
+        w, f = _dense(plant, pts[:, 0], pts[:, 1])
+        checked += len(pts)
+        j = int(np.argmin(w))
+        if w[j] < best[0]:
+            centre = pts[j]
+            best = (float(w[j]), float(centre[0]), float(centre[1]), float(f[j]))
+            radius = min(2.0 * radius, 1.0)
+        else:
+            radius /= 2.0
+    return best, checked
+
+
+def refine(row):
+    """
+    Return a stored reference row with :func:`_walk` applied from its shape.
+
+    The walk is the last stage of :func:`brute_force` and starts from the best of the stages
+    before it, which a stored row holds: so this gives what running the brute force again
+    would, in seconds instead of minutes.
+    """
+    plant = Plant.from_dict(row['plant'])
+    ref = dict(row['reference'])
+    t0 = time.perf_counter()
+    best, walked = _walk(plant, (ref['worst_settled_at_s'], ref['beta'], ref['gamma'],
+                                 ref['worst_frequency_hz']))
+    ref.update(worst_settled_at_s=best[0], beta=best[1], gamma=best[2],
+               worst_frequency_hz=best[3], checked=ref['checked'] + walked,
+               seconds=ref['seconds'] + time.perf_counter() - t0)
+    return {'plant': row['plant'], 'reference': ref}
 
 
 def main(argv=None):
@@ -319,7 +376,14 @@ def main(argv=None):
     ap.add_argument('--plants', type=int, default=40)
     ap.add_argument('--seed', type=int, default=13)
     ap.add_argument('--json', action='store_true')
+    ap.add_argument('--refine', metavar='FILE',
+                    help='apply the last stage (the walk) to the stored reference FILE and '
+                    'print it as JSON (what a fresh run of the same plants gives)')
     args = ap.parse_args(argv)
+    if args.refine:
+        json.dump([refine(row) for row in json.loads(Path(args.refine).read_text())],
+                  sys.stdout)
+        return 0
     rows = []
     for i, plant in enumerate([PAPER_PLANT] + random_plants(args.plants, args.seed)):
         ref = brute_force(plant)

@@ -352,6 +352,17 @@ def _over(s):
     return ', '.join(out) or 'none'
 
 
+def _below_line(result):
+    """Return the sentence on tunings below the brute force (a pocket it missed)."""
+    below = sum(int((pooled(result, key) < 0.9999).sum())
+                for key in ('ratios', 'thorough_ratios'))
+    if not below:
+        return ('No tuning, with either search, is more than 0.01 % below the brute force: '
+                'on every plant the reference is as good as the tuner or better.')
+    return ('Below 0.9999 (%d tunings) the tuner found a pocket of the worst case thinner '
+            'than the grids and the walk of the reference.' % below)
+
+
 def fragility_lines(result):
     """Return the lines of the document on the misses judged on changed models."""
     rows = result.get('fragility') or []
@@ -395,10 +406,12 @@ def describe(result):
         'the whole box where a better shape can lie, pruned by exact lower bounds, finer grids '
         'around the best, the exact zeros of the ringing at nine band frequencies, then a '
         'pattern search in sixteen directions on the continuous-band worst case from the best '
-        'ten), on seeded random plants (fn 3-50 Hz, band 0-25 %%, zeta 0.002-0.05, fn tau_m '
-        '0.3-5, tolerance and jerk limit binding or not, moves from a tenth to 30 times vmax '
-        "tau_m). Seed 13 (the paper's plant and 60 random ones) is the development set: the "
-        "tuner's constants were chosen on it, so its ratios flatter the tuner. Seeds 29 and 31 "
+        'ten, and last a walk in 64 directions from the best along valleys thinner than the '
+        'grids and oblique to both axes), on seeded random plants (fn 3-50 Hz, band 0-25 %%, '
+        'zeta 0.002-0.05, fn tau_m 0.3-5, tolerance and jerk limit binding or not, moves '
+        "from a tenth to 30 times vmax tau_m). Seed 13 (the paper's plant and 60 random ones) "
+        "is the development set: the tuner's constants were chosen on it, so its ratios "
+        'flatter the tuner. Seeds 29 and 31 '
         '(40 and 60 plants, stored as `robust_reference_seed29.json` and `..._seed31.json`) '
         'are held out: drawn after the tuner was fixed and never used to choose anything in '
         'it; they are what a new plant can expect. Both sides use the same exact evaluation '
@@ -416,8 +429,7 @@ def describe(result):
         'parameter `robust_search`): the target is not met on new plants.'
         % (over_held, n_held, int((pooled(result, 'thorough_ratios', 'held out')
                                    > RATIO_TARGET).sum())) if held else '', '',
-        'Below 0.9999 the tuner found a pocket of the worst case thinner than the grids of '
-        'the reference.', '',
+        _below_line(result), '',
     ] + fragility_lines(result) + [
         'Two-mode plant: "worst, each mode" judges the ringing of each mode on its own over its '
         '+-5 % band (what `robust` minimises and `dual` is ranked by, as for an XY stage with '

@@ -15,9 +15,9 @@ import robust_reference  # noqa: E402
 #: Plants of the issue with the brute force's optimum, as printed by
 #: ``benchmarks/robust_reference.py`` (regenerate with ``brute_force(plant)``).
 FIXED = [
-    (robust_reference.PAPER_PLANT, 2.098967),
-    (robust_reference.Plant(0.5, 0.2, 1.0, (Mode(12.3, 0.02, 0.15),), 0.1, 12.5), 2.793950),
-    (robust_reference.Plant(0.12, 0.3, 3.0, (Mode(22.0, 0.01, 0.08),), 0.2, 100.0), 0.608258),
+    (robust_reference.PAPER_PLANT, 2.098957),
+    (robust_reference.Plant(0.5, 0.2, 1.0, (Mode(12.3, 0.02, 0.15),), 0.1, 12.5), 2.793584),
+    (robust_reference.Plant(0.12, 0.3, 3.0, (Mode(22.0, 0.01, 0.08),), 0.2, 100.0), 0.608253),
 ]
 
 
@@ -26,6 +26,22 @@ def _stored(seed, row):
     entry = json.loads(robust_reference.stored_path(seed).read_text())[row]
     return (robust_reference.Plant.from_dict(entry['plant']),
             entry['reference']['worst_settled_at_s'])
+
+
+def test_the_references_walk_goes_down_a_valley_thinner_than_its_grids():
+    # Plant 3 of seed 29: the pattern search of the brute force stops at the tip of an
+    # oblique valley about 2.4e-4 wide in beta (at gamma 1.2441), at 0.896173 s; the walk
+    # follows it down to 0.889546 s, 0.74 % lower, and what it returns is exact.
+    plant, stored = _stored(29, 3)
+    tip = (0.8961725161209769, 0.7849931640625001, 1.2471015625, 33.84333839895162)
+    best, checked = robust_reference._walk(plant, tip)
+    assert best[0] == pytest.approx(stored, rel=1e-12) and best[0] < 0.9927 * tip[0]
+    assert checked >= robust_reference.WALK_DIRECTIONS
+    w, f = robust_reference._dense(plant, np.array(best[1:2]), np.array(best[2:3]))
+    assert (float(w[0]), float(f[0])) == (best[0], best[3])
+    # From its own result it stays put.
+    again, _ = robust_reference._walk(plant, best)
+    assert again == best
 
 
 #: Held-out plants (seed, row of the stored reference) on which the fast search ends more than
