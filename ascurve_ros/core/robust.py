@@ -532,10 +532,9 @@ def _search(problem, seeds, tm, best_seed, search='fast'):
 def _windows(problem, point):
     """Return fine frequency windows around the highest maxima of a shape's settling."""
     windows = []
-    for mode in problem.modes:
-        f0, df, m = mode.grid(N_WINDOWS)
-        windows.append((mode, f0 + df * np.arange(m)))
-        if m < 2:
+    for mode, sweep in _sweeps(problem):
+        windows.append((mode, sweep))
+        if sweep.size < 2:
             continue
         peaks, step = ringing.peak_frequencies(problem.distance, problem.vmax, problem.amax,
                                                point[0], point[1], mode, problem.tol)
