@@ -3,6 +3,7 @@
 import json
 import math
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -354,6 +355,19 @@ def test_python_m_runs_the_console_script():
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout) == ascurve_json(*args[:-1])
+
+
+def test_prepare_loads_the_kernels_of_this_install():
+    # scripts/setup compiled them, so here they only load (a compile is about 20 s).
+    import ascurve_ros.core.kernels as kernels
+    proc = ascurve('prepare', '--json', timeout=240)
+    assert proc.returncode == 0, proc.stderr
+    got = json.loads(proc.stdout)
+    assert got['source'] == kernels.__file__ and 0.0 < got['seconds'] < 240.0
+    text = ascurve('prepare', timeout=240)
+    assert text.returncode == 0, text.stderr
+    assert re.fullmatch(r'compiled kernels of the robust tuner ready in [0-9.]+ s \(%s\)\n'
+                        % re.escape(kernels.__file__), text.stdout), text.stdout
 
 
 def test_closed_pipe_is_not_an_error_message():

@@ -7,4 +7,5 @@ The ``ascurve`` command line (console script ``ascurve = ascurve_ros.cli.entry:m
 - :mod:`.design`: tune, plan, residual, sensitivity, map.
 - :mod:`.demo`: the paper's experiment with the nodes as processes.
 - :mod:`.analyze`: a recorded bag, move by move.
+- :mod:`.prepare`: compile the robust tuner's kernels ahead of a node's start.
 """

@@ -44,6 +44,8 @@ COMMANDS = [
             'ascurve_ros.cli.demo', 'add_arguments', 'run'),
     Command('analyze', 'settling and residual vibration of the moves in a recorded bag',
             'ascurve_ros.cli.analyze', 'add_arguments', 'run'),
+    Command('prepare', "compile the robust tuner's kernels (once per install, then cached)",
+            'ascurve_ros.cli.prepare', 'add_arguments', 'run'),
 ]
 
 
