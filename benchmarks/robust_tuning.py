@@ -379,10 +379,15 @@ def fragility_lines(result):
         "and the reference's, each on the same plant with the tolerance 1 % lower or higher, "
         'or every damping ratio 5 % lower or higher (exact continuous-band worst cases, '
         'their ratio):', '', table, '',
-        'Of these %d misses, %d are within 0.1 %% of the reference (or better) under every one '
+        'Of these %d misses, %d %s within 0.1 %% of the reference (or better) under every one '
         "of the changes: there the reference's margin holds only for a tolerance known to "
-        'better than 1 %% and a damping known to better than 5 %%. %d are within 0.1 %% under '
-        'at least one of them.' % (len(rows), every, some), '']
+        'better than 1 %% and a damping known to better than 5 %%. %d %s within 0.1 %% under '
+        'at least one of them.' % (len(rows), every, _are(every), some, _are(some)), '']
+
+
+def _are(count):
+    """Return the verb for ``count`` misses."""
+    return 'is' if count == 1 else 'are'
 
 
 def describe(result):

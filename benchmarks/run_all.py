@@ -166,6 +166,21 @@ def _notes(sres, pres):
     return '\n'.join(notes)
 
 
+def planning_section(pres, settings, note=None):
+    """Return the lines of section 2 (planning cost)."""
+    return ['## 2. Planning cost', ''] + ([note, ''] if note else []) + [
+        'Microseconds per call on the same move, timed one call at a time and interleaved, in '
+        "one process (%d goals); the robust tuner's compiled kernels are loaded before the "
+        'timing, as profile_server does at start. The random plants are those of section 5 '
+        "(seed 13, the tuner's development set, and the held-out seeds 29 and 31), one goal "
+        'each after a warm-up call, with the fast search (the default) and then the thorough '
+        "one. Ruckig's `calculate()` on the same goal shows how fast the machine was in this "
+        'run.' % settings['goals'], '',
+        planning_cost.table(pres), '',
+        'Command: `.venv/bin/python benchmarks/planning_cost.py --goals %d`' % settings['goals'],
+        '']
+
+
 def streaming_section(stres, settings, note=None):
     """Return the lines of section 3 (streaming through DDS)."""
     out = ['## 3. Streaming through DDS', ''] + ([note, ''] if note else [])
@@ -276,7 +291,8 @@ def band_section(bres, settings, note=None):
 
 
 #: Sections ``--only`` can regenerate alone: name -> (heading number, builder).
-SECTIONS = {'streaming': (3, streaming_section), 'cpu': (4, cpu_section),
+SECTIONS = {'planning': (2, planning_section), 'streaming': (3, streaming_section),
+            'cpu': (4, cpu_section),
             'robust': (5, robust_section), 'xy': (6, xy_section), 'band': (7, band_section)}
 
 
@@ -373,13 +389,8 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
            '![settling instant against fn error](%s)' % plot_rel, '',
            'Command: `.venv/bin/python benchmarks/settling.py --span %g --step %g`'
            % (settings['span'], settings['step']), '',
-           '## 2. Planning cost', '',
-           'Microseconds per call on the same move, timed one call at a time and interleaved, '
-           'in one process (%d goals).' % settings['goals'], '',
-           planning_cost.table(pres), '',
-           'Command: `.venv/bin/python benchmarks/planning_cost.py --goals %d`'
-           % settings['goals'], '',
-           ] + streaming_section(stres, settings) + cpu_section(cres, settings)
+           ] + planning_section(pres, settings) + streaming_section(stres, settings) + cpu_section(
+               cres, settings)
     if rres is not None:
         out += robust_section(rres, settings)
     if xres is not None:
@@ -482,7 +493,9 @@ def only(args, settings, out):
         t0 = time.monotonic()
         result = None
         try:
-            if name == 'streaming':
+            if name == 'planning':
+                result = planning_cost.run(goals=settings['goals'], quiet=args.quiet)
+            elif name == 'streaming':
                 result = streaming.run(seconds=settings['stream_seconds'], quiet=args.quiet)
             elif name == 'robust':
                 result = robust_tuning.run()

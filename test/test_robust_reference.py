@@ -44,10 +44,13 @@ def test_the_references_walk_goes_down_a_valley_thinner_than_its_grids():
     assert again == best
 
 
-#: Held-out plants (seed, row of the stored reference) on which the fast search ends more than
-#: 0.1 % above the brute force, in a pocket narrower than its grids (docs/BENCHMARKS.md,
-#: section 5), and the thorough search's scan reaches it.
-POCKETS = [(29, 27), (29, 30), (29, 31), (31, 3), (31, 7), (31, 24), (31, 54)]
+#: Plants (seed, row of the stored reference) on which the fast search ends more than 0.1 %
+#: above the brute force (docs/BENCHMARKS.md, section 5) and the thorough search does not:
+#: held-out plants whose optimum lies in a pocket narrower than the fast search's grids, which
+#: the scan reaches, and three whose optimum lies down a valley thinner than the scan's grid
+#: (13-5, 13-21, 29-3), which its checked walk follows.
+POCKETS = [(29, 27), (29, 30), (29, 31), (31, 3), (31, 7), (31, 24), (31, 54),
+           (13, 5), (13, 21), (29, 3)]
 
 
 @pytest.mark.parametrize('seed, row', POCKETS)
@@ -62,6 +65,27 @@ def test_thorough_search_reaches_a_pocket_the_fast_search_misses(seed, row):
     dense = ringing.sampled_worst(*args, plant.modes, plant.tol, 20001)[0][0]
     assert dense <= thorough.worst_settled_at_s * (1.0 + 1e-9)
     assert thorough.worst_settled_at_s == pytest.approx(dense, rel=1e-4)
+
+
+def test_the_checked_walk_follows_a_thin_valley_and_returns_an_exact_worst_case():
+    # Plant 3 of seed 29: the fast search and the scan stop 1.2 % above the brute force, at
+    # the tip of a valley about 2.4e-4 wide in beta.
+    from ascurve_ros.core import robust
+    plant, reference = _stored(29, 3)
+    fast = plant.tune()
+    problem, _ = robust._problem(plant.modes, plant.vmax, plant.amax, plant.distance,
+                                 plant.jmax, plant.tol)
+    start = np.array([fast.beta, fast.gamma])
+    point, worst, where = robust._checked_walk(problem, start, fast.worst_settled_at_s,
+                                               fast.worst_frequency_hz)
+    assert worst / reference <= 1.001 < fast.worst_settled_at_s / reference
+    w, f = problem.worst(point[:1], point[1:])
+    assert (float(w[0]), float(f[0])) == (worst, where)
+    # From the brute force's own shape it finds nothing better to within its tolerance.
+    row = json.loads(robust_reference.stored_path(29).read_text())[3]['reference']
+    _, again, _ = robust._checked_walk(problem, np.array([row['beta'], row['gamma']]),
+                                       reference, row['worst_frequency_hz'])
+    assert again == pytest.approx(reference, rel=1e-4) and again <= reference
 
 
 @pytest.mark.parametrize('seed, row', [(13, 0), (13, 5), (29, 3), (31, 2), (31, 40)])

@@ -26,7 +26,8 @@ down a narrow valley, which a walk with steps in many directions follows
 (:func:`_valley_walk`). The reported worst case is the final continuous check. The crater is
 a seed, so the result is never worse than the crater on the same check; when nothing beats
 it, the crater is returned with the reason. ``search='thorough'`` then scans a fine grid of the
-box for the pockets narrower than those grids (:func:`_scan`).
+box for the pockets narrower than those grids (:func:`_scan`) and follows valleys thinner than
+that grid with a walk whose every step is checked over the bands (:func:`_checked_walk`).
 """
 
 from dataclasses import dataclass
@@ -100,6 +101,14 @@ POLISH_OFFSETS = np.array([(i, j) for i in (-2, -1, 0, 1, 2) for j in (-2, -1, 0
 #: of the shapes it finds below the fast search's worst case get the continuous-band check.
 SCAN_STEP = (0.005, 0.02)
 SCAN_CHECK = 10
+#: The thorough search's last walk (:func:`_checked_walk`): its directions, their length per
+#: axis (beta, gamma) at radius 1, the candidates of a step checked over the bands, the most
+#: steps and the least radius.
+CHECKED_DIRECTIONS = 32
+CHECKED_REACH = (0.0005, 0.002)
+CHECKED_CANDIDATES = 3
+CHECKED_STEPS = 40
+CHECKED_LEAST = 1e-3
 #: Exact zeros of the ringing: grid of starts per side, Newton iterations from them and in
 #: the continuation across the band, largest step, frequencies per band.
 ZERO_GRID = 10
@@ -474,7 +483,8 @@ def _search(problem, seeds, tm, best_seed, search='fast'):
     """
     Return the best shape found, its continuous-band worst case and the frequency of it.
 
-    ``search='thorough'`` adds the scan of a fine grid (:func:`_scan`) from that result.
+    ``search='thorough'`` adds the scan of a fine grid (:func:`_scan`) from that result and,
+    unless the result ends settled, the checked walk (:func:`_checked_walk`).
     """
     seeds = np.array(seeds, dtype=float).reshape(-1, 2)
     b_lo = problem.beta_min
@@ -526,7 +536,53 @@ def _search(problem, seeds, tm, best_seed, search='fast'):
                                            np.full(2, h.min()))
     if search == 'thorough':
         point, worst, where = _scan(problem, point, worst, where)
+        if worst > problem.duration(point[0], point[1]) * (1.0 + SETTLED_RTOL):
+            point, worst, where = _checked_walk(problem, point, worst, where)
     return point, worst, where
+
+
+def _checked_walk(problem, point, worst, where):
+    """
+    Return a better shape along a valley thinner than the scan's grid, its worst case, frequency.
+
+    Where, across the band, one more extremum of the ringing stays inside the tolerance, the
+    worst case can be least along a valley a few 1e-4 wide in beta and oblique to both axes;
+    the pattern search stops at its tip and :func:`_valley_walk` walks on windows that stop
+    being the worst frequencies part of the way down. Here every step tries
+    :data:`CHECKED_DIRECTIONS` directions all around (per axis :data:`CHECKED_REACH` times a
+    radius) on the windows of the start (:func:`_windows`), screened by the window holding the
+    current worst frequency; the best :data:`CHECKED_CANDIDATES` below the current worst case
+    are checked over the continuous bands in that order, and the first that is better there
+    becomes the shape and doubles the radius (at most 1). A candidate the bands judge worse
+    adds a window at the frequency they found; a step with none better halves the radius.
+    It ends below :data:`CHECKED_LEAST` or after :data:`CHECKED_STEPS` steps. Every shape it
+    returns was checked over the bands, so it never ends worse than it began.
+    """
+    windows = list(_windows(problem, point))
+    ang = np.arange(CHECKED_DIRECTIONS) * (2.0 * np.pi / CHECKED_DIRECTIONS)
+    dirs = np.column_stack((np.cos(ang), np.sin(ang))) * np.asarray(CHECKED_REACH)
+    lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_MAX])
+    best = (float(worst), np.asarray(point, dtype=float), float(where))
+    radius = 1.0
+    for _ in range(CHECKED_STEPS):
+        pts = np.clip(best[1] + radius * dirs, lo, hi)
+        problem.evaluated += len(pts)
+        value = problem.on_windows(pts, windows, _screen(windows, best[2]),
+                                   np.full(len(pts), best[0]))
+        moved = False
+        for j in np.argsort(value, kind='stable')[:CHECKED_CANDIDATES]:
+            if not value[j] < best[0] * (1.0 - SETTLED_RTOL):
+                break
+            w, f = problem.worst(pts[j, :1], pts[j, 1:])
+            w, f = float(w[0]), float(f[0])
+            if w < best[0]:
+                best, moved = (w, pts[j], f), True
+                break
+            windows.append(_window_at(problem, _mode_at(problem, f), f))
+        radius = min(2.0 * radius, 1.0) if moved else radius / 2.0
+        if radius < CHECKED_LEAST:
+            break
+    return best[1], best[0], best[2]
 
 
 def _windows(problem, point):
@@ -988,9 +1044,9 @@ def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=N
         damping_ratio``; each mode rings on its own and the worst over all is minimised.
     search : str
         ``'fast'`` (the search the module describes; a p99 of about 20 ms per tuning here)
-        or ``'thorough'``, which adds the scan of a fine grid (:func:`_scan`): nearer the
-        optimum on plants where it is a narrow pocket, at 1.5 to 2 times the time
-        (docs/BENCHMARKS.md, section 5).
+        or ``'thorough'``, which adds the scan of a fine grid (:func:`_scan`) and a checked
+        walk down thin valleys (:func:`_checked_walk`): nearer the optimum on plants where it
+        is a narrow pocket or valley, at about twice the time (docs/BENCHMARKS.md, section 5).
 
     Returns
     -------
