@@ -236,7 +236,7 @@ def _zeros(plant, b_max, g_max):
     return pts[:, 0], pts[:, 1]
 
 
-def brute_force(plant, step=STEP):
+def brute_force(plant, step=STEP, walk=True):
     """
     Return the exact optimum of robust tuning for a plant (seconds to minutes).
 
@@ -246,6 +246,8 @@ def brute_force(plant, step=STEP):
         The problem.
     step : float
         Grid step of the exhaustive stage.
+    walk : bool
+        End with the walk (:func:`_walk`); without it, the start that :func:`refine` takes.
 
     Returns
     -------
@@ -315,7 +317,7 @@ def brute_force(plant, step=STEP):
             else:
                 h /= 2.0
             n_checked += len(pts)
-    best, walked = _walk(plant, best)
+    best, walked = _walk(plant, best) if walk else (best, 0)
     return {'worst_settled_at_s': best[0], 'beta': best[1], 'gamma': best[2],
             'worst_frequency_hz': best[3], 'checked': n_checked + walked, 'box': [b_max, g_max],
             'seconds': time.perf_counter() - t_start}

@@ -44,6 +44,18 @@ def test_the_references_walk_goes_down_a_valley_thinner_than_its_grids():
     assert again == best
 
 
+def test_refining_a_stored_reference_is_running_the_brute_force_again():
+    # The stored references were refined with the walk (robust_reference.py --refine):
+    # that must give what the whole brute force gives, which ends with the same walk.
+    plant = FIXED[1][0]
+    before = robust_reference.brute_force(plant, walk=False)
+    after = robust_reference.brute_force(plant)
+    refined = robust_reference.refine({'plant': plant.as_dict(), 'reference': before})
+    keys = ('worst_settled_at_s', 'beta', 'gamma', 'worst_frequency_hz', 'checked', 'box')
+    assert {k: refined['reference'][k] for k in keys} == {k: after[k] for k in keys}
+    assert after['worst_settled_at_s'] < before['worst_settled_at_s']
+
+
 #: Plants (seed, row of the stored reference) on which the fast search ends more than 0.1 %
 #: above the brute force (docs/BENCHMARKS.md, section 5) and the thorough search does not:
 #: held-out plants whose optimum lies in a pocket narrower than the fast search's grids, which
