@@ -117,15 +117,18 @@ def test_within_a_thousandth_of_the_brute_force_on_fixed_plants(plant, reference
 
 @pytest.mark.slow
 def test_random_plants_against_a_fresh_brute_force():
-    # The reference is recomputed here (minutes). The tuner may find a pocket the reference's
-    # grid missed (ratio a hair below 1) but must never be far from it.
-    ratios = []
+    # The reference is recomputed here (about 30 s) on plants of a seed no stored reference
+    # uses. Measured: fast at most 1.00043, thorough at most 1.00004 on these 8; neither
+    # below the reference by more than 0.01 % (as on the 163 stored plants).
+    fast, thorough = [], []
     for plant in robust_reference.random_plants(8, seed=2013):
         ref = robust_reference.brute_force(plant)['worst_settled_at_s']
-        ratios.append(plant.tune().worst_settled_at_s / ref)
-    ratios = np.array(ratios)
-    assert ratios.min() > 0.995
-    assert np.median(ratios) <= 1.001
+        fast.append(plant.tune().worst_settled_at_s / ref)
+        thorough.append(plant.tune('thorough').worst_settled_at_s / ref)
+    fast, thorough = np.array(fast), np.array(thorough)
+    assert min(fast.min(), thorough.min()) > 0.9999
+    assert np.median(fast) <= 1.0001 and fast.max() <= 1.01
+    assert thorough.max() <= 1.001 and np.all(thorough <= fast * (1.0 + 1e-12))
 
 
 #: Random plants whose tuned worst case lies inside the band, not at one of its ends.
