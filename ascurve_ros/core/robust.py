@@ -529,16 +529,21 @@ def _search(problem, seeds, tm, best_seed, search='fast'):
     h = np.maximum(step[pick].min(axis=0), 1e-4) / 2.0
     before = worst
     point, worst, where, windows = _polish(problem, allp[i], h, worst, where)
-    if worst <= problem.duration(point[0], point[1]) * (1.0 + SETTLED_RTOL):
+    if _ends_settled(problem, point, worst):
         point, worst, where = _settled_edge(problem, point, worst, where, h0)
     elif worst < before * (1.0 - VALLEY_GAIN):
         point, worst, where = _valley_walk(problem, point, worst, where, windows,
                                            np.full(2, h.min()))
     if search == 'thorough':
         point, worst, where = _scan(problem, point, worst, where)
-        if worst > problem.duration(point[0], point[1]) * (1.0 + SETTLED_RTOL):
+        if not _ends_settled(problem, point, worst):
             point, worst, where = _checked_walk(problem, point, worst, where)
     return point, worst, where
+
+
+def _ends_settled(problem, point, worst):
+    """Return whether a shape's worst case is its move's duration: it ends settled."""
+    return worst <= problem.duration(point[0], point[1]) * (1.0 + SETTLED_RTOL)
 
 
 def _checked_walk(problem, point, worst, where):
