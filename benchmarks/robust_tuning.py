@@ -126,12 +126,11 @@ def against_reference(rows, repeats=REPEATS):
 
 
 def perturbed_worst(plant, beta, gamma, tol_factor=1.0, zeta_factor=1.0):
-    """Return a shape's continuous-band worst case on the plant, tolerance and damping scaled."""
+    """Return shapes' continuous-band worst cases on the plant, tolerance and damping scaled."""
     modes = tuple(dataclasses.replace(m, damping_ratio=m.damping_ratio * zeta_factor)
                   for m in plant.modes)
-    w, _ = ringing.band_worst(plant.distance, plant.vmax, plant.amax, np.array([beta]),
-                              np.array([gamma]), modes, plant.tol * tol_factor)
-    return float(w[0])
+    changed = dataclasses.replace(plant, modes=modes, tol=plant.tol * tol_factor)
+    return robust_reference._dense(changed, np.atleast_1d(beta), np.atleast_1d(gamma))[0]
 
 
 def fragility(sets):
@@ -147,17 +146,21 @@ def fragility(sets):
         if s['role'] != 'held out':
             continue
         for i, row in enumerate(s['rows']):
+            misses = [(search, s['shapes'][i][2 * k:2 * k + 2], float(s[key][i]))
+                      for k, (search, key) in enumerate((('fast', 'ratios'),
+                                                         ('thorough', 'thorough_ratios')))
+                      if s[key][i] > RATIO_TARGET]
+            if not misses:
+                continue
             plant = robust_reference.Plant.from_dict(row['plant'])
-            ref = row['reference']
-            for search, key, shape in (('fast', 'ratios', s['shapes'][i][:2]),
-                                       ('thorough', 'thorough_ratios', s['shapes'][i][2:])):
-                if not s[key][i] > RATIO_TARGET:
-                    continue
-                changed = [perturbed_worst(plant, *shape, tf, zf)
-                           / perturbed_worst(plant, ref['beta'], ref['gamma'], tf, zf)
-                           for _, tf, zf in PERTURBED]
+            # The reference's shape first, then each miss's: one evaluation per change.
+            shapes = np.array([[row['reference']['beta'], row['reference']['gamma']]]
+                              + [shape for _, shape, _ in misses])
+            worst = np.array([perturbed_worst(plant, shapes[:, 0], shapes[:, 1], tf, zf)
+                              for _, tf, zf in PERTURBED])
+            for k, (search, _, ratio) in enumerate(misses, start=1):
                 out.append({'seed': s['seed'], 'plant': i + 1, 'search': search,
-                            'ratio': float(s[key][i]), 'changed': changed})
+                            'ratio': ratio, 'changed': (worst[:, k] / worst[:, 0]).tolist()})
     return out
 
 
