@@ -61,8 +61,29 @@ def test_refining_a_stored_reference_is_running_the_brute_force_again():
 #: held-out plants whose optimum lies in a pocket narrower than the fast search's grids, which
 #: the scan reaches, and three whose optimum lies down a valley thinner than the scan's grid
 #: (13-5, 13-21, 29-3), which its checked walk follows.
-POCKETS = [(29, 27), (29, 30), (29, 31), (31, 3), (31, 7), (31, 24), (31, 54),
-           (13, 5), (13, 21), (29, 3)]
+POCKETS = [(29, 30), (31, 3), (31, 7), (31, 24), (31, 54), (13, 5), (13, 21), (29, 3)]
+
+#: Held-out plants whose optimum lies on an edge of the box, which the fast search missed by
+#: 3.5 %, 3.2 % and 0.8 % before it scanned the edges: beta = 1, gamma = 1, beta = beta_min.
+EDGES = [(29, 27, 'beta', 1.0), (29, 31, 'gamma', 1.0), (29, 26, 'beta', None)]
+
+
+@pytest.mark.parametrize('seed, row, axis, value', EDGES)
+def test_the_fast_search_scans_the_edges_of_the_box(seed, row, axis, value, monkeypatch):
+    from ascurve_ros.core import robust
+    plant, reference = _stored(seed, row)
+    r = plant.tune()
+    assert 0.999 < r.worst_settled_at_s / reference <= 1.001
+    edge = plant.beta_min if value is None else value
+    assert getattr(r, axis) == pytest.approx(edge, rel=1e-12)
+    # Without the scan of the edges the same search ends in another basin.
+    monkeypatch.setattr(robust, '_scan', lambda problem, point, worst, where, edges: (
+        point, worst, where))
+    robust.clear_cache()
+    try:
+        assert plant.tune().worst_settled_at_s / reference > 1.005
+    finally:
+        robust.clear_cache()
 
 
 @pytest.mark.parametrize('seed, row', POCKETS)

@@ -23,7 +23,10 @@ the edge of the settled region, often where it meets the jerk limit, and rays sl
 that edge from the winner and from the box's lower edges (:func:`_settled_edge`); when the
 pattern search gained more than :data:`VALLEY_GAIN`, it may have stopped part of the way
 down a narrow valley, which a walk with steps in many directions follows
-(:func:`_valley_walk`). The reported worst case is the final continuous check. The crater is
+(:func:`_valley_walk`). Last, the fine grid's lines on three edges of the box, ``gamma = 1``,
+``beta = beta_min`` and ``beta = 1``, are scanned (:func:`_scan` with ``edges``): the optimum
+often lies on one of them, in a basin the interior grid can miss. The reported worst case is
+the final continuous check. The crater is
 a seed, so the result is never worse than the crater on the same check; when nothing beats
 it, the crater is returned with the reason. ``search='thorough'`` then scans a fine grid of the
 box for the pockets narrower than those grids (:func:`_scan`) and follows valleys thinner than
@@ -534,6 +537,7 @@ def _search(problem, seeds, tm, best_seed, search='fast'):
     elif worst < before * (1.0 - VALLEY_GAIN):
         point, worst, where = _valley_walk(problem, point, worst, where, windows,
                                            np.full(2, h.min()))
+    point, worst, where = _scan(problem, point, worst, where, edges=True)
     if search == 'thorough':
         point, worst, where = _scan(problem, point, worst, where)
         if not _ends_settled(problem, point, worst):
@@ -937,7 +941,7 @@ def _least_worst(problem, points, bound, batches=1):
     return best[2], best[0], best[3]
 
 
-def _scan(problem, point, worst, where):
+def _scan(problem, point, worst, where, edges=False):
     """
     Return a better shape than ``point`` from a scan of a fine grid, its worst case, frequency.
 
@@ -954,6 +958,13 @@ def _scan(problem, point, worst, where):
     (:func:`_polish`). Every screen is an exact lower bound, so every grid point that beats
     ``worst`` over the bands is among those that get through; what the scan can miss is an
     optimum narrower than its grid. A few ms per tuning here (docs/BENCHMARKS.md, section 5).
+
+    With ``edges`` only the grid's lines on the edges of the box are scanned: ``gamma = 1``
+    (a symmetric move), ``beta = beta_min`` (the jerk limit) and, when the box reaches it,
+    ``beta = 1`` (no constant-acceleration phase). The best shape often lies on one of them
+    (in the brute-force references of docs/BENCHMARKS.md, 93 of 163), where a search that
+    starts inside can stall short of it or in another basin; the lines cost a few hundred
+    points instead of the grid's thousands.
     """
     b_lo = problem.beta_min
     b_hi, g_hi = _box(problem, worst)
@@ -965,10 +976,18 @@ def _scan(problem, point, worst, where):
     staged = [(_mode_at(problem, f), np.array([f])) for f in singles] + windows
     screen = staged[:len(singles)] + [(m, np.array([f])) for m, fs in _sweeps(problem)
                                       for f in fs]
-    keep = _grid_screen(problem, betas, gammas, screen, worst)
-    problem.evaluated += int(keep.size)
-    bb, gg = np.meshgrid(betas, gammas)
-    pts = np.column_stack((bb.ravel()[keep], gg.ravel()[keep]))
+    if edges:
+        lines = [(betas, gammas[:1]), (betas[:1], gammas[1:])]
+        lines += [(betas[-1:], gammas[1:])] if b_hi >= 1.0 else []
+    else:
+        lines = [(betas, gammas)]
+    pts = []
+    for bs, gs in lines:
+        keep = _grid_screen(problem, bs, gs, screen, worst)
+        problem.evaluated += int(keep.size)
+        bb, gg = np.meshgrid(bs, gs)
+        pts.append(np.column_stack((bb.ravel()[keep], gg.ravel()[keep])))
+    pts = np.concatenate(pts)
     if not len(pts):
         return point, worst, where
     value = problem.on_windows(pts, staged, tuple(range(len(singles))), worst)
