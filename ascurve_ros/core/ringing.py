@@ -643,20 +643,29 @@ def sampled_bound(distance, vmax, amax, beta, gamma, modes, tol, n,
         Per move, from its start [s], and where [Hz].
 
     """
+    return packed_worst(distance, vmax, amax, beta, gamma, sweeps_pack(modes, tol, n),
+                        tangents=False, iterations=iterations)
+
+
+def sweeps_pack(modes, tol, n):
+    """Return ``n`` evenly spaced frequencies of each mode's band packed as sweeps."""
     sweeps, grids = [], []
     for mode in modes:
         f0, df, m = mode.grid(n)
         sweeps.append((mode, f0 + df * np.arange(m)))
         grids.append((f0, df))
-    return packed_worst(distance, vmax, amax, beta, gamma,
-                        pack_windows(sweeps, tol, grids=grids), tangents=False,
-                        iterations=iterations)
+    return pack_windows(sweeps, tol, grids=grids)
+
+
+_KERNELS = []
 
 
 def kernels():
     """Return :mod:`ascurve_ros.core.kernels` (imported on first use: numba loads slowly)."""
-    from . import kernels
-    return kernels
+    if not _KERNELS:
+        from . import kernels as module
+        _KERNELS.append(module)
+    return _KERNELS[0]
 
 
 def shapes(beta, gamma):
@@ -674,6 +683,10 @@ def as_kernel_array(x):
     broadcast) is another type: it would compile them again (seconds) on the goal that first
     passed one.
     """
+    if type(x) is np.ndarray and x.dtype == np.float64:
+        flags = x.flags
+        if flags.c_contiguous and flags.writeable:
+            return x
     return np.require(x, dtype=float, requirements=('C', 'W'))
 
 

@@ -304,6 +304,7 @@ class _Problem:
         self.modes, self.tol, self.beta_min = modes, tol, beta_min
         self.evaluated = 0
         self.packs = {}
+        self.sweep_packs = {}
 
     def timing(self, beta, gamma):
         """Return the phase timing of moves of the given shapes."""
@@ -311,13 +312,24 @@ class _Problem:
 
     def duration(self, beta, gamma):
         """Return the duration of moves of the given shapes."""
-        return self.timing(beta, gamma)['duration']
+        beta, gamma = np.broadcast_arrays(np.asarray(beta, dtype=float),
+                                          np.asarray(gamma, dtype=float))
+        return ringing.kernels().timing_arrays(
+            self.distance, self.vmax, self.amax, ringing.as_kernel_array(beta.ravel()),
+            ringing.as_kernel_array(gamma.ravel()))[4].reshape(beta.shape)
 
     def bound(self, beta, gamma, n=None):
-        """Return an exact lower bound of the worst case (``n`` frequencies per mode)."""
+        """
+        Return an exact lower bound of the worst case (``n`` frequencies per mode).
+
+        :func:`ringing.sampled_bound`, with the packed sweeps kept per ``n``.
+        """
         self.evaluated += np.size(beta)
-        return ringing.sampled_bound(self.distance, self.vmax, self.amax, beta, gamma,
-                                     self.modes, self.tol, n or N_SEARCH, iterations=3)[0]
+        n = n or N_SEARCH
+        if n not in self.sweep_packs:
+            self.sweep_packs[n] = ringing.sweeps_pack(self.modes, self.tol, n)
+        return ringing.packed_worst(self.distance, self.vmax, self.amax, beta, gamma,
+                                    self.sweep_packs[n], tangents=False, iterations=3)[0]
 
     def pack(self, windows, first=None):
         """
