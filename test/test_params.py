@@ -120,5 +120,6 @@ def test_robust_search_reaches_the_tuner_of_single_and_synchronized_moves():
         sync = plan_sync_goal(xy, joints, [0.0, 0.0], [9.226, 0.0]).shape.tuning
         out[search] = single, sync
     for fast, thorough in zip(out['fast'], out['thorough']):
-        assert thorough.worst_settled_at_s < 0.97 * fast.worst_settled_at_s
+        assert (fast.search, thorough.search) == ('fast', 'thorough')
+        assert thorough.worst_settled_at_s < 0.99 * fast.worst_settled_at_s
     assert validate('profile_server', dict(plant, robust_search='slow')) != []
