@@ -218,10 +218,9 @@ PARAMETERS: Dict[str, List[Param]] = {
               '[m/s^2].', (1e-9, 1e6), shape=True),
         Param('robust_search', 'string', 'fast',
               'Search of robust tuning: fast (p99 about 20 ms per new move here) or thorough '
-              '(scans a fine beta x gamma grid over the whole box, not only its edges and a block '
-              'around the result, then walks down valleys thinner than it: '
-              'nearer the optimum where it is a narrow pocket or valley, about twice the time '
-              'here; docs/BENCHMARKS.md section 5).',
+              '(scans a fine beta x gamma grid over the whole box, not only its edges, then '
+              'walks down valleys thinner than it: nearer the optimum where it is a narrow '
+              'pocket or valley, about twice the time here; docs/BENCHMARKS.md section 5).',
               choices=SEARCHES, shape=True),
         Param('adapt_frequency', 'bool', False,
               "Take the vibration monitor's fit of each move's ringing as the model "

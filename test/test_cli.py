@@ -87,7 +87,7 @@ def test_tune_robust_thorough_search_finds_the_narrow_pocket():
     fast = ascurve_json('tune', *plant)
     thorough = ascurve_json('tune', *plant, '--search', 'thorough')
     assert (fast['search'], thorough['search']) == ('fast', 'thorough')
-    assert fast['worst_settled_at_s'] > 4.9
+    assert fast['worst_settled_at_s'] > 4.85
     assert thorough['worst_settled_at_s'] == pytest.approx(4.7934, abs=0.002)
     proc = ascurve('tune', '--fn', 15.87, *PAPER, '--search', 'thorough')
     assert proc.returncode == 2

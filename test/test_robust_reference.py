@@ -58,36 +58,32 @@ def test_refining_a_stored_reference_is_running_the_brute_force_again():
 
 #: Plants (seed, row of the stored reference) on which the fast search ends more than 0.1 %
 #: above the brute force (docs/BENCHMARKS.md, section 5) and the thorough search does not:
-#: held-out plants whose optimum lies in a pocket narrower than the fast search's grids and
-#: away from its result, which the scan of the whole fine grid reaches, and three whose
-#: optimum lies down a valley thinner than that grid (13-5, 13-21, 29-3), which its checked
-#: walk follows.
-POCKETS = [(29, 30), (29, 35), (31, 3), (31, 54), (13, 5), (13, 21), (29, 3)]
+#: held-out plants whose optimum lies in a pocket narrower than the fast search's grids,
+#: which the scan of the whole fine grid reaches, and three whose optimum lies down a valley
+#: thinner than that grid (13-5, 13-21, 29-3), which its checked walk follows.
+POCKETS = [(29, 22), (29, 30), (29, 35), (31, 3), (31, 7), (31, 24), (31, 45), (31, 54),
+           (13, 5), (13, 21), (29, 3)]
 
-#: Held-out plants the fast search missed by more than 0.1 % before it scanned parts of the
-#: fine grid (the shape's axis and edge value, or None for a pocket beside its result): the
-#: optimum lies on an edge of the box (missed by 3.5 %, 3.2 % and 0.8 %: beta = 1, gamma = 1,
-#: beta = beta_min) or in the block around the coarse result (0.15-0.59 %).
-PARTS = [(29, 27, 'beta', 1.0), (29, 31, 'gamma', 1.0), (29, 26, 'beta', 'beta_min'),
-         (29, 22, None, None), (31, 7, None, None), (31, 24, None, None), (31, 45, None, None)]
+#: Held-out plants whose optimum lies on an edge of the box, which the fast search missed by
+#: 3.5 %, 3.2 % and 0.8 % before it scanned the fine grid's lines there: beta = 1, gamma = 1,
+#: beta = beta_min.
+EDGES = [(29, 27, 'beta', 1.0), (29, 31, 'gamma', 1.0), (29, 26, 'beta', 'beta_min')]
 
 
-@pytest.mark.parametrize('seed, row, axis, value', PARTS)
-def test_the_fast_search_scans_the_edges_and_a_block_of_the_fine_grid(seed, row, axis, value,
-                                                                      monkeypatch):
+@pytest.mark.parametrize('seed, row, axis, value', EDGES)
+def test_the_fast_search_scans_the_edges_of_the_box(seed, row, axis, value, monkeypatch):
     from ascurve_ros.core import robust
     plant, reference = _stored(seed, row)
     r = plant.tune()
     assert 0.999 < r.worst_settled_at_s / reference <= 1.001
-    if axis is not None:
-        edge = plant.beta_min if value == 'beta_min' else value
-        assert getattr(r, axis) == pytest.approx(edge, rel=1e-12)
-    # Without that scan the same search ends elsewhere.
+    edge = plant.beta_min if value == 'beta_min' else value
+    assert getattr(r, axis) == pytest.approx(edge, rel=1e-12)
+    # Without that scan the same search ends in another basin.
     monkeypatch.setattr(robust, '_scan', lambda problem, point, worst, where, edges=False: (
         point, worst, where))
     robust.clear_cache()
     try:
-        assert plant.tune().worst_settled_at_s / reference > 1.001
+        assert plant.tune().worst_settled_at_s / reference > 1.005
     finally:
         robust.clear_cache()
 

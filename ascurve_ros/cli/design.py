@@ -126,7 +126,7 @@ def add_tune_arguments(parser):
     parser.add_argument('--gamma', type=float, metavar='G', help='asymmetry for manual tuning')
     parser.add_argument('--search', choices=SEARCHES,
                         help='search of --mode robust (default fast; thorough scans the whole '
-                        'fine beta x gamma grid, not only its edges and a block, and walks down '
+                        'fine beta x gamma grid, not only its edges, and walks down '
                         'thin valleys, about twice the time)')
     parser.add_argument('--a-star-tol', type=float, default=0.05, metavar='X',
                         help='a* tolerance of the insensitivity band (default 0.05)')

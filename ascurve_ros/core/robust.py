@@ -25,9 +25,8 @@ pattern search gained more than :data:`VALLEY_GAIN`, it may have stopped part of
 down a narrow valley, which a walk with steps in many directions follows
 (:func:`_valley_walk`). Last, a fine grid's lines on three edges of the box (``gamma = 1``,
 ``beta = beta_min``, ``beta = 1``: the optimum often lies on one of them, in a basin the
-coarse grid can miss) and its block around the result are scanned with exact lower bounds
-(:func:`_scan` with ``edges``). The reported worst case is the final continuous check. The
-crater is
+coarse grid can miss) are scanned with exact lower bounds (:func:`_scan` with ``edges``).
+The reported worst case is the final continuous check. The crater is
 a seed, so the result is never worse than the crater on the same check; when nothing beats
 it, the crater is returned with the reason. ``search='thorough'`` scans that fine grid over
 the whole box instead, for the pockets narrower than the coarse grids (:func:`_scan`), and
@@ -106,11 +105,6 @@ POLISH_OFFSETS = np.array([(i, j) for i in (-2, -1, 0, 1, 2) for j in (-2, -1, 0
 #: of the shapes it finds below the fast search's worst case get the continuous-band check.
 SCAN_STEP = (0.005, 0.02)
 SCAN_CHECK = 10
-#: The fast search's scan of the edges (:func:`_scan` with ``edges``): the half-sides in beta
-#: and gamma of the block of the same grid around the shape it starts from, and the rounds
-#: of the pattern search that polishes what it finds (:data:`POLISH_ROUNDS` elsewhere).
-SCAN_NEAR = (0.05, 0.3)
-SCAN_NEAR_ROUNDS = 2
 #: The thorough search's last walk (:func:`_checked_walk`): its directions, their length per
 #: axis (beta, gamma) at radius 1, the candidates of a step checked over the bands, the most
 #: steps and the least radius.
@@ -505,10 +499,9 @@ def _search(problem, seeds, tm, best_seed, search='fast'):
     """
     Return the best shape found, its continuous-band worst case and the frequency of it.
 
-    The fast search ends with the scan of a fine grid's edges and of its block around the
-    result (:func:`_scan` with ``edges``); ``search='thorough'`` scans the whole grid instead
-    and then, unless the result ends settled, walks down thin valleys
-    (:func:`_checked_walk`).
+    The fast search ends with the scan of a fine grid's lines on the edges of the box
+    (:func:`_scan` with ``edges``); ``search='thorough'`` scans the whole grid instead and
+    then, unless the result ends settled, walks down thin valleys (:func:`_checked_walk`).
     """
     seeds = np.array(seeds, dtype=float).reshape(-1, 2)
     b_lo = problem.beta_min
@@ -662,7 +655,7 @@ def _confirm(problem, centre, estimate, best, windows):
     return best, False
 
 
-def _polish(problem, start, h, worst, where, rounds=POLISH_ROUNDS):
+def _polish(problem, start, h, worst, where):
     """
     Return a pattern search's best shape near ``start``, its exact worst case and frequency.
 
@@ -682,7 +675,7 @@ def _polish(problem, start, h, worst, where, rounds=POLISH_ROUNDS):
         step = h / POLISH_SHRINK ** n
         return (float(step[0]), float(step[1]), POLISH_OFFSETS, POLISH_STEPS, POLISH_BATCH,
                 POLISH_BATCH_AFTER_MOVE)
-    best = _exchange(problem, 'pattern_search', best, windows, rounds, arguments)
+    best = _exchange(problem, 'pattern_search', best, windows, POLISH_ROUNDS, arguments)
     return best[1], best[0], best[2], windows
 
 
@@ -981,14 +974,12 @@ def _scan(problem, point, worst, where, edges=False):
     ``worst`` over the bands is among those that get through; what the scan can miss is an
     optimum narrower than its grid. A few ms per tuning here (docs/BENCHMARKS.md, section 5).
 
-    With ``edges`` (the fast search) only parts of the grid are scanned: its lines on the
-    edges of the box, ``gamma = 1`` (a symmetric move), ``beta = beta_min`` (the jerk limit)
-    and, when the box reaches it, ``beta = 1`` (no constant-acceleration phase), where the
-    best shape often lies (in the brute-force references of docs/BENCHMARKS.md, 93 of 163)
-    and a search that starts inside can stall short of it or in another basin; and its block
-    of half-sides :data:`SCAN_NEAR` around ``point``, for a pocket beside the coarse grid's
-    result. That is some hundreds of points instead of the grid's thousands, and the pattern
-    search gets :data:`SCAN_NEAR_ROUNDS` rounds.
+    With ``edges`` (the fast search) only the grid's lines on the edges of the box are
+    scanned: ``gamma = 1`` (a symmetric move), ``beta = beta_min`` (the jerk limit) and, when
+    the box reaches it, ``beta = 1`` (no constant-acceleration phase). The best shape often
+    lies on one of them (in the brute-force references of docs/BENCHMARKS.md, 93 of the 163
+    of seeds 13, 29 and 31), where a search that starts inside can stall short of it or in
+    another basin; the lines are a few hundred points instead of the grid's thousands.
     """
     b_lo = problem.beta_min
     b_hi, g_hi = _box(problem, worst)
@@ -1003,12 +994,6 @@ def _scan(problem, point, worst, where, edges=False):
     if edges:
         lines = [(betas, gammas[:1]), (betas[:1], gammas[1:])]
         lines += [(betas[-1:], gammas[1:])] if b_hi >= 1.0 else []
-        near_b = np.abs(betas - point[0]) <= SCAN_NEAR[0]
-        near_g = (np.abs(gammas - point[1]) <= SCAN_NEAR[1]) & (gammas > 1.0)
-        near_b[0] = False
-        near_b[-1] &= b_hi < 1.0
-        if near_b.any() and near_g.any():
-            lines.append((betas[near_b], gammas[near_g]))
     else:
         lines = [(betas, gammas)]
     pts = []
@@ -1032,8 +1017,7 @@ def _scan(problem, point, worst, where, edges=False):
     if not w < worst:
         return point, worst, where
     start = pts[i]
-    found, w, f, _ = _polish(problem, start, np.array(SCAN_STEP) / 2.0, w, f,
-                             SCAN_NEAR_ROUNDS if edges else POLISH_ROUNDS)
+    found, w, f, _ = _polish(problem, start, np.array(SCAN_STEP) / 2.0, w, f)
     return (found, w, f) if w < worst else (point, worst, where)
 
 
@@ -1100,7 +1084,7 @@ def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=N
     search : str
         ``'fast'`` (the search the module describes; a p99 of about 20 ms per tuning here)
         or ``'thorough'``, which scans the fine grid over the whole box (:func:`_scan`)
-        instead of its edges and a block, then walks down thin valleys
+        instead of its edges only, then walks down thin valleys
         (:func:`_checked_walk`): nearer the optimum on plants where it is a narrow pocket or
         valley, at about twice the time (docs/BENCHMARKS.md, section 5).
 
