@@ -43,7 +43,7 @@ def _timed(func, *args):
     return (time.perf_counter_ns() - t0) / 1000.0
 
 
-def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=160):
+def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=None):
     """
     Measure the planning and sampling costs.
 
@@ -58,10 +58,11 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=160):
         Tuning mode timed for our planner.
     quiet : bool
         No progress lines.
-    robust_plants : int
+    robust_plants : int or None
         Seeded random plants the robust tuning is timed on, one goal each: the first of those
         of the stored references (``robust_reference.stored_plants``: 60 of seed 13, the
-        tuner's development set, then 40 of seed 29 and 60 of seed 31, held out).
+        tuner's development set, then 40 of seed 29, 60 of seed 31 and 60 of seed 37), or all
+        of them (None).
 
     Returns
     -------
@@ -130,7 +131,7 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=160):
             cached_us.append(_timed(robust_and_plan))  # the same goal again: from the cache
         rows.append(row('ascurve tune_robust(band %g) + plan_move' % setup.band, 'per goal',
                         robust_us))
-    if robust_tuner() is not None and robust_plants:
+    if robust_tuner() is not None and robust_plants != 0:
         # The robust tuning on seeded random plants of the wide ranges (one goal each, after
         # one warm-up call per plant), the figure the p99 target is about.
         from robust_reference import stored_plants
@@ -188,8 +189,9 @@ def main(argv=None):
     def add(ap):
         ap.add_argument('--goals', type=int, default=5000, help='timed goals per row')
         ap.add_argument('--mode', default='crater', help='tuning mode to time')
-        ap.add_argument('--robust-plants', type=int, default=160,
-                        help='random plants the robust tuning is timed on')
+        ap.add_argument('--robust-plants', type=int, default=None,
+                        help='random plants the robust tuning is timed on (default: all of '
+                        'the stored references)')
     return bench_main(argv, __doc__.splitlines()[1], add,
                       lambda a: run(goals=a.goals, mode=a.mode, quiet=a.quiet,
                                     robust_plants=a.robust_plants),

@@ -22,7 +22,8 @@ Run::
 
 The stored references of the benchmark are
 ``robust_reference.py --plants 60 --seed 13 --json > benchmarks/robust_reference_seed13.json``
-and the same with ``--plants 40 --seed 29`` and ``--plants 60 --seed 31`` (:data:`STORED`).
+and the same with ``--plants 40 --seed 29``, ``--plants 60 --seed 31`` and ``--plants 60 --seed
+37`` (:data:`STORED`).
 It is not proven optimal: an optimum thinner than its grids that its walks do not reach would
 show as a tuning below it (ratio below 1 in docs/BENCHMARKS.md).
 """
@@ -61,9 +62,12 @@ WALK_LEAST = 1e-5
 ZERO_FREQUENCIES = 9
 ZERO_GRID = (30, 90)
 #: The stored references (``robust_reference_seed<seed>.json``): seed and random plants after
-#: the paper's. Seed 13 is the development set of the tuner, 29 and 31 are held out.
-STORED = ((13, 60), (29, 40), (31, 60))
+#: the paper's. Seed 13 is the development set of the tuner; 29 and 31 were held out, then
+#: looked at while later parts of the tuner were chosen; 37 (:data:`NEW_SEED`) was drawn after
+#: every choice of this version and nothing was chosen on it.
+STORED = ((13, 60), (29, 40), (31, 60), (37, 60))
 DEVELOPMENT_SEED = 13
+NEW_SEED = 37
 
 
 @dataclass(frozen=True)

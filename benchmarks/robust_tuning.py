@@ -5,8 +5,9 @@ Four tables, each measured in this run:
 
 1. The ratio ``tuner / brute force`` of the worst settling instant over the continuous band on
    the seeded random plants of ``robust_reference.py``, per set: seed 13, the development set
-   (the tuner's constants were chosen on it), and seeds 29 and 31, held out (computed after
-   the tuner was fixed, never used to choose anything in it). The references are read from
+   (the tuner's constants were chosen on it), seeds 29 and 31, held out at first and looked at
+   while later parts of the tuner were chosen, and seed 37, new: drawn after every choice of
+   this version, nothing chosen on it. The references are read from
    ``robust_reference_seed<seed>.json``, which that script wrote; ``--recompute`` runs it
    again (seconds per plant).
 2. The tuner's wall time per goal on all those plants (from scratch: the cache is cleared
@@ -16,8 +17,8 @@ Four tables, each measured in this run:
    settling instant with each mode judged on its own over its band, and the settling instant
    of the summed tip (both modes ringing together) at the model frequencies and its worst
    over a 9 x 9 grid of true frequency pairs.
-4. In the document (``--markdown``): each held-out plant where a search stays more than 0.1 %
-   above the brute force, judged again with the tolerance changed by 1 % and the damping
+4. In the document (``--markdown``): each held-out or new plant where a search stays more than
+   0.1 % above the brute force, judged again with the tolerance changed by 1 % and the damping
    ratios by 5 % (:func:`fragility`): whether the reference's margin outlasts a small error
    of the model.
 
@@ -45,8 +46,9 @@ import robust_reference
 
 HERE = Path(__file__).resolve().parent
 #: The reference sets: seed, random plants (after the paper's), role.
-SETS = tuple((seed, n, 'development' if seed == robust_reference.DEVELOPMENT_SEED
-              else 'held out') for seed, n in robust_reference.STORED)
+SETS = tuple((seed, n, {robust_reference.DEVELOPMENT_SEED: 'development',
+                        robust_reference.NEW_SEED: 'new'}.get(seed, 'held out'))
+             for seed, n in robust_reference.STORED)
 PLOT = HERE.parent / 'docs' / 'img' / 'robust_vs_brute_force.png'
 #: The targets of the robust tuning: within 0.1 % of the brute force, p99 <= 20 ms per goal.
 RATIO_TARGET = 1.001
@@ -76,8 +78,8 @@ def reference_sets(recompute=False):
     """
     Return ``[(seed, role, rows)]`` of :data:`SETS`.
 
-    Each stored reference starts with the paper's plant; the held-out sets leave it out (it
-    is in the development set).
+    Each stored reference starts with the paper's plant; the other sets leave it out (it is
+    in the development set).
     """
     out = []
     for seed, plants, role in SETS:
@@ -135,7 +137,7 @@ def perturbed_worst(plant, beta, gamma, tol_factor=1.0, zeta_factor=1.0):
 
 def fragility(sets):
     """
-    Return, per held-out miss (a search above :data:`RATIO_TARGET`), its ratio on changed plants.
+    Return, per held-out or new miss (a search above :data:`RATIO_TARGET`), its changed ratios.
 
     The tuner's shape and the reference's are both judged again with the tolerance or the
     damping ratio changed by the factors of :data:`PERTURBED`: a margin of the reference
@@ -143,7 +145,7 @@ def fragility(sets):
     """
     out = []
     for s in sets:
-        if s['role'] != 'held out':
+        if s['role'] == 'development':
             continue
         for i, row in enumerate(s['rows']):
             misses = [(search, s['shapes'][i][2 * k:2 * k + 2], float(s[key][i]))
@@ -271,15 +273,18 @@ def plot(result, path=PLOT):
     path.parent.mkdir(parents=True, exist_ok=True)
     excess = 100.0 * (pooled(result, 'ratios') - 1.0)
     sets = _sets(result)
-    held = np.concatenate([np.full(len(s['ratios']), s['role'] == 'held out') for s in sets])
+    role = np.concatenate([np.full(len(s['ratios']), s['role']) for s in sets])
     crater_ms = np.sort(pooled(result, 'crater_ms'))
     fig = new_figure(13.0, 5.0)
     left, right = fig.subplots(1, 2)
     order = np.argsort(excess, kind='stable')
     x = np.arange(excess.size)
     line = 100.0 * (RATIO_TARGET - 1.0)
-    for mask, color, label in ((~held[order], 'tab:blue', 'development set (seed 13)'),
-                               (held[order], 'tab:orange', 'held-out sets (seeds 29, 31)')):
+    for mask, color, label in ((role[order] == 'development', 'tab:blue',
+                                'development set (seed 13)'),
+                               (role[order] == 'held out', 'tab:orange',
+                                'held-out sets (seeds 29, 31)'),
+                               (role[order] == 'new', 'tab:purple', 'new set (seed 37)')):
         if mask.any():
             left.bar(x[mask], excess[order][mask], color=color, label=label)
     thorough = 100.0 * (pooled(result, 'thorough_ratios') - 1.0)
@@ -346,7 +351,7 @@ def pooled(result, key, role=None):
 
 def _over(s):
     """Return the plants of a set above the target, as text (index in the stored file)."""
-    first = 0 if s['role'] == 'development' else 1  # the held-out sets leave out plant 0
+    first = 0 if s['role'] == 'development' else 1  # the other sets leave out plant 0
     out = []
     for i, r in enumerate(np.asarray(s['ratios'])):
         if r > RATIO_TARGET:
@@ -378,7 +383,8 @@ def fragility_lines(result):
         [['%d, %d' % (r['seed'], r['plant']), r['search'], '%.4f' % r['ratio']]
          + ['%.4f' % x for x in r['changed']] for r in rows], pad=False)
     return [
-        "The held-out misses judged again with the model changed a little: the tuner's shape "
+        'The misses on the held-out and new sets judged again with the model changed a '
+        "little: the tuner's shape "
         "and the reference's, each on the same plant with the tolerance 1 % lower or higher, "
         'or every damping ratio 5 % lower or higher (exact continuous-band worst cases, '
         'their ratio):', '', table, '',
@@ -396,7 +402,6 @@ def _are(count):
 def describe(result):
     """Return the section of docs/BENCHMARKS.md for a result of :func:`run`."""
     sets = _sets(result)
-    held = [s for s in sets if s['role'] == 'held out']
     bins = [0.0, 0.9999, 1.0001, 1.001, 1.01, 1.1, np.inf]
     per_set = []
     for s in sets:
@@ -406,8 +411,16 @@ def describe(result):
             '1.001-1.01 %d, 1.01-1.1 %d, above 1.1 %d; above 1.001 (index in '
             "`robust_reference_seed%d.json`, 0 = the paper's plant): %s."
             % ((s['seed'], s['role']) + tuple(hist) + (s['seed'], _over(s))))
-    n_held = sum(len(s['ratios']) for s in held)
-    over_held = int((pooled(result, 'ratios', 'held out') > RATIO_TARGET).sum()) if held else 0
+    verdict = []
+    for role, name in (('held out', 'held-out'), ('new', 'new')):
+        group = [s for s in sets if s['role'] == role]
+        if group:
+            verdict.append('on the %d %s plants %d with the fast search and %d with the '
+                           'thorough one'
+                           % (sum(len(s['ratios']) for s in group), name,
+                              int((pooled(result, 'ratios', role) > RATIO_TARGET).sum()),
+                              int((pooled(result, 'thorough_ratios', role)
+                                   > RATIO_TARGET).sum())))
     lines = [
         'The worst settling instant over the continuous band of `tune_robust` divided by that '
         'of the exhaustive brute force of `benchmarks/robust_reference.py` (a 0.005 grid over '
@@ -421,8 +434,12 @@ def describe(result):
         "is the development set: the tuner's constants were chosen on it, so its ratios "
         'flatter the tuner. Seeds 29 and 31 '
         '(40 and 60 plants, stored as `robust_reference_seed29.json` and `..._seed31.json`) '
-        'are held out: drawn after the tuner was fixed and never used to choose anything in '
-        'it; they are what a new plant can expect. Both sides use the same exact evaluation '
+        "were held out: drawn after the fast search's grids, polish and walks were fixed. "
+        "Later parts of the tuner (the thorough search's scan and walk, the fast search's "
+        'scan of the edges and of a block of the fine grid) were chosen while measuring on '
+        'them too, so they flatter those parts. Seed 37 (60 plants, `..._seed37.json`) is new: '
+        'drawn after every choice of this version, and nothing was chosen on it; it is what a '
+        'new plant can expect. Both sides use the same exact evaluation '
         '(closed-form ringing, checked against `core.beam` to 1e-10 s; the band worst case '
         'against 100k- and 200k-point sweeps to 1e-6). Tuning times: each plant tuned %d times '
         'from scratch (the cache cleared) after one warm-up call on the same plant, wall clock '
@@ -432,11 +449,9 @@ def describe(result):
         tables(result), '',
         '![tuner against the brute force per plant, and the tuning times](img/%s)' % PLOT.name,
         '', ' '.join(per_set), '',
-        'On the held-out plants %d of %d are more than 0.1 %% above the brute force with the '
-        "fast search (the default), %d with the thorough one (`search='thorough'`, "
-        'parameter `robust_search`): the target is not met on new plants.'
-        % (over_held, n_held, int((pooled(result, 'thorough_ratios', 'held out')
-                                   > RATIO_TARGET).sum())) if held else '', '',
+        ('More than 0.1 %% above the brute force (fast: the default; thorough: '
+         "`search='thorough'`, parameter `robust_search`): %s. The target is not met on new "
+         'plants.' % '; '.join(verdict)) if verdict else '', '',
         _below_line(result), '',
     ] + fragility_lines(result) + [
         'Two-mode plant: "worst, each mode" judges the ringing of each mode on its own over its '
