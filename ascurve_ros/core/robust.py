@@ -313,11 +313,7 @@ class _Problem:
 
     def duration(self, beta, gamma):
         """Return the duration of moves of the given shapes."""
-        beta, gamma = np.broadcast_arrays(np.asarray(beta, dtype=float),
-                                          np.asarray(gamma, dtype=float))
-        return ringing.kernels().timing_arrays(
-            self.distance, self.vmax, self.amax, ringing.as_kernel_array(beta.ravel()),
-            ringing.as_kernel_array(gamma.ravel()))[4].reshape(beta.shape)
+        return self.timing(beta, gamma)['duration']
 
     def bound(self, beta, gamma, n=None):
         """
