@@ -15,7 +15,7 @@ parameters, append a function to :data:`CROSS_CHECKS`.  Pure Python: nothing her
 from dataclasses import dataclass
 from typing import Callable, Dict, List, Optional, Tuple
 
-from ascurve_ros.core.tuning import check_move_gamma, MOVE_GAMMA, SEARCHES, TUNERS
+from ascurve_ros.core.tuning import check_move_gamma, MOVE_GAMMA, SEARCH_POLICIES, TUNERS
 from ascurve_ros.core.validation import AscurveValueError, check_finite, check_range, DAMPING_MAX
 
 #: ROS parameter types used here (names as in ``rcl_interfaces/msg/ParameterType``).
@@ -217,11 +217,13 @@ PARAMETERS: Dict[str, List[Param]] = {
               'Band on the tip acceleration whose worst-case settling robust tuning minimises '
               '[m/s^2].', (1e-9, 1e6), shape=True),
         Param('robust_search', 'string', 'fast',
-              'Search of robust tuning: fast (p99 about 20 ms per new move here) or thorough '
+              'Search of robust tuning: fast (p99 about 20 ms per new move here), thorough '
               '(scans a fine beta x gamma grid over the whole box, not only its edges, then '
               'walks down valleys thinner than it: nearer the optimum where it is a narrow '
-              'pocket or valley, about twice the time here; docs/BENCHMARKS.md section 5).',
-              choices=SEARCHES, shape=True),
+              'pocket or valley, about twice the time here; docs/BENCHMARKS.md section 5) or '
+              'auto (thorough for a queued goal planned during the move before it, which no '
+              'goal waits for; fast for a goal planned when it is due).',
+              choices=SEARCH_POLICIES, shape=True),
         Param('adapt_frequency', 'bool', False,
               "Take the vibration monitor's fit of each move's ringing as the model "
               'natural_frequency_hz of the next move (fits of moves that stayed inside the '

@@ -209,9 +209,11 @@ def test_a_queued_goal_is_planned_during_the_move_before_it(launch, probe):
     # A robust tuning takes tens of ms: the first queued goal is planned during the move
     # before it, from that move's target, and used when its turn comes; with a parameter
     # that shapes the move changed meanwhile it is planned again with the new value, while a
-    # change of one that does not (diagnostics_period_s) keeps the plan.
+    # change of one that does not (diagnostics_period_s) keeps the plan. With robust_search
+    # auto, a goal planned when due gets the fast search, one planned ahead the thorough one.
     server, recs, goal = start_server(launch, probe,
-                                      dict(NO_WAIT, goal_policy='queue', tuning='robust'))
+                                      dict(NO_WAIT, goal_policy='queue', tuning='robust',
+                                           robust_search='auto'))
     for x in (0.27, 0.0):
         goal.publish(Float64(data=x))
     recs['plan'].wait_for(lambda m: values_of(m)['move_id'] == '1', 30, 'the plan of goal 1')
@@ -231,13 +233,20 @@ def test_a_queued_goal_is_planned_during_the_move_before_it(launch, probe):
                                                                 damping_ratio=0.015))
     assert ('; robust, fast search: worst settling %.4g s from the start over the band, at '
             '%.4g Hz' % (want.worst_settled_at_s, want.worst_frequency_hz)) in got[1][0].message
+    ahead = tune('robust', 15.87, 0.14, 1.4, context=MoveContext(
+        distance=0.27, band=0.1, damping_ratio=0.015, search='thorough'))
+    assert (float(two['beta']), float(two['gamma'])) == pytest.approx(
+        (ahead.beta, ahead.gamma), abs=1e-9)
+    assert ('; robust, thorough search: worst settling %.4g s from the start over the band, '
+            'at %.4g Hz' % (ahead.worst_settled_at_s, ahead.worst_frequency_hz)
+            ) in got[2][0].message
     assert (float(one['start_position']), float(two['start_position'])) == (0.0, 0.27)
     gap_s = (int(two['start_stamp_ns']) - int(one['last_sample_stamp_ns'])) / 1e9
     print('gap between move 1 and move 2: %.4f s' % gap_s)
     assert 'goal 2 was planned during the move before it' in server.log()
     assert 0.0 < gap_s < 0.2, gap_s
-    # Goal 4 is planned during move 3 with vmax 0.14 and the fast search; vmax and the
-    # search change before move 3 ends.
+    # Goal 4 is planned during move 3 with vmax 0.14 (and, auto, the thorough search); vmax
+    # and the search change before move 3 ends.
     last_end = int(two['last_sample_stamp_ns'])
     recs['setpoint'].wait_for(lambda m: to_ns(m.header.stamp) > last_end, 20, 'move 2 to end')
     for x in (0.1, 0.2):

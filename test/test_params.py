@@ -1,6 +1,6 @@
 """The parameter table's cross-checks (pure: no ROS)."""
 
-from ascurve_ros.core.planning import plan_goal, plan_sync_goal
+from ascurve_ros.core.planning import plan_goal, plan_sync_goal, search_of
 from ascurve_ros.params import defaults, joint_settings, shape_parameters, specs, validate
 import pytest
 
@@ -123,3 +123,10 @@ def test_robust_search_reaches_the_tuner_of_single_and_synchronized_moves():
         assert (fast.search, thorough.search) == ('fast', 'thorough')
         assert thorough.worst_settled_at_s < 0.99 * fast.worst_settled_at_s
     assert validate('profile_server', dict(plant, robust_search='slow')) != []
+    # auto: the server's policy, fast for a goal planned when due, thorough planned ahead.
+    auto = dict(plant, robust_search='auto')
+    assert validate('profile_server', auto) == []
+    assert [search_of(auto), search_of(auto, ahead=True)] == ['fast', 'thorough']
+    assert [search_of({}), search_of(dict(plant, robust_search='thorough'))] == [
+        'fast', 'thorough']
+    assert plan_goal(auto, 0.0, 9.226).shape.tuning == out['fast'][0]

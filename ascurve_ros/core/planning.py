@@ -7,8 +7,8 @@ snapshot of its parameter values; the settings are keyed by the names of the par
 ``chasm_beta``, ``vmax``, ``amax``, ``natural_frequency_hz``, ``damping_ratio``,
 ``mode2_frequency_hz`` and ``mode2_damping_ratio`` (a second mode when the frequency is > 0),
 ``frequency_band``, ``jerk_max``, ``settling_tolerance``, ``robust_search`` (``fast`` when
-absent).  :func:`plan_goal_stop` plans the stop of a running move with the settings it was
-planned with.  A server of several joints
+absent; ``auto`` is a policy of the server, :func:`search_of`).  :func:`plan_goal_stop` plans
+the stop of a running move with the settings it was planned with.  A server of several joints
 plans with :func:`plan_sync_goal` (and stops with :func:`plan_sync_stop`), from the same
 settings and each joint's ``<joint>.<setting>`` values (``params.joint_settings``).
 """
@@ -22,6 +22,20 @@ from .multiaxis import plan_sync_move, predict_axes, SyncMove, tune_sync_move
 from .profile import MoveProfile, plan_move
 from .stop import plan_stop, StoppedMove
 from .tuning import MoveContext, tune, Tuning
+
+
+def search_of(settings, ahead=False):
+    """
+    Return the search of robust tuning that ``settings['robust_search']`` asks for.
+
+    ``auto`` is the thorough search for a goal planned ahead, during the move before it (its
+    tuning is done before its turn comes, so no goal waits for it), and the fast search for a
+    goal planned when it is due; ``fast`` when the setting is absent.
+    """
+    search = settings.get('robust_search', 'fast')
+    if search == 'auto':
+        return 'thorough' if ahead else 'fast'
+    return search
 
 
 @dataclass(frozen=True)
@@ -111,7 +125,7 @@ def shape_for(settings, distance):
     context = MoveContext(distance=abs(distance), band=band,
                           damping_ratio=settings['damping_ratio'],
                           jmax=settings['jerk_max'] or None, tol=settings['settling_tolerance'],
-                          modes=modes, search=settings.get('robust_search', 'fast'))
+                          modes=modes, search=search_of(settings))
     t = tune(mode, fn=settings['natural_frequency_hz'], vmax=settings['vmax'],
              amax=settings['amax'], beta=beta, gamma=settings['gamma'], context=context)
     return Shape(t.beta, t.gamma, mode, t)
@@ -314,7 +328,7 @@ def plan_sync_goal(settings, joints, start, target):
         plan = tune_sync_move(start, target, vmax=vmax, amax=amax, jmax=jmax, joint_modes=modes,
                               tuning=mode, tol=settings['settling_tolerance'], beta=beta,
                               gamma=settings['gamma'], names=names,
-                              search=settings.get('robust_search', 'fast'))
+                              search=search_of(settings))
         move = plan.move
         shape = Shape(plan.tuning.beta, plan.tuning.gamma, mode, plan.tuning)
         primary, note = plan.modes[plan.primary].frequency_hz, plan.note

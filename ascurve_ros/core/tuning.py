@@ -359,6 +359,9 @@ def tune_manual(fn, vmax, amax, beta=None, gamma=None, context=None):
 
 #: The searches of ``robust`` tuning (:func:`ascurve_ros.core.robust.tune_robust`).
 SEARCHES = ('fast', 'thorough')
+#: The values of a profile server's ``robust_search``: a search, or ``auto``
+#: (:func:`ascurve_ros.core.planning.search_of`).
+SEARCH_POLICIES = SEARCHES + ('auto',)
 
 
 @dataclass(frozen=True)

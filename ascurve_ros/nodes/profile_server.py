@@ -54,7 +54,7 @@ from ascurve_ros.core import robust
 from ascurve_ros.core.adapt import adapt_frequency
 from ascurve_ros.core.multiaxis import predict_axes
 from ascurve_ros.core.planning import (joint_modes, plan_goal, plan_goal_stop, plan_sync_goal,
-                                       plan_sync_stop)
+                                       plan_sync_stop, search_of)
 from ascurve_ros.core.stream import Schedule
 from ascurve_ros.core.trajectory import schedule_points, sync_schedule_points
 from ascurve_ros.core.tuning import tau_m
@@ -690,14 +690,20 @@ class ProfileServer(Node):
         """Return whether positions ``goal_at`` are ``start`` (every joint, to SAME_POSITION_M)."""
         return bool(np.all(np.abs(np.asarray(goal_at) - start) <= SAME_POSITION_M))
 
-    def _submit(self, move_id, target, settings, start):
-        """Plan a goal from ``start`` on the planner thread; return its :class:`Planning`."""
+    def _submit(self, move_id, target, settings, start, ahead=False):
+        """
+        Plan a goal from ``start`` on the planner thread; return its :class:`Planning`.
+
+        ``ahead``: during the move before it, which picks the search of ``robust_search:
+        auto`` (:func:`search_of`); the :class:`Planning` keeps ``settings`` as they were.
+        """
+        planned = dict(settings, robust_search=search_of(settings, ahead))
         if self.multi:
             joints = [self.joints[j] for j in self.joint_names]
-            future = self.planner.submit(plan_sync_goal, settings, joints, start,
+            future = self.planner.submit(plan_sync_goal, planned, joints, start,
                                          self._goal_position(target, start))
         else:
-            future = self.planner.submit(plan_goal, settings, start, target)
+            future = self.planner.submit(plan_goal, planned, start, target)
         return Planning(move_id, target, settings, future, start)
 
     def _plan_ahead(self):
@@ -721,7 +727,8 @@ class ProfileServer(Node):
             return
         move_id, target = self.queue[0]
         if not self._stays(self._goal_position(target, start), start):
-            self.ahead = self._submit(move_id, target, dict(self.params.values), start)
+            self.ahead = self._submit(move_id, target, dict(self.params.values), start,
+                                      ahead=True)
 
     def _next_goal(self):
         """Plan the first queued goal that can run (answering those that cannot)."""
