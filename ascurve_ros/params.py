@@ -221,8 +221,8 @@ PARAMETERS: Dict[str, List[Param]] = {
               '(scans a fine beta x gamma grid over the whole box, not only its edges, then '
               'walks down valleys thinner than it: nearer the optimum where it is a narrow '
               'pocket or valley, about twice the time here; docs/BENCHMARKS.md section 5) or '
-              'auto (thorough for a queued goal planned during the move before it, which no '
-              'goal waits for; fast for a goal planned when it is due).',
+              'auto (thorough for a queued goal planned during the move before it, whose '
+              'tuning time passes during that move; fast for a goal planned when it is due).',
               choices=SEARCH_POLICIES, shape=True),
         Param('adapt_frequency', 'bool', False,
               "Take the vibration monitor's fit of each move's ringing as the model "

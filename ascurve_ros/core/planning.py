@@ -29,8 +29,8 @@ def search_of(settings, ahead=False):
     Return the search of robust tuning that ``settings['robust_search']`` asks for.
 
     ``auto`` is the thorough search for a goal planned ahead, during the move before it (its
-    tuning is done before its turn comes, so no goal waits for it), and the fast search for a
-    goal planned when it is due; ``fast`` when the setting is absent.
+    tuning time passes during that move), and the fast search for a goal planned when it is
+    due; ``fast`` when the setting is absent.
     """
     search = settings.get('robust_search', 'fast')
     if search == 'auto':
