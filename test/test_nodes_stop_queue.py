@@ -71,6 +71,18 @@ def start_server(launch, probe, params):
     return server, recs, goal
 
 
+def assert_robust_plan(msg, vmax, distance, search):
+    """Check a robust plan of the paper's beam: its shape and the summary naming the search."""
+    want = tune('robust', 15.87, vmax, 1.4, context=MoveContext(
+        distance=distance, band=0.1, damping_ratio=0.015, search=search))
+    values = values_of(msg)
+    assert (float(values['beta']), float(values['gamma'])) == pytest.approx(
+        (want.beta, want.gamma), abs=1e-9)
+    assert ('; robust, %s search: worst settling %.4g s from the start over the band, at '
+            '%.4g Hz' % (search, want.worst_settled_at_s, want.worst_frequency_hz)
+            ) in msg.message
+
+
 def stop(probe, timeout=10.0):
     return probe.call(Trigger, '/profile_server/stop', Trigger.Request(), timeout=timeout)
 
@@ -229,17 +241,8 @@ def test_a_queued_goal_is_planned_during_the_move_before_it(launch, probe):
     one, two = (values_of(got[i][0]) for i in (1, 2))
     assert got[1][0].level == got[2][0].level == DiagnosticStatus.OK
     # The summary names the search and the tuning's worst case over the band.
-    want = tune('robust', 15.87, 0.14, 1.4, context=MoveContext(distance=0.27, band=0.1,
-                                                                damping_ratio=0.015))
-    assert ('; robust, fast search: worst settling %.4g s from the start over the band, at '
-            '%.4g Hz' % (want.worst_settled_at_s, want.worst_frequency_hz)) in got[1][0].message
-    ahead = tune('robust', 15.87, 0.14, 1.4, context=MoveContext(
-        distance=0.27, band=0.1, damping_ratio=0.015, search='thorough'))
-    assert (float(two['beta']), float(two['gamma'])) == pytest.approx(
-        (ahead.beta, ahead.gamma), abs=1e-9)
-    assert ('; robust, thorough search: worst settling %.4g s from the start over the band, '
-            'at %.4g Hz' % (ahead.worst_settled_at_s, ahead.worst_frequency_hz)
-            ) in got[2][0].message
+    assert_robust_plan(got[1][0], 0.14, 0.27, 'fast')
+    assert_robust_plan(got[2][0], 0.14, 0.27, 'thorough')
     assert (float(one['start_position']), float(two['start_position'])) == (0.0, 0.27)
     gap_s = (int(two['start_stamp_ns']) - int(one['last_sample_stamp_ns'])) / 1e9
     print('gap between move 1 and move 2: %.4f s' % gap_s)
@@ -259,13 +262,7 @@ def test_a_queued_goal_is_planned_during_the_move_before_it(launch, probe):
     three, four = (values_of(got[i][0]) for i in (3, 4))
     assert (float(three['vmax']), float(four['vmax'])) == (0.14, 0.1)
     assert float(four['start_position']) == 0.1
-    want = tune('robust', 15.87, 0.1, 1.4, context=MoveContext(
-        distance=0.1, band=0.1, damping_ratio=0.015, search='thorough'))
-    assert (float(four['beta']), float(four['gamma'])) == pytest.approx(
-        (want.beta, want.gamma), abs=1e-9)
-    assert ('; robust, thorough search: worst settling %.4g s from the start over the band, '
-            'at %.4g Hz' % (want.worst_settled_at_s, want.worst_frequency_hz)
-            ) in got[4][0].message
+    assert_robust_plan(got[4][0], 0.1, 0.1, 'thorough')
     assert 'goal 4 was planned during the move before it' not in server.log()
     assert server.running() and 'Traceback' not in server.log()
 
