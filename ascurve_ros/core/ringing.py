@@ -20,6 +20,7 @@ the two.
 """
 
 from dataclasses import dataclass
+import functools
 import math
 
 import numpy as np
@@ -657,15 +658,11 @@ def sweeps_pack(modes, tol, n):
     return pack_windows(sweeps, tol, grids=grids)
 
 
-_KERNELS = []
-
-
+@functools.lru_cache(maxsize=None)
 def kernels():
     """Return :mod:`ascurve_ros.core.kernels` (imported on first use: numba loads slowly)."""
-    if not _KERNELS:
-        from . import kernels as module
-        _KERNELS.append(module)
-    return _KERNELS[0]
+    from . import kernels
+    return kernels
 
 
 def shapes(beta, gamma):
