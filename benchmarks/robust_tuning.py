@@ -436,7 +436,7 @@ def describe(result):
         '(40 and 60 plants, stored as `robust_reference_seed29.json` and `..._seed31.json`) '
         "were held out: drawn after the fast search's grids, polish and walks were fixed. "
         "Later parts of the tuner (the thorough search's scan and walk, the fast search's "
-        'scan of the edges and of a block of the fine grid) were chosen while measuring on '
+        'scan of the edges of the fine grid) were chosen while measuring on '
         'them too, so they flatter those parts. Seed 37 (60 plants, `..._seed37.json`) is new: '
         'drawn after every choice of this version, and nothing was chosen on it; it is what a '
         'new plant can expect. Both sides use the same exact evaluation '
