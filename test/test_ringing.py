@@ -131,6 +131,10 @@ def test_compiled_bound_and_zero_search_match_the_numpy_forms(seed):
             ref, _, samples = ringing.sampled_worst(d, vmax, amax, b, g, modes, tol, n,
                                                     tangents=True)
             got, got_f = ringing.sampled_bound(d, vmax, amax, b, g, modes, tol, n)
+            # The tuner keeps the packed sweeps and passes them in: the same values.
+            kept = ringing.sampled_bound(d, vmax, amax, b, g, modes, tol, n,
+                                         pack=ringing.sweeps_pack(modes, tol, n))
+            np.testing.assert_array_equal(kept[0], got)
             ref = ringing.sampled_worst(d, vmax, amax, b, g, modes, tol, n)[0]
             np.testing.assert_allclose(got, ref, rtol=1e-12)
             # Where the worst instant lies (ties, such as moves that end settled, may go to

@@ -630,13 +630,15 @@ def packed_worst(distance, vmax, amax, beta, gamma, pack, limit=None, tangents=T
 
 
 def sampled_bound(distance, vmax, amax, beta, gamma, modes, tol, n,
-                  iterations=NEWTON_ITERATIONS):
+                  iterations=NEWTON_ITERATIONS, pack=None):
     """
     Return :func:`sampled_worst`'s worst instant and its frequency, without the samples.
 
     The maximum over ``n`` evenly spaced frequencies of each mode's band (ends included) of
     the exact instants: a lower bound of the worst case over the continuous bands, computed
-    move by move by the compiled kernels (:mod:`ascurve_ros.core.kernels`).
+    move by move by the compiled kernels (:mod:`ascurve_ros.core.kernels`). ``pack``, when
+    given, is :func:`sweeps_pack` of the same ``modes, tol, n``, kept by a caller that
+    evaluates them many times.
 
     Returns
     -------
@@ -644,8 +646,9 @@ def sampled_bound(distance, vmax, amax, beta, gamma, modes, tol, n,
         Per move, from its start [s], and where [Hz].
 
     """
-    return packed_worst(distance, vmax, amax, beta, gamma, sweeps_pack(modes, tol, n),
-                        tangents=False, iterations=iterations)
+    return packed_worst(distance, vmax, amax, beta, gamma,
+                        sweeps_pack(modes, tol, n) if pack is None else pack, tangents=False,
+                        iterations=iterations)
 
 
 def sweeps_pack(modes, tol, n):

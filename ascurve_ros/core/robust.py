@@ -325,8 +325,9 @@ class _Problem:
         n = n or N_SEARCH
         if n not in self.sweep_packs:
             self.sweep_packs[n] = ringing.sweeps_pack(self.modes, self.tol, n)
-        return ringing.packed_worst(self.distance, self.vmax, self.amax, beta, gamma,
-                                    self.sweep_packs[n], tangents=False, iterations=3)[0]
+        return ringing.sampled_bound(self.distance, self.vmax, self.amax, beta, gamma,
+                                     self.modes, self.tol, n, iterations=3,
+                                     pack=self.sweep_packs[n])[0]
 
     def pack(self, windows, first=None):
         """
