@@ -247,7 +247,9 @@ def test_a_queued_goal_is_planned_during_the_move_before_it(launch, probe):
     gap_s = (int(two['start_stamp_ns']) - int(one['last_sample_stamp_ns'])) / 1e9
     print('gap between move 1 and move 2: %.4f s' % gap_s)
     assert 'goal 2 was planned during the move before it' in server.log()
-    assert 0.0 < gap_s < 0.2, gap_s
+    # Its plan ready (a tuning of tens of ms during a move of seconds), move 2 starts on the
+    # sample after move 1's last one, inside the window that sends it (window mode).
+    assert round(gap_s * float(one['rate_hz'])) == 1, gap_s
     # Goal 4 is planned during move 3 with vmax 0.14 (and, auto, the thorough search); vmax
     # and the search change before move 3 ends.
     last_end = int(two['last_sample_stamp_ns'])

@@ -40,8 +40,9 @@ Sample grid: sample ``n`` has the time ``t0 + n / rate_hz``.  Each tick sends ev
 whose time has come (in window mode: up to ``window_s`` ahead) that has not been sent, in order,
 so a late tick neither drops nor stretches the profile; a window also repeats the samples sent
 before that are not yet due, with the same values (``core.stream.Schedule``).  A move (and a
-stop) starts on the first sample not yet sent; its ``k``-th sample is the profile at
-``k / rate_hz``, the last one the target at rest.
+stop) starts on the first sample not yet sent, or, when its plan is ready as the window that
+sends the last move's end goes out, on the sample after that end (in that window); its ``k``-th
+sample is the profile at ``k / rate_hz``, the last one the target at rest.
 """
 
 from collections import deque
@@ -480,6 +481,11 @@ class ProfileServer(Node):
         if self.window_mode:
             first = min(due, self.next_index)
             last = max(due + self.window_samples - 1, self.next_index - 1)
+            if (self.move is not None and self.move.last_index <= last
+                    and self._next_plan_ready()):
+                # This window sends the move's last sample: the next move, its plan ready,
+                # starts on the sample after it (not after the window's held samples).
+                self._end_move()
             self.schedule.forget_before(first)
             self._publish_window(first, last)
             self.sent += last - self.next_index + 1
@@ -495,12 +501,27 @@ class ProfileServer(Node):
             self.next_index = due + 1
             self.schedule.forget_before(due + 1)
         if self.move is not None and self.next_index > self.move.last_index:
-            self.position = self.move.profile.target
-            self.get_logger().info('move %d %s at %s m (its last sample sent)' % (
-                self.move.move_id, 'stopped' if self.move.stopping else 'done',
-                ('%g' % self.position) if not self.multi else _fmt(self.position)))
-            self.move = None
-            self._next_goal()
+            self._end_move()
+
+    def _next_plan_ready(self):
+        """Return whether the first queued goal's plan, made ahead, is ready to be placed."""
+        ahead = self.ahead
+        return bool(not self.move.stopping and self.queue and ahead is not None
+                    and ahead.move_id == self.queue[0][0] and ahead.future.done())
+
+    def _end_move(self):
+        """End the running move, its last sample sent (or in the window sent now)."""
+        self.position = self.move.profile.target
+        self.get_logger().info('move %d %s at %s m (its last sample sent)' % (
+            self.move.move_id, 'stopped' if self.move.stopping else 'done',
+            ('%g' % self.position) if not self.multi else _fmt(self.position)))
+        self.move = None
+        self._next_goal()
+
+    def _first_free(self):
+        """Return the first grid sample a new move can start on (not sent, due, after the last)."""
+        after = self.schedule.moves[-1][1] + 1 if self.schedule.moves else 0
+        return max(self.next_index, self.due_index(), after)
 
     def _publish_window(self, first, last, values=None):
         p, v, a = self.schedule.samples(first, last) if values is None else values
@@ -779,7 +800,7 @@ class ProfileServer(Node):
     def _accept_joints(self, move_id, settings, goal):
         sync = goal.move
         path = sync.path
-        move = Move(move_id, sync, max(self.next_index, self.due_index()), self.rate_hz,
+        move = Move(move_id, sync, self._first_free(), self.rate_hz,
                     settings)
         move.goal = goal
         self.schedule.place(sync, move.first_index)
@@ -820,7 +841,7 @@ class ProfileServer(Node):
         # Start on the grid sample of the moment the plan is ready; the samples sent while it
         # was planned held the start position.
         profile, shape, predicted = goal.profile, goal.shape, goal.predicted
-        move = Move(move_id, profile, max(self.next_index, self.due_index()), self.rate_hz,
+        move = Move(move_id, profile, self._first_free(), self.rate_hz,
                     settings)
         self.schedule.place(profile, move.first_index)
         start_ns = self.stamp_ns(move.first_index)
