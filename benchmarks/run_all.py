@@ -134,8 +134,10 @@ def _notes(sres, pres):
 
     Parameters
     ----------
-    sres, pres : dict
-        Results of the settling and planning-cost runs.
+    sres : dict
+        Result of the settling run.
+    pres : dict or None
+        Result of the planning-cost run of the same run (None: section 1 regenerated alone).
 
     Returns
     -------
@@ -153,7 +155,9 @@ def _notes(sres, pres):
     if steps:
         notes.append('- Infinite peak jerk (acceleration steps, not realisable by a jerk-limited '
                      'drive): %s.' % ', '.join(steps))
-    robust = [r for r in pres['rows'] if 'robust' in r['name']]
+    robust = [r for r in pres['rows'] if 'robust' in r['name']] if pres is not None else []
+    if pres is None:
+        notes.append("- The robust tuning's cost per goal: sections 2 and 5.")
     if robust:
         notes.append('- The robust tuning searches per goal: median %.1f ms, p99 %.1f ms for '
                      "tune + plan on the paper's plant in this run (section 2)."
@@ -164,6 +168,36 @@ def _notes(sres, pres):
                      % (robust[1]['n'], robust[1]['p50'] / 1e3, robust[1]['p99'] / 1e3,
                         robust[1]['max'] / 1e3))
     return '\n'.join(notes)
+
+
+def settling_plot(smoke=False):
+    """Return the path of section 1's figure, relative to the document."""
+    return 'img/settling_vs_fn_error%s.png' % ('_smoke' if smoke else '')
+
+
+def settling_section(sres, settings, note=None, pres=None, plot_rel=settling_plot()):
+    """Return the lines of section 1 (settling on the paper's plant)."""
+    return ["## 1. Settling on the paper's plant", ''] + ([note, ''] if note else []) + [
+        _settling_intro(sres, settings), '',
+        _headline(sres), '',
+        settling.table(sres), '',
+        _notes(sres, pres), '',
+        'The shapers, designed for the model fn %.2f Hz and damping %.3f (residual and '
+        'band widths from `core.shapers`; the published undamped 5 %% widths are 0.064, '
+        '0.287 and 0.399):' % (PAPER.fn_model, PAPER.zeta), '',
+        settling.shaper_table(), '',
+        '![settling instant against fn error](%s)' % plot_rel, '',
+        'Command: `.venv/bin/python benchmarks/settling.py --span %g --step %g`'
+        % (settings['span'], settings['step']), '']
+
+
+def run_settling(settings, img, quiet=True):
+    """Run section 1's benchmark and draw its two figures (``img``: the first one's path)."""
+    sres = settling.run(span=settings['span'], step=settings['step'], quiet=quiet)
+    settling.plot(sres, img)
+    settling.plot_focus(sres, img.with_name(img.name.replace('settling_vs_fn_error',
+                                                             'robust_crater_zvd')))
+    return sres
 
 
 def planning_section(pres, settings, note=None):
@@ -292,8 +326,8 @@ def band_section(bres, settings, note=None):
 
 
 #: Sections ``--only`` can regenerate alone: name -> (heading number, builder).
-SECTIONS = {'planning': (2, planning_section), 'streaming': (3, streaming_section),
-            'cpu': (4, cpu_section),
+SECTIONS = {'settling': (1, settling_section), 'planning': (2, planning_section),
+            'streaming': (3, streaming_section), 'cpu': (4, cpu_section),
             'robust': (5, robust_section), 'xy': (6, xy_section), 'band': (7, band_section)}
 
 
@@ -378,20 +412,8 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
               elapsed_s, ' (smoke settings: coarse grid, few samples)' if smoke else ''),
            'Regenerate everything: `.venv/bin/python benchmarks/run_all.py`.', '',
            '## Machine', '', _machine_table(info), '',
-           "## 1. Settling on the paper's plant", '',
-           _settling_intro(sres, settings), '',
-           _headline(sres), '',
-           settling.table(sres), '',
-           _notes(sres, pres), '',
-           'The shapers, designed for the model fn %.2f Hz and damping %.3f (residual and '
-           'band widths from `core.shapers`; the published undamped 5 %% widths are 0.064, '
-           '0.287 and 0.399):' % (PAPER.fn_model, PAPER.zeta), '',
-           settling.shaper_table(), '',
-           '![settling instant against fn error](%s)' % plot_rel, '',
-           'Command: `.venv/bin/python benchmarks/settling.py --span %g --step %g`'
-           % (settings['span'], settings['step']), '',
-           ] + planning_section(pres, settings) + streaming_section(stres, settings) + cpu_section(
-               cres, settings)
+           ] + settling_section(sres, settings, pres=pres, plot_rel=plot_rel) + planning_section(
+               pres, settings) + streaming_section(stres, settings) + cpu_section(cres, settings)
     if rres is not None:
         out += robust_section(rres, settings)
     if xres is not None:
@@ -430,13 +452,10 @@ def main(argv=None):
     out = Path(args.out)
     if args.only:
         return only(args, settings, out)
-    img = out.parent / 'img' / ('settling_vs_fn_error%s.png' % ('_smoke' if args.smoke else ''))
+    img = out.parent / settling_plot(args.smoke)
     info = machine()
     t0 = time.monotonic()
-    sres = settling.run(span=settings['span'], step=settings['step'], quiet=args.quiet)
-    settling.plot(sres, img)
-    settling.plot_focus(sres, img.with_name(img.name.replace('settling_vs_fn_error',
-                                                             'robust_crater_zvd')))
+    sres = run_settling(settings, img, quiet=args.quiet)
     pres = planning_cost.run(goals=settings['goals'], quiet=args.quiet)
     stres = None
     if args.skip_streaming:
@@ -494,7 +513,10 @@ def only(args, settings, out):
         t0 = time.monotonic()
         result = None
         try:
-            if name == 'planning':
+            if name == 'settling':
+                result = run_settling(settings, out.parent / settling_plot(args.smoke),
+                                      quiet=args.quiet)
+            elif name == 'planning':
                 result = planning_cost.run(goals=settings['goals'], quiet=args.quiet)
             elif name == 'streaming':
                 result = streaming.run(seconds=settings['stream_seconds'], quiet=args.quiet)
@@ -515,7 +537,8 @@ def only(args, settings, out):
                 % (datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M'),
                    time.monotonic() - t0, name, load))
         number, build = SECTIONS[name]
-        blocks[number] = build(result, settings, note)
+        blocks[number] = (build(result, settings, note) if name != 'settling' else
+                          build(result, settings, note, plot_rel=settling_plot(args.smoke)))
         results[name] = result
     out.write_text(replace_sections(out.read_text(), blocks) + '\n')
     if args.json:

@@ -151,6 +151,22 @@ def test_run_all_regenerates_the_document(tmp_path):
     assert (tmp_path / 'img' / 'settling_vs_fn_error_smoke.png').exists()
 
 
+def test_only_settling_regenerates_section_1_and_keeps_the_others(tmp_path):
+    out = tmp_path / 'BENCHMARKS.md'
+    out.write_text("# B\n\n## 1. Settling on the paper's plant\n\nold 1\n\n## 2. Two\n\nkept 2\n")
+    proc = subprocess.run([sys.executable, str(BENCH / 'run_all.py'), '--smoke', '--quiet',
+                           '--only', 'settling', '--out', str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    text = out.read_text()
+    assert 'old 1' not in text and text.endswith('## 2. Two\n\nkept 2\n'), text
+    for needle in ('Measured ', '`run_all.py --only settling`', '| crater (paper) |',
+                   '| ZVD | ', "- The robust tuning's cost per goal: sections 2 and 5.",
+                   '](img/settling_vs_fn_error_smoke.png)'):
+        assert needle in text, needle
+    assert (tmp_path / 'img' / 'settling_vs_fn_error_smoke.png').exists()
+
+
 def test_streaming_summary_counts_gaps_and_copies():
     rate = 333.0
     stamps = np.round(np.array([0, 1, 2, 2, 4, 5]) * 1e9 / rate).astype(np.int64) + 10**12
