@@ -40,9 +40,10 @@ Sample grid: sample ``n`` has the time ``t0 + n / rate_hz``.  Each tick sends ev
 whose time has come (in window mode: up to ``window_s`` ahead) that has not been sent, in order,
 so a late tick neither drops nor stretches the profile; a window also repeats the samples sent
 before that are not yet due, with the same values (``core.stream.Schedule``).  A move (and a
-stop) starts on the first sample not yet sent, or, when its plan is ready as the window that
-sends the last move's end goes out, on the sample after that end (in that window); its ``k``-th
-sample is the profile at ``k / rate_hz``, the last one the target at rest.
+stop) starts on the first sample not yet sent; a queued move whose plan is ready when the window
+that sends the last move's end goes out (up to ``window_s`` before that end) starts in that
+window, on the sample after that end.  A move's ``k``-th sample is the profile at
+``k / rate_hz``, the last one the target at rest.
 """
 
 from collections import deque
@@ -505,9 +506,9 @@ class ProfileServer(Node):
 
     def _next_plan_ready(self):
         """Return whether the first queued goal's plan, made ahead, is ready to be placed."""
-        ahead = self.ahead
-        return bool(not self.move.stopping and self.queue and ahead is not None
-                    and ahead.move_id == self.queue[0][0] and ahead.future.done())
+        return bool(not self.move.stopping and self.queue
+                    and self._ahead_fits(self.ahead, self.queue[0][0], self.move.profile.target)
+                    and self.ahead.future.done())
 
     def _end_move(self):
         """End the running move, its last sample sent (or in the window sent now)."""
@@ -549,7 +550,7 @@ class ProfileServer(Node):
             # One joint or several (the XY stage's position is an array).
             return 'idle at %s m (%d setpoint messages sent)' % (_fmt(self.position),
                                                                  self.messages)
-        return 'move %d runs (%.3f s of it not sent yet)' % (move.move_id, self._time_left())
+        return 'move %d runs (%.3f s of it not sent yet)' % (move.move_id, self._time_left(move))
 
     def _restart_timer(self):
         """Recreate the stream timer and send what is due now (after a stall)."""
@@ -665,8 +666,10 @@ class ProfileServer(Node):
         return ('move %d is still running (%.3f s left; goal_policy reject); preemption is not '
                 'supported' % (self.move.move_id, self._time_left()))
 
-    def _time_left(self):
-        return (self.move.last_index - self.next_index + 1) / self.rate_hz
+    def _time_left(self, move=None):
+        """Return the time of the running move (or of ``move``) not sent yet [s]."""
+        move = self.move if move is None else move
+        return (move.last_index - self.next_index + 1) / self.rate_hz
 
     def _plan(self, move_id, target):
         goal_at = self._goal_position(target, self.position)
@@ -676,9 +679,7 @@ class ProfileServer(Node):
             return
         settings = dict(self.params.values)
         ahead, self.ahead = self.ahead, None
-        if (ahead is not None and ahead.move_id == move_id
-                and _shape_values(ahead.settings) == _shape_values(settings)
-                and np.array_equal(ahead.start, self.position)):
+        if self._ahead_fits(ahead, move_id, self.position):
             # Planned ahead from where this move starts, with the same parameters of the shape:
             # its plan is this one (placed at once when ready, so the move follows the last
             # one's end). The other parameters (adapt_frequency, ...) are taken as they are now.
@@ -692,6 +693,12 @@ class ProfileServer(Node):
         # Plan off the executor thread (robust tuning searches for a while), so the stream
         # keeps its pace; the tick that sees the plan ready places it on the grid.
         self.planning = self._submit(move_id, target, settings, self.position)
+
+    def _ahead_fits(self, ahead, move_id, start):
+        """Return whether plan ``ahead`` is goal ``move_id``'s from ``start``, as set now."""
+        return bool(ahead is not None and ahead.move_id == move_id
+                    and _shape_values(ahead.settings) == _shape_values(self.params.values)
+                    and np.array_equal(ahead.start, start))
 
     @staticmethod
     def _drop_ahead(ahead):
@@ -838,8 +845,8 @@ class ProfileServer(Node):
         self._plan_ahead()
 
     def _accept(self, move_id, settings, goal):
-        # Start on the grid sample of the moment the plan is ready; the samples sent while it
-        # was planned held the start position.
+        # Start on the first sample free when the plan is ready (:meth:`_first_free`); the
+        # samples sent while it was planned held the start position.
         profile, shape, predicted = goal.profile, goal.shape, goal.predicted
         move = Move(move_id, profile, self._first_free(), self.rate_hz,
                     settings)
