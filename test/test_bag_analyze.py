@@ -51,8 +51,8 @@ def _status(level, name, message, values):
         values=[kv(key=k, value=str(v)) for k, v in values.items()])
 
 
-def synthetic_run():
-    """Plan the moves on a 3 ms grid and return (grid stamps, profiles, start stamps)."""
+def synthetic_run(gap_s=GAP_S):
+    """Plan the moves on a 3 ms grid, ``gap_s`` apart; return (beam, profiles, starts, n)."""
     beam = Beam(FN, ZETA)
     profiles, starts = [], []
     t = LEAD_S
@@ -61,19 +61,20 @@ def synthetic_run():
         k0 = int(round(t / 3e-3))
         profiles.append(prof)
         starts.append(k0)
-        t = k0 * 3e-3 + prof.duration + GAP_S
-    n = int(round(t / 3e-3))
+        t = k0 * 3e-3 + prof.duration + gap_s
+    n = int(round((t - gap_s + GAP_S) / 3e-3))  # GAP_S of samples after the last move
     return beam, profiles, starts, n
 
 
-def write_loop_bag(path, storage='mcap', plans=True, reports=True, version=8, missing=()):
+def write_loop_bag(path, storage='mcap', plans=True, reports=True, version=8, missing=(),
+                   gap_s=GAP_S):
     """
     Write the synthetic run as a rosbag2 bag; return the exact settling of each move.
 
     ``missing``: ``(from_s, to_s)`` spans of the run (from its first sample) whose setpoint and
     tip samples the bag does not hold, as when the recording starts late or loses samples.
     """
-    beam, profiles, starts, n = synthetic_run()
+    beam, profiles, starts, n = synthetic_run(gap_s)
     k = np.arange(n)
     t = k * 3e-3
     pos = np.full(n, MOVES[0][0])
@@ -291,6 +292,22 @@ def test_moves_the_bag_does_not_cover_are_incomplete(tmp_path):
     ends = [k0 * 3e-3 + prof.duration for prof, k0 in zip(profiles, starts)]
     write_loop_bag(tmp_path / 'idle_gap', missing=[(e + 3.2, e + 3.3) for e in ends])
     assert [r['status'] for r in analyze(load_loop(tmp_path / 'idle_gap'))] == ['ok', 'ok']
+
+
+def test_a_move_followed_at_once_by_the_next_says_why_it_is_not_settled(tmp_path):
+    # Queued goals: the next move starts a sample after the last one's end, so the first is
+    # seen only until then (as by the monitor) and the reason says so; the window's end does
+    # not name the next move.
+    write_loop_bag(tmp_path / 'queued', gap_s=3e-3)
+    rows = analyze(load_loop(tmp_path / 'queued'))
+    assert [r['status'] for r in rows] == ['incomplete', 'ok'], rows
+    cut = re.fullmatch(r'not settled within the samples observed \((\S+) s after its end, when '
+                       r'the next move began\)', rows[0]['reason'])
+    assert cut and 0.0 <= float(cut[1]) <= 3e-3, rows[0]['reason']
+    write_loop_bag(tmp_path / 'apart')
+    rows = analyze(load_loop(tmp_path / 'apart'), window_s=0.01)
+    assert rows[0]['reason'] == ('not settled within the samples observed (%.3f s after its '
+                                 'end)' % rows[0]['observed_s']), rows[0]
 
 
 def test_single_storage_file_is_read(bags):

@@ -10,18 +10,23 @@ Real processes over DDS.  Checked:
   with a sample already due) are accepted by the JTC model with its defaults and reproduce what
   was streamed;
 - queued goals run in order from where the one before ended, an overflow is refused, every goal
-  is answered exactly once, and a stop clears the queue (each cleared goal answered);
+  is answered exactly once, and a stop clears the queue (each cleared goal answered); planned
+  during the move before, the next move starts a sample after its end, and the monitor's report
+  of the move before says it was seen only until then;
 - the server streams from the first ``joint_states`` position of its joint (messages without
   it, or with NaN, are ignored with a reason), or after the wait from ``initial_position`` with
   a WARN saying so.
 """
 
+from pathlib import Path
+
+from ascurve_ros.cli.demo import monitor_hears_tips
 from ascurve_ros.core.planning import plan_goal, plan_goal_stop
 from ascurve_ros.core.tuning import MoveContext, tune
 from ascurve_ros.messages import MovePlan, to_ns
 from ascurve_ros.nodes.runtime import values_of
 from ascurve_ros.params import defaults
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import jtc_model as jtc
 import numpy as np
 import pytest
@@ -34,6 +39,7 @@ pytestmark = pytest.mark.ros
 
 RATE_HZ = 333.0
 NO_WAIT = {'start_position_timeout_s': 0.0}
+CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'paper_setup.yaml'
 
 
 def samples(messages):
@@ -267,6 +273,34 @@ def test_a_queued_goal_is_planned_during_the_move_before_it(launch, probe):
     assert_robust_plan(got[4][0], 0.1, 0.1, 'thorough')
     assert 'goal 4 was planned during the move before it' not in server.log()
     assert server.running() and 'Traceback' not in server.log()
+
+
+def test_the_monitor_says_a_queued_move_was_seen_until_the_next_began(launch, probe):
+    # Back to back, move 1 is observed only until move 2 starts, one sample after its end:
+    # too short to show it settled, and its WARN says why; move 2 is reported settled.
+    launch('profile_server', params_file=CONFIG, params={'goal_policy': 'queue'})
+    launch('servo_sim', params_file=CONFIG)
+    launch('vibration_monitor', params_file=CONFIG)
+    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
+    reports = probe.subscribe(DiagnosticStatus, 'vibration_report', history=True)
+    diagnostics = probe.subscribe(DiagnosticArray, '/diagnostics')
+    goal = probe.publisher(Float64, 'move_goal')
+    probe.wait_for_subscribers(goal, timeout=20)
+    probe.wait_until(lambda: monitor_hears_tips(diagnostics.messages), 30,
+                     'the monitor to receive tip samples')
+    for x in (0.05, 0.0):
+        goal.publish(Float64(data=x))
+    rep1, rep2 = (reports.wait_for(lambda m, i=i: values_of(m).get('move_id') == i, 30)
+                  for i in ('1', '2'))
+    one, two = (values_of(plans.wait_for(lambda m, i=i: values_of(m).get('move_id') == i, 10))
+                for i in ('1', '2'))
+    gap_s = (int(two['start_stamp_ns']) - int(one['last_sample_stamp_ns'])) / 1e9
+    assert round(gap_s * float(one['rate_hz'])) == 1, gap_s
+    print('report of move 1: %s' % rep1.message)
+    assert rep1.level == DiagnosticStatus.WARN, rep1.message
+    assert 'when the next move began' in rep1.message, rep1.message
+    assert float(values_of(rep1)['observed_after_end_s']) < 0.01, values_of(rep1)
+    assert rep2.level == DiagnosticStatus.OK, rep2.message
 
 
 def test_start_from_joint_states_ignoring_bad_ones(launch, probe):

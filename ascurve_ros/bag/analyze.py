@@ -188,8 +188,10 @@ def analyze(data, tolerance=None, window_s=None, max_gap_s=DEFAULT_MAX_GAP_S):
         start, end = move['start_ns'], move['end_ns']
         later = [m['start_ns'] for m in accepted if m['start_ns'] > start]
         stop = min(later) if later else None
+        by_next = stop is not None
         if window_s is not None:
             cut = end + int(round(window_s * 1e9))
+            by_next = by_next and stop <= cut
             stop = cut if stop is None else min(stop, cut)
         row['start_ns'], row['end_ns'] = start, end
         # The monitor's coverage rule, for both kinds of move.
@@ -201,7 +203,8 @@ def analyze(data, tolerance=None, window_s=None, max_gap_s=DEFAULT_MAX_GAP_S):
             rows.append(row)
             continue
         if names:
-            _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move, coverage)
+            _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move, coverage,
+                          by_next)
             rows.append(row)
             continue
         amax = plan_values.get('amax')
@@ -217,7 +220,7 @@ def analyze(data, tolerance=None, window_s=None, max_gap_s=DEFAULT_MAX_GAP_S):
         row.update({k: plain(v) for k, v in seen.metrics.items()})
         row['samples'] = seen.samples
         row['observed_s'] = seen.observed_after_end_s
-        _unfinished(row, move)
+        _unfinished(row, move, by_next)
         rows.append(row)
     return rows
 
@@ -226,7 +229,8 @@ def _number(value):
     return float(value) if isinstance(value, (int, float)) and value > 0 else None
 
 
-def _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move, coverage):
+def _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move, coverage,
+                  by_next=False):
     """Fill ``row`` with the per-axis observation of a move of several joints."""
     if len(names) > len(TIP_AXES):
         row['status'] = 'more joints (%d) than tip_accel axes' % len(names)
@@ -249,19 +253,23 @@ def _observe_axes(row, tip, names, plan_values, start, end, tol, stop, move, cov
     for j, obs in zip(names, seen.axes):
         for k in AXIS_REPORT_KEYS:
             row['%s.%s' % (j, k)] = plain(obs.metrics[k])
-    _unfinished(row, move)
+    _unfinished(row, move, by_next)
 
 
-def _unfinished(row, move):
-    """Mark a measured move incomplete, with the reason, when it is cut off or not settled."""
+def _unfinished(row, move, by_next=False):
+    """
+    Mark a measured move incomplete, with the reason, when it is cut off or not settled.
+
+    ``by_next``: its samples end where the next move starts (else at the window's end).
+    """
     if move.get('truncated'):
         row['status'] = 'incomplete'
         row['reason'] = ('the recording cuts the move off (its setpoints run to the start or '
                          'the end of the bag)')
     elif not row['settled']:
         row['status'] = 'incomplete'
-        row['reason'] = ('not settled within the samples observed (%.3f s after its end)'
-                         % row['observed_s'])
+        row['reason'] = ('not settled within the samples observed (%.3f s after its end%s)'
+                         % (row['observed_s'], ', when the next move began' if by_next else ''))
 
 
 def plain(value):

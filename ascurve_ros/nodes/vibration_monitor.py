@@ -189,7 +189,7 @@ class VibrationMonitor(Node):
         for move in list(self.pending):
             later = [m for m in self.pending if m.start_ns > move.start_ns]
             if later and stamp >= later[0].start_ns:
-                self._finish(move, later[0].start_ns)
+                self._finish(move, later[0].start_ns, cut_by_next=True)
         if len(self.buffer) == self.buffer.maxlen:
             self.dropped_ns = self.buffer[0][0]
         self.buffer.append((stamp, acc))
@@ -238,13 +238,16 @@ class VibrationMonitor(Node):
         first = self.buffer[0][0] if self.buffer else None
         return history_reason(first, self.dropped_ns, move.start_ns)
 
-    def _finish(self, move, limit_ns, incomplete=None):
+    def _finish(self, move, limit_ns, incomplete=None, cut_by_next=False):
+        """Report ``move`` on its samples up to ``limit_ns`` (``cut_by_next``: the next start)."""
         if move in self.pending:
             self.pending.remove(move)
         settings = self.params.values
         stamps = np.fromiter((s for s, _ in self.buffer), dtype=np.int64, count=len(self.buffer))
+        # A move followed at once by the next one (queued goals) is seen only until that start.
+        when = ', when the next move began' if cut_by_next else ''
         if move.joints:
-            return self._finish_joints(move, stamps, limit_ns, incomplete)
+            return self._finish_joints(move, stamps, limit_ns, incomplete, when)
         accs = np.fromiter((a[0] for _, a in self.buffer), dtype=float, count=len(self.buffer))
         if incomplete is None:
             incomplete = self._history_reason(move)
@@ -292,12 +295,12 @@ class VibrationMonitor(Node):
                           m['residual_peak'], m['residual_a_star'], m['fn_estimate_hz']))
         else:
             level = WARN
-            message = ('%s did not settle within %.3f s after its end (residual peak '
-                       '%.3g m/s^2)' % (what, seen.observed_after_end_s,
+            message = ('%s did not settle within %.3f s after its end%s (residual peak '
+                       '%.3g m/s^2)' % (what, seen.observed_after_end_s, when,
                                         m['residual_peak']))
         self._finish_report(move, level, message, report)
 
-    def _finish_joints(self, move, stamps, limit_ns, incomplete):
+    def _finish_joints(self, move, stamps, limit_ns, incomplete, when=''):
         """Report a move of several joints: per axis, settled when every axis is."""
         settings = self.params.values
         names, plan = move.joints, move.plan
@@ -357,9 +360,9 @@ class VibrationMonitor(Node):
                           axes_text, m['residual_peak']))
         else:
             level = WARN
-            message = ('%s did not settle within %.3f s after its end (%s not settled; '
+            message = ('%s did not settle within %.3f s after its end%s (%s not settled; '
                        'residual peak %.3g m/s^2)'
-                       % (what, last.observed_after_end_s,
+                       % (what, last.observed_after_end_s, when,
                           ', '.join(j for j in names if not per[j]['settled']),
                           m['residual_peak']))
         self._finish_report(move, level, message, report, axis_values(per))
