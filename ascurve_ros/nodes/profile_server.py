@@ -807,8 +807,7 @@ class ProfileServer(Node):
     def _accept_joints(self, move_id, settings, goal):
         sync = goal.move
         path = sync.path
-        move = Move(move_id, sync, self._first_free(), self.rate_hz,
-                    settings)
+        move = Move(move_id, sync, self._first_free(), self.rate_hz, settings)
         move.goal = goal
         self.schedule.place(sync, move.first_index)
         start_ns = self.stamp_ns(move.first_index)
@@ -848,8 +847,7 @@ class ProfileServer(Node):
         # Start on the first sample free when the plan is ready (:meth:`_first_free`); the
         # samples sent while it was planned held the start position.
         profile, shape, predicted = goal.profile, goal.shape, goal.predicted
-        move = Move(move_id, profile, self._first_free(), self.rate_hz,
-                    settings)
+        move = Move(move_id, profile, self._first_free(), self.rate_hz, settings)
         self.schedule.place(profile, move.first_index)
         start_ns = self.stamp_ns(move.first_index)
         tuning = shape.tuning
