@@ -281,6 +281,9 @@ def test_moves_the_bag_does_not_cover_are_incomplete(tmp_path):
     code, out, err = analyze_cli(tmp_path / 'gap', '--max-gap', '0.3', '--json')
     assert code == 0, err
     assert [m['status'] for m in json.loads(out)['moves']] == ['ok', 'ok']
+    code, out, err = analyze_cli(tmp_path / 'gap', '--max-gap', 'inf', '--json')
+    assert code == 0, err
+    assert [m['status'] for m in json.loads(out)['moves']] == ['ok', 'ok']
     code, _, err = analyze_cli(tmp_path / 'gap', '--csv', tmp_path / 'gap.csv')
     assert code == 0, err
     with open(tmp_path / 'gap.csv') as f:
@@ -399,9 +402,10 @@ def test_bad_options(bags):
     code, _, err = analyze_cli(root / 'mcap', '--tolerance', '-1')
     assert (code, err) == (2, 'ascurve analyze: error: --tolerance must be finite and > 0, got '
                               '-1.0\n')
-    code, _, err = analyze_cli(root / 'mcap', '--max-gap', '0')
-    assert (code, err) == (2, 'ascurve analyze: error: --max-gap must be finite and > 0, got '
-                              '0.0\n')
+    for bad, shown in (('0', '0.0'), ('nan', 'nan'), ('-1', '-1.0')):
+        code, _, err = analyze_cli(root / 'mcap', '--max-gap', bad)
+        assert (code, err) == (2, 'ascurve analyze: error: --max-gap must be > 0 (inf: no gap '
+                                  'check), got %s\n' % shown)
     # A file it cannot write: exit 1 (as for every command), one line naming it.
     code, _, err = analyze_cli(root / 'mcap', '--csv', str(root / 'no_such_dir' / 'moves.csv'))
     assert code == 1 and err.splitlines()[-1] == (

@@ -32,7 +32,7 @@ def add_arguments(parser):
     parser.add_argument('--max-gap', type=float, default=DEFAULT_MAX_GAP_S, metavar='S',
                         help='a move whose tip samples have a longer gap (or start later '
                              'after its start) is incomplete (default: %(default)g s, the '
-                             "monitor's max_sample_gap_s)")
+                             "monitor's max_sample_gap_s; inf: gaps are not checked)")
 
 
 def run(args, out=None, err=None):
@@ -47,9 +47,9 @@ def run(args, out=None, err=None):
         print('ascurve analyze: error: --window must be finite and > 0, got %r' % args.window,
               file=err)
         return 2
-    if not (math.isfinite(args.max_gap) and args.max_gap > 0):
-        print('ascurve analyze: error: --max-gap must be finite and > 0, got %r' % args.max_gap,
-              file=err)
+    if not args.max_gap > 0:  # inf: no gap check (NaN fails this too)
+        print('ascurve analyze: error: --max-gap must be > 0 (inf: no gap check), got %r'
+              % args.max_gap, file=err)
         return 2
     try:
         data = load_loop(args.bag)
@@ -57,7 +57,7 @@ def run(args, out=None, err=None):
         print('ascurve analyze: error: %s' % exc, file=err)
         return 2
     rows = analyze(data, tolerance=args.tolerance, window_s=args.window,
-                   max_gap_s=args.max_gap)
+                   max_gap_s=args.max_gap if math.isfinite(args.max_gap) else None)
     for warning in data.warnings:
         print('ascurve analyze: warning: %s' % warning, file=err)
     try:
