@@ -319,7 +319,8 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('tolerance', 'double', 0.1,
               'Settling band on the tip acceleration, +-tolerance [m/s^2].', (1e-9, 1e6)),
         Param('observation_window_s', 'double', 3.0,
-              "How long after each move's commanded end the tip is observed [s].",
+              "How long after each move's commanded end the tip is observed, at most: the "
+              'observation ends when the next move starts [s].',
               (0.01, 600.0)),
         Param('settle_hold_s', 'double', 1.0,
               'A move is reported early once the tip has stayed inside the band this long '

@@ -140,7 +140,9 @@ def analyze(data, tolerance=None, window_s=None, max_gap_s=DEFAULT_MAX_GAP_S):
     list of dict
         One row per move: the plan's parameters, the recomputed metrics, and the monitor's
         values under ``monitor`` (empty when no report was recorded for it); an
-        ``incomplete`` row whose samples do not cover the move says why under ``reason``.
+        ``incomplete`` row says why under ``reason``: its samples do not cover the move, the
+        recording cuts it off, or it is not settled within the samples observed (up to the
+        next move's start, or ``window_s``).
 
     """
     moves = find_moves(data)
@@ -187,7 +189,9 @@ def analyze(data, tolerance=None, window_s=None, max_gap_s=DEFAULT_MAX_GAP_S):
         row['tolerance'] = tol
         start, end = move['start_ns'], move['end_ns']
         later = [m['start_ns'] for m in accepted if m['start_ns'] > start]
-        stop = min(later) if later else None
+        # Up to the next move's start, not including it (as the monitor, which reports the
+        # move when that sample arrives).
+        stop = min(later) - 1 if later else None
         by_next = stop is not None
         if window_s is not None:
             cut = end + int(round(window_s * 1e9))
