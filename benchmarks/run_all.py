@@ -170,13 +170,8 @@ def _notes(sres, pres):
     return '\n'.join(notes)
 
 
-def settling_plot(smoke=False):
-    """Return the path of section 1's figure, relative to the document."""
-    return 'img/settling_vs_fn_error%s.png' % ('_smoke' if smoke else '')
-
-
-def settling_section(sres, settings, note=None, pres=None, plot_rel=settling_plot()):
-    """Return the lines of section 1 (settling on the paper's plant)."""
+def settling_section(sres, settings, note=None, pres=None):
+    """Return the lines of section 1 (its figure: ``settings['settling_plot']``)."""
     return ["## 1. Settling on the paper's plant", ''] + ([note, ''] if note else []) + [
         _settling_intro(sres, settings), '',
         _headline(sres), '',
@@ -186,7 +181,7 @@ def settling_section(sres, settings, note=None, pres=None, plot_rel=settling_plo
         'band widths from `core.shapers`; the published undamped 5 %% widths are 0.064, '
         '0.287 and 0.399):' % (PAPER.fn_model, PAPER.zeta), '',
         settling.shaper_table(), '',
-        '![settling instant against fn error](%s)' % plot_rel, '',
+        '![settling instant against fn error](%s)' % settings['settling_plot'], '',
         'Command: `.venv/bin/python benchmarks/settling.py --span %g --step %g`'
         % (settings['span'], settings['step']), '']
 
@@ -368,7 +363,7 @@ def replace_sections(text, blocks):
     return '\n'.join(lines)
 
 
-def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke, cres=None,
+def build_document(sres, pres, stres, info, settings, elapsed_s, smoke, cres=None,
                    rres=None, xres=None, bres=None):
     """
     Assemble the benchmark document.
@@ -391,9 +386,7 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
     info : dict
         Machine description.
     settings : dict
-        Run settings.
-    plot_rel : str
-        Path of the settling plot, relative to the document.
+        Run settings (``settling_plot``: section 1's figure, relative to the document).
     elapsed_s : float
         Wall time of the whole run.
     smoke : bool
@@ -412,7 +405,7 @@ def build_document(sres, pres, stres, info, settings, plot_rel, elapsed_s, smoke
               elapsed_s, ' (smoke settings: coarse grid, few samples)' if smoke else ''),
            'Regenerate everything: `.venv/bin/python benchmarks/run_all.py`.', '',
            '## Machine', '', _machine_table(info), '',
-           ] + settling_section(sres, settings, pres=pres, plot_rel=plot_rel) + planning_section(
+           ] + settling_section(sres, settings, pres=pres) + planning_section(
                pres, settings) + streaming_section(stres, settings) + cpu_section(cres, settings)
     if rres is not None:
         out += robust_section(rres, settings)
@@ -449,10 +442,12 @@ def main(argv=None):
                     'separated: %s), keeping the others as they are' % ', '.join(SECTIONS))
     args = ap.parse_args(argv)
     settings = dict(SMOKE if args.smoke else FULL)
+    # Section 1's figure, relative to the document.
+    settings['settling_plot'] = 'img/settling_vs_fn_error%s.png' % ('_smoke' if args.smoke else '')
     out = Path(args.out)
     if args.only:
         return only(args, settings, out)
-    img = out.parent / settling_plot(args.smoke)
+    img = out.parent / settings['settling_plot']
     info = machine()
     t0 = time.monotonic()
     sres = run_settling(settings, img, quiet=args.quiet)
@@ -485,7 +480,7 @@ def main(argv=None):
     else:
         bres = band_shape.run(quiet=args.quiet)
     text = build_document(sres, pres, stres, info, settings,
-                          str(img.relative_to(out.parent)), time.monotonic() - t0, args.smoke,
+                          time.monotonic() - t0, args.smoke,
                           cres, rres, xres, bres)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text + '\n')
@@ -514,7 +509,7 @@ def only(args, settings, out):
         result = None
         try:
             if name == 'settling':
-                result = run_settling(settings, out.parent / settling_plot(args.smoke),
+                result = run_settling(settings, out.parent / settings['settling_plot'],
                                       quiet=args.quiet)
             elif name == 'planning':
                 result = planning_cost.run(goals=settings['goals'], quiet=args.quiet)
@@ -537,8 +532,7 @@ def only(args, settings, out):
                 % (datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M'),
                    time.monotonic() - t0, name, load))
         number, build = SECTIONS[name]
-        blocks[number] = (build(result, settings, note) if name != 'settling' else
-                          build(result, settings, note, plot_rel=settling_plot(args.smoke)))
+        blocks[number] = build(result, settings, note)
         results[name] = result
     out.write_text(replace_sections(out.read_text(), blocks) + '\n')
     if args.json:
