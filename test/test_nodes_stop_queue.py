@@ -18,18 +18,16 @@ Real processes over DDS.  Checked:
   a WARN saying so.
 """
 
-from pathlib import Path
-
-from ascurve_ros.cli.demo import monitor_hears_tips
 from ascurve_ros.core.planning import plan_goal, plan_goal_stop
 from ascurve_ros.core.tuning import MoveContext, tune
 from ascurve_ros.messages import MovePlan, to_ns
 from ascurve_ros.nodes.runtime import values_of
 from ascurve_ros.params import defaults
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 import jtc_model as jtc
 import numpy as np
 import pytest
+from reliability_util import by_id, start_stack, wait_monitor_hears_tips
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -39,7 +37,6 @@ pytestmark = pytest.mark.ros
 
 RATE_HZ = 333.0
 NO_WAIT = {'start_position_timeout_s': 0.0}
-CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'paper_setup.yaml'
 
 
 def samples(messages):
@@ -278,22 +275,12 @@ def test_a_queued_goal_is_planned_during_the_move_before_it(launch, probe):
 def test_the_monitor_says_a_queued_move_was_seen_until_the_next_began(launch, probe):
     # Back to back, move 1 is observed only until move 2 starts, one sample after its end:
     # too short to show it settled, and its WARN says why; move 2 is reported settled.
-    launch('profile_server', params_file=CONFIG, params={'goal_policy': 'queue'})
-    launch('servo_sim', params_file=CONFIG)
-    launch('vibration_monitor', params_file=CONFIG)
-    plans = probe.subscribe(DiagnosticStatus, 'move_plan', history=True)
-    reports = probe.subscribe(DiagnosticStatus, 'vibration_report', history=True)
-    diagnostics = probe.subscribe(DiagnosticArray, '/diagnostics')
-    goal = probe.publisher(Float64, 'move_goal')
-    probe.wait_for_subscribers(goal, timeout=20)
-    probe.wait_until(lambda: monitor_hears_tips(diagnostics.messages), 30,
-                     'the monitor to receive tip samples')
+    _, recs, goal = start_stack(launch, probe, params={'goal_policy': 'queue'})
+    wait_monitor_hears_tips(probe, recs)
     for x in (0.05, 0.0):
         goal.publish(Float64(data=x))
-    rep1, rep2 = (reports.wait_for(lambda m, i=i: values_of(m).get('move_id') == i, 30)
-                  for i in ('1', '2'))
-    one, two = (values_of(plans.wait_for(lambda m, i=i: values_of(m).get('move_id') == i, 10))
-                for i in ('1', '2'))
+    rep1, rep2 = (by_id(recs['report'], i, 30) for i in (1, 2))
+    one, two = (values_of(by_id(recs['plan'], i, 10)) for i in (1, 2))
     gap_s = (int(two['start_stamp_ns']) - int(one['last_sample_stamp_ns'])) / 1e9
     assert round(gap_s * float(one['rate_hz'])) == 1, gap_s
     print('report of move 1: %s' % rep1.message)
