@@ -61,7 +61,7 @@ def run(setup=PAPER, goals=5000, mode='crater', quiet=False, robust_plants=None)
     robust_plants : int or None
         Seeded random plants the robust tuning is timed on, one goal each: the first of those
         of the stored references (``robust_reference.stored_plants``: 60 of seed 13, the
-        tuner's development set, then 40 of seed 29, 60 of seed 31 and 60 of seed 37), or all
+        tuner's development set, then 40 of seed 29, 60 each of seeds 31, 37 and 41), or all
         of them (None).
 
     Returns

@@ -1,29 +1,32 @@
 """
 Exact brute-force reference for robust tuning, and the seeded random plants it is run on.
 
-The reference minimises, over ``beta in [beta_min, 1]`` and ``gamma >= 1``, the worst settling
-instant over the continuous frequency band(s), by exhaustion: a fine grid over the whole box
-in which a better shape can lie (``gamma`` and ``beta`` are bounded because the move's
-duration grows with both and the settling instant is never before the end of the move),
-each grid point ranked by an exact lower bound (its worst over 129 sampled frequencies) and
-checked with :func:`ascurve_ros.core.ringing.band_worst` in that order until no unchecked
-point can win, then the same on finer grids around the best forty, ten and five and on the
-exact zeros of the ringing at nine band frequencies (Newton from a 30 x 90 grid; with no band
-the best shapes are islands around them, smaller than any grid), then a pattern search
-in sixteen directions on that continuous worst case itself from the best ten shapes at least
-two grid steps apart, down to steps of 1e-7, and last a walk in 64 directions from the best
-along valleys narrower than the grids and oblique to both axes. Every
-settling instant is exact (the last exit of ``|x2''|`` from the band, in closed form, which
-the tests check against :mod:`ascurve_ros.core.beam`). It takes seconds to minutes per plant.
+The reference minimises, over ``beta in [beta_min, 1]`` and ``1 <= gamma <= GAMMA_LIMIT``, the
+worst settling instant over the continuous frequency band(s), by exhaustion: first a fine grid
+over the box ``gamma <= GAMMA_MAX`` in which a better shape can lie (``gamma`` and ``beta`` are
+bounded because the move's duration grows with both and the settling instant is never before
+the end of the move), each grid point ranked by an exact lower bound (its worst over 129
+sampled frequencies) and checked with :func:`ascurve_ros.core.ringing.band_worst` in that order
+until no unchecked point can win, then the same on finer grids around the best forty, ten and
+five and on the exact zeros of the ringing at nine band frequencies (Newton from a 30 x 90
+grid; with no band the best shapes are islands around them, smaller than any grid), then a
+pattern search in sixteen directions on that continuous worst case itself from the best ten
+shapes at least two grid steps apart, down to steps of 1e-7, and last a walk in 64 directions
+from the best along valleys narrower than the grids and oblique to both axes; then the same
+stages beyond ``GAMMA_MAX`` (:func:`beyond`: a long gentle deceleration can settle sooner),
+with gamma on a grid of ratio steps, up to where the move alone outlasts the best. Every
+settling instant is exact (the last exit of ``|x2''|`` from the band, in closed form, which the
+tests check against :mod:`ascurve_ros.core.beam`). It takes seconds to minutes per plant.
 Run::
 
     .venv/bin/python benchmarks/robust_reference.py [--plants 40] [--seed 13] [--json]
-    .venv/bin/python benchmarks/robust_reference.py --refine FILE   # the last stage only
+    .venv/bin/python benchmarks/robust_reference.py --beyond FILE   # the last stage only
 
 The stored references of the benchmark are
 ``robust_reference.py --plants 60 --seed 13 --json > benchmarks/robust_reference_seed13.json``
-and the same with ``--plants 40 --seed 29``, ``--plants 60 --seed 31`` and ``--plants 60 --seed
-37`` (:data:`STORED`).
+and the same with ``--plants 40 --seed 29``, ``--plants 60 --seed 31``, ``--plants 60 --seed
+37`` and ``--plants 60 --seed 41`` (:data:`STORED`), each then extended beyond gamma = 4 with
+``--beyond`` (the last stage, :func:`beyond`; a fresh run gives the same).
 It is not proven optimal: an optimum thinner than its grids that its walks do not reach would
 show as a tuning below it (ratio below 1 in docs/BENCHMARKS.md).
 """
@@ -36,15 +39,20 @@ from pathlib import Path
 import sys
 import time
 
-from ascurve_ros.core import ringing
+from ascurve_ros.core import ringing, robust
 from ascurve_ros.core.ringing import Mode
 from ascurve_ros.core.robust import tune_robust
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
 
-#: The search box: beta in [beta_min, 1], gamma in [1, GAMMA_MAX] (the tuner's box).
+#: The search box: beta in [beta_min, 1], gamma in [1, GAMMA_MAX] (the tuner's main box),
+#: then beyond it up to GAMMA_LIMIT (:func:`beyond`: the tuner's search beyond), on a grid of
+#: gammas in steps of the ratio ``1 + STEP``.
 GAMMA_MAX = 4.0
+GAMMA_LIMIT = 64.0
+#: Beyond GAMMA_MAX, the comb teeth (:func:`_teeth`) are tried up to this gamma.
+TEETH_MAX = 16.0
 
 #: Grid step of the exhaustive stage, and of the two local stages after it (relative).
 STEP = 0.005
@@ -63,11 +71,12 @@ ZERO_FREQUENCIES = 9
 ZERO_GRID = (30, 90)
 #: The stored references (``robust_reference_seed<seed>.json``): seed and random plants after
 #: the paper's. Seed 13 is the development set of the tuner; 29 and 31 were held out, then
-#: looked at while later parts of the tuner were chosen; 37 (:data:`NEW_SEED`) was drawn after
-#: every choice of this version and nothing was chosen on it.
-STORED = ((13, 60), (29, 40), (31, 60), (37, 60))
+#: looked at while later parts of the tuner were chosen; 37 and 41 (:data:`NEW_SEEDS`) were
+#: drawn after every choice of the search inside ``gamma <= GAMMA_MAX``, nothing of it chosen
+#: on them. The search beyond (:func:`beyond`, and the tuner's) came after all five.
+STORED = ((13, 60), (29, 40), (31, 60), (37, 60), (41, 60))
 DEVELOPMENT_SEED = 13
-NEW_SEED = 37
+NEW_SEEDS = (37, 41)
 
 
 @dataclass(frozen=True)
@@ -200,7 +209,7 @@ def _search(plant, beta, gamma, best):
     return best, sorted(checked)
 
 
-def _zeros(plant, b_max, g_max):
+def _zeros(plant, b_max, g_max, g_min=1.0):
     """
     Return the shapes where the ringing vanishes exactly at a band frequency of the first mode.
 
@@ -210,8 +219,13 @@ def _zeros(plant, b_max, g_max):
     mode = plant.modes[0]
     lo, hi = mode.limits
     freqs = np.linspace(lo, hi, ZERO_FREQUENCIES) if hi > lo else np.array([lo])
+    # In the main box the starts span [1, g_max] and zeros up to GAMMA_MAX are kept; beyond
+    # it the starts are spaced by a ratio and only zeros inside [g_min, g_max] are kept.
+    spaced = np.linspace if g_min == 1.0 else np.geomspace
+    clip, keep = (((0.9, GAMMA_MAX + 0.1), (1.0, GAMMA_MAX)) if g_min == 1.0
+                  else ((0.9 * g_min, 1.025 * g_max), (g_min, g_max)))
     bb, gg = np.meshgrid(np.linspace(plant.beta_min, b_max, ZERO_GRID[0]),
-                         np.linspace(1.0, g_max, ZERO_GRID[1]))
+                         spaced(g_min, g_max, ZERO_GRID[1]))
     out_b, out_g = [], []
     for f in freqs:
         b, g = bb.ravel().copy(), gg.ravel().copy()
@@ -230,9 +244,9 @@ def _zeros(plant, b_max, g_max):
                 scale = np.nan_to_num(np.minimum(1.0, 0.05 / np.maximum(np.abs(db),
                                                                         np.abs(dg))))
             b = np.clip(b + scale * np.nan_to_num(db), plant.beta_min - 0.1, 1.1)
-            g = np.clip(g + scale * np.nan_to_num(dg), 0.9, GAMMA_MAX + 0.1)
+            g = np.clip(g + scale * np.nan_to_num(dg), *clip)
         ok = ((np.abs(phasor(b, g)) < 1e-9 * plant.amax) & (b >= plant.beta_min) & (b <= 1.0)
-              & (g >= 1.0) & (g <= GAMMA_MAX))
+              & (g >= keep[0]) & (g <= keep[1]))
         out_b.append(b[ok])
         out_g.append(g[ok])
     pts = np.unique(np.round(np.column_stack((np.concatenate(out_b), np.concatenate(out_g))),
@@ -296,22 +310,42 @@ def brute_force(plant, step=STEP, walk=True):
         everything += checked
     # Then a pattern search on the continuous-band worst case itself from the best few, in
     # sixteen directions (the neighbours and the knight's moves: valleys run obliquely).
-    b_lo = np.array([b_min, 1.0])
-    b_hi = np.array([1.0, GAMMA_MAX])
+    best, patterned = _pattern(plant, best, everything, GAMMA_MAX)
+    best, walked = _walk(plant, best) if walk else (best, 0)
+    ref = {'worst_settled_at_s': best[0], 'beta': best[1], 'gamma': best[2],
+           'worst_frequency_hz': best[3], 'checked': n_checked + patterned + walked,
+           'box': [b_max, g_max], 'seconds': time.perf_counter() - t_start}
+    return beyond(plant, ref) if walk else ref
+
+
+def _pattern(plant, best, everything, g_hi, relative=False):
+    """
+    Return ``(best, checked)`` after pattern searches from the best shapes of ``everything``.
+
+    From the best and the next best at least two grid steps apart (:data:`PATTERN_STARTS`
+    starts), each in sixteen directions (the neighbours and the knight's moves: valleys run
+    obliquely) on the continuous-band worst case, with ``gamma <= g_hi``, down to steps of
+    1e-7 (in gamma relative to it with ``relative``).
+    """
+    b_lo = np.array([plant.beta_min, 1.0])
+    b_hi = np.array([1.0, g_hi])
     offsets = np.array([(i, j) for i in (-2, -1, 0, 1, 2) for j in (-2, -1, 0, 1, 2)
                         if max(abs(i), abs(j)) == 1 or abs(i) + abs(j) == 3], dtype=float)
     starts = [(best[1], best[2])]
     for c in sorted(everything):
         if len(starts) == PATTERN_STARTS:
             break
-        if all(max(abs(c[1] - b), abs(c[2] - g)) > 2.0 * STEP for b, g in starts):
+        if all(max(abs(c[1] - b), abs(c[2] - g) / (g if relative else 1.0)) > 2.0 * STEP
+               for b, g in starts):
             starts.append((c[1], c[2]))
+    checked = 0
     for b0, g0 in starts:
         centre = np.array([b0, g0])
         value = float(_dense(plant, centre[:1], centre[1:])[0][0])
+        scale = np.array([1.0, g0 if relative else 1.0])
         h = STEP / 2.0
         while h > 1e-7:
-            pts = np.clip(centre + offsets * h, b_lo, b_hi)
+            pts = np.clip(centre + offsets * (h * scale), b_lo, b_hi)
             w, f = _dense(plant, pts[:, 0], pts[:, 1])
             j = int(np.argmin(w))
             if w[j] < value:
@@ -320,14 +354,76 @@ def brute_force(plant, step=STEP, walk=True):
                     best = (value, float(centre[0]), float(centre[1]), float(f[j]))
             else:
                 h /= 2.0
-            n_checked += len(pts)
-    best, walked = _walk(plant, best) if walk else (best, 0)
-    return {'worst_settled_at_s': best[0], 'beta': best[1], 'gamma': best[2],
-            'worst_frequency_hz': best[3], 'checked': n_checked + walked, 'box': [b_max, g_max],
-            'seconds': time.perf_counter() - t_start}
+            checked += len(pts)
+    return best, checked
 
 
-def _walk(plant, best):
+def _teeth(plant, b_max, g_max):
+    """Return the tuner's comb teeth with ``GAMMA_MAX < gamma <= g_max`` (``_comb_candidates``)."""
+    problem = robust._Problem(plant.distance, plant.vmax, plant.amax, plant.modes, plant.tol,
+                              plant.beta_min)
+    pts, _ = robust._comb_candidates(problem, plant.vmax / plant.amax, b_max, g_max)
+    return pts[pts[:, 1] > GAMMA_MAX]
+
+
+def beyond(plant, ref):
+    """
+    Return a reference (:func:`brute_force`'s dict) improved by shapes with ``gamma > GAMMA_MAX``.
+
+    Where the move at ``GAMMA_MAX`` alone ends before ``ref``'s worst case, a shape with a
+    longer, gentler deceleration can settle sooner. The same stages as the main box, up to
+    the gamma where the move alone outlasts the best (at most :data:`GAMMA_LIMIT`): a grid of
+    steps :data:`STEP` in beta and the ratio ``1 + STEP`` in gamma pruned by the exact lower
+    bound, finer grids around the best forty, ten and five (in gamma relative to it), the
+    exact zeros of the ringing there and the comb teeth up to :data:`TEETH_MAX`, pattern
+    searches and the walk. The last stage of
+    :func:`brute_force`; applied to a stored row it gives what running it again would.
+    """
+    t_start = time.perf_counter()
+    b_min = plant.beta_min
+    best = (ref['worst_settled_at_s'], ref['beta'], ref['gamma'], ref['worst_frequency_hz'])
+    if _duration(plant, b_min, GAMMA_MAX)[()] >= best[0]:
+        return dict(ref, beyond=[GAMMA_MAX, 0])
+    g_max = _largest(plant, lambda g: _duration(plant, b_min, g)[()], best[0], GAMMA_MAX,
+                     GAMMA_LIMIT)
+    b_max = _largest(plant, lambda b: _duration(plant, b, GAMMA_MAX)[()], best[0], b_min, 1.0)
+    nb = max(2, int(math.ceil((b_max - b_min) / STEP)) + 1)
+    ng = max(2, int(math.ceil(math.log(g_max / GAMMA_MAX) / math.log1p(STEP))) + 1)
+    bf, gf = np.meshgrid(np.linspace(b_min, b_max, nb), np.geomspace(GAMMA_MAX, g_max, ng))
+    best, checked = _search(plant, bf.ravel(), gf.ravel(), best)
+    n_checked = len(checked)
+    everything = list(checked)
+    step = STEP
+    for count, reach, sub in LOCAL:
+        centres = [(c[1], c[2]) for c in checked[:count]] or [(best[1], best[2])]
+        h = step * reach
+        bs, gs = [], []
+        for b0, g0 in centres:
+            db = np.linspace(-h, h, 2 * sub + 1)
+            bb, gg = np.meshgrid(np.clip(b0 + db, b_min, 1.0),
+                                 np.clip(g0 * (1.0 + db), GAMMA_MAX, GAMMA_LIMIT))
+            bs.append(bb.ravel())
+            gs.append(gg.ravel())
+        best, checked = _search(plant, np.concatenate(bs), np.concatenate(gs), best)
+        n_checked += len(checked)
+        everything += checked
+        step = h / sub
+    zb, zg = _zeros(plant, b_max, g_max, GAMMA_MAX)
+    teeth = _teeth(plant, b_max, min(g_max, TEETH_MAX))
+    for b, g in ((zb, zg), (teeth[:, 0], teeth[:, 1])):
+        if b.size:
+            best, checked = _search(plant, b, g, best)
+            n_checked += len(checked)
+            everything += checked
+    best, patterned = _pattern(plant, best, everything, GAMMA_LIMIT, relative=True)
+    best, walked = _walk(plant, best, GAMMA_LIMIT)
+    return dict(ref, worst_settled_at_s=best[0], beta=best[1], gamma=best[2],
+                worst_frequency_hz=best[3], checked=ref['checked'] + n_checked + patterned
+                + walked, beyond=[g_max, n_checked + patterned + walked],
+                seconds=ref['seconds'] + time.perf_counter() - t_start)
+
+
+def _walk(plant, best, g_hi=GAMMA_MAX):
     """
     Return ``(best, checked)`` after a walk in many directions from the best shape.
 
@@ -341,7 +437,7 @@ def _walk(plant, best):
     """
     ang = np.arange(WALK_DIRECTIONS) * (2.0 * np.pi / WALK_DIRECTIONS)
     dirs = np.column_stack((np.cos(ang) * WALK_REACH[0], np.sin(ang) * WALK_REACH[1])) * STEP
-    lo, hi = np.array([plant.beta_min, 1.0]), np.array([1.0, GAMMA_MAX])
+    lo, hi = np.array([plant.beta_min, 1.0]), np.array([1.0, g_hi])
     centre, radius, checked = np.array(best[1:3], dtype=float), 1.0, 0
     while radius >= WALK_LEAST:
         pts = np.clip(centre + radius * dirs, lo, hi)
@@ -383,12 +479,18 @@ def main(argv=None):
     ap.add_argument('--seed', type=int, default=13)
     ap.add_argument('--json', action='store_true')
     ap.add_argument('--refine', metavar='FILE',
-                    help='apply the last stage (the walk) to the stored reference FILE and '
-                    'print it as JSON (what a fresh run of the same plants gives)')
+                    help='apply the walk to the stored reference FILE and print it as JSON')
+    ap.add_argument('--beyond', metavar='FILE',
+                    help='apply the last stage (the search beyond gamma = %g) to the stored '
+                    'reference FILE and print it as JSON (what a fresh run of the same '
+                    'plants gives)' % GAMMA_MAX)
     args = ap.parse_args(argv)
-    if args.refine:
-        json.dump([refine(row) for row in json.loads(Path(args.refine).read_text())],
-                  sys.stdout)
+    if args.refine or args.beyond:
+        rows = json.loads(Path(args.refine or args.beyond).read_text())
+        step = refine if args.refine else (
+            lambda row: {'plant': row['plant'],
+                         'reference': beyond(Plant.from_dict(row['plant']), row['reference'])})
+        json.dump([step(row) for row in rows], sys.stdout)
         return 0
     rows = []
     for i, plant in enumerate([PAPER_PLANT] + random_plants(args.plants, args.seed)):

@@ -6,9 +6,9 @@ Four tables, each measured in this run:
 1. The ratio ``tuner / brute force`` of the worst settling instant over the continuous band on
    the seeded random plants of ``robust_reference.py``, per set: seed 13, the development set
    (the tuner's constants were chosen on it), seeds 29 and 31, held out at first and looked at
-   while later parts of the tuner were chosen, and seed 37, new: drawn after every choice of
-   this version, nothing chosen on it. The references are read from
-   ``robust_reference_seed<seed>.json``, which that script wrote; ``--recompute`` runs it
+   while later parts of the tuner were chosen, and seeds 37 and 41, new: drawn after every
+   choice of the search inside gamma <= 4, nothing of it chosen on them. The references are
+   read from ``robust_reference_seed<seed>.json``, which that script wrote; ``--recompute`` runs it
    again (seconds per plant).
 2. The tuner's wall time per goal on all those plants (from scratch: the cache is cleared
    first), beside the crater's.
@@ -28,6 +28,7 @@ Run::
 """
 
 import argparse
+import contextlib
 import dataclasses
 import json
 from pathlib import Path
@@ -46,8 +47,8 @@ import robust_reference
 
 HERE = Path(__file__).resolve().parent
 #: The reference sets: seed, random plants (after the paper's), role.
-SETS = tuple((seed, n, {robust_reference.DEVELOPMENT_SEED: 'development',
-                        robust_reference.NEW_SEED: 'new'}.get(seed, 'held out'))
+SETS = tuple((seed, n, 'development' if seed == robust_reference.DEVELOPMENT_SEED
+              else 'new' if seed in robust_reference.NEW_SEEDS else 'held out')
              for seed, n in robust_reference.STORED)
 PLOT = HERE.parent / 'docs' / 'img' / 'robust_vs_brute_force.png'
 #: The targets of the robust tuning: within 0.1 % of the brute force, p99 <= 20 ms per goal.
@@ -95,10 +96,11 @@ def against_reference(rows, repeats=REPEATS):
     Each plant is tuned ``repeats`` times from scratch (the cache cleared) after a warm-up:
     ``tune_ms`` is the first of them (what a goal waits, interruptions of this shared machine
     included), ``tune_least_ms`` the least (the tuner's own cost). The thorough search is
-    tuned once per plant from scratch (``thorough_ratios``, ``thorough_ms``).
+    tuned once per plant from scratch (``thorough_ratios``, ``thorough_ms``), and the fast
+    search once more kept inside ``gamma <= GAMMA_MAX`` (``boxed_ratios``: :func:`boxed`).
     """
     ratios, tune_ms, least_ms, crater_ms = [], [], [], []
-    thorough, thorough_ms, shapes = [], [], []
+    thorough, thorough_ms, shapes, inside = [], [], [], []
     for row in rows:
         plant = robust_reference.Plant.from_dict(row['plant'])
         plant.tune()  # warm-up (imports, allocator)
@@ -121,10 +123,26 @@ def against_reference(rows, repeats=REPEATS):
         thorough_ms.append((time.perf_counter() - t0) * 1e3)
         thorough.append(r.worst_settled_at_s / row['reference']['worst_settled_at_s'])
         shapes.append(shape + [r.beta, r.gamma])
+        with boxed():
+            inside.append(plant.tune().worst_settled_at_s
+                          / row['reference']['worst_settled_at_s'])
     return {'ratios': np.array(ratios), 'tune_ms': np.array(tune_ms),
             'tune_least_ms': np.array(least_ms), 'crater_ms': np.array(crater_ms),
             'thorough_ratios': np.array(thorough), 'thorough_ms': np.array(thorough_ms),
-            'shapes': np.array(shapes), 'repeats': repeats}
+            'shapes': np.array(shapes), 'boxed_ratios': np.array(inside), 'repeats': repeats}
+
+
+@contextlib.contextmanager
+def boxed():
+    """Keep the tuner inside ``gamma <= GAMMA_MAX`` (as it was before its search beyond)."""
+    limit = robust.GAMMA_LIMIT
+    robust.GAMMA_LIMIT = robust.GAMMA_MAX
+    robust.clear_cache()
+    try:
+        yield
+    finally:
+        robust.GAMMA_LIMIT = limit
+        robust.clear_cache()
 
 
 def perturbed_worst(plant, beta, gamma, tol_factor=1.0, zeta_factor=1.0):
@@ -225,7 +243,10 @@ def tables(result):
     q = [50, 90, 99, 100]
     sets = _sets(result)
     rows = []
-    for key, search in (('ratios', 'fast'), ('thorough_ratios', 'thorough')):
+    for key, search in (('ratios', 'fast'), ('thorough_ratios', 'thorough'),
+                        ('boxed_ratios', 'fast inside gamma <= 4')):
+        if not all(key in s for s in sets):
+            continue
         rows += [_ratio_row(_set_label(s) + ', ' + search, np.asarray(s[key])) for s in sets]
         if sum(s['role'] == 'held out' for s in sets) > 1:
             rows.append(_ratio_row('held out, together, ' + search,
@@ -284,7 +305,8 @@ def plot(result, path=PLOT):
                                 'development set (seed 13)'),
                                (role[order] == 'held out', 'tab:orange',
                                 'held-out sets (seeds 29, 31)'),
-                               (role[order] == 'new', 'tab:purple', 'new set (seed 37)')):
+                               (role[order] == 'new', 'tab:purple',
+                                'new sets (seeds 37, 41)')):
         if mask.any():
             left.bar(x[mask], excess[order][mask], color=color, label=label)
     thorough = 100.0 * (pooled(result, 'thorough_ratios') - 1.0)
@@ -423,12 +445,14 @@ def describe(result):
                                    > RATIO_TARGET).sum())))
     lines = [
         'The worst settling instant over the continuous band of `tune_robust` divided by that '
-        'of the exhaustive brute force of `benchmarks/robust_reference.py` (a 0.005 grid over '
-        'the whole box where a better shape can lie, pruned by exact lower bounds, finer grids '
-        'around the best, the exact zeros of the ringing at nine band frequencies, then a '
-        'pattern search in sixteen directions on the continuous-band worst case from the best '
-        'ten, and last a walk in 64 directions from the best along valleys thinner than the '
-        'grids and oblique to both axes), on seeded random plants (fn 3-50 Hz, band 0-25 %%, '
+        'of the exhaustive brute force of `benchmarks/robust_reference.py` over beta in '
+        '[beta_min, 1] and gamma in [1, 64] (a 0.005 grid over the box gamma <= 4 where a '
+        'better shape can lie, pruned by exact lower bounds, finer grids around the best, the '
+        'exact zeros of the ringing at nine band frequencies, then a pattern search in sixteen '
+        'directions on the continuous-band worst case from the best ten, and a walk in 64 '
+        'directions from the best along valleys thinner than the grids and oblique to both '
+        'axes; then the same beyond gamma = 4 with gamma in steps of 0.5 %%, up to where the '
+        'move alone outlasts the best), on seeded random plants (fn 3-50 Hz, band 0-25 %%, '
         'zeta 0.002-0.05, fn tau_m 0.3-5, tolerance and jerk limit binding or not, moves '
         "from a tenth to 30 times vmax tau_m). Seed 13 (the paper's plant and 60 random ones) "
         "is the development set: the tuner's constants were chosen on it, so its ratios "
@@ -437,9 +461,13 @@ def describe(result):
         "were held out: drawn after the fast search's grids, polish and walks were fixed. "
         "Later parts of the tuner (the thorough search's scan and walk, the fast search's "
         'scan of the edges of the fine grid) were chosen while measuring on '
-        'them too, so they flatter those parts. Seed 37 (60 plants, `..._seed37.json`) is new: '
-        'drawn after every choice of this version, and nothing was chosen on it; it is what a '
-        'new plant can expect. Both sides use the same exact evaluation '
+        'them too, so they flatter those parts. Seeds 37 and 41 (60 plants each, '
+        '`..._seed37.json` and `..._seed41.json`) are new: drawn after every choice of the '
+        'search inside gamma <= 4, nothing of it chosen on them. The search beyond gamma = 4 '
+        'came after all five sets were drawn: its grid was set once, its comb teeth (up to '
+        'gamma 6) were added after looking at misses on seed 31 and on the plants of the slow '
+        'test (seed 2013), their effect measured on all five sets at once. Both sides use the '
+        'same exact evaluation '
         '(closed-form ringing, checked against `core.beam` to 1e-10 s; the band worst case '
         'against 100k- and 200k-point sweeps to 1e-6). Tuning times: each plant tuned %d times '
         'from scratch (the cache cleared) after one warm-up call on the same plant, wall clock '

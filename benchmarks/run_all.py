@@ -201,8 +201,8 @@ def planning_section(pres, settings, note=None):
         'Microseconds per call on the same move, timed one call at a time and interleaved, in '
         "one process (%d goals); the robust tuner's compiled kernels are loaded before the "
         'timing, as profile_server does at start. The random plants are those of section 5 '
-        "(seed 13, the tuner's development set, seeds 29 and 31, and seed 37, on which nothing "
-        'was chosen), one goal each after a warm-up call, with the fast search (the default) '
+        "(seed 13, the tuner's development set, seeds 29 and 31, and seeds 37 and 41, new), "
+        'one goal each after a warm-up call, with the fast search (the default) '
         'and then the thorough '
         "one. Ruckig's `calculate()` on the same goal shows how fast the machine was in this "
         'run.' % settings['goals'], '',

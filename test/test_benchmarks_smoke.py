@@ -46,28 +46,28 @@ def test_robust_tuning_figure_from_measured_rows(tmp_path):
 
 
 def test_fragility_judges_a_held_out_miss_on_changed_models():
-    # Plant 2 of seed 31: both searches stop 0.85 % above the reference, whose shape lies on
-    # a sliver about 1e-5 wide in beta; with the tolerance or the damping changed a little
-    # the reference's shape loses its margin over the fast search's (measured 0.9998-1.0000;
-    # the thorough search's shape is 0.2 % above it with 5 % more damping).
+    # Plant 39 of seed 31: both searches stop 0.47 % above the reference; with the tolerance
+    # 1 % lower the reference's shape loses its margin over both (measured 0.9989), with 1 %
+    # higher or 5 % more damping it keeps it (1.0047). Plant 38 beside it is no miss.
     rows = robust_tuning.reference_rows(seed=31)
-    plant = robust_reference.Plant.from_dict(rows[2]['plant'])
-    ref = rows[2]['reference']
+    plant = robust_reference.Plant.from_dict(rows[39]['plant'])
+    ref = rows[39]['reference']
     assert robust_tuning.perturbed_worst(plant, ref['beta'], ref['gamma']) == pytest.approx(
         ref['worst_settled_at_s'], rel=1e-9)
     # As in the benchmark, a held-out set leaves out the paper's plant (index 0).
-    res = robust_tuning.against_reference(rows[1:3], repeats=1)
-    got = robust_tuning.fragility([dict(res, seed=31, role='held out', rows=rows[1:3])])
-    assert [(r['search'], r['plant']) for r in got] == [('fast', 2), ('thorough', 2)]
+    # Plants are numbered as in the stored file when the rows start at 1.
+    res = robust_tuning.against_reference(rows[1:40], repeats=1)
+    got = robust_tuning.fragility([dict(res, seed=31, role='held out', rows=rows[1:40])])
+    assert 38 not in [r['plant'] for r in got]
+    got = [r for r in got if r['plant'] == 39]
+    assert [(r['search'], r['plant']) for r in got] == [('fast', 39), ('thorough', 39)]
     for r in got:
-        assert r['ratio'] > 1.005
+        assert r['ratio'] > 1.004
         assert len(r['changed']) == len(robust_tuning.PERTURBED)
         assert min(r['changed']) <= robust_tuning.RATIO_TARGET, r
-    assert max(got[0]['changed']) <= robust_tuning.RATIO_TARGET, got[0]
-    every = sum(max(r['changed']) <= robust_tuning.RATIO_TARGET for r in got)
+        assert max(r['changed']) > robust_tuning.RATIO_TARGET, r
     text = ' '.join(robust_tuning.fragility_lines({'fragility': got}))
-    verb = 'is' if every == 1 else 'are'
-    assert 'Of these 2 misses, %d %s within 0.1 %%' % (every, verb) in text
+    assert 'Of these 2 misses, 0 are within 0.1 %' in text
     assert '2 are within 0.1 % under at least one' in text
 
 

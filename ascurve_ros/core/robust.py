@@ -6,13 +6,15 @@ tol)``; after the end the tip rings freely, so it is fixed by the ringing there,
 :mod:`ascurve_ros.core.ringing` gives in closed form for whole grids of shapes and
 frequencies. For a move (distance, limits, optional jerk limit), one or several modes, each
 with a band of possible true frequencies, the tuner minimises over ``beta in [beta_min, 1]``
-(``beta_min`` from the jerk limit) and ``gamma in [1, GAMMA_MAX]`` the worst instant over
-every band.
+(``beta_min`` from the jerk limit) and ``gamma in [1, GAMMA_LIMIT]`` the worst instant
+over every band.
 
-Search: the box shrinks to where the move alone ends before the best seed settles (the
-duration grows with beta and gamma). Candidates: a grid over it, the shapes whose C1 and C2
-zero combs put a tooth on band frequencies (:func:`_comb_candidates`) and the exact zeros of
-the ringing at band frequencies (:func:`_zero_candidates`), ranked by an exact lower bound
+Search: the box (``gamma <= GAMMA_MAX``) shrinks to where the move alone ends before the best
+seed settles (the duration grows with beta and gamma). Candidates: a grid over it, the shapes
+whose C1 and C2 zero combs put a tooth on band frequencies (:func:`_comb_candidates`), the
+exact zeros of the ringing at band frequencies (:func:`_zero_candidates`) and a grid beyond
+the box, up to ``GAMMA_LIMIT`` where a long gentle deceleration can settle sooner
+(:func:`_beyond`), ranked by an exact lower bound
 (the worst over a sampled subset of frequencies); the best few, kept apart, are refined by
 local steps on that bound, the best of them checked over the continuous bands
 (:func:`ascurve_ros.core.ringing.band_worst`), and the winner is polished by a pattern search
@@ -50,8 +52,18 @@ from .validation import AscurveValueError, check_damping, check_positive, check_
 
 #: Problems whose tuning is kept (the same plant, limits and distance are tuned once).
 CACHE_SIZE = 256
-#: Upper end of gamma (a deceleration four times as long as the acceleration).
+#: Upper end of gamma of the grids, comb teeth, zeros and scans (a deceleration four times
+#: as long as the acceleration), and of every shape (:func:`_beyond`). Beyond GAMMA_MAX: a
+#: grid of :data:`BEYOND_BETAS` betas by gammas spaced by the ratio :data:`BEYOND_RATIO`,
+#: and comb teeth up to ``gamma = BEYOND_COMB`` at :data:`BEYOND_TEETH` positions per band
+#: (its ends), the best :data:`KEEP_BEYOND` of each joining the refined candidates.
 GAMMA_MAX = 4.0
+GAMMA_LIMIT = 64.0
+BEYOND_BETAS = 21
+BEYOND_RATIO = 1.05
+BEYOND_COMB = 6.0
+BEYOND_TEETH = 2
+KEEP_BEYOND = 3
 #: Points per side of the first grid, points kept per level and levels of refinement.
 GRID = 16
 KEEP = 10
@@ -356,13 +368,13 @@ class _Problem:
         Run the compiled local search ``name`` from ``start`` on the windows; return its result.
 
         ``estimate`` is the start's worst case on the windows; the window holding the
-        frequency ``where`` screens the shapes (:func:`_screen`). Returns the best shape and
-        its worst case on the windows.
+        frequency ``where`` screens the shapes (:func:`_screen`); the shapes stay in
+        ``gamma <= GAMMA_LIMIT``. Returns the best shape and its worst case on the windows.
         """
         pack = self.pack(windows, _screen(windows, where))
         b, g, value, count = getattr(ringing.kernels(), name)(
             self.distance, self.vmax, self.amax, float(start[0]), float(start[1]),
-            self.beta_min, 1.0, 1.0, GAMMA_MAX, float(estimate), *args, *pack,
+            self.beta_min, 1.0, 1.0, GAMMA_LIMIT, float(estimate), *args, *pack,
             ringing.NEWTON_ITERATIONS, ringing.EVEN_STEP)
         self.evaluated += count
         return np.array([b, g]), float(value)
@@ -373,7 +385,7 @@ class _Problem:
                                   self.tol)
 
 
-def _comb_candidates(problem, tm, b_hi, g_hi):
+def _comb_candidates(problem, tm, b_hi, g_hi, teeth=None):
     """
     Return shapes whose C1 and C2 zero combs put a tooth at chosen band frequencies.
 
@@ -383,13 +395,14 @@ def _comb_candidates(problem, tm, b_hi, g_hi):
     small islands in (beta, gamma) but lie on such teeth, so the teeth positions are gridded
     over each mode's band (a little beyond it), for every ``(k, m)`` in the box.
     """
+    teeth = COMB if teeth is None else teeth
     out, steps = [], []
     bands = [m.limits for m in problem.modes]
     for lo1, hi1 in bands:
         for lo2, hi2 in bands:
             w1, w2 = max(hi1 - lo1, 1e-3 * hi1), max(hi2 - lo2, 1e-3 * hi2)
-            u1 = np.linspace(lo1 - COMB_MARGIN * w1, hi1 + COMB_MARGIN * w1, COMB)
-            u2 = np.linspace(lo2 - COMB_MARGIN * w2, hi2 + COMB_MARGIN * w2, COMB)
+            u1 = np.linspace(lo1 - COMB_MARGIN * w1, hi1 + COMB_MARGIN * w1, teeth)
+            u2 = np.linspace(lo2 - COMB_MARGIN * w2, hi2 + COMB_MARGIN * w2, teeth)
             rel = np.array([(u1[1] - u1[0]) / u1.mean(), (u2[1] - u2[0]) / u2.mean()])
             u1, u2 = u1[u1 > 0.0], u2[u2 > 0.0]
             if u1.size == 0 or u2.size == 0:
@@ -516,17 +529,20 @@ def _search(problem, seeds, tm, best_seed, search='fast'):
     lb = problem.bound(pts[:, 0], pts[:, 1], N_SCREEN)
     pick = _diverse(pts, lb, KEEP, step)
     centres, h = pts[pick], step[pick] / 2.0
-    if len(zeros):
-        z_step = np.broadcast_to(h0 / 10.0, zeros.shape)
-        z_lb = problem.bound(zeros[:, 0], zeros[:, 1], N_SCREEN)
-        zp = _diverse(zeros, z_lb, KEEP_ZEROS, z_step)
-        centres = np.concatenate((centres, zeros[zp]))
-        h = np.concatenate((h, z_step[zp] / 2.0))
+    centres, h = _join(problem, centres, h, zeros, np.broadcast_to(h0 / 10.0, zeros.shape),
+                       KEEP_ZEROS)
+    out, o_step = _beyond(problem, best_seed)
+    centres, h = _join(problem, centres, h, out, o_step, KEEP_BEYOND)
+    if len(out) and BEYOND_COMB > GAMMA_MAX:
+        oc, rel = _comb_candidates(problem, tm, 1.0, min(out[-1, 1], BEYOND_COMB), BEYOND_TEETH)
+        beyond = oc[:, 1] > GAMMA_MAX
+        centres, h = _join(problem, centres, h, oc[beyond], rel[beyond] * oc[beyond],
+                           KEEP_BEYOND)
     c_lb = problem.bound(centres[:, 0], centres[:, 1])
     pool_pts, pool_lb = [centres], [c_lb]
     offsets = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1) if (i, j) != (0, 0)],
                        dtype=float)
-    lo, hi = np.array([b_lo, 1.0]), np.array([1.0, GAMMA_MAX])
+    lo, hi = np.array([b_lo, 1.0]), np.array([1.0, GAMMA_LIMIT])
     rows = np.arange(len(centres))
     for _ in range(LEVELS):
         new = np.clip(centres[:, None, :] + offsets[None, :, :] * h[:, None, :], lo, hi)
@@ -557,6 +573,39 @@ def _search(problem, seeds, tm, best_seed, search='fast'):
     return point, worst, where
 
 
+def _join(problem, centres, h, pts, steps, keep):
+    """Return ``centres`` and their half steps with the best ``keep`` of ``pts``, kept apart."""
+    if not len(pts):
+        return centres, h
+    pick = _diverse(pts, problem.bound(pts[:, 0], pts[:, 1], N_SCREEN), keep, steps)
+    return np.concatenate((centres, pts[pick])), np.concatenate((h, steps[pick] / 2.0))
+
+
+def _beyond(problem, limit):
+    """
+    Return the grid of shapes with ``GAMMA_MAX < gamma <= GAMMA_LIMIT`` and their steps.
+
+    A long, gentle deceleration excites the beam little: where the ringing outlasts the move,
+    a shape with a larger gamma (the ringing of the acceleration cancelled by beta, the
+    deceleration at ``amax / gamma``) can settle sooner although it ends later. The duration
+    grows with gamma, so the grid stops where the move alone (at ``beta_min``) outlasts
+    ``limit``, the best seed's worst case; it is empty when that is at GAMMA_MAX already.
+    Each point's step is the grid's (in gamma, relative to it).
+    """
+    gs = np.geomspace(GAMMA_MAX, GAMMA_LIMIT, 257)
+    ok = problem.duration(problem.beta_min, gs) < limit
+    if not ok[1:].any():
+        return np.empty((0, 2)), np.empty((0, 2))
+    g_hi = gs[min(np.nonzero(ok)[0][-1] + 1, gs.size - 1)]
+    n = max(2, int(math.ceil(math.log(g_hi / GAMMA_MAX) / math.log(BEYOND_RATIO))) + 1)
+    bb, gg = np.meshgrid(np.linspace(problem.beta_min, 1.0, BEYOND_BETAS),
+                         np.geomspace(GAMMA_MAX, g_hi, n)[1:])
+    pts = np.column_stack((bb.ravel(), gg.ravel()))
+    step = np.column_stack((np.full(len(pts), max(1.0 - problem.beta_min, 1e-6)
+                                    / (BEYOND_BETAS - 1)), pts[:, 1] * (BEYOND_RATIO - 1.0)))
+    return pts, step
+
+
 def _ends_settled(problem, point, worst):
     """Return whether a shape's worst case is its move's duration: it ends settled."""
     return worst <= problem.duration(point[0], point[1]) * (1.0 + SETTLED_RTOL)
@@ -582,7 +631,7 @@ def _checked_walk(problem, point, worst, where):
     windows = list(_windows(problem, point))
     ang = np.arange(CHECKED_DIRECTIONS) * (2.0 * np.pi / CHECKED_DIRECTIONS)
     dirs = np.column_stack((np.cos(ang), np.sin(ang))) * np.asarray(CHECKED_REACH)
-    lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_MAX])
+    lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_LIMIT])
     best = (float(worst), np.asarray(point, dtype=float), float(where))
     radius = 1.0
     for _ in range(CHECKED_STEPS):
@@ -835,7 +884,7 @@ def _edge_walk(problem, starts, windows, reach):
     batch of steps (:data:`VALLEY_BATCH` after a step that found nothing,
     :data:`VALLEY_BATCH_AFTER_MOVE` after a move).
     """
-    lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_MAX])
+    lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_LIMIT])
     point, reach = np.array(starts, dtype=float).reshape(-1, 2), np.asarray(reach, dtype=float)
     duration = problem.duration(point[:, 0], point[:, 1])
     fan = np.linspace(-0.5 * np.pi, 0.5 * np.pi, EDGE_DIRECTIONS + 2)[1:-1]
