@@ -218,7 +218,8 @@ PARAMETERS: Dict[str, List[Param]] = {
               '[m/s^2].', (1e-9, 1e6), shape=True),
         Param('robust_search', 'string', 'fast',
               'Search of robust tuning: fast (p99 about 20 ms per new move here), thorough '
-              '(scans a fine beta x gamma grid over the whole box, not only its edges, then '
+              '(scans a fine beta x gamma grid over the whole box gamma <= 4, not only its '
+              'edges, then '
               'walks down valleys thinner than it: nearer the optimum where it is a narrow '
               'pocket or valley, about twice the time here; docs/BENCHMARKS.md section 5) or '
               'auto (thorough for a queued goal planned during the move before it, whose '

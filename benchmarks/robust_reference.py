@@ -14,7 +14,8 @@ pattern search in sixteen directions on that continuous worst case itself from t
 shapes at least two grid steps apart, down to steps of 1e-7, and last a walk in 64 directions
 from the best along valleys narrower than the grids and oblique to both axes; then the same
 stages beyond ``GAMMA_MAX`` (:func:`beyond`: a long gentle deceleration can settle sooner),
-with gamma on a grid of ratio steps, up to where the move alone outlasts the best. Every
+with gamma on a grid of ratio steps, up to ``GAMMA_LIMIT`` or, if less, where the move alone
+outlasts the best. Every
 settling instant is exact (the last exit of ``|x2''|`` from the band, in closed form, which the
 tests check against :mod:`ascurve_ros.core.beam`). It takes seconds to minutes per plant.
 Run::
@@ -265,7 +266,8 @@ def brute_force(plant, step=STEP, walk=True):
     step : float
         Grid step of the exhaustive stage.
     walk : bool
-        End with the walk (:func:`_walk`); without it, the start that :func:`refine` takes.
+        End with the walk (:func:`_walk`) and the search beyond the box (:func:`beyond`);
+        without them, the start that :func:`refine` takes.
 
     Returns
     -------
@@ -455,11 +457,13 @@ def _walk(plant, best, g_hi=GAMMA_MAX):
 
 def refine(row):
     """
-    Return a stored reference row with :func:`_walk` applied from its shape.
+    Return a row of ``brute_force(plant, walk=False)`` with its last two stages applied.
 
-    The walk is the last stage of :func:`brute_force` and starts from the best of the stages
-    before it, which a stored row holds: so this gives what running the brute force again
-    would, in seconds instead of minutes.
+    The walk in the box (:func:`_walk`) and the search beyond it (:func:`beyond`) are the last
+    stages of :func:`brute_force` and start from the best of the stages before them, which
+    such a row holds: so this gives what running the brute force again would, in seconds
+    instead of minutes. (A stored row has had them already: :func:`beyond` alone is what
+    ``--beyond`` applies to rows stored before it existed.)
     """
     plant = Plant.from_dict(row['plant'])
     ref = dict(row['reference'])
@@ -469,7 +473,7 @@ def refine(row):
     ref.update(worst_settled_at_s=best[0], beta=best[1], gamma=best[2],
                worst_frequency_hz=best[3], checked=ref['checked'] + walked,
                seconds=ref['seconds'] + time.perf_counter() - t0)
-    return {'plant': row['plant'], 'reference': ref}
+    return {'plant': row['plant'], 'reference': beyond(plant, ref)}
 
 
 def main(argv=None):
@@ -479,11 +483,13 @@ def main(argv=None):
     ap.add_argument('--seed', type=int, default=13)
     ap.add_argument('--json', action='store_true')
     ap.add_argument('--refine', metavar='FILE',
-                    help='apply the walk to the stored reference FILE and print it as JSON')
+                    help='apply the last two stages (the walk, the search beyond gamma = %g) '
+                    'to FILE, rows of brute_force(walk=False), and print it as JSON'
+                    % GAMMA_MAX)
     ap.add_argument('--beyond', metavar='FILE',
-                    help='apply the last stage (the search beyond gamma = %g) to the stored '
-                    'reference FILE and print it as JSON (what a fresh run of the same '
-                    'plants gives)' % GAMMA_MAX)
+                    help='apply the last stage (the search beyond gamma = %g) to FILE, rows '
+                    'stored before it existed, and print it as JSON (what a fresh run of '
+                    'the same plants gives)' % GAMMA_MAX)
     args = ap.parse_args(argv)
     if args.refine or args.beyond:
         rows = json.loads(Path(args.refine or args.beyond).read_text())

@@ -97,10 +97,11 @@ def against_reference(rows, repeats=REPEATS):
     ``tune_ms`` is the first of them (what a goal waits, interruptions of this shared machine
     included), ``tune_least_ms`` the least (the tuner's own cost). The thorough search is
     tuned once per plant from scratch (``thorough_ratios``, ``thorough_ms``), and the fast
-    search once more kept inside ``gamma <= GAMMA_MAX`` (``boxed_ratios``: :func:`boxed`).
+    search once more kept inside ``gamma <= GAMMA_MAX`` (``boxed_ratios``, ``boxed_ms``:
+    :func:`boxed`).
     """
     ratios, tune_ms, least_ms, crater_ms = [], [], [], []
-    thorough, thorough_ms, shapes, inside = [], [], [], []
+    thorough, thorough_ms, shapes, inside, inside_ms = [], [], [], [], []
     for row in rows:
         plant = robust_reference.Plant.from_dict(row['plant'])
         plant.tune()  # warm-up (imports, allocator)
@@ -124,12 +125,15 @@ def against_reference(rows, repeats=REPEATS):
         thorough.append(r.worst_settled_at_s / row['reference']['worst_settled_at_s'])
         shapes.append(shape + [r.beta, r.gamma])
         with boxed():
-            inside.append(plant.tune().worst_settled_at_s
-                          / row['reference']['worst_settled_at_s'])
+            t0 = time.perf_counter()
+            r = plant.tune()
+            inside_ms.append((time.perf_counter() - t0) * 1e3)
+            inside.append(r.worst_settled_at_s / row['reference']['worst_settled_at_s'])
     return {'ratios': np.array(ratios), 'tune_ms': np.array(tune_ms),
             'tune_least_ms': np.array(least_ms), 'crater_ms': np.array(crater_ms),
             'thorough_ratios': np.array(thorough), 'thorough_ms': np.array(thorough_ms),
-            'shapes': np.array(shapes), 'boxed_ratios': np.array(inside), 'repeats': repeats}
+            'shapes': np.array(shapes), 'boxed_ratios': np.array(inside),
+            'boxed_ms': np.array(inside_ms), 'repeats': repeats}
 
 
 @contextlib.contextmanager
@@ -257,6 +261,7 @@ def tables(result):
     timings = [('tune_robust (from scratch), first of %d' % n, 'tune_ms', '%.1f'),
                ('tune_robust (from scratch), least of %d' % n, 'tune_least_ms', '%.1f'),
                ('tune_robust, thorough search (from scratch), once', 'thorough_ms', '%.1f'),
+               ('tune_robust kept inside gamma <= 4 (from scratch), once', 'boxed_ms', '%.1f'),
                ('tune crater', 'crater_ms', '%.3f')]
     text += '\n\n' + markdown_table(
         ['per goal', 'median [ms]', 'p90 [ms]', 'p99 [ms]', 'max [ms]'],
@@ -451,9 +456,10 @@ def describe(result):
         'exact zeros of the ringing at nine band frequencies, then a pattern search in sixteen '
         'directions on the continuous-band worst case from the best ten, and a walk in 64 '
         'directions from the best along valleys thinner than the grids and oblique to both '
-        'axes; then the same beyond gamma = 4 with gamma in steps of 0.5 %%, up to where the '
-        'move alone outlasts the best), on seeded random plants (fn 3-50 Hz, band 0-25 %%, '
-        'zeta 0.002-0.05, fn tau_m 0.3-5, tolerance and jerk limit binding or not, moves '
+        'axes; then the same beyond gamma = 4 with gamma in steps of 0.5 %%, up to gamma 64 '
+        'or, if less, where the move alone outlasts the best), on seeded random plants (fn '
+        '3-50 Hz, band 0-25 %%, zeta 0.002-0.05, fn tau_m 0.3-5, tolerance and jerk limit '
+        'binding or not, moves '
         "from a tenth to 30 times vmax tau_m). Seed 13 (the paper's plant and 60 random ones) "
         "is the development set: the tuner's constants were chosen on it, so its ratios "
         'flatter the tuner. Seeds 29 and 31 '

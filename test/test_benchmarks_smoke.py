@@ -47,8 +47,9 @@ def test_robust_tuning_figure_from_measured_rows(tmp_path):
 
 def test_fragility_judges_a_held_out_miss_on_changed_models():
     # Plant 39 of seed 31: both searches stop 0.47 % above the reference; with the tolerance
-    # 1 % lower the reference's shape loses its margin over both (measured 0.9989), with 1 %
-    # higher or 5 % more damping it keeps it (1.0047). Plant 38 beside it is no miss.
+    # 1 % lower or the damping 5 % lower the reference's shape loses its margin over both
+    # (measured 0.9989 and 0.9997), with 1 % higher or 5 % more damping it keeps it (1.0047).
+    # Plant 38 beside it is no miss.
     rows = robust_tuning.reference_rows(seed=31)
     plant = robust_reference.Plant.from_dict(rows[39]['plant'])
     ref = rows[39]['reference']

@@ -108,7 +108,7 @@ def test_a_long_gentle_deceleration_beyond_the_main_box_settles_sooner(monkeypat
         boxed = plant.tune()
     finally:
         robust.clear_cache()
-    assert boxed.gamma <= robust.GAMMA_MAX and boxed.worst_settled_at_s > 4.0 * reference
+    assert boxed.worst_settled_at_s > 4.0 * reference
 
 
 def test_the_stored_reference_beyond_the_main_box_is_a_fresh_brute_force():

@@ -156,12 +156,12 @@ def test_unknown_mode_and_missing_manual_values():
 
 def test_a_manual_gamma_below_1_is_refused_with_the_deceleration_it_would_take():
     # The deceleration phase peaks at amax / gamma: below 1 it would exceed the limit amax.
-    below = r'gamma must be in \[1, 20\], got 0\.5: below 1 the deceleration peaks at amax / gamma'
+    below = r'gamma must be in \[1, 64\], got 0\.5: below 1 the deceleration peaks at amax / gamma'
     with pytest.raises(AscurveValueError, match=below + ' = 2 amax'):
         tune('manual', FN, VMAX, AMAX, beta=0.5, gamma=0.5)
-    with pytest.raises(AscurveValueError, match=r'gamma must be in \[1, 20\], got 20\.5$'):
-        tune('manual', FN, VMAX, AMAX, beta=0.5, gamma=20.5)
-    for gamma in (1.0, 20.0):
+    with pytest.raises(AscurveValueError, match=r'gamma must be in \[1, 64\], got 64\.5$'):
+        tune('manual', FN, VMAX, AMAX, beta=0.5, gamma=64.5)
+    for gamma in (1.0, 64.0):
         t = tune('manual', FN, VMAX, AMAX, beta=0.5, gamma=gamma)
         profile = plan_move(0.0, 0.27, vmax=VMAX, amax=AMAX, beta=t.beta, gamma=t.gamma)
         a = profile.sample(np.linspace(0.0, profile.duration, 20001))[2]

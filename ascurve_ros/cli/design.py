@@ -320,7 +320,7 @@ def add_plan_arguments(parser):
     _add_limits(parser)
     parser.add_argument('--beta', type=float, metavar='B', help='smoothness in [0, 1]')
     parser.add_argument('--gamma', type=float, metavar='G',
-                        help='asymmetry in [1, 20] (below 1 the deceleration exceeds --amax)')
+                        help='asymmetry in [1, 64] (below 1 the deceleration exceeds --amax)')
     parser.add_argument('--fn', type=float, metavar='HZ',
                         help='model natural frequency [Hz]: tune beta and gamma with --mode')
     parser.add_argument('--mode', choices=[m for m in _tuning_modes()

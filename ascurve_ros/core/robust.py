@@ -47,18 +47,23 @@ import numpy as np
 from . import ringing
 from .beam import settling
 from .ringing import Mode
-from .tuning import a_star, free_vibration_conditions, SEARCHES, tau_m, tune_crater, Tuning
+from .tuning import (a_star, free_vibration_conditions, MOVE_GAMMA, SEARCHES, tau_m,
+                     tune_crater, Tuning)
 from .validation import AscurveValueError, check_damping, check_positive, check_range
 
 #: Problems whose tuning is kept (the same plant, limits and distance are tuned once).
 CACHE_SIZE = 256
-#: Upper end of gamma of the grids, comb teeth, zeros and scans (a deceleration four times
-#: as long as the acceleration), and of every shape (:func:`_beyond`). Beyond GAMMA_MAX: a
-#: grid of :data:`BEYOND_BETAS` betas by gammas spaced by the ratio :data:`BEYOND_RATIO`,
-#: and comb teeth up to ``gamma = BEYOND_COMB`` at :data:`BEYOND_TEETH` positions per band
-#: (its ends), the best :data:`KEEP_BEYOND` of each joining the refined candidates.
+#: Upper end of gamma of the box: its grids, comb teeth, zeros, edge scans and the thorough
+#: search's scan (a deceleration four times as long as the acceleration).
 GAMMA_MAX = 4.0
-GAMMA_LIMIT = 64.0
+#: Upper end of gamma of every shape (a deceleration at most 64 times as long as the
+#: acceleration; :data:`ascurve_ros.core.tuning.MOVE_GAMMA`, what a move may be given by hand).
+GAMMA_LIMIT = MOVE_GAMMA[1]
+#: Beyond the box (:func:`_beyond`): a grid of :data:`BEYOND_BETAS` betas by gammas spaced by
+#: the ratio :data:`BEYOND_RATIO`, and comb teeth up to ``gamma = BEYOND_COMB`` at
+#: :data:`BEYOND_TEETH` positions per band (its ends, widened by :data:`COMB_MARGIN`), the best
+#: :data:`KEEP_BEYOND` of each, at least a step of that grid apart, joining the refined
+#: candidates.
 BEYOND_BETAS = 21
 BEYOND_RATIO = 1.05
 BEYOND_COMB = 6.0
@@ -534,9 +539,9 @@ def _search(problem, seeds, tm, best_seed, search='fast'):
     out, o_step = _beyond(problem, best_seed)
     centres, h = _join(problem, centres, h, out, o_step, KEEP_BEYOND)
     if len(out) and BEYOND_COMB > GAMMA_MAX:
-        oc, rel = _comb_candidates(problem, tm, 1.0, min(out[-1, 1], BEYOND_COMB), BEYOND_TEETH)
+        oc, _ = _comb_candidates(problem, tm, 1.0, min(out[-1, 1], BEYOND_COMB), BEYOND_TEETH)
         beyond = oc[:, 1] > GAMMA_MAX
-        centres, h = _join(problem, centres, h, oc[beyond], rel[beyond] * oc[beyond],
+        centres, h = _join(problem, centres, h, oc[beyond], _beyond_steps(problem, oc[beyond]),
                            KEEP_BEYOND)
     c_lb = problem.bound(centres[:, 0], centres[:, 1])
     pool_pts, pool_lb = [centres], [c_lb]
@@ -594,16 +599,20 @@ def _beyond(problem, limit):
     """
     gs = np.geomspace(GAMMA_MAX, GAMMA_LIMIT, 257)
     ok = problem.duration(problem.beta_min, gs) < limit
-    if not ok[1:].any():
+    if GAMMA_LIMIT <= GAMMA_MAX or not ok.any():
         return np.empty((0, 2)), np.empty((0, 2))
     g_hi = gs[min(np.nonzero(ok)[0][-1] + 1, gs.size - 1)]
     n = max(2, int(math.ceil(math.log(g_hi / GAMMA_MAX) / math.log(BEYOND_RATIO))) + 1)
     bb, gg = np.meshgrid(np.linspace(problem.beta_min, 1.0, BEYOND_BETAS),
                          np.geomspace(GAMMA_MAX, g_hi, n)[1:])
     pts = np.column_stack((bb.ravel(), gg.ravel()))
-    step = np.column_stack((np.full(len(pts), max(1.0 - problem.beta_min, 1e-6)
+    return pts, _beyond_steps(problem, pts)
+
+
+def _beyond_steps(problem, pts):
+    """Return the steps of the grid beyond the box at shapes (in gamma, relative to it)."""
+    return np.column_stack((np.full(len(pts), max(1.0 - problem.beta_min, 1e-6)
                                     / (BEYOND_BETAS - 1)), pts[:, 1] * (BEYOND_RATIO - 1.0)))
-    return pts, step
 
 
 def _ends_settled(problem, point, worst):
@@ -845,9 +854,9 @@ def _edge_starts(problem, duration, windows):
     """
     Return the settled shapes of least duration on the box's lower edges, below ``duration``.
 
-    ``beta = beta_min`` (the jerk limit) and ``gamma = 1`` are each scanned at
-    :data:`EDGE_SCAN` points up to where the move alone lasts ``duration`` (the duration grows
-    along both); a narrow settled valley that ends on the edge is found there.
+    ``beta = beta_min`` (the jerk limit, up to ``gamma = GAMMA_MAX``) and ``gamma = 1`` are
+    each scanned at :data:`EDGE_SCAN` points up to where the move alone lasts ``duration`` (the
+    duration grows along both); a narrow settled valley that ends on the edge is found there.
     """
     out = []
     for axis in (0, 1):
@@ -1006,7 +1015,8 @@ def _scan(problem, point, worst, where, edges=False):
     """
     Return a better shape than ``point`` from a scan of a fine grid, its worst case, frequency.
 
-    Every point of a grid of steps :data:`SCAN_STEP` over the box in which a shape can beat
+    Every point of a grid of steps :data:`SCAN_STEP` over the box (``gamma <= GAMMA_MAX``) in
+    which a shape can beat
     ``worst`` (:func:`_box`) is screened by a compiled sweep of the grid
     (:func:`ascurve_ros.core.kernels.grid_screen`): out when its move alone lasts ``worst`` or
     longer, or when the last extremum of its ringing at or above the tolerance comes later
@@ -1024,8 +1034,10 @@ def _scan(problem, point, worst, where, edges=False):
     scanned: ``gamma = 1`` (a symmetric move), ``beta = beta_min`` (the jerk limit) and, when
     the box reaches it, ``beta = 1`` (no constant-acceleration phase). The best shape often
     lies on one of them (in the brute-force references of docs/BENCHMARKS.md, 93 of the 163
-    of seeds 13, 29 and 31), where a search that starts inside can stall short of it or in
-    another basin; the lines are a few hundred points instead of the grid's thousands.
+    of seeds 13, 29 and 31 when they stopped at ``GAMMA_MAX``; 34 with the search beyond it),
+    where a search that starts inside can stall short of it or in another basin; the lines
+    are a few hundred points instead of the grid's thousands. Neither scan looks beyond
+    ``GAMMA_MAX``.
     """
     b_lo = problem.beta_min
     b_hi, g_hi = _box(problem, worst)
@@ -1129,7 +1141,8 @@ def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=N
         damping_ratio``; each mode rings on its own and the worst over all is minimised.
     search : str
         ``'fast'`` (the search the module describes; a p99 of about 20 ms per tuning here)
-        or ``'thorough'``, which scans the fine grid over the whole box (:func:`_scan`)
+        or ``'thorough'``, which scans the fine grid over the whole box ``gamma <= 4``
+        (:func:`_scan`)
         instead of its edges only, then walks down thin valleys
         (:func:`_checked_walk`): nearer the optimum on plants where it is a narrow pocket or
         valley, at about twice the time (docs/BENCHMARKS.md, section 5).

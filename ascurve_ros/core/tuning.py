@@ -23,8 +23,9 @@ from .validation import AscurveValueError, check_array, check_positive, check_ra
 
 #: Asymmetries a move may be given by hand (the server's ``gamma``, ``ascurve plan --gamma``):
 #: from 1, below which the deceleration would peak at ``amax / gamma``, above the actuator's
-#: ``amax``, to 20, a deceleration twenty times as long as the acceleration.
-MOVE_GAMMA = (1.0, 20.0)
+#: ``amax``, to 64, a deceleration 64 times as long as the acceleration (the most robust
+#: tuning chooses, so that any tuned shape can also be given by hand).
+MOVE_GAMMA = (1.0, 64.0)
 
 
 def check_move_gamma(gamma, name='gamma'):
@@ -54,7 +55,7 @@ def check_move_gamma(gamma, name='gamma'):
     >>> check_move_gamma(0.5)
     Traceback (most recent call last):
     ...
-    ascurve_ros.core.validation.AscurveValueError: gamma must be in [1, 20], got 0.5: below 1 \
+    ascurve_ros.core.validation.AscurveValueError: gamma must be in [1, 64], got 0.5: below 1 \
 the deceleration peaks at amax / gamma = 2 amax, above the acceleration limit
 
     """
