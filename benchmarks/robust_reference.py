@@ -288,21 +288,9 @@ def brute_force(plant, step=STEP, walk=True):
     ng = max(2, int(math.ceil((g_max - 1.0) / step)) + 1)
     bf, gf = np.meshgrid(np.linspace(b_min, b_max, nb), np.linspace(1.0, g_max, ng))
     best, checked = _search(plant, bf.ravel(), gf.ravel(), best)
-    n_checked = len(checked)
-    everything = list(checked)
-    for count, reach, sub in LOCAL:
-        centres = [(c[1], c[2]) for c in checked[:count]] or [(best[1], best[2])]
-        h = step * reach
-        bs, gs = [], []
-        for b0, g0 in centres:
-            db = np.linspace(-h, h, 2 * sub + 1)
-            bb, gg = np.meshgrid(np.clip(b0 + db, b_min, 1.0), np.clip(g0 + db, 1.0, GAMMA_MAX))
-            bs.append(bb.ravel())
-            gs.append(gg.ravel())
-        best, checked = _search(plant, np.concatenate(bs), np.concatenate(gs), best)
-        n_checked += len(checked)
-        everything += checked
-        step = h / sub
+    best, finer = _local(plant, best, checked, step, 1.0, GAMMA_MAX)
+    everything = checked + finer
+    n_checked = len(everything)
     # The exact zeros of the ringing at frequencies across the band: with no band (or a
     # narrow one) the best shapes are islands around them, smaller than any grid.
     zb, zg = _zeros(plant, b_max, g_max)
@@ -318,6 +306,32 @@ def brute_force(plant, step=STEP, walk=True):
            'worst_frequency_hz': best[3], 'checked': n_checked + patterned + walked,
            'box': [b_max, g_max], 'seconds': time.perf_counter() - t_start}
     return beyond(plant, ref) if walk else ref
+
+
+def _local(plant, best, checked, step, g_lo, g_hi, relative=False):
+    """
+    Return ``(best, checked)`` after the finer grids of :data:`LOCAL` around the best shapes.
+
+    Each stage grids around the best ``count`` shapes of the stage before (of ``checked``
+    first), ``reach`` times that stage's step to each side in ``sub`` steps, gamma kept in
+    ``[g_lo, g_hi]`` (and its offsets relative to each centre's with ``relative``); the first
+    stage's step is ``step``. Returns the best and every shape the stages checked.
+    """
+    found = []
+    for count, reach, sub in LOCAL:
+        centres = [(c[1], c[2]) for c in checked[:count]] or [(best[1], best[2])]
+        h = step * reach
+        bs, gs = [], []
+        for b0, g0 in centres:
+            db = np.linspace(-h, h, 2 * sub + 1)
+            g = g0 * (1.0 + db) if relative else g0 + db
+            bb, gg = np.meshgrid(np.clip(b0 + db, plant.beta_min, 1.0), np.clip(g, g_lo, g_hi))
+            bs.append(bb.ravel())
+            gs.append(gg.ravel())
+        best, checked = _search(plant, np.concatenate(bs), np.concatenate(gs), best)
+        found += checked
+        step = h / sub
+    return best, found
 
 
 def _pattern(plant, best, everything, g_hi, relative=False):
@@ -393,23 +407,9 @@ def beyond(plant, ref):
     ng = max(2, int(math.ceil(math.log(g_max / GAMMA_MAX) / math.log1p(STEP))) + 1)
     bf, gf = np.meshgrid(np.linspace(b_min, b_max, nb), np.geomspace(GAMMA_MAX, g_max, ng))
     best, checked = _search(plant, bf.ravel(), gf.ravel(), best)
-    n_checked = len(checked)
-    everything = list(checked)
-    step = STEP
-    for count, reach, sub in LOCAL:
-        centres = [(c[1], c[2]) for c in checked[:count]] or [(best[1], best[2])]
-        h = step * reach
-        bs, gs = [], []
-        for b0, g0 in centres:
-            db = np.linspace(-h, h, 2 * sub + 1)
-            bb, gg = np.meshgrid(np.clip(b0 + db, b_min, 1.0),
-                                 np.clip(g0 * (1.0 + db), GAMMA_MAX, GAMMA_LIMIT))
-            bs.append(bb.ravel())
-            gs.append(gg.ravel())
-        best, checked = _search(plant, np.concatenate(bs), np.concatenate(gs), best)
-        n_checked += len(checked)
-        everything += checked
-        step = h / sub
+    best, finer = _local(plant, best, checked, STEP, GAMMA_MAX, GAMMA_LIMIT, relative=True)
+    everything = checked + finer
+    n_checked = len(everything)
     zb, zg = _zeros(plant, b_max, g_max, GAMMA_MAX)
     teeth = _teeth(plant, b_max, min(g_max, TEETH_MAX))
     for b, g in ((zb, zg), (teeth[:, 0], teeth[:, 1])):
