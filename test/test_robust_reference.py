@@ -111,6 +111,47 @@ def test_a_long_gentle_deceleration_beyond_the_main_box_settles_sooner(monkeypat
     assert boxed.worst_settled_at_s > 4.0 * reference
 
 
+def _streamed_worst(plant, beta, gamma, frequencies=101, dt=1.0 / 333.0):
+    """Worst settling instant (not before the end) of a shape streamed at 333 Hz."""
+    from ascurve_ros.core.measure import settling_from_samples
+    from ascurve_ros.core.plant import BeamPlant
+    from ascurve_ros.core.profile import plan_move
+    move = plan_move(0.0, plant.distance, vmax=plant.vmax, amax=plant.amax, beta=beta,
+                     gamma=gamma)
+    t = np.arange(1, int((move.duration + 1.0) / dt)) * dt
+    acc = np.where(t <= move.duration, move.sample(np.minimum(t, move.duration))[2], 0.0)
+    mode = plant.modes[0]
+    worst = 0.0
+    for f in np.linspace(*mode.limits, frequencies):
+        tip = BeamPlant(f, mode.damping_ratio, dt).simulate(acc)
+        worst = max(worst, move.duration, settling_from_samples(
+            t, tip, 0.0, move.duration, plant.tol)['settled_at_s'])
+    return worst
+
+
+def test_the_shape_beyond_the_main_box_settles_sooner_on_the_333_hz_stream_too(monkeypatch):
+    # Plant 13 of seed 29: the best shape inside gamma <= 4 settles 0.435 s after the start,
+    # the tuned one beyond it 0.142 s. Streamed at 333 Hz through the servo's beam model (its
+    # base acceleration linear between samples) at 101 true frequencies across the band, with
+    # the settling taken from the samples, each is within two samples of its prediction
+    # (measured 0.4354 s and 0.1424 s).
+    from ascurve_ros.core import robust
+    plant, reference = _stored(29, 13)
+    tuned = plant.tune()
+    monkeypatch.setattr(robust, 'GAMMA_LIMIT', robust.GAMMA_MAX)
+    robust.clear_cache()
+    try:
+        boxed = plant.tune()
+    finally:
+        robust.clear_cache()
+    assert tuned.gamma > robust.GAMMA_MAX >= boxed.gamma
+    streamed = {}
+    for name, r in (('tuned', tuned), ('boxed', boxed)):
+        streamed[name] = _streamed_worst(plant, r.beta, r.gamma)
+        assert abs(streamed[name] - r.worst_settled_at_s) <= 2.0 / 333.0, (name, streamed, r)
+    assert streamed['boxed'] > 2.5 * streamed['tuned']
+
+
 def test_the_stored_reference_beyond_the_main_box_is_a_fresh_brute_force():
     # The stored references were extended beyond gamma = 4 (robust_reference.py --beyond, the
     # last stage of the brute force): on plant 17 of seed 13, whose optimum lies there, a
