@@ -33,6 +33,7 @@ show as a tuning below it (ratio below 1 in docs/BENCHMARKS.md).
 """
 
 import argparse
+import contextlib
 from dataclasses import dataclass
 import json
 import math
@@ -118,6 +119,19 @@ class Plant:
 
 
 PAPER_PLANT = Plant(0.27, 0.14, 1.4, (Mode(15.87, 0.015, 0.1),), 0.1, 28.0)
+
+
+@contextlib.contextmanager
+def boxed():
+    """Keep the tuner inside ``gamma <= GAMMA_MAX`` (as it was before its search beyond)."""
+    limit = robust.GAMMA_LIMIT
+    robust.GAMMA_LIMIT = robust.GAMMA_MAX
+    robust.clear_cache()
+    try:
+        yield
+    finally:
+        robust.GAMMA_LIMIT = limit
+        robust.clear_cache()
 
 
 def random_plant(rng):

@@ -28,7 +28,6 @@ Run::
 """
 
 import argparse
-import contextlib
 import dataclasses
 import json
 from pathlib import Path
@@ -98,7 +97,7 @@ def against_reference(rows, repeats=REPEATS):
     included), ``tune_least_ms`` the least (the tuner's own cost). The thorough search is
     tuned once per plant from scratch (``thorough_ratios``, ``thorough_ms``), and the fast
     search once more kept inside ``gamma <= GAMMA_MAX`` (``boxed_ratios``, ``boxed_ms``:
-    :func:`boxed`).
+    :func:`robust_reference.boxed`).
     """
     ratios, tune_ms, least_ms, crater_ms = [], [], [], []
     thorough, thorough_ms, shapes, inside, inside_ms = [], [], [], [], []
@@ -124,7 +123,7 @@ def against_reference(rows, repeats=REPEATS):
         thorough_ms.append((time.perf_counter() - t0) * 1e3)
         thorough.append(r.worst_settled_at_s / row['reference']['worst_settled_at_s'])
         shapes.append(shape + [r.beta, r.gamma])
-        with boxed():
+        with robust_reference.boxed():
             t0 = time.perf_counter()
             r = plant.tune()
             inside_ms.append((time.perf_counter() - t0) * 1e3)
@@ -134,19 +133,6 @@ def against_reference(rows, repeats=REPEATS):
             'thorough_ratios': np.array(thorough), 'thorough_ms': np.array(thorough_ms),
             'shapes': np.array(shapes), 'boxed_ratios': np.array(inside),
             'boxed_ms': np.array(inside_ms), 'repeats': repeats}
-
-
-@contextlib.contextmanager
-def boxed():
-    """Keep the tuner inside ``gamma <= GAMMA_MAX`` (as it was before its search beyond)."""
-    limit = robust.GAMMA_LIMIT
-    robust.GAMMA_LIMIT = robust.GAMMA_MAX
-    robust.clear_cache()
-    try:
-        yield
-    finally:
-        robust.GAMMA_LIMIT = limit
-        robust.clear_cache()
 
 
 def perturbed_worst(plant, beta, gamma, tol_factor=1.0, zeta_factor=1.0):

@@ -87,7 +87,7 @@ def test_the_fast_search_scans_the_edges_of_the_box(seed, row, axis, value, monk
         robust.clear_cache()
 
 
-def test_a_long_gentle_deceleration_beyond_the_main_box_settles_sooner(monkeypatch):
+def test_a_long_gentle_deceleration_beyond_the_main_box_settles_sooner():
     # Plant 60 of seed 31, a short move (a tenth of vmax tau_m): the best shape with
     # gamma <= 4 (the main box) is (1, 4), settled 0.8668 s after the start; the brute force
     # beyond it finds (1, 13.48), a deceleration at amax / 13.5, settled at the end of the
@@ -102,12 +102,8 @@ def test_a_long_gentle_deceleration_beyond_the_main_box_settles_sooner(monkeypat
     dense = ringing.sampled_worst(plant.distance, plant.vmax, plant.amax, r.beta, r.gamma,
                                   plant.modes, plant.tol, 20001)[0][0]
     assert dense <= r.worst_settled_at_s * (1.0 + 1e-9)
-    monkeypatch.setattr(robust, 'GAMMA_LIMIT', robust.GAMMA_MAX)
-    robust.clear_cache()
-    try:
+    with robust_reference.boxed():
         boxed = plant.tune()
-    finally:
-        robust.clear_cache()
     assert boxed.worst_settled_at_s > 4.0 * reference
 
 
@@ -129,7 +125,7 @@ def _streamed_worst(plant, beta, gamma, frequencies=101, dt=1.0 / 333.0):
     return worst
 
 
-def test_the_shape_beyond_the_main_box_settles_sooner_on_the_333_hz_stream_too(monkeypatch):
+def test_the_shape_beyond_the_main_box_settles_sooner_on_the_333_hz_stream_too():
     # Plant 13 of seed 29: the best shape inside gamma <= 4 settles 0.435 s after the start,
     # the tuned one beyond it 0.142 s. Streamed at 333 Hz through the servo's beam model (its
     # base acceleration linear between samples) at 101 true frequencies across the band, with
@@ -138,12 +134,8 @@ def test_the_shape_beyond_the_main_box_settles_sooner_on_the_333_hz_stream_too(m
     from ascurve_ros.core import robust
     plant, reference = _stored(29, 13)
     tuned = plant.tune()
-    monkeypatch.setattr(robust, 'GAMMA_LIMIT', robust.GAMMA_MAX)
-    robust.clear_cache()
-    try:
+    with robust_reference.boxed():
         boxed = plant.tune()
-    finally:
-        robust.clear_cache()
     assert tuned.gamma > robust.GAMMA_MAX >= boxed.gamma
     streamed = {}
     for name, r in (('tuned', tuned), ('boxed', boxed)):

@@ -597,10 +597,13 @@ def _beyond(problem, limit):
     ``limit``, the best seed's worst case; it is empty when that is at GAMMA_MAX already.
     Each point's step is the grid's (in gamma, relative to it).
     """
+    none = np.empty((0, 2)), np.empty((0, 2))
+    if GAMMA_LIMIT <= GAMMA_MAX:
+        return none
     gs = np.geomspace(GAMMA_MAX, GAMMA_LIMIT, 257)
     ok = problem.duration(problem.beta_min, gs) < limit
-    if GAMMA_LIMIT <= GAMMA_MAX or not ok.any():
-        return np.empty((0, 2)), np.empty((0, 2))
+    if not ok.any():
+        return none
     g_hi = gs[min(np.nonzero(ok)[0][-1] + 1, gs.size - 1)]
     n = max(2, int(math.ceil(math.log(g_hi / GAMMA_MAX) / math.log(BEYOND_RATIO))) + 1)
     bb, gg = np.meshgrid(np.linspace(problem.beta_min, 1.0, BEYOND_BETAS),
