@@ -209,8 +209,10 @@ def test_within_a_thousandth_of_the_brute_force_on_fixed_plants(plant, reference
 def test_random_plants_against_a_fresh_brute_force():
     # The reference is recomputed here (about 50 s) on plants of a seed no stored reference
     # uses. Measured: fast and thorough at most 1.00074 on these 8 (plant 2, whose optimum is
-    # a pocket at gamma 5.73 beyond the main box: 1.2129 before the comb teeth beyond it, which
-    # were added after looking at it); neither below the reference by more than 0.01 %.
+    # a pocket at gamma 5.73 beyond the main box: 1.2129 before the comb teeth beyond it, and
+    # again with those teeth refined at the grid's steps only, until the best tooth was also
+    # refined from the teeth's spacing, KEEP_WIDE; both added after looking at it); neither
+    # below the reference by more than 0.01 %.
     fast, thorough = [], []
     for plant in robust_reference.random_plants(8, seed=2013):
         ref = robust_reference.brute_force(plant)['worst_settled_at_s']

@@ -63,12 +63,14 @@ GAMMA_LIMIT = MOVE_GAMMA[1]
 #: the ratio :data:`BEYOND_RATIO`, and comb teeth up to ``gamma = BEYOND_COMB`` at
 #: :data:`BEYOND_TEETH` positions per band (its ends, widened by :data:`COMB_MARGIN`), the best
 #: :data:`KEEP_BEYOND` of each, at least a step of that grid apart, joining the refined
-#: candidates.
+#: candidates; and the best :data:`KEEP_WIDE` of those teeth once more, refined from the
+#: spacing of the teeth (a pocket between them is reached from afar).
 BEYOND_BETAS = 21
 BEYOND_RATIO = 1.05
 BEYOND_COMB = 6.0
 BEYOND_TEETH = 2
 KEEP_BEYOND = 3
+KEEP_WIDE = 1
 #: Points per side of the first grid, points kept per level and levels of refinement.
 GRID = 16
 KEEP = 10
@@ -539,10 +541,13 @@ def _search(problem, seeds, tm, best_seed, search='fast'):
     out, o_step = _beyond(problem, best_seed)
     centres, h = _join(problem, centres, h, out, o_step, KEEP_BEYOND)
     if len(out) and BEYOND_COMB > GAMMA_MAX:
-        oc, _ = _comb_candidates(problem, tm, 1.0, min(out[-1, 1], BEYOND_COMB), BEYOND_TEETH)
-        beyond = oc[:, 1] > GAMMA_MAX
-        centres, h = _join(problem, centres, h, oc[beyond], _beyond_steps(problem, oc[beyond]),
-                           KEEP_BEYOND)
+        oc, rel = _comb_candidates(problem, tm, 1.0, min(out[-1, 1], BEYOND_COMB),
+                                   BEYOND_TEETH)
+        oc, rel = oc[oc[:, 1] > GAMMA_MAX], rel[oc[:, 1] > GAMMA_MAX]
+        # Twice: at the grid's steps (several teeth, each searched nearby) and at the teeth's
+        # own spacing (the best one, searched as widely as the teeth are apart).
+        centres, h = _join(problem, centres, h, oc, _beyond_steps(problem, oc), KEEP_BEYOND)
+        centres, h = _join(problem, centres, h, oc, rel * oc, KEEP_WIDE)
     c_lb = problem.bound(centres[:, 0], centres[:, 1])
     pool_pts, pool_lb = [centres], [c_lb]
     offsets = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1) if (i, j) != (0, 0)],
