@@ -46,24 +46,24 @@ def test_robust_tuning_figure_from_measured_rows(tmp_path):
 
 
 def test_fragility_judges_a_held_out_miss_on_changed_models():
-    # Plant 39 of seed 31: both searches stop 0.47 % above the reference; with the tolerance
+    # Plant 26 of seed 31: both searches stop 0.14 % above the reference; with the tolerance
     # 1 % lower or the damping 5 % lower the reference's shape loses its margin over both
-    # (measured 0.9989 and 0.9997), with 1 % higher or 5 % more damping it keeps it (1.0047).
-    # Plant 38 beside it is no miss.
+    # (measured 0.9992 and 0.9990), with 1 % higher or 5 % more damping it keeps it (1.0012,
+    # 1.0016). Plant 25 beside it is no miss.
     rows = robust_tuning.reference_rows(seed=31)
-    plant = robust_reference.Plant.from_dict(rows[39]['plant'])
-    ref = rows[39]['reference']
+    plant = robust_reference.Plant.from_dict(rows[26]['plant'])
+    ref = rows[26]['reference']
     assert robust_tuning.perturbed_worst(plant, ref['beta'], ref['gamma']) == pytest.approx(
         ref['worst_settled_at_s'], rel=1e-9)
     # As in the benchmark, a held-out set leaves out the paper's plant (index 0).
     # Plants are numbered as in the stored file when the rows start at 1.
-    res = robust_tuning.against_reference(rows[1:40], repeats=1)
-    got = robust_tuning.fragility([dict(res, seed=31, role='held out', rows=rows[1:40])])
-    assert 38 not in [r['plant'] for r in got]
-    got = [r for r in got if r['plant'] == 39]
-    assert [(r['search'], r['plant']) for r in got] == [('fast', 39), ('thorough', 39)]
+    res = robust_tuning.against_reference(rows[1:27], repeats=1)
+    got = robust_tuning.fragility([dict(res, seed=31, role='held out', rows=rows[1:27])])
+    assert 25 not in [r['plant'] for r in got]
+    got = [r for r in got if r['plant'] == 26]
+    assert [(r['search'], r['plant']) for r in got] == [('fast', 26), ('thorough', 26)]
     for r in got:
-        assert r['ratio'] > 1.004
+        assert r['ratio'] > 1.001
         assert len(r['changed']) == len(robust_tuning.PERTURBED)
         assert min(r['changed']) <= robust_tuning.RATIO_TARGET, r
         assert max(r['changed']) > robust_tuning.RATIO_TARGET, r

@@ -87,6 +87,29 @@ def test_the_fast_search_scans_the_edges_of_the_box(seed, row, axis, value, monk
         robust.clear_cache()
 
 
+#: Plants whose optimum lies on ``beta = 1`` beyond the box, which the fast search missed by
+#: 0.86 % and 0.80 % before both searches scanned that line: 29-40 at (1, 32.16), 13-60 at
+#: (1, 27.17).
+BEYOND_EDGE = [(29, 40), (13, 60)]
+
+
+@pytest.mark.parametrize('seed, row', BEYOND_EDGE)
+def test_both_searches_scan_the_line_beta_1_beyond_the_box(seed, row, monkeypatch):
+    from ascurve_ros.core import robust
+    plant, reference = _stored(seed, row)
+    for search in ('fast', 'thorough'):
+        r = plant.tune(search)
+        assert 0.999 < r.worst_settled_at_s / reference <= 1.001, search
+        assert r.beta == pytest.approx(1.0, rel=1e-12) and r.gamma > robust.GAMMA_MAX, search
+    # Without that line the fast search stalls elsewhere beyond the box.
+    monkeypatch.setattr(robust, '_beyond_lines', lambda problem, limit: [])
+    robust.clear_cache()
+    try:
+        assert plant.tune().worst_settled_at_s / reference > 1.005
+    finally:
+        robust.clear_cache()
+
+
 def test_a_long_gentle_deceleration_beyond_the_main_box_settles_sooner():
     # Plant 60 of seed 31, a short move (a tenth of vmax tau_m): the best shape with
     # gamma <= 4 (the main box) is (1, 4), settled 0.8668 s after the start; the brute force

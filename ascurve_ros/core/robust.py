@@ -124,6 +124,9 @@ POLISH_OFFSETS = np.array([(i, j) for i in (-2, -1, 0, 1, 2) for j in (-2, -1, 0
 #: of the shapes it finds below the fast search's worst case get the continuous-band check.
 SCAN_STEP = (0.005, 0.02)
 SCAN_CHECK = 10
+#: Both scans also screen the line ``beta = 1`` beyond the box (:func:`_beyond_lines`), at
+#: gammas 1 % apart.
+SCAN_BEYOND = 1.01
 #: The thorough search's last walk (:func:`_checked_walk`): its directions, their length per
 #: axis (beta, gamma) at radius 1, the candidates of a step checked over the bands, the most
 #: steps and the least radius.
@@ -1044,8 +1047,12 @@ def _scan(problem, point, worst, where, edges=False):
     lies on one of them (in the brute-force references of docs/BENCHMARKS.md, 93 of the 163
     of seeds 13, 29 and 31 when they stopped at ``GAMMA_MAX``; 34 with the search beyond it),
     where a search that starts inside can stall short of it or in another basin; the lines
-    are a few hundred points instead of the grid's thousands. Neither scan looks beyond
-    ``GAMMA_MAX``.
+    are a few hundred points instead of the grid's thousands.
+
+    Beyond ``GAMMA_MAX`` both scans screen the line ``beta = 1`` only, at gammas
+    :data:`SCAN_BEYOND` apart (:func:`_beyond_lines`), when the box reaches both ends: 96 of
+    the 154 references beyond the box lie on it (75 of them at GAMMA_LIMIT), and the search
+    beyond the box, refining a coarse grid from inside, stalled short of it on several.
     """
     b_lo = problem.beta_min
     b_hi, g_hi = _box(problem, worst)
@@ -1062,6 +1069,8 @@ def _scan(problem, point, worst, where, edges=False):
         lines += [(betas[-1:], gammas[1:])] if b_hi >= 1.0 else []
     else:
         lines = [(betas, gammas)]
+    if g_hi >= GAMMA_MAX and b_hi >= 1.0:
+        lines += [(np.ones(1), gs) for gs in _beyond_lines(problem, worst)]
     pts = []
     for bs, gs in lines:
         keep = _grid_screen(problem, bs, gs, screen, worst)
@@ -1085,6 +1094,28 @@ def _scan(problem, point, worst, where, edges=False):
     start = pts[i]
     found, w, f, _ = _polish(problem, start, np.array(SCAN_STEP) / 2.0, w, f)
     return (found, w, f) if w < worst else (point, worst, where)
+
+
+def _beyond_lines(problem, limit):
+    """
+    Return even gamma grids beyond the box, up to where the move alone outlasts ``limit``.
+
+    One grid per octave of gamma, each at the step :data:`SCAN_BEYOND` - 1 relative to the
+    octave's start (:func:`_grid_screen` takes even grids; a relative step keeps the lines a
+    few hundred points long out to GAMMA_LIMIT).
+    """
+    gs = np.geomspace(GAMMA_MAX, GAMMA_LIMIT, 257)
+    ok = problem.duration(problem.beta_min, gs) < limit
+    if GAMMA_LIMIT <= GAMMA_MAX or not ok.any():
+        return []
+    top = gs[min(np.nonzero(ok)[0][-1] + 1, gs.size - 1)]
+    out, lo = [], GAMMA_MAX
+    while lo < top:
+        hi = min(2.0 * lo, top)
+        n = max(2, int(math.ceil((hi - lo) / (lo * (SCAN_BEYOND - 1.0)))) + 1)
+        out.append(np.linspace(lo, hi, n)[1:])
+        lo = hi
+    return out
 
 
 def _grid_screen(problem, betas, gammas, screen, limit):
