@@ -119,6 +119,11 @@ class Plant:
 
 
 PAPER_PLANT = Plant(0.27, 0.14, 1.4, (Mode(15.87, 0.015, 0.1),), 0.1, 28.0)
+#: The three plants of the issue that set the targets of the robust tuning: the paper's, a
+#: slower one (12.3 Hz, +-15 %) and a faster one (22 Hz, +-8 %, tolerance 0.2).
+ISSUE_PLANTS = (PAPER_PLANT,
+                Plant(0.5, 0.2, 1.0, (Mode(12.3, 0.02, 0.15),), 0.1, 12.5),
+                Plant(0.12, 0.3, 3.0, (Mode(22.0, 0.01, 0.08),), 0.2, 100.0))
 
 
 @contextlib.contextmanager

@@ -31,7 +31,9 @@ import argparse
 import dataclasses
 import json
 from pathlib import Path
+import subprocess
 import sys
+import tempfile
 import time
 
 from ascurve_ros.cli.output import markdown_table
@@ -59,6 +61,13 @@ REPEATS = 3
 #: factor of the tolerance, factor of every damping ratio.
 PERTURBED = (('tol -1 %', 0.99, 1.0), ('tol +1 %', 1.01, 1.0), ('zeta -5 %', 1.0, 0.95),
              ('zeta +5 %', 1.0, 1.05))
+#: The commit whose robust tuner the issue of these targets timed (240-480 ms per goal on the
+#: paper's plant, 620-720 ms on slower ones, then): timed again beside the tuner on the
+#: issue's plants in every run (:func:`then_and_now`), it tells how fast this shared machine
+#: is in that run compared with the day of those figures.
+THEN_COMMIT = '6a04dc3'
+#: What the issue measured with it, per goal [ms]: the paper's plant, slower plants.
+THEN_ISSUE_MS = ('240-480', '620-720')
 TWO_MODES = (Mode(15.87, 0.015, 0.05), Mode(12.5, 0.01, 0.05))
 TWO_MODE_MOVE = {'distance': 0.27, 'vmax': 0.14, 'amax': 1.4, 'jmax': 28.0, 'tol': 0.1}
 
@@ -133,6 +142,98 @@ def against_reference(rows, repeats=REPEATS):
             'thorough_ratios': np.array(thorough), 'thorough_ms': np.array(thorough_ms),
             'shapes': np.array(shapes), 'boxed_ratios': np.array(inside),
             'boxed_ms': np.array(inside_ms), 'repeats': repeats}
+
+
+#: Times the tuner of :data:`THEN_COMMIT` (its own ``ascurve_ros.core``, taken out of git) on
+#: the plants of argv[2] in a process of its own: each once to warm up, then argv[3] times.
+_THEN_SCRIPT = """
+import json, sys, time
+sys.path.insert(0, sys.argv[1])
+from ascurve_ros.core.robust import tune_robust
+out = []
+for kwargs in json.loads(sys.argv[2]):
+    tune_robust(**kwargs)
+    ms = []
+    for _ in range(int(sys.argv[3])):
+        t0 = time.perf_counter()
+        r = tune_robust(**kwargs)
+        ms.append((time.perf_counter() - t0) * 1e3)
+    out.append({'ms': ms, 'worst_settled_at_s': r.worst_settled_at_s})
+print(json.dumps(out))
+"""
+
+
+def then_and_now(plants=robust_reference.ISSUE_PLANTS, repeats=REPEATS):
+    """
+    Return the tuner of :data:`THEN_COMMIT` and this one timed on the same plants, one run.
+
+    The old tuner (one mode, no cache) runs from its own ``ascurve_ros/core`` of that commit,
+    extracted with ``git archive`` into a temporary directory, in a child process; this one
+    runs here, each plant tuned ``repeats`` times from scratch after a warm-up. Returns
+    ``{'rows': [...], 'commit': ...}``, or ``{'skipped': reason}`` where git or the commit
+    is not there (a copy without the history).
+    """
+    root = HERE.parent
+    kwargs = [{'fn': p.modes[0].frequency_hz, 'vmax': p.vmax, 'amax': p.amax,
+               'distance': p.distance, 'band': p.modes[0].band,
+               'damping_ratio': p.modes[0].damping_ratio, 'jmax': p.jmax, 'tol': p.tol}
+              for p in plants]
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            tar = subprocess.run(['git', '-C', str(root), 'archive', THEN_COMMIT,
+                                  'ascurve_ros/__init__.py', 'ascurve_ros/core'],
+                                 capture_output=True, check=True).stdout
+            subprocess.run(['tar', '-x', '-C', tmp], input=tar, check=True)
+        except (OSError, subprocess.CalledProcessError) as exc:
+            return {'skipped': 'the tuner of commit %s is not at hand (%s)'
+                    % (THEN_COMMIT, getattr(exc, 'stderr', b'').decode().strip() or exc)}
+        rows = [_then_and_now_row(tmp, plant, k, repeats) for plant, k in zip(plants, kwargs)]
+    return {'rows': rows, 'commit': THEN_COMMIT, 'repeats': repeats}
+
+
+def _then_and_now_row(tmp, plant, kwargs, repeats):
+    """Time the old tuner (extracted into ``tmp``), then this one, on one plant."""
+    done = subprocess.run([sys.executable, '-c', _THEN_SCRIPT, tmp, json.dumps([kwargs]),
+                           str(repeats)], capture_output=True, text=True, check=True)
+    old = json.loads(done.stdout)[0]
+    plant.tune()  # warm-up
+    now = []
+    for _ in range(repeats):
+        robust.clear_cache()
+        t0 = time.perf_counter()
+        r = plant.tune()
+        now.append((time.perf_counter() - t0) * 1e3)
+    m = plant.modes[0]
+    return {'plant': '%g Hz +-%g %%, %g m' % (m.frequency_hz, 100 * m.band, plant.distance),
+            'then_ms': old['ms'], 'then_worst_s': old['worst_settled_at_s'],
+            'now_ms': now, 'now_worst_s': r.worst_settled_at_s}
+
+
+def then_and_now_lines(result):
+    """Return the lines of the document on :func:`then_and_now` (a table and a sentence)."""
+    tn = result.get('then_and_now')
+    if not tn:
+        return []
+    if 'skipped' in tn:
+        return ['The tuner of the issue was not timed in this run: %s.' % tn['skipped'], '']
+    rows = tn['rows']
+    table = markdown_table(
+        ['plant', 'then: first [ms]', 'then: least [ms]', 'now: first [ms]',
+         'now: least [ms]', 'least, then / now', 'worst case, then [s]', 'now [s]'],
+        [[r['plant'], '%.0f' % r['then_ms'][0], '%.0f' % min(r['then_ms']),
+          '%.1f' % r['now_ms'][0], '%.1f' % min(r['now_ms']),
+          '%.0f' % (min(r['then_ms']) / min(r['now_ms'])), '%.5f' % r['then_worst_s'],
+          '%.5f' % r['now_worst_s']] for r in rows], pad=False)
+    paper = min(rows[0]['then_ms'])
+    return [
+        'How fast this machine was in this run: the robust tuner of commit %s (what the '
+        "issue that set the 20 ms target timed at %s ms per goal on the paper's plant and %s "
+        'ms on slower plants, that day) and this one, on the three plants of that issue, each '
+        'tuned %d times from scratch after a warm-up, side by side in this run:'
+        % (tn['commit'], THEN_ISSUE_MS[0], THEN_ISSUE_MS[1], tn['repeats']), '', table, '',
+        "The old tuner's least time on the paper's plant, %.0f ms, against that issue's %s ms "
+        'puts this run at %.1f to %.1f times the time of that day.'
+        % (paper, THEN_ISSUE_MS[0], paper / 480.0, paper / 240.0), '']
 
 
 def perturbed_worst(plant, beta, gamma, tol_factor=1.0, zeta_factor=1.0):
@@ -345,7 +446,7 @@ def run(recompute=False):
         res = {k: np.asarray(v).tolist() for k, v in against_reference(rows).items()}
         sets.append(dict(res, seed=seed, role=role, rows=rows))
     return {'sets': sets, 'repeats': REPEATS, 'two_modes': two_mode_rows(),
-            'fragility': fragility(sets)}
+            'fragility': fragility(sets), 'then_and_now': then_and_now()}
 
 
 def _sets(result):
@@ -458,7 +559,9 @@ def describe(result):
         'search inside gamma <= 4, nothing of it chosen on them. The search beyond gamma = 4 '
         'came after all five sets were drawn: its grid was set once, its comb teeth (up to '
         'gamma 6) were added after looking at misses on seed 31 and on the plants of the slow '
-        'test (seed 2013), their effect measured on all five sets at once. Both sides use the '
+        'test (seed 2013), their effect measured on all five sets at once; the scans of the '
+        'line beta = 1 beyond gamma = 4 were added after counting the stored optima on it (96 '
+        'of the 154 beyond the box), measured on all five sets at once too. Both sides use the '
         'same exact evaluation '
         '(closed-form ringing, checked against `core.beam` to 1e-10 s; the band worst case '
         'against 100k- and 200k-point sweeps to 1e-6). Tuning times: each plant tuned %d times '
@@ -473,7 +576,7 @@ def describe(result):
          "`search='thorough'`, parameter `robust_search`): %s. The target is not met on new "
          'plants.' % '; '.join(verdict)) if verdict else '', '',
         _below_line(result), '',
-    ] + fragility_lines(result) + [
+    ] + then_and_now_lines(result) + fragility_lines(result) + [
         'Two-mode plant: "worst, each mode" judges the ringing of each mode on its own over its '
         '+-5 % band (what `robust` minimises and `dual` is ranked by, as for an XY stage with '
         'one mode per axis); "summed tip" adds the exact responses of both modes, at the model '

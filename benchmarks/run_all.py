@@ -19,7 +19,7 @@ import time
 
 from ascurve_ros.core.profile import plan_move
 import band_shape
-from bench_util import machine, PAPER, ROOT, RuckigMove
+from bench_util import cpu_model, machine, PAPER, ROOT, RuckigMove
 import cpu_load
 import numpy as np
 import planning_cost
@@ -527,10 +527,11 @@ def only(args, settings, out):
                                       quiet=args.quiet)
         except (streaming.StreamingUnavailable, cpu_load.CpuUnavailable) as exc:
             settings['%s_skipped' % name] = str(exc)
-        note = ('Measured %s UTC in %.0f s on its own (`run_all.py --only %s`), load average '
-                '(1/5/15 min) at its start %s.'
+        # The machine may not be the one of the header (machines of the same kind differ).
+        note = ('Measured %s UTC in %.0f s on its own (`run_all.py --only %s`, cpu %s), load '
+                'average (1/5/15 min) at its start %s.'
                 % (datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M'),
-                   time.monotonic() - t0, name, load))
+                   time.monotonic() - t0, name, cpu_model(), load))
         number, build = SECTIONS[name]
         blocks[number] = build(result, settings, note)
         results[name] = result

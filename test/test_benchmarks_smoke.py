@@ -45,6 +45,22 @@ def test_robust_tuning_figure_from_measured_rows(tmp_path):
     assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 20000
 
 
+def test_the_tuner_the_issue_timed_is_timed_again_beside_this_one():
+    # The old tuner comes out of git (commit THEN_COMMIT); a copy without that history skips.
+    root = Path(__file__).resolve().parents[1]
+    if subprocess.run(['git', '-C', str(root), 'cat-file', '-e',
+                       robust_tuning.THEN_COMMIT + '^{commit}']).returncode != 0:
+        pytest.skip('commit %s is not in this copy' % robust_tuning.THEN_COMMIT)
+    res = robust_tuning.then_and_now(robust_reference.ISSUE_PLANTS[:1], repeats=1)
+    (row,) = res['rows']
+    # The issue's figure for the old tuner on the paper's plant, 2.09950 s: it is that tuner.
+    assert row['then_worst_s'] == pytest.approx(2.09950, abs=5e-6)
+    assert row['now_worst_s'] < row['then_worst_s']
+    assert len(row['then_ms']) == len(row['now_ms']) == 1 and min(row['then_ms']) > 0.0
+    text = ' '.join(robust_tuning.then_and_now_lines({'then_and_now': res}))
+    assert 'commit %s' % robust_tuning.THEN_COMMIT in text and '15.87 Hz' in text
+
+
 def test_fragility_judges_a_held_out_miss_on_changed_models():
     # Plant 26 of seed 31: both searches stop 0.14 % above the reference; with the tolerance
     # 1 % lower or the damping 5 % lower the reference's shape loses its margin over both

@@ -5,7 +5,6 @@ from pathlib import Path
 import sys
 
 from ascurve_ros.core import ringing
-from ascurve_ros.core.ringing import Mode
 import numpy as np
 import pytest
 
@@ -14,11 +13,7 @@ import robust_reference  # noqa: E402
 
 #: Plants of the issue with the brute force's optimum, as printed by
 #: ``benchmarks/robust_reference.py`` (regenerate with ``brute_force(plant)``).
-FIXED = [
-    (robust_reference.PAPER_PLANT, 2.098957),
-    (robust_reference.Plant(0.5, 0.2, 1.0, (Mode(12.3, 0.02, 0.15),), 0.1, 12.5), 2.793584),
-    (robust_reference.Plant(0.12, 0.3, 3.0, (Mode(22.0, 0.01, 0.08),), 0.2, 100.0), 0.608253),
-]
+FIXED = list(zip(robust_reference.ISSUE_PLANTS, (2.098957, 2.793584, 0.608253)))
 
 
 def _stored(seed, row):

@@ -1179,9 +1179,9 @@ def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=N
         Several modes (frequency, damping, band each) instead of ``fn, band,
         damping_ratio``; each mode rings on its own and the worst over all is minimised.
     search : str
-        ``'fast'`` (the search the module describes; a p99 of about 20 ms per tuning here)
-        or ``'thorough'``, which scans the fine grid over the whole box ``gamma <= 4``
-        (:func:`_scan`)
+        ``'fast'`` (the search the module describes; a p99 of 20-65 ms per tuning on the
+        machines here) or ``'thorough'``, which scans the fine grid over the whole box
+        ``gamma <= 4`` and the line ``beta = 1`` beyond it (:func:`_scan`)
         instead of its edges only, then walks down thin valleys
         (:func:`_checked_walk`): nearer the optimum on plants where it is a narrow pocket or
         valley, at about twice the time (docs/BENCHMARKS.md, section 5).
