@@ -1,12 +1,14 @@
 """
 Run a node through ``nodes.runtime.run`` that hangs once it is told to stop.
 
-Usage: ``python hanging_node.py cleanup|callback [--ros-args ...]``.  ``cleanup``: its
+Usage: ``python hanging_node.py cleanup|callback|exit [--ros-args ...]``.  ``cleanup``: its
 ``destroy_node`` never returns.  ``callback``: its first timer callback prints ``ready`` and
-never returns (so the spin can never see the context shut down).
+never returns (so the spin can never see the context shut down).  ``exit``: its clean-up ends,
+and then an at-exit handler never returns (the interpreter's exit hangs).
 A test helper (``test/test_reliability_shutdown.py``), not an executable.
 """
 
+import atexit
 import sys
 import threading
 
@@ -37,5 +39,12 @@ def hanging_node(where):
     return HangingNode
 
 
+def hang_at_exit():
+    """Never return (an at-exit handler of the ``exit`` case)."""
+    threading.Event().wait()
+
+
 if __name__ == '__main__':
+    if sys.argv[1] == 'exit':
+        atexit.register(hang_at_exit)
     sys.exit(run(hanging_node(sys.argv[1])))

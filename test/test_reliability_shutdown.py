@@ -22,7 +22,8 @@ Promise: a signal ends each node cleanly; a node that cannot start says why and 
   traceback.
 - A node whose shutdown hangs (in its clean-up after SIGINT, in a callback that never returns
   after SIGTERM) ends itself ``SHUTDOWN_TIMEOUT_S`` after the signal with exit 1, and its
-  output says so and shows where its main thread was.
+  output says so and shows where its main thread was; one whose exit hangs after its clean-up
+  (an at-exit handler) ends itself ``EXIT_TIMEOUT_S`` after it, with exit 1 and the stacks.
 """
 
 import random
@@ -32,7 +33,7 @@ import sys
 import time
 
 from ascurve_ros.launching.processes import executable, NodeProcess
-from ascurve_ros.nodes.runtime import SHUTDOWN_TIMEOUT_S
+from ascurve_ros.nodes.runtime import EXIT_TIMEOUT_S, SHUTDOWN_TIMEOUT_S
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
 from reliability_util import CONFIG, NODES, ROOT
@@ -139,6 +140,26 @@ def test_a_node_whose_shutdown_hangs_ends_itself_and_says_where(
             % (SHUTDOWN_TIMEOUT_S, sig.name)) in out, out
     frame = {'cleanup': 'in destroy_node', 'callback': 'in tick'}[where]
     assert frame in out, out  # the stack of the main thread, where it hung
+
+
+@pytest.mark.ros
+def test_a_node_whose_exit_hangs_after_its_clean_up_ends_itself(ros_domain, tmp_path):
+    # Its clean-up finishes after SIGINT; then an at-exit handler never returns, as the
+    # interpreter's exit could hang in the middleware. faulthandler's thread, armed when the
+    # clean-up finished, ends it EXIT_TIMEOUT_S later with exit 1 and the stacks.
+    helper = str(ROOT / 'test' / 'hanging_node.py')
+    node = NodeProcess([sys.executable, helper, 'exit'], ros_domain.domain_id,
+                       tmp_path / 'hanging.log', read_lines=True)
+    try:
+        assert node.wait_for_line(lambda line: line.strip() == 'ready', timeout=30), node.log()
+        node.proc.send_signal(signal.SIGINT)
+        code = node.proc.wait(timeout=EXIT_TIMEOUT_S + 20.0)
+    finally:
+        node.stop()
+    out = node.log()
+    assert code == 1, out
+    assert 'Timeout (0:00:%02d)!' % EXIT_TIMEOUT_S in out, out
+    assert 'in hang_at_exit' in out and 'still not shut down' not in out, out
 
 
 @pytest.mark.ros

@@ -268,6 +268,10 @@ def run(node_class, args=None):
 #: Seconds a node may take to end after the first SIGINT or SIGTERM before it ends itself with
 #: exit 1 and its threads' stacks on stderr (below launch's 5 s before it escalates).
 SHUTDOWN_TIMEOUT_S = 4.0
+#: Seconds the interpreter's own exit may take once the node's clean-up is done (at-exit
+#: handlers, the destruction of the modules and of the middleware's objects) before the
+#: process ends itself with exit 1 and its threads' stacks on stderr.
+EXIT_TIMEOUT_S = 10.0
 
 
 class ShutdownGuard:
@@ -282,7 +286,12 @@ class ShutdownGuard:
     gives the shutdown ``timeout_s``: when that runs out it prints one line and every thread's
     Python stack (:mod:`faulthandler`) on stderr and exits 1.  A backstop in faulthandler's own
     thread does the same ``timeout_s`` + 2 s later should the main thread hold the GIL.
-    :meth:`close` (the clean-up finished) stands it down.
+    :meth:`close` (the clean-up finished) stands it down, and leaves faulthandler's thread to
+    end the process the same way should the interpreter's exit then take longer than
+    ``exit_timeout_s`` (a hang in an at-exit handler or in the destruction of the modules;
+    not in the C++ destructors run after that). Twice in the suite's runs on a busy machine
+    here a node hung for good after its last line (a monitor that had printed why it could not
+    start, a servo_sim after SIGINT), where only SIGKILL ended it; where it hung is not known.
 
     Parameters
     ----------
@@ -290,12 +299,15 @@ class ShutdownGuard:
         The node's name, for the line.
     timeout_s : float
         Seconds from the first signal.
+    exit_timeout_s : float
+        Seconds from :meth:`close` to the end of the process.
 
     """
 
-    def __init__(self, name, timeout_s=SHUTDOWN_TIMEOUT_S):
+    def __init__(self, name, timeout_s=SHUTDOWN_TIMEOUT_S, exit_timeout_s=EXIT_TIMEOUT_S):
         self.name = name
         self.timeout_s = float(timeout_s)
+        self.exit_timeout_s = float(exit_timeout_s)
         self._done = threading.Event()
         self._read, self._write = socket.socketpair()
         self._write.setblocking(False)
@@ -323,9 +335,11 @@ class ShutdownGuard:
         os._exit(1)
 
     def close(self):
-        """Stand the guard down: the shutdown finished (call from the main thread)."""
+        """Stand the guard down: the clean-up finished (call from the main thread)."""
         self._done.set()
-        faulthandler.cancel_dump_traceback_later()
+        # Replaces the timer of a signal, if any; faulthandler keeps it until the modules are
+        # destroyed, the last step of the exit where Python objects of rclpy are freed.
+        faulthandler.dump_traceback_later(self.exit_timeout_s, exit=True)
         signal.set_wakeup_fd(self._previous)
         self._write.close()
         self._thread.join(1.0)
