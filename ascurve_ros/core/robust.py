@@ -605,19 +605,31 @@ def _beyond(problem, limit):
     ``limit``, the best seed's worst case; it is empty when that is at GAMMA_MAX already.
     Each point's step is the grid's (in gamma, relative to it).
     """
-    none = np.empty((0, 2)), np.empty((0, 2))
-    if GAMMA_LIMIT <= GAMMA_MAX:
-        return none
-    gs = np.geomspace(GAMMA_MAX, GAMMA_LIMIT, 257)
-    ok = problem.duration(problem.beta_min, gs) < limit
-    if not ok.any():
-        return none
-    g_hi = gs[min(np.nonzero(ok)[0][-1] + 1, gs.size - 1)]
+    g_hi = _beyond_top(problem, limit)
+    if g_hi is None:
+        return np.empty((0, 2)), np.empty((0, 2))
     n = max(2, int(math.ceil(math.log(g_hi / GAMMA_MAX) / math.log(BEYOND_RATIO))) + 1)
     bb, gg = np.meshgrid(np.linspace(problem.beta_min, 1.0, BEYOND_BETAS),
                          np.geomspace(GAMMA_MAX, g_hi, n)[1:])
     pts = np.column_stack((bb.ravel(), gg.ravel()))
     return pts, _beyond_steps(problem, pts)
+
+
+def _beyond_top(problem, limit):
+    """
+    Return the gamma beyond the box up to which a shape can beat ``limit``, or None.
+
+    None when the move alone (at ``beta_min``, its shortest) outlasts ``limit`` at GAMMA_MAX
+    already, or when there is nothing beyond the box; else the first gamma of a geometric grid
+    of 257 where it does, or GAMMA_LIMIT.
+    """
+    if GAMMA_LIMIT <= GAMMA_MAX:
+        return None
+    gs = np.geomspace(GAMMA_MAX, GAMMA_LIMIT, 257)
+    ok = problem.duration(problem.beta_min, gs) < limit
+    if not ok.any():
+        return None
+    return float(gs[min(np.nonzero(ok)[0][-1] + 1, gs.size - 1)])
 
 
 def _beyond_steps(problem, pts):
@@ -1104,13 +1116,9 @@ def _beyond_lines(problem, limit):
     octave's start (:func:`_grid_screen` takes even grids; a relative step keeps the lines a
     few hundred points long out to GAMMA_LIMIT).
     """
-    gs = np.geomspace(GAMMA_MAX, GAMMA_LIMIT, 257)
-    ok = problem.duration(problem.beta_min, gs) < limit
-    if GAMMA_LIMIT <= GAMMA_MAX or not ok.any():
-        return []
-    top = gs[min(np.nonzero(ok)[0][-1] + 1, gs.size - 1)]
+    top = _beyond_top(problem, limit)
     out, lo = [], GAMMA_MAX
-    while lo < top:
+    while top is not None and lo < top:
         hi = min(2.0 * lo, top)
         n = max(2, int(math.ceil((hi - lo) / (lo * (SCAN_BEYOND - 1.0)))) + 1)
         out.append(np.linspace(lo, hi, n)[1:])
