@@ -217,8 +217,8 @@ PARAMETERS: Dict[str, List[Param]] = {
               'Band on the tip acceleration whose worst-case settling robust tuning minimises '
               '[m/s^2].', (1e-9, 1e6), shape=True),
         Param('robust_search', 'string', 'fast',
-              'Search of robust tuning: fast (p99 20-65 ms per new move on the machines '
-              'here), thorough '
+              'Search of robust tuning: fast (p99 65 ms per new move in the last run here, on '
+              'a slow machine), thorough '
               '(scans a fine beta x gamma grid over the whole box gamma <= 4, not only its '
               'edges, then '
               'walks down valleys thinner than it: nearer the optimum where it is a narrow '

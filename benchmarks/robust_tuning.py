@@ -1,7 +1,7 @@
 """
 Robust tuning against the exact brute force, its cost per goal, and a two-mode plant.
 
-Four tables, each measured in this run:
+Five tables, each measured in this run:
 
 1. The ratio ``tuner / brute force`` of the worst settling instant over the continuous band on
    the seeded random plants of ``robust_reference.py``, per set: seed 13, the development set
@@ -21,6 +21,9 @@ Four tables, each measured in this run:
    0.1 % above the brute force, judged again with the tolerance changed by 1 % and the damping
    ratios by 5 % (:func:`fragility`): whether the reference's margin outlasts a small error
    of the model.
+5. In the document: the robust tuner of :data:`THEN_COMMIT`, which the 20 ms target was set
+   against, timed beside this one on the three plants of that target (:func:`then_and_now`):
+   how fast the machine was in this run.
 
 Run::
 
@@ -29,10 +32,12 @@ Run::
 
 import argparse
 import dataclasses
+import io
 import json
 from pathlib import Path
 import subprocess
 import sys
+import tarfile
 import tempfile
 import time
 
@@ -65,7 +70,7 @@ PERTURBED = (('tol -1 %', 0.99, 1.0), ('tol +1 %', 1.01, 1.0), ('zeta -5 %', 1.0
 #: paper's plant, 620-720 ms on slower ones, then): timed again beside the tuner on the
 #: issue's plants in every run (:func:`then_and_now`), it tells how fast this shared machine
 #: is in that run compared with the day of those figures.
-THEN_COMMIT = '6a04dc3'
+THEN_COMMIT = '6a04dc35c6af4b4a13f820d251fe60525ff48931'
 #: What the issue measured with it, per goal [ms]: the paper's plant, slower plants.
 THEN_ISSUE_MS = ('240-480', '620-720')
 TWO_MODES = (Mode(15.87, 0.015, 0.05), Mode(12.5, 0.01, 0.05))
@@ -183,19 +188,32 @@ def then_and_now(plants=robust_reference.ISSUE_PLANTS, repeats=REPEATS):
             tar = subprocess.run(['git', '-C', str(root), 'archive', THEN_COMMIT,
                                   'ascurve_ros/__init__.py', 'ascurve_ros/core'],
                                  capture_output=True, check=True).stdout
-            subprocess.run(['tar', '-x', '-C', tmp], input=tar, check=True)
-        except (OSError, subprocess.CalledProcessError) as exc:
+            with tarfile.open(fileobj=io.BytesIO(tar)) as archive:
+                archive.extractall(tmp, filter='data')
+        except (OSError, subprocess.CalledProcessError, tarfile.TarError) as exc:
             return {'skipped': 'the tuner of commit %s is not at hand (%s)'
-                    % (THEN_COMMIT, getattr(exc, 'stderr', b'').decode().strip() or exc)}
-        rows = [_then_and_now_row(tmp, plant, k, repeats) for plant, k in zip(plants, kwargs)]
-    return {'rows': rows, 'commit': THEN_COMMIT, 'repeats': repeats}
+                    % (THEN_COMMIT[:7], _why(exc))}
+        try:
+            rows = [_then_and_now_row(tmp, plant, k, repeats)
+                    for plant, k in zip(plants, kwargs)]
+        except (subprocess.CalledProcessError, ValueError, LookupError) as exc:
+            return {'skipped': 'the tuner of commit %s failed (%s)' % (THEN_COMMIT[:7],
+                                                                       _why(exc))}
+    return {'rows': rows, 'commit': THEN_COMMIT[:7], 'repeats': repeats}
+
+
+def _why(exc):
+    """Return the last line a failed command printed on stderr, else the exception."""
+    err = getattr(exc, 'stderr', None) or b''
+    err = err.decode(errors='replace') if isinstance(err, bytes) else err
+    return (err.strip().splitlines() or [str(exc)])[-1]
 
 
 def _then_and_now_row(tmp, plant, kwargs, repeats):
     """Time the old tuner (extracted into ``tmp``), then this one, on one plant."""
     done = subprocess.run([sys.executable, '-c', _THEN_SCRIPT, tmp, json.dumps([kwargs]),
                            str(repeats)], capture_output=True, text=True, check=True)
-    old = json.loads(done.stdout)[0]
+    old = json.loads(done.stdout.strip().splitlines()[-1])[0]
     plant.tune()  # warm-up
     now = []
     for _ in range(repeats):

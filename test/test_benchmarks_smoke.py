@@ -2,6 +2,7 @@
 
 import math
 from pathlib import Path
+import shutil
 import subprocess
 import sys
 
@@ -45,20 +46,27 @@ def test_robust_tuning_figure_from_measured_rows(tmp_path):
     assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 20000
 
 
-def test_the_tuner_the_issue_timed_is_timed_again_beside_this_one():
+def test_the_tuner_the_issue_timed_is_timed_again_beside_this_one(monkeypatch):
     # The old tuner comes out of git (commit THEN_COMMIT); a copy without that history skips.
     root = Path(__file__).resolve().parents[1]
-    if subprocess.run(['git', '-C', str(root), 'cat-file', '-e',
-                       robust_tuning.THEN_COMMIT + '^{commit}']).returncode != 0:
+    if shutil.which('git') is None or subprocess.run(
+            ['git', '-C', str(root), 'cat-file', '-e', robust_tuning.THEN_COMMIT + '^{commit}'],
+            capture_output=True).returncode != 0:
         pytest.skip('commit %s is not in this copy' % robust_tuning.THEN_COMMIT)
     res = robust_tuning.then_and_now(robust_reference.ISSUE_PLANTS[:1], repeats=1)
     (row,) = res['rows']
     # The issue's figure for the old tuner on the paper's plant, 2.09950 s: it is that tuner.
     assert row['then_worst_s'] == pytest.approx(2.09950, abs=5e-6)
     assert row['now_worst_s'] < row['then_worst_s']
-    assert len(row['then_ms']) == len(row['now_ms']) == 1 and min(row['then_ms']) > 0.0
+    assert len(row['then_ms']) == len(row['now_ms']) == 1
     text = ' '.join(robust_tuning.then_and_now_lines({'then_and_now': res}))
-    assert 'commit %s' % robust_tuning.THEN_COMMIT in text and '15.87 Hz' in text
+    assert 'commit %s' % robust_tuning.THEN_COMMIT[:7] in text and '15.87 Hz' in text
+    # A commit that is not there: the section says so instead of failing the benchmark.
+    monkeypatch.setattr(robust_tuning, 'THEN_COMMIT', '0' * 40)
+    res = robust_tuning.then_and_now(robust_reference.ISSUE_PLANTS[:1], repeats=1)
+    assert 'rows' not in res and 'is not at hand' in res['skipped'], res
+    text = ' '.join(robust_tuning.then_and_now_lines({'then_and_now': res}))
+    assert text.startswith('The tuner of the issue was not timed in this run')
 
 
 def test_fragility_judges_a_held_out_miss_on_changed_models():

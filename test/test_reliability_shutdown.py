@@ -145,8 +145,9 @@ def test_a_node_whose_shutdown_hangs_ends_itself_and_says_where(
 @pytest.mark.ros
 def test_a_node_whose_exit_hangs_after_its_clean_up_ends_itself(ros_domain, tmp_path):
     # Its clean-up finishes after SIGINT; then an at-exit handler never returns, as the
-    # interpreter's exit could hang in the middleware. faulthandler's thread, armed when the
-    # clean-up finished, ends it EXIT_TIMEOUT_S later with exit 1 and the stacks.
+    # interpreter's exit could hang in the middleware. faulthandler's thread, armed by the
+    # first at-exit handler (registered when the clean-up finished), ends it EXIT_TIMEOUT_S
+    # later with exit 1 and the stacks.
     helper = str(ROOT / 'test' / 'hanging_node.py')
     node = NodeProcess([sys.executable, helper, 'exit'], ros_domain.domain_id,
                        tmp_path / 'hanging.log', read_lines=True)

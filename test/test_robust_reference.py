@@ -105,6 +105,25 @@ def test_both_searches_scan_the_line_beta_1_beyond_the_box(seed, row, monkeypatc
         robust.clear_cache()
 
 
+def test_the_best_comb_tooth_beyond_the_box_is_refined_from_the_teeths_spacing(monkeypatch):
+    # Plant 2 of the slow test's seed 2013 (looked at when KEEP_WIDE was added): its optimum is
+    # a pocket at (0.322, 5.727), 2.440999 s in a brute force. The best tooth beyond the box,
+    # refined from half the teeth's spacing, reaches it (measured 1.00074); refined at the
+    # grid's steps only, the search stays 21 % above.
+    from ascurve_ros.core import robust
+    plant = robust_reference.random_plants(8, seed=2013)[2]
+    reference = 2.4409993059685786
+    r = plant.tune()
+    assert 0.9999 < r.worst_settled_at_s / reference <= 1.001
+    assert r.gamma > robust.GAMMA_MAX
+    monkeypatch.setattr(robust, 'KEEP_WIDE', 0)
+    robust.clear_cache()
+    try:
+        assert plant.tune().worst_settled_at_s / reference > 1.1
+    finally:
+        robust.clear_cache()
+
+
 def test_a_long_gentle_deceleration_beyond_the_main_box_settles_sooner():
     # Plant 60 of seed 31, a short move (a tenth of vmax tau_m): the best shape with
     # gamma <= 4 (the main box) is (1, 4), settled 0.8668 s after the start; the brute force

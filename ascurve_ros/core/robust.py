@@ -27,11 +27,13 @@ pattern search gained more than :data:`VALLEY_GAIN`, it may have stopped part of
 down a narrow valley, which a walk with steps in many directions follows
 (:func:`_valley_walk`). Last, a fine grid's lines on three edges of the box (``gamma = 1``,
 ``beta = beta_min``, ``beta = 1``: the optimum often lies on one of them, in a basin the
-coarse grid can miss) are scanned with exact lower bounds (:func:`_scan` with ``edges``).
+coarse grid can miss), and the line ``beta = 1`` beyond the box, are scanned with exact lower
+bounds (:func:`_scan` with ``edges``).
 The reported worst case is the final continuous check. The crater is
 a seed, so the result is never worse than the crater on the same check; when nothing beats
 it, the crater is returned with the reason. ``search='thorough'`` scans that fine grid over
-the whole box instead, for the pockets narrower than the coarse grids (:func:`_scan`), and
+the whole box instead (and that line beyond it), for the pockets narrower than the coarse
+grids (:func:`_scan`), and
 follows valleys thinner than the fine grid with a walk whose every step is checked over the
 bands (:func:`_checked_walk`).
 """
@@ -54,7 +56,8 @@ from .validation import AscurveValueError, check_damping, check_positive, check_
 #: Problems whose tuning is kept (the same plant, limits and distance are tuned once).
 CACHE_SIZE = 256
 #: Upper end of gamma of the box: its grids, comb teeth, zeros, edge scans and the thorough
-#: search's scan (a deceleration four times as long as the acceleration).
+#: search's scan (a deceleration four times as long as the acceleration); beyond it, a coarser
+#: grid, comb teeth up to BEYOND_COMB and the scans' line ``beta = 1``.
 GAMMA_MAX = 4.0
 #: Upper end of gamma of every shape (a deceleration at most 64 times as long as the
 #: acceleration; :data:`ascurve_ros.core.tuning.MOVE_GAMMA`, what a move may be given by hand).
@@ -124,8 +127,8 @@ POLISH_OFFSETS = np.array([(i, j) for i in (-2, -1, 0, 1, 2) for j in (-2, -1, 0
 #: of the shapes it finds below the fast search's worst case get the continuous-band check.
 SCAN_STEP = (0.005, 0.02)
 SCAN_CHECK = 10
-#: Both scans also screen the line ``beta = 1`` beyond the box (:func:`_beyond_lines`), at
-#: gammas 1 % apart.
+#: Both scans also screen the line ``beta = 1`` beyond the box (:func:`_beyond_lines`), one
+#: even grid per octave of gamma at a step of 1 % of the octave's start.
 SCAN_BEYOND = 1.01
 #: The thorough search's last walk (:func:`_checked_walk`): its directions, their length per
 #: axis (beta, gamma) at radius 1, the candidates of a step checked over the bands, the most
@@ -546,7 +549,8 @@ def _search(problem, seeds, tm, best_seed, search='fast'):
     if len(out) and BEYOND_COMB > GAMMA_MAX:
         oc, rel = _comb_candidates(problem, tm, 1.0, min(out[-1, 1], BEYOND_COMB),
                                    BEYOND_TEETH)
-        oc, rel = oc[oc[:, 1] > GAMMA_MAX], rel[oc[:, 1] > GAMMA_MAX]
+        beyond = oc[:, 1] > GAMMA_MAX
+        oc, rel = oc[beyond], rel[beyond]
         # Twice: at the grid's steps (several teeth, each searched nearby) and at the teeth's
         # own spacing (the best one, searched as widely as the teeth are apart).
         centres, h = _join(problem, centres, h, oc, _beyond_steps(problem, oc), KEEP_BEYOND)
@@ -1187,10 +1191,10 @@ def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=N
         Several modes (frequency, damping, band each) instead of ``fn, band,
         damping_ratio``; each mode rings on its own and the worst over all is minimised.
     search : str
-        ``'fast'`` (the search the module describes; a p99 of 20-65 ms per tuning on the
-        machines here) or ``'thorough'``, which scans the fine grid over the whole box
-        ``gamma <= 4`` and the line ``beta = 1`` beyond it (:func:`_scan`)
-        instead of its edges only, then walks down thin valleys
+        ``'fast'`` (the search the module describes; a p99 of 65 ms per tuning in the last
+        run here, on a slow machine: docs/BENCHMARKS.md, section 5) or ``'thorough'``, which
+        scans the fine grid over the whole box ``gamma <= 4`` and the line ``beta = 1``
+        beyond it (:func:`_scan`) instead of its edges only, then walks down thin valleys
         (:func:`_checked_walk`): nearer the optimum on plants where it is a narrow pocket or
         valley, at about twice the time (docs/BENCHMARKS.md, section 5).
 

@@ -13,6 +13,7 @@ What the nodes share at run time: the Jazzy ``main()`` shape, QoS, key/values, /
 - :class:`DiagnosticsPublisher` publishes the node's health on ``/diagnostics`` periodically.
 """
 
+import atexit
 import faulthandler
 import math
 import numbers
@@ -268,9 +269,10 @@ def run(node_class, args=None):
 #: Seconds a node may take to end after the first SIGINT or SIGTERM before it ends itself with
 #: exit 1 and its threads' stacks on stderr (below launch's 5 s before it escalates).
 SHUTDOWN_TIMEOUT_S = 4.0
-#: Seconds the interpreter's own exit may take once the node's clean-up is done (at-exit
-#: handlers, the destruction of the modules and of the middleware's objects) before the
-#: process ends itself with exit 1 and its threads' stacks on stderr.
+#: Seconds the interpreter's exit may take from its at-exit handlers on (after the node's main
+#: has returned and Python has joined the non-daemon threads): the handlers and the destruction
+#: of the modules, where rclpy's objects are freed, before the process ends itself with exit 1
+#: and its threads' stacks on stderr.
 EXIT_TIMEOUT_S = 10.0
 
 
@@ -286,12 +288,13 @@ class ShutdownGuard:
     gives the shutdown ``timeout_s``: when that runs out it prints one line and every thread's
     Python stack (:mod:`faulthandler`) on stderr and exits 1.  A backstop in faulthandler's own
     thread does the same ``timeout_s`` + 2 s later should the main thread hold the GIL.
-    :meth:`close` (the clean-up finished) stands it down, and leaves faulthandler's thread to
-    end the process the same way should the interpreter's exit then take longer than
-    ``exit_timeout_s`` (a hang in an at-exit handler or in the destruction of the modules;
-    not in the C++ destructors run after that). Twice in the suite's runs on a busy machine
-    here a node hung for good after its last line (a monitor that had printed why it could not
-    start, a servo_sim after SIGINT), where only SIGKILL ended it; where it hung is not known.
+    :meth:`close` (the clean-up finished) stands it down, and registers an at-exit handler
+    that leaves faulthandler's thread to end the process the same way should the rest of the
+    interpreter's exit take longer than ``exit_timeout_s`` (a hang in an at-exit handler or in
+    the destruction of the modules; not in the C++ destructors run after that). Twice in the
+    suite's runs on a busy machine here a node hung for good after its last line (a monitor
+    that had printed why it could not start, a servo_sim after SIGINT), where only SIGKILL
+    ended it; where it hung is not known.
 
     Parameters
     ----------
@@ -337,13 +340,25 @@ class ShutdownGuard:
     def close(self):
         """Stand the guard down: the clean-up finished (call from the main thread)."""
         self._done.set()
-        # Replaces the timer of a signal, if any; faulthandler keeps it until the modules are
-        # destroyed, the last step of the exit where Python objects of rclpy are freed.
-        faulthandler.dump_traceback_later(self.exit_timeout_s, exit=True)
         signal.set_wakeup_fd(self._previous)
         self._write.close()
         self._thread.join(1.0)
         self._read.close()
+        # After the join: a watcher that heard a signal just before _done was set has armed
+        # its timer by now, and this cancels it too.
+        faulthandler.cancel_dump_traceback_later()
+        # Registered last, so it runs first of the at-exit handlers: after the caller's own
+        # clean-up (bag_recorder closes its bag after run returns) and after Python joined the
+        # non-daemon threads (a tuning the planner pool is finishing), neither of them cut.
+        atexit.register(_exit_backstop, self.exit_timeout_s)
+
+
+def _exit_backstop(timeout_s):
+    """Have faulthandler end the process ``timeout_s`` from now, with the stacks (at exit)."""
+    try:
+        faulthandler.dump_traceback_later(timeout_s, exit=True)
+    except (AttributeError, OSError, RuntimeError, ValueError):
+        pass  # no usable stderr: leave the exit unguarded
 
 
 def _sigint_sets_flag():
