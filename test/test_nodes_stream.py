@@ -79,6 +79,12 @@ def move(probe, recs, goal, target, move_id):
     return values_of(plan), report
 
 
+def _end_ns(msg):
+    """Return the stamp of the last sample of a setpoint message [ns]."""
+    offset = msg.points[-1].time_from_start
+    return to_ns(msg.header.stamp) + offset.sec * 1_000_000_000 + offset.nanosec
+
+
 def samples_of(setpoints):
     """Return the stream's samples: each once, copies checked equal (flatten_windows)."""
     return flatten_windows([window_of(m, 'stage')[0] for m in setpoints])
@@ -115,6 +121,13 @@ def test_stream_complete_and_monitor_matches_core(launch, probe, mode):
     assert (plan2['profile'], float(plan2['beta']), float(plan2['gamma'])) == (
         'scurve', 0.5, 1.0)
 
+    # The report of move 2 can be taken before this probe has taken the last setpoints of the
+    # move (its executor lags on a busy machine: in two runs of the suite the recording ended
+    # 8 and 504 samples short): wait until it holds the move's last sample.
+    last = int(plan2['last_sample_stamp_ns'])
+    rec = recs['setpoint']
+    probe.wait_until(lambda: rec.messages and _end_ns(rec.messages[-1]) >= last, 30,
+                     'the last setpoint of move 2 at this probe')
     setpoints = recs['setpoint'].snapshot()
     # Reception by the middleware, not this probe's callback (its executor lags on a busy
     # machine, which says nothing of the stream).
