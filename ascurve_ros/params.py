@@ -264,7 +264,9 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('setpoint_mode', 'string', 'window',
               'window: each setpoint message carries the samples from the one due now to '
               'window_s ahead, sent every send_period_s (the format MoveIt Servo streams); '
-              'point: one sample per message at rate_hz.', choices=('window', 'point'),
+              'point: one sample per message at rate_hz, so a message and an executor '
+              'wake-up per sample in each node (beside a busy loop on a 2-core AMD EPYC here, '
+              'servo_sim fell 2 s behind it; window mode kept up).', choices=('window', 'point'),
               read_only=True),
         Param('window_s', 'double', 0.1,
               'How far ahead of the due sample a setpoint window reaches (window mode) [s].',
