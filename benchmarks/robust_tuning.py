@@ -102,6 +102,18 @@ def reference_sets(recompute=False):
     return out
 
 
+def from_scratch(plant, repeats):
+    """Tune ``plant`` after a warm-up, ``repeats`` times with the cache cleared: (last, [ms])."""
+    plant.tune()  # warm-up (imports, allocator)
+    times = []
+    for _ in range(repeats):
+        robust.clear_cache()
+        t0 = time.perf_counter()
+        r = plant.tune()
+        times.append((time.perf_counter() - t0) * 1e3)
+    return r, times
+
+
 def against_reference(rows, repeats=REPEATS):
     """
     Return the ratios to the brute force and the timings of the tuner and the crater.
@@ -117,13 +129,7 @@ def against_reference(rows, repeats=REPEATS):
     thorough, thorough_ms, shapes, inside, inside_ms = [], [], [], [], []
     for row in rows:
         plant = robust_reference.Plant.from_dict(row['plant'])
-        plant.tune()  # warm-up (imports, allocator)
-        times = []
-        for _ in range(repeats):
-            robust.clear_cache()
-            t0 = time.perf_counter()
-            r = plant.tune()
-            times.append((time.perf_counter() - t0) * 1e3)
+        r, times = from_scratch(plant, repeats)
         tune_ms.append(times[0])
         least_ms.append(min(times))
         t0 = time.perf_counter()
@@ -214,13 +220,7 @@ def _then_and_now_row(tmp, plant, kwargs, repeats):
     done = subprocess.run([sys.executable, '-c', _THEN_SCRIPT, tmp, json.dumps([kwargs]),
                            str(repeats)], capture_output=True, text=True, check=True)
     old = json.loads(done.stdout.strip().splitlines()[-1])[0]
-    plant.tune()  # warm-up
-    now = []
-    for _ in range(repeats):
-        robust.clear_cache()
-        t0 = time.perf_counter()
-        r = plant.tune()
-        now.append((time.perf_counter() - t0) * 1e3)
+    r, now = from_scratch(plant, repeats)
     m = plant.modes[0]
     return {'plant': '%g Hz +-%g %%, %g m' % (m.frequency_hz, 100 * m.band, plant.distance),
             'then_ms': old['ms'], 'then_worst_s': old['worst_settled_at_s'],
