@@ -1065,8 +1065,9 @@ def _scan(problem, point, worst, where, edges=False):
     where a search that starts inside can stall short of it or in another basin; the lines
     are a few hundred points instead of the grid's thousands.
 
-    Beyond ``GAMMA_MAX`` both scans screen the line ``beta = 1`` only, at gammas
-    :data:`SCAN_BEYOND` apart (:func:`_beyond_lines`), when the box reaches both ends: 96 of
+    Beyond ``GAMMA_MAX`` both scans screen the line ``beta = 1`` only, at a step of
+    ``SCAN_BEYOND - 1`` of each octave's start (:func:`_beyond_lines`), when the box reaches
+    both ends: 96 of
     the 154 references beyond the box lie on it (75 of them at GAMMA_LIMIT), and the search
     beyond the box, refining a coarse grid from inside, stalled short of it on several.
     """
