@@ -305,8 +305,9 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('servo_damping', 'double', 0.9, 'Damping ratio of the servo loop [-].',
               (0.05, 5.0)),
         Param('setpoint_timeout_s', 'double', 0.1,
-              'When the received samples have run out for longer than this, it is logged '
-              'once; the last setpoint is held [s].', (0.005, 3600.0)),
+              'When no setpoint message has come and the received samples have run out for '
+              'longer than this, it is logged once; the last setpoint is held (samples that '
+              'keep coming late are lag, on /diagnostics) [s].', (0.005, 3600.0)),
         Param('joint_name', 'string', 'stage', 'Joint name in joint_states.', read_only=True),
         _joint_names(),
         Param('initial_position', 'double', 0.0,

@@ -27,7 +27,6 @@ from ascurve_ros.nodes.runtime import values_of
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 import pytest
-from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
@@ -52,14 +51,16 @@ def start_stack(launch, probe, params=None):
         'report': probe.subscribe(DiagnosticStatus, 'vibration_report', history=True),
         'diag': probe.subscribe(DiagnosticArray, '/diagnostics'),
         'setpoint': probe.subscribe(JointTrajectory, 'setpoint'),
-        'tip': probe.subscribe(Imu, 'tip_accel'),
+        # The batches, not tip_accel: an Imu per sample would cost servo_sim a message and this
+        # probe a wake-up per sample, a load the stack does not carry for its users (a point-mode
+        # stream fell seconds behind in CI with it).
+        'tip': probe.subscribe(JointTrajectory, 'tip_accel_batch'),
     }
     goal = probe.publisher(Float64, 'move_goal')
     probe.wait_for_subscribers(goal, timeout=20)
     # The monitor must hear move_plan and tip_accel before the first move (probe + monitor).
     g = probe.node
-    probe.wait_until(lambda: g.count_subscribers('tip_accel') >= 1
-                     and g.count_subscribers('tip_accel_batch') >= 1
+    probe.wait_until(lambda: g.count_subscribers('tip_accel_batch') >= 2
                      and g.count_subscribers('move_plan') >= 2
                      and g.count_publishers('vibration_report') >= 1, 20,
                      'the monitor to match its topics')

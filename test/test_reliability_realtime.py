@@ -154,9 +154,9 @@ def test_realtime_priority_loses_no_setpoint_under_load(ros_domain, probe, tmp_p
             stack.check_complete(plan, report)
         servo = stack.status('servo_sim')[-1]
         server = stack.status('profile_server')
-        # No setpoint lost: no gap in sample time, none refused.  A setpoint timeout (the
-        # stream 0.1 s late) is counted, not a loss: on this shared machine one came once even
-        # under SCHED_FIFO, with every sample still arriving.
+        # No setpoint lost: no gap in sample time, none refused.  A setpoint timeout (no
+        # message and nothing due for 0.1 s) is counted, not a loss: on this shared machine one
+        # came once even under SCHED_FIFO, with every sample still arriving.
         for key in ('stamp_gaps', 'ignored_setpoints'):
             assert int(servo[key]) == 0, (key, servo, stack.nodes['servo_sim'].log()[-3000:])
         figures('realtime_load', load_s=round(wall, 1), load_cpu_share=round(busy, 2),

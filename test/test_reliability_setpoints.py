@@ -192,3 +192,66 @@ def test_bad_setpoint_messages_are_counted_and_the_good_stream_plays_exactly(lau
     err = float(np.max(np.abs(got - sim)))
     assert err <= 1e-12, 'tip samples differ from the exact replay by %g m/s^2' % err
     assert float(np.max(np.abs(got))) > 0.1  # the move rang the beam
+
+
+#: Late-stream test: one sample per message, a pause of PAUSE_S at sample PAUSE_AT, then the
+#: stream goes on at its rate, every message PAUSE_S late, for LATE samples.
+PAUSE_AT = 200
+PAUSE_S = 0.5
+LATE = 500
+
+
+@pytest.mark.ros
+def test_a_stream_that_stops_is_one_timeout_and_a_late_one_is_lag(launch, probe):
+    """
+    One sample per message; the sender stops for 0.5 s, then goes on at the sample rate.
+
+    The stop is one setpoint timeout (logged once, counted once).  Afterwards every sample
+    arrives 0.5 s after its time: that is lag (on /diagnostics), not a timeout per tick.  It
+    used to be: servo_sim logged a timeout and a resumption on each of its 100 Hz ticks, and
+    that logging kept it behind (seen in CI, where a point-mode stream fell 2 s behind).
+    """
+    servo = launch('servo_sim', params_file=CONFIG, params={'diagnostics_period_s': 0.2})
+    batches = probe.subscribe(JointTrajectory, 'tip_accel_batch', depth=100000)
+    diag = probe.subscribe(DiagnosticArray, '/diagnostics')
+    pub = probe.publisher(JointTrajectory, 'setpoint', depth=1000)
+    probe.wait_for_subscribers(pub, timeout=20)
+    probe.wait_until(lambda: servo_status(diag), 20, 'a servo_sim status on /diagnostics')
+    sender = Sender(pub)
+    sent = []  # when each message went out [s, monotonic]
+    for n in range(PAUSE_AT + LATE):
+        delay = PAUSE_S if n >= PAUSE_AT else 0.0
+        time.sleep(max(0.0, (sender.stamp(n) - time.time_ns()) * 1e-9 + delay))
+        pub.publish(sender.message(n, count=1))
+        sent.append(time.monotonic())
+    last = sender.stamp(PAUSE_AT + LATE - 1)
+
+    def played_all():
+        msgs = batches.snapshot()
+        return bool(msgs) and tip_batch_of(msgs[-1])[-1][0] >= last
+    probe.wait_until(played_all, 20, 'servo_sim to play the last sample sent')
+    probe.wait_until(lambda: any(float(s['lag_s']) >= 0.8 * PAUSE_S
+                                 for s in servo_status(diag)), 10,
+                     lambda: 'servo_sim diagnostics showing its lag: %s'
+                     % [s['lag_s'] for s in servo_status(diag)])
+    # The end of the stream is a stop too: wait for its timeout, at the target.
+    end = 'holding %g m' % sender.p[PAUSE_AT + LATE - 1]
+    probe.wait_until(lambda: end in servo.log(), 10, 'the timeout at the end of the stream')
+    assert servo.running(), servo.describe()
+    # Stops of this sender itself (a busy machine) longer than the timeout are timeouts too.
+    stalls = int(np.sum(np.diff(sent) > 0.1)) - 1  # the planned pause is one of them
+    timeouts = [ln for ln in servo.log().splitlines() if 'setpoint timeout:' in ln]
+    assert 2 <= len(timeouts) <= 2 + stalls, (stalls, len(timeouts), timeouts[:5])
+    assert 'holding %g m' % sender.p[PAUSE_AT - 1] in timeouts[0], timeouts[0]
+    assert end in timeouts[-1], timeouts[-1]
+    probe.wait_until(lambda: int(servo_status(diag)[-1]['setpoint_timeouts']) == len(timeouts),
+                     5, lambda: 'servo_sim diagnostics counting %d timeouts: %s'
+                     % (len(timeouts), servo_status(diag)[-1]))
+    status = servo_status(diag)[-1]
+    assert int(status['stamp_gaps']) == 0 and int(status['ignored_setpoints']) == 0, status
+    tips = [t for m in batches.snapshot() for t in tip_batch_of(m)]
+    stamps = np.array([s for s, _ in tips], dtype=np.int64)
+    want = np.array([sender.stamp(n) for n in range(PAUSE_AT + LATE)], dtype=np.int64)
+    np.testing.assert_array_equal(stamps[-len(want):], want, err_msg='tip samples missing')
+    # One sample per message is played on arrival, its tip published in the timer's batch.
+    assert np.median([len(m.points) for m in batches.snapshot()]) >= 2

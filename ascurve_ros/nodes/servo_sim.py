@@ -13,9 +13,11 @@ Topics (relative names):
   = tip acceleration relative to the base [m/s^2], stamped with the sample's time (published
   while anyone subscribes).
 - out ``tip_accel_batch`` (``trajectory_msgs/JointTrajectory``): the same tip samples, those
-  played at one wake-up in one message (``joint_names = [joint_name + '_tip']``, the tip
-  acceleration in ``accelerations[0]``, ``header.stamp`` + ``time_from_start`` = each
-  sample's time); what the monitor reads.
+  played since the last ``joint_states`` tick, in one message (``joint_names = [joint_name +
+  '_tip']``, the tip acceleration in ``accelerations[0]``, ``header.stamp`` +
+  ``time_from_start`` = each sample's time); what the monitor reads.  One sample per setpoint
+  message is played on arrival, and a batch then holds about ``rate_hz /
+  joint_states_rate_hz`` of them.
 - out ``/diagnostics``.
 
 With several ``joint_names`` the plant is one stage and one beam per joint
@@ -31,9 +33,10 @@ the transport shorter than the window's lead costs nothing).  The plant is advan
 sample stamp to the next (exact discretisation, core.plant), so the physics does not depend on
 when the samples arrive or are played.  The first sample places the stage (beam at rest).  A
 stamp gap of more than 1.5 sample periods (lost samples, a restarted server) is bridged by
-holding the last position at rest; a wall-clock gap in the stream longer than
-``setpoint_timeout_s`` is logged once per gap.  A malformed or out-of-order message is logged
-(once per distinct reason), counted, and changes nothing.
+holding the last position at rest.  A stream that stops (no message, and no received sample
+due, for ``setpoint_timeout_s``) is logged once per stop; samples that keep coming late are
+lag, reported on ``/diagnostics``, not timeouts.  A malformed or out-of-order message is
+logged (once per distinct reason), counted, and changes nothing.
 """
 
 import time
@@ -103,6 +106,8 @@ class ServoSim(Node):
             self.plant = AxisPlant(self._make_stage(), self._make_beam())
             self.plant.stage.reset(p['initial_position'], 0.0, 0.0)
         self.playback = Playback()
+        #: Tip samples played and not yet published in a batch: (stamp, tip) pairs.
+        self.unsent = []
         self.last_ns = None
         self.last_setpoint = None
         self.last_arrival = None
@@ -190,11 +195,17 @@ class ServoSim(Node):
     def _on_timer(self):
         now = time.monotonic_ns()
         self._play(now)
+        self._publish_batch()
         self._publish_joint_state()
         self._check_timeout(now)
 
     def _play(self, now):
-        """Play the received samples whose time has come and publish their tip samples."""
+        """
+        Play the received samples whose time has come; publish an Imu for each.
+
+        Their tip samples wait in ``self.unsent`` for the timer's batch: with one sample per
+        message, a batch per sample would cost each reader an executor wake-up per sample.
+        """
         due = self.playback.take_due(now)
         if not due:
             lead = self.playback.lead_ns(now)
@@ -209,7 +220,8 @@ class ServoSim(Node):
             if tip is not None:
                 played.append((stamp, tip))
         if played:
-            self._publish_tips(played)
+            self.unsent.extend(played)
+            self._publish_imus(played)
 
     def _step(self, stamp, setpoint):
         """
@@ -265,8 +277,11 @@ class ServoSim(Node):
         if hold_ns - first > 0:
             self.plant.step(held, rest, rest, dt=(hold_ns - first) * 1e-9)
 
-    def _publish_tips(self, played):
-        """Publish the tip samples played at one wake-up: one batch, and one Imu each."""
+    def _publish_batch(self):
+        """Publish the tip samples played since the last batch, in one message."""
+        played, self.unsent = self.unsent, []
+        if not played:
+            return
         base = played[0][0]
         batch = JointTrajectory()
         batch.header.stamp = to_stamp(base)
@@ -278,6 +293,9 @@ class ServoSim(Node):
                                              time_from_start=_duration(stamp - base))
                         for stamp, tip in played]
         self.batch_pub.publish(batch)
+
+    def _publish_imus(self, played):
+        """Publish one Imu per tip sample played, if anyone reads them."""
         if self.tip_pub.get_subscription_count() == 0:
             return  # an Imu per sample for nobody would be most of this node's work
         for stamp, tip in played:
@@ -318,17 +336,22 @@ class ServoSim(Node):
     def _check_timeout(self, now):
         if self.last_arrival is None or self.in_timeout:
             return
-        # How long the samples received so far have run out: a window's samples keep the
-        # stage going after its message, so a late message alone is no timeout.
+        # A timeout is a stream that has stopped: no message for the limit, and the samples
+        # received have run out for as long (a window's samples keep the stage going after its
+        # message, so a late message alone is no timeout).  Samples that keep arriving, late,
+        # are lag, which /diagnostics reports: counted as timeouts they logged two lines per
+        # tick while this node caught up, and the logging (about 1 ms a line here) kept it
+        # behind.
         lead = self.playback.lead_ns(now)
         idle = 0.0 if lead is None else -lead * 1e-9
-        if idle > self.params['setpoint_timeout_s']:
+        silent = (now - self.last_arrival) * 1e-9
+        limit = self.params['setpoint_timeout_s']
+        if min(idle, silent) > limit:
             self.in_timeout = True
             self.timeouts += 1
-            self.get_logger().warning('setpoint timeout: no setpoint due for %.3f s (limit %g '
-                                      's); holding %s m'
-                                      % (idle, self.params['setpoint_timeout_s'],
-                                         self._held_text()))
+            self.get_logger().warning('setpoint timeout: no setpoint message for %.3f s and '
+                                      'none due for %.3f s (limit %g s); holding %s m'
+                                      % (silent, idle, limit, self._held_text()))
 
     # -- parameters and health ---------------------------------------------------------------
 
