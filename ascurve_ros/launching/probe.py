@@ -162,6 +162,7 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._clients = {}
+        self._closing = False
         self._thread = threading.Thread(target=self._spin, name='probe-executor', daemon=True)
         self._thread.start()
 
@@ -170,6 +171,9 @@ class Probe:
             self.executor.spin()
         except (ExternalShutdownException, rclpy.executors.ShutdownException):
             pass
+        except Exception:  # noqa: B902 - rcl's errors once the probe is being closed
+            if not self._closing:
+                raise
 
     def subscribe(self, msg_type, topic, depth=10000, history=False):
         """
@@ -436,9 +440,17 @@ class Probe:
         return {n: parameter_value_to_python(v) for n, v in zip(names, response.values)}
 
     def close(self):
-        """Stop the executor thread and shut the Context down (idempotent)."""
+        """
+        Stop the executor thread, then destroy the node and shut the Context down (idempotent).
+
+        The thread is joined before the node is destroyed: on a busy machine it can still be
+        in a callback when ``shutdown`` gives up waiting, and destroying the entities under it
+        raised ``InvalidHandle`` in that thread.
+        """
+        self._closing = True
         if self.context.ok():
-            self.executor.shutdown(timeout_sec=2.0)
+            self.executor.shutdown(timeout_sec=5.0)
+            self._thread.join(timeout=5.0)
             self.node.destroy_node()
             rclpy.try_shutdown(context=self.context)
         self._thread.join(timeout=5.0)
