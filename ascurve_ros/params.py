@@ -219,10 +219,11 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('robust_search', 'string', 'fast',
               'Search of robust tuning: fast (p99 65 ms per new move in the last run here, on '
               'a slow machine), thorough '
-              '(scans a fine beta x gamma grid over the whole box gamma <= 4, not only its '
-              'edges, then '
-              'walks down valleys thinner than it: nearer the optimum where it is a narrow '
-              'pocket or valley, about twice the time here; docs/BENCHMARKS.md section 5) or '
+              '(goes on from the fast result: scans a fine beta x gamma grid over the whole '
+              'box gamma <= 4, not only its edges, then '
+              'walks down valleys thinner than it in more directions: never worse, nearer the '
+              'optimum where it is a narrow pocket or valley, about 1.6 times the time here; '
+              'docs/BENCHMARKS.md section 5) or '
               'auto (thorough for a queued goal planned during the move before it, whose '
               'tuning time passes during that move; fast for a goal planned when it is due).',
               choices=SEARCH_POLICIES, shape=True),

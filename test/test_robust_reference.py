@@ -54,10 +54,10 @@ def test_refining_a_stored_reference_is_running_the_brute_force_again():
 #: Plants (seed, row of the stored reference) on which the fast search ends more than 0.1 %
 #: above the brute force (docs/BENCHMARKS.md, section 5) and the thorough search does not:
 #: held-out plants whose optimum lies in a pocket narrower than the fast search's grids,
-#: which the scan of the whole fine grid reaches, and three whose optimum lies down a valley
-#: thinner than that grid (13-5, 13-21, 29-3), which its checked walk follows.
-POCKETS = [(29, 22), (29, 30), (29, 35), (31, 3), (31, 7), (31, 24), (31, 42), (31, 45),
-           (13, 5), (13, 21), (29, 3)]
+#: which the scan of the whole fine grid reaches, and one whose optimum lies down a valley
+#: thinner than that grid (13-21), which the thorough search's walk in 32 directions follows
+#: and the fast one's in 16 does not.
+POCKETS = [(29, 22), (29, 30), (29, 35), (31, 3), (31, 7), (31, 24), (31, 45), (13, 21)]
 
 #: Held-out plants whose optimum lies on an edge of the box, which the fast search missed by
 #: 3.5 % and 3.2 % before it scanned the fine grid's lines there: beta = 1, gamma = 1.
@@ -207,17 +207,18 @@ def test_thorough_search_reaches_a_pocket_the_fast_search_misses(seed, row):
 
 
 def test_the_checked_walk_follows_a_thin_valley_and_returns_an_exact_worst_case():
-    # Plant 3 of seed 29: the fast search and the scan stop 1.2 % above the brute force, at
-    # the tip of a valley about 2.4e-4 wide in beta.
+    # Plant 3 of seed 29: the fast search's stages before its walk stop 1.2 % above the brute
+    # force (measured), at the tip of a valley about 2.4e-4 wide in beta, near (0.7854,
+    # 1.2421); the walk starts from there.
     from ascurve_ros.core import robust
     plant, reference = _stored(29, 3)
-    fast = plant.tune()
     problem, _ = robust._problem(plant.modes, plant.vmax, plant.amax, plant.distance,
                                  plant.jmax, plant.tol)
-    start = np.array([fast.beta, fast.gamma])
-    point, worst, where = robust._checked_walk(problem, start, fast.worst_settled_at_s,
-                                               fast.worst_frequency_hz)
-    assert worst / reference <= 1.001 < fast.worst_settled_at_s / reference
+    start = np.array([0.785356, 1.242080])
+    w0, f0 = problem.worst(start[:1], start[1:])
+    assert float(w0[0]) / reference > 1.01
+    point, worst, where = robust._checked_walk(problem, start, float(w0[0]), float(f0[0]))
+    assert worst / reference <= 1.001
     w, f = problem.worst(point[:1], point[1:])
     assert (float(w[0]), float(f[0])) == (worst, where)
     # From the brute force's own shape it finds nothing better to within its tolerance.
@@ -227,7 +228,25 @@ def test_the_checked_walk_follows_a_thin_valley_and_returns_an_exact_worst_case(
     assert again == pytest.approx(reference, rel=1e-4) and again <= reference
 
 
-@pytest.mark.parametrize('seed, row', [(13, 0), (13, 5), (29, 3), (31, 2), (31, 40)])
+@pytest.mark.parametrize('seed, row', [(13, 5), (41, 59)])
+def test_the_fast_search_ends_with_a_walk_down_a_needle(monkeypatch, seed, row):
+    # The optimum is a needle: plant 5 of seed 13 at (0.561379, 1.811938), plant 59 of seed
+    # 41 at (0.750212, 5.957230); without its last walk the fast search stood within 3e-4 of
+    # it, 0.74 % and 0.17 % worse (measured).  With the walk in 16 directions it reaches it.
+    from ascurve_ros.core import robust
+    plant, reference = _stored(seed, row)
+    r = plant.tune()
+    assert 0.999 < r.worst_settled_at_s / reference <= 1.001
+    monkeypatch.setattr(robust, '_checked_walk', lambda problem, point, worst, where,
+                        directions=None: (point, worst, where))
+    robust.clear_cache()
+    try:
+        assert plant.tune().worst_settled_at_s / reference > 1.001
+    finally:
+        robust.clear_cache()
+
+
+@pytest.mark.parametrize('seed, row', [(13, 0), (13, 5), (29, 3), (31, 2), (31, 40), (29, 27)])
 def test_thorough_search_is_never_worse_than_the_fast_one(seed, row):
     plant, _ = _stored(seed, row)
     fast, thorough = plant.tune(), plant.tune('thorough')

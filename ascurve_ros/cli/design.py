@@ -125,9 +125,10 @@ def add_tune_arguments(parser):
                         help='smoothness for chasm (default 0.75) and manual tuning')
     parser.add_argument('--gamma', type=float, metavar='G', help='asymmetry for manual tuning')
     parser.add_argument('--search', choices=SEARCHES,
-                        help='search of --mode robust (default fast; thorough scans the whole '
-                        'fine beta x gamma grid, not only its edges, and walks down '
-                        'thin valleys, about twice the time)')
+                        help='search of --mode robust (default fast; thorough goes on from '
+                        'its result, scans the whole fine beta x gamma grid, not only its '
+                        'edges, and walks down thin valleys in more directions, about 1.6 '
+                        'times the time)')
     parser.add_argument('--a-star-tol', type=float, default=0.05, metavar='X',
                         help='a* tolerance of the insensitivity band (default 0.05)')
     move = parser.add_argument_group(

@@ -28,14 +28,15 @@ down a narrow valley, which a walk with steps in many directions follows
 (:func:`_valley_walk`). Last, a fine grid's lines on three edges of the box (``gamma = 1``,
 ``beta = beta_min``, ``beta = 1``: the optimum often lies on one of them, in a basin the
 coarse grid can miss), and the line ``beta = 1`` beyond the box, are scanned with exact lower
-bounds (:func:`_scan` with ``edges``).
+bounds (:func:`_scan` with ``edges``), and, unless the result ends settled, a walk in
+:data:`FAST_DIRECTIONS` directions whose every step is checked over the bands follows valleys
+thinner than that grid (:func:`_checked_walk`: the optimum is often such a needle).
 The reported worst case is the final continuous check. The crater is
 a seed, so the result is never worse than the crater on the same check; when nothing beats
-it, the crater is returned with the reason. ``search='thorough'`` scans that fine grid over
-the whole box instead (and that line beyond it), for the pockets narrower than the coarse
-grids (:func:`_scan`), and
-follows valleys thinner than the fine grid with a walk whose every step is checked over the
-bands (:func:`_checked_walk`).
+it, the crater is returned with the reason. ``search='thorough'`` goes on from the fast
+search's result (so it is never worse): it scans that fine grid over the whole box (and that
+line beyond it), for the pockets narrower than the coarse grids (:func:`_scan`), and walks
+again in :data:`CHECKED_DIRECTIONS` directions.
 """
 
 from dataclasses import dataclass
@@ -130,10 +131,12 @@ SCAN_CHECK = 10
 #: Both scans also screen the line ``beta = 1`` beyond the box (:func:`_beyond_lines`), one
 #: even grid per octave of gamma at a step of 1 % of the octave's start.
 SCAN_BEYOND = 1.01
-#: The thorough search's last walk (:func:`_checked_walk`): its directions, their length per
-#: axis (beta, gamma) at radius 1, the candidates of a step checked over the bands, the most
-#: steps and the least radius.
+#: The last walk (:func:`_checked_walk`): its directions in the thorough search and in the
+#: fast one (16: 6 of the 33 misses of the fast search on the 285 stored plants fixed, for
+#: about 17 % more time; 32 fixed 8 for 25 %), their length per axis (beta, gamma) at radius
+#: 1, the candidates of a step checked over the bands, the most steps and the least radius.
 CHECKED_DIRECTIONS = 32
+FAST_DIRECTIONS = 16
 CHECKED_REACH = (0.0005, 0.002)
 CHECKED_CANDIDATES = 3
 CHECKED_STEPS = 40
@@ -523,8 +526,10 @@ def _search(problem, seeds, tm, best_seed, search='fast'):
     Return the best shape found, its continuous-band worst case and the frequency of it.
 
     The fast search ends with the scan of a fine grid's lines on the edges of the box
-    (:func:`_scan` with ``edges``); ``search='thorough'`` scans the whole grid instead and
-    then, unless the result ends settled, walks down thin valleys (:func:`_checked_walk`).
+    (:func:`_scan` with ``edges``) and, unless the result ends settled, a walk down thin
+    valleys (:func:`_checked_walk` in :data:`FAST_DIRECTIONS` directions);
+    ``search='thorough'`` then scans the whole grid and walks again, in
+    :data:`CHECKED_DIRECTIONS` directions.
     """
     seeds = np.array(seeds, dtype=float).reshape(-1, 2)
     b_lo = problem.beta_min
@@ -581,9 +586,11 @@ def _search(problem, seeds, tm, best_seed, search='fast'):
     elif worst < before * (1.0 - VALLEY_GAIN):
         point, worst, where = _valley_walk(problem, point, worst, where, windows,
                                            np.full(2, h.min()))
-    if search != 'thorough':
-        point, worst, where = _scan(problem, point, worst, where, edges=True)
-    else:
+    # The fast search's end; the thorough one goes on from it, so it is never worse.
+    point, worst, where = _scan(problem, point, worst, where, edges=True)
+    if not _ends_settled(problem, point, worst):
+        point, worst, where = _checked_walk(problem, point, worst, where, FAST_DIRECTIONS)
+    if search == 'thorough':
         point, worst, where = _scan(problem, point, worst, where)
         if not _ends_settled(problem, point, worst):
             point, worst, where = _checked_walk(problem, point, worst, where)
@@ -647,7 +654,7 @@ def _ends_settled(problem, point, worst):
     return worst <= problem.duration(point[0], point[1]) * (1.0 + SETTLED_RTOL)
 
 
-def _checked_walk(problem, point, worst, where):
+def _checked_walk(problem, point, worst, where, directions=CHECKED_DIRECTIONS):
     """
     Return a better shape along a valley thinner than the scan's grid, its worst case, frequency.
 
@@ -665,7 +672,7 @@ def _checked_walk(problem, point, worst, where):
     returns was checked over the bands, so it never ends worse than it began.
     """
     windows = list(_windows(problem, point))
-    ang = np.arange(CHECKED_DIRECTIONS) * (2.0 * np.pi / CHECKED_DIRECTIONS)
+    ang = np.arange(directions) * (2.0 * np.pi / directions)
     dirs = np.column_stack((np.cos(ang), np.sin(ang))) * np.asarray(CHECKED_REACH)
     lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_LIMIT])
     best = (float(worst), np.asarray(point, dtype=float), float(where))
@@ -1194,10 +1201,11 @@ def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=N
     search : str
         ``'fast'`` (the search the module describes; a p99 of 65 ms per tuning in the last
         run here, on a slow machine: docs/BENCHMARKS.md, section 5) or ``'thorough'``, which
-        scans the fine grid over the whole box ``gamma <= 4`` and the line ``beta = 1``
-        beyond it (:func:`_scan`) instead of its edges only, then walks down thin valleys
-        (:func:`_checked_walk`): nearer the optimum on plants where it is a narrow pocket or
-        valley, at about twice the time (docs/BENCHMARKS.md, section 5).
+        goes on from the fast search's result: it scans the fine grid over the whole box
+        ``gamma <= 4`` and the line ``beta = 1`` beyond it (:func:`_scan`), then walks down
+        thin valleys in more directions (:func:`_checked_walk`): nearer the optimum on
+        plants where it is a narrow pocket or valley, never worse, at about 1.6 times the
+        time (docs/BENCHMARKS.md, section 5).
 
     Returns
     -------
