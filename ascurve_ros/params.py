@@ -266,8 +266,9 @@ PARAMETERS: Dict[str, List[Param]] = {
               'window: each setpoint message carries the samples from the one due now to '
               'window_s ahead, sent every send_period_s (the format MoveIt Servo streams); '
               'point: one sample per message at rate_hz, so a message and an executor '
-              'wake-up per sample in each node (beside a busy loop on a 2-core AMD EPYC here, '
-              'servo_sim fell 2 s behind it; window mode kept up).', choices=('window', 'point'),
+              'wake-up per sample in this node and servo_sim (measured here on a 2-core AMD '
+              'EPYC: the three nodes took about 1.2 cores in point mode, 0.7 in window '
+              'mode).', choices=('window', 'point'),
               read_only=True),
         Param('window_s', 'double', 0.1,
               'How far ahead of the due sample a setpoint window reaches (window mode) [s].',
@@ -306,9 +307,9 @@ PARAMETERS: Dict[str, List[Param]] = {
         Param('servo_damping', 'double', 0.9, 'Damping ratio of the servo loop [-].',
               (0.05, 5.0)),
         Param('setpoint_timeout_s', 'double', 0.1,
-              'When no setpoint message has come and the received samples have run out for '
-              'longer than this, it is logged once; the last setpoint is held (samples that '
-              'keep coming late are lag, on /diagnostics) [s].', (0.005, 3600.0)),
+              'When no new setpoint sample has come and the received samples have run out '
+              'for longer than this, it is logged once; the last setpoint is held (samples '
+              'that keep coming late are lag, on /diagnostics) [s].', (0.005, 3600.0)),
         Param('joint_name', 'string', 'stage', 'Joint name in joint_states.', read_only=True),
         _joint_names(),
         Param('initial_position', 'double', 0.0,

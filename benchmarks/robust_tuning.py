@@ -7,7 +7,8 @@ Five tables, each measured in this run:
    the seeded random plants of ``robust_reference.py``, per set: seed 13, the development set
    (the tuner's constants were chosen on it), seeds 29 and 31, held out at first and looked at
    while later parts of the tuner were chosen, and seeds 37 and 41, new: drawn after every
-   choice of the search inside gamma <= 4, nothing of it chosen on them. The references are
+   choice of the search inside gamma <= 4 but the fast search's last walk, whose directions
+   were chosen counting misses on all five sets. The references are
    read from ``robust_reference_seed<seed>.json``, which that script wrote; ``--recompute`` runs it
    again (seconds per plant).
 2. The tuner's wall time per goal on all those plants (from scratch: the cache is cleared
@@ -574,7 +575,10 @@ def describe(result):
         'scan of the edges of the fine grid) were chosen while measuring on '
         'them too, so they flatter those parts. Seeds 37 and 41 (60 plants each, '
         '`..._seed37.json` and `..._seed41.json`) are new: drawn after every choice of the '
-        'search inside gamma <= 4, nothing of it chosen on them. The search beyond gamma = 4 '
+        "search inside gamma <= 4 but the last: the fast search's final walk (the thorough "
+        "search's, in 16 directions) was added after looking at needles on seeds 13, 29 and "
+        '41, and its directions chosen counting misses on all five sets at once. The search '
+        'beyond gamma = 4 '
         'came after all five sets were drawn: its grid was set once, its comb teeth (up to '
         'gamma 6) were added after looking at misses on seed 31 and on the plants of the slow '
         'test (seed 2013), their effect measured on all five sets at once; the scans of the '

@@ -58,7 +58,8 @@ def start_stack(launch, probe, params=None):
     }
     goal = probe.publisher(Float64, 'move_goal')
     probe.wait_for_subscribers(goal, timeout=20)
-    # The monitor must hear move_plan and tip_accel before the first move (probe + monitor).
+    # The monitor must hear move_plan and tip_accel_batch before the first move (probe +
+    # monitor).
     g = probe.node
     probe.wait_until(lambda: g.count_subscribers('tip_accel_batch') >= 2
                      and g.count_subscribers('move_plan') >= 2

@@ -18,6 +18,10 @@ kind of bad message:
 Afterwards servo_sim is still running and has played the good stream exactly: one tip sample
 per good sample, each once, in order, equal to an exact replay of the good samples through
 ``core.plant.BeamPlant``.
+
+A second test sends one sample per message, stops for 0.5 s and goes on at the sample rate,
+every sample then 0.5 s late: the stop is one setpoint timeout, the lateness is lag on
+/diagnostics (no timeout or underrun per tick), and every sample is played exactly.
 """
 
 import math
@@ -132,6 +136,12 @@ def servo_status(diag):
     return out
 
 
+def servo_reports(diag):
+    """Return servo_sim's statuses on /diagnostics: ``(message, values)`` each."""
+    return [(s.message, values_of(s)) for arr in diag.snapshot() for s in arr.status
+            if s.name.endswith('/servo_sim')]
+
+
 @pytest.mark.ros
 def test_bad_setpoint_messages_are_counted_and_the_good_stream_plays_exactly(launch, probe):
     servo = launch('servo_sim', params_file=CONFIG, params={'diagnostics_period_s': 0.2})
@@ -218,40 +228,54 @@ def test_a_stream_that_stops_is_one_timeout_and_a_late_one_is_lag(launch, probe)
     probe.wait_for_subscribers(pub, timeout=20)
     probe.wait_until(lambda: servo_status(diag), 20, 'a servo_sim status on /diagnostics')
     sender = Sender(pub)
-    sent = []  # when each message went out [s, monotonic]
     for n in range(PAUSE_AT + LATE):
         delay = PAUSE_S if n >= PAUSE_AT else 0.0
         time.sleep(max(0.0, (sender.stamp(n) - time.time_ns()) * 1e-9 + delay))
         pub.publish(sender.message(n, count=1))
-        sent.append(time.monotonic())
     last = sender.stamp(PAUSE_AT + LATE - 1)
 
     def played_all():
         msgs = batches.snapshot()
         return bool(msgs) and tip_batch_of(msgs[-1])[-1][0] >= last
     probe.wait_until(played_all, 20, 'servo_sim to play the last sample sent')
-    probe.wait_until(lambda: any(float(s['lag_s']) >= 0.8 * PAUSE_S
-                                 for s in servo_status(diag)), 10,
+    probe.wait_until(lambda: any(float(v['lag_s']) >= 0.8 * PAUSE_S
+                                 for _, v in servo_reports(diag)), 10,
                      lambda: 'servo_sim diagnostics showing its lag: %s'
-                     % [s['lag_s'] for s in servo_status(diag)])
-    # The end of the stream is a stop too: wait for its timeout, at the target.
-    end = 'holding %g m' % sender.p[PAUSE_AT + LATE - 1]
-    probe.wait_until(lambda: end in servo.log(), 10, 'the timeout at the end of the stream')
+                     % [v['lag_s'] for _, v in servo_reports(diag)])
+    # The end of the stream is a stop too: wait for a status in its timeout, every sample
+    # played, and for the log to hold as many timeouts as that status counts.
+    total = PAUSE_AT + LATE
+    probe.wait_until(lambda: any('setpoint timeout' in m and int(v['samples']) == total
+                                 for m, v in servo_reports(diag)), 10,
+                     lambda: 'a servo_sim status in the timeout at the end: %s'
+                     % servo_reports(diag)[-1:])
+
+    def timeouts():
+        return [ln for ln in servo.log().splitlines() if 'setpoint timeout:' in ln]
+    probe.wait_until(lambda: len(timeouts()) == int(servo_reports(diag)[-1][1][
+        'setpoint_timeouts']), 5, lambda: 'the log to hold the %s timeouts counted'
+        % servo_reports(diag)[-1][1]['setpoint_timeouts'])
     assert servo.running(), servo.describe()
-    # Stops of this sender itself (a busy machine) longer than the timeout are timeouts too.
-    stalls = int(np.sum(np.diff(sent) > 0.1)) - 1  # the planned pause is one of them
-    timeouts = [ln for ln in servo.log().splitlines() if 'setpoint timeout:' in ln]
-    assert 2 <= len(timeouts) <= 2 + stalls, (stalls, len(timeouts), timeouts[:5])
-    assert 'holding %g m' % sender.p[PAUSE_AT - 1] in timeouts[0], timeouts[0]
-    assert end in timeouts[-1], timeouts[-1]
-    probe.wait_until(lambda: int(servo_status(diag)[-1]['setpoint_timeouts']) == len(timeouts),
-                     5, lambda: 'servo_sim diagnostics counting %d timeouts: %s'
-                     % (len(timeouts), servo_status(diag)[-1]))
-    status = servo_status(diag)[-1]
+    lines = timeouts()
+    # The pause and the end; a stall of this machine longer than the timeout (of the sender,
+    # or of servo_sim) is one too.  Before, the late stream alone made about 150.
+    assert 2 <= len(lines) <= 10, (len(lines), lines[:5])
+    pause = 'holding %g m' % sender.p[PAUSE_AT - 1]
+    assert any(pause in ln for ln in lines), (pause, lines)
+    assert 'holding %g m' % sender.p[total - 1] in lines[-1], lines[-1]
+    _, status = servo_reports(diag)[-1]
     assert int(status['stamp_gaps']) == 0 and int(status['ignored_setpoints']) == 0, status
+    # Late samples, one per message, are no underrun on each 100 Hz tick either (counted so,
+    # they were 157 here); a gap between arrivals longer than 1.5 samples still is one (23 in
+    # a run beside a busy loop).
+    ticks = LATE / RATE_HZ * 100.0
+    assert int(status['underruns']) < ticks / 2, status
     tips = [t for m in batches.snapshot() for t in tip_batch_of(m)]
     stamps = np.array([s for s, _ in tips], dtype=np.int64)
-    want = np.array([sender.stamp(n) for n in range(PAUSE_AT + LATE)], dtype=np.int64)
-    np.testing.assert_array_equal(stamps[-len(want):], want, err_msg='tip samples missing')
-    # One sample per message is played on arrival, its tip published in the timer's batch.
+    want = np.array([sender.stamp(n) for n in range(total)], dtype=np.int64)
+    np.testing.assert_array_equal(stamps, want, err_msg='tip samples missing, repeated or '
+                                  'out of order')
+    got = np.array([a for _, a in tips])
+    err = float(np.max(np.abs(got - replay(want, sender.a[:total]))))
+    assert err <= 1e-12, 'tip samples differ from the exact replay by %g m/s^2' % err
     assert np.median([len(m.points) for m in batches.snapshot()]) >= 2

@@ -661,8 +661,9 @@ def _checked_walk(problem, point, worst, where, directions=CHECKED_DIRECTIONS):
     Where, across the band, one more extremum of the ringing stays inside the tolerance, the
     worst case can be least along a valley a few 1e-4 wide in beta and oblique to both axes;
     the pattern search stops at its tip and :func:`_valley_walk` walks on windows that stop
-    being the worst frequencies part of the way down. Here every step tries
-    :data:`CHECKED_DIRECTIONS` directions all around (per axis :data:`CHECKED_REACH` times a
+    being the worst frequencies part of the way down. Here every step tries ``directions``
+    directions all around (:data:`CHECKED_DIRECTIONS` in the thorough search,
+    :data:`FAST_DIRECTIONS` in the fast one; per axis :data:`CHECKED_REACH` times a
     radius) on the windows of the start (:func:`_windows`), screened by the window holding the
     current worst frequency; the best :data:`CHECKED_CANDIDATES` below the current worst case
     are checked over the continuous bands in that order, and the first that is better there

@@ -17,6 +17,7 @@ Parameters of other nodes are set and read through their standard services
 
 import threading
 import time
+import warnings
 
 from ascurve_ros.nodes.runtime import plan_qos, reliable_qos
 import rclpy
@@ -443,14 +444,17 @@ class Probe:
         """
         Stop the executor thread, then destroy the node and shut the Context down (idempotent).
 
-        The thread is joined before the node is destroyed: on a busy machine it can still be
-        in a callback when ``shutdown`` gives up waiting, and destroying the entities under it
-        raised ``InvalidHandle`` in that thread.
+        The thread is joined before the node is destroyed: ``shutdown`` only asks the spin to
+        end, and on a busy machine the thread was still in it when the node was destroyed,
+        which raised ``InvalidHandle`` there.
         """
         self._closing = True
         if self.context.ok():
             self.executor.shutdown(timeout_sec=5.0)
             self._thread.join(timeout=5.0)
+            if self._thread.is_alive():
+                warnings.warn('the probe executor thread is still in a callback 5 s after '
+                              'shutdown; destroying the node under it')
             self.node.destroy_node()
             rclpy.try_shutdown(context=self.context)
         self._thread.join(timeout=5.0)

@@ -16,8 +16,8 @@ Topics (relative names):
   played since the last ``joint_states`` tick, in one message (``joint_names = [joint_name +
   '_tip']``, the tip acceleration in ``accelerations[0]``, ``header.stamp`` +
   ``time_from_start`` = each sample's time); what the monitor reads.  One sample per setpoint
-  message is played on arrival, and a batch then holds about ``rate_hz /
-  joint_states_rate_hz`` of them.
+  message is played on arrival, and a batch then holds the samples of about one
+  ``joint_states`` period.
 - out ``/diagnostics``.
 
 With several ``joint_names`` the plant is one stage and one beam per joint
@@ -33,9 +33,9 @@ the transport shorter than the window's lead costs nothing).  The plant is advan
 sample stamp to the next (exact discretisation, core.plant), so the physics does not depend on
 when the samples arrive or are played.  The first sample places the stage (beam at rest).  A
 stamp gap of more than 1.5 sample periods (lost samples, a restarted server) is bridged by
-holding the last position at rest.  A stream that stops (no message, and no received sample
-due, for ``setpoint_timeout_s``) is logged once per stop; samples that keep coming late are
-lag, reported on ``/diagnostics``, not timeouts.  A malformed or out-of-order message is
+holding the last position at rest.  A stream that stops (no new sample, and no received
+sample due, for ``setpoint_timeout_s``) is logged once per stop; samples that keep coming late
+are lag, reported on ``/diagnostics``, not timeouts.  A malformed or out-of-order message is
 logged (once per distinct reason), counted, and changes nothing.
 """
 
@@ -110,7 +110,9 @@ class ServoSim(Node):
         self.unsent = []
         self.last_ns = None
         self.last_setpoint = None
-        self.last_arrival = None
+        self.last_arrival = None  # when the last new sample arrived [ns, steady]
+        self.last_tick_ns = None
+        self.last_play_ns = 0
         self.in_timeout = False
         self.samples = 0
         self.messages = 0
@@ -172,6 +174,7 @@ class ServoSim(Node):
             window, problem = joints_window_of(msg, self.joint_names)
         else:
             window, problem = window_of(msg, self.joint_name)
+        received = self.playback.samples_received
         if problem is None:
             problem = self.playback.add(*window, now_ns=now)
         if problem:
@@ -183,8 +186,10 @@ class ServoSim(Node):
                 'setpoint window at %d ns changes %d samples received before (%d of them '
                 'already played, kept as played; the pending ones take the new values)'
                 % (window[0], changed, played), throttle_duration_sec=1.0)
+        if self.playback.samples_received == received:
+            return  # no new sample: a sender repeating itself is no sign of a live stream
         if self.in_timeout:
-            self.get_logger().info('setpoint stream resumed after %.3f s without a message'
+            self.get_logger().info('setpoint stream resumed after %.3f s without a new sample'
                                    % ((now - self.last_arrival) * 1e-9))
             self.in_timeout = False
         self.last_arrival = now
@@ -194,10 +199,16 @@ class ServoSim(Node):
 
     def _on_timer(self):
         now = time.monotonic_ns()
+        held = self.last_tick_ns is not None and (
+            now - self.last_tick_ns > self.params['setpoint_timeout_s'] * 1e9)
+        self.last_tick_ns = now
         self._play(now)
         self._publish_batch()
         self._publish_joint_state()
-        self._check_timeout(now)
+        if not held:
+            # After this node itself was held up, its timer runs before the setpoints that
+            # arrived meanwhile: they are taken first, and only then can a stop be told.
+            self._check_timeout(now)
 
     def _play(self, now):
         """
@@ -209,11 +220,15 @@ class ServoSim(Node):
         due = self.playback.take_due(now)
         if not due:
             lead = self.playback.lead_ns(now)
-            if lead is not None and lead < -GAP_FACTOR * self.dt_ns and not self.starved:
-                self.starved = True  # behind: the samples due have not arrived
+            # Behind: the samples due have not arrived, and none came for a while (samples
+            # that keep coming late, one per message, are lag, not an underrun per tick).
+            if (lead is not None and lead < -GAP_FACTOR * self.dt_ns and not self.starved
+                    and now - self.last_play_ns > GAP_FACTOR * self.dt_ns):
+                self.starved = True
                 self.underruns += 1
             return
         self.starved = False
+        self.last_play_ns = now
         played = []
         for stamp, p, v, a in due:
             tip = self._step(stamp, (p, v, a))
@@ -336,7 +351,7 @@ class ServoSim(Node):
     def _check_timeout(self, now):
         if self.last_arrival is None or self.in_timeout:
             return
-        # A timeout is a stream that has stopped: no message for the limit, and the samples
+        # A timeout is a stream that has stopped: no new sample for the limit, and the samples
         # received have run out for as long (a window's samples keep the stage going after its
         # message, so a late message alone is no timeout).  Samples that keep arriving, late,
         # are lag, which /diagnostics reports: counted as timeouts they logged two lines per
@@ -349,7 +364,7 @@ class ServoSim(Node):
         if min(idle, silent) > limit:
             self.in_timeout = True
             self.timeouts += 1
-            self.get_logger().warning('setpoint timeout: no setpoint message for %.3f s and '
+            self.get_logger().warning('setpoint timeout: no new setpoint for %.3f s and '
                                       'none due for %.3f s (limit %g s); holding %s m'
                                       % (silent, idle, limit, self._held_text()))
 
