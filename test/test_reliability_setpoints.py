@@ -129,17 +129,15 @@ def replay(stamps, accelerations):
     return np.array(out)
 
 
-def servo_status(diag):
-    out = []
-    for arr in diag.snapshot():
-        out += [values_of(s) for s in arr.status if s.name.endswith('/servo_sim')]
-    return out
-
-
 def servo_reports(diag):
     """Return servo_sim's statuses on /diagnostics: ``(message, values)`` each."""
     return [(s.message, values_of(s)) for arr in diag.snapshot() for s in arr.status
             if s.name.endswith('/servo_sim')]
+
+
+def servo_status(diag):
+    """Return the values of servo_sim's statuses on /diagnostics."""
+    return [values for _, values in servo_reports(diag)]
 
 
 @pytest.mark.ros

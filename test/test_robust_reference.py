@@ -16,6 +16,22 @@ import robust_reference  # noqa: E402
 FIXED = list(zip(robust_reference.ISSUE_PLANTS, (2.098957, 2.793584, 0.608253)))
 
 
+def _tuned_with(monkeypatch, plant, name, value):
+    """
+    Return the fast tuning of ``plant`` with ``robust.<name>`` set to ``value``.
+
+    Tuned from a cleared cache, which is cleared again afterwards, so neither the tuning
+    before nor the tests after see the patched tuner's results.
+    """
+    from ascurve_ros.core import robust
+    monkeypatch.setattr(robust, name, value)
+    robust.clear_cache()
+    try:
+        return plant.tune()
+    finally:
+        robust.clear_cache()
+
+
 def _stored(seed, row):
     """Return a plant of a stored reference and the brute force's worst case on it."""
     entry = json.loads(robust_reference.stored_path(seed).read_text())[row]
@@ -66,20 +82,15 @@ EDGES = [(29, 27, 'beta', 1.0), (29, 31, 'gamma', 1.0)]
 
 @pytest.mark.parametrize('seed, row, axis, value', EDGES)
 def test_the_fast_search_scans_the_edges_of_the_box(seed, row, axis, value, monkeypatch):
-    from ascurve_ros.core import robust
     plant, reference = _stored(seed, row)
     r = plant.tune()
     assert 0.999 < r.worst_settled_at_s / reference <= 1.001
     edge = plant.beta_min if value == 'beta_min' else value
     assert getattr(r, axis) == pytest.approx(edge, rel=1e-12)
     # Without that scan the same search ends in another basin.
-    monkeypatch.setattr(robust, '_scan', lambda problem, point, worst, where, edges=False: (
-        point, worst, where))
-    robust.clear_cache()
-    try:
-        assert plant.tune().worst_settled_at_s / reference > 1.005
-    finally:
-        robust.clear_cache()
+    without = _tuned_with(monkeypatch, plant, '_scan',
+                          lambda problem, point, worst, where, edges=False: (point, worst, where))
+    assert without.worst_settled_at_s / reference > 1.005
 
 
 #: Plants whose optimum lies on ``beta = 1`` beyond the box, which the fast search missed by
@@ -97,12 +108,8 @@ def test_both_searches_scan_the_line_beta_1_beyond_the_box(seed, row, monkeypatc
         assert 0.999 < r.worst_settled_at_s / reference <= 1.001, search
         assert r.beta == pytest.approx(1.0, rel=1e-12) and r.gamma > robust.GAMMA_MAX, search
     # Without that line the fast search stalls elsewhere beyond the box.
-    monkeypatch.setattr(robust, '_beyond_lines', lambda problem, limit: [])
-    robust.clear_cache()
-    try:
-        assert plant.tune().worst_settled_at_s / reference > 1.005
-    finally:
-        robust.clear_cache()
+    without = _tuned_with(monkeypatch, plant, '_beyond_lines', lambda problem, limit: [])
+    assert without.worst_settled_at_s / reference > 1.005
 
 
 def test_the_best_comb_tooth_beyond_the_box_is_refined_from_the_teeths_spacing(monkeypatch):
@@ -116,12 +123,7 @@ def test_the_best_comb_tooth_beyond_the_box_is_refined_from_the_teeths_spacing(m
     r = plant.tune()
     assert 0.9999 < r.worst_settled_at_s / reference <= 1.001
     assert r.gamma > robust.GAMMA_MAX
-    monkeypatch.setattr(robust, 'KEEP_WIDE', 0)
-    robust.clear_cache()
-    try:
-        assert plant.tune().worst_settled_at_s / reference > 1.1
-    finally:
-        robust.clear_cache()
+    assert _tuned_with(monkeypatch, plant, 'KEEP_WIDE', 0).worst_settled_at_s / reference > 1.1
 
 
 def test_a_long_gentle_deceleration_beyond_the_main_box_settles_sooner():
@@ -233,17 +235,13 @@ def test_the_fast_search_ends_with_a_walk_down_a_needle(monkeypatch, seed, row):
     # The optimum is a needle: plant 5 of seed 13 at (0.561379, 1.811938), plant 59 of seed
     # 41 at (0.750212, 5.957230); without its last walk the fast search stood within 3e-4 of
     # it, 0.74 % and 0.17 % worse (measured).  With the walk in 16 directions it reaches it.
-    from ascurve_ros.core import robust
     plant, reference = _stored(seed, row)
     r = plant.tune()
     assert 0.999 < r.worst_settled_at_s / reference <= 1.001
-    monkeypatch.setattr(robust, '_checked_walk', lambda problem, point, worst, where,
-                        directions=None: (point, worst, where))
-    robust.clear_cache()
-    try:
-        assert plant.tune().worst_settled_at_s / reference > 1.001
-    finally:
-        robust.clear_cache()
+    without = _tuned_with(monkeypatch, plant, '_checked_walk',
+                          lambda problem, point, worst, where, directions=None: (
+                              point, worst, where))
+    assert without.worst_settled_at_s / reference > 1.001
 
 
 @pytest.mark.parametrize('seed, row', [(13, 0), (13, 5), (29, 3), (31, 2), (31, 40), (29, 27)])
