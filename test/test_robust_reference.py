@@ -93,6 +93,21 @@ def test_the_fast_search_scans_the_edges_of_the_box(seed, row, axis, value, monk
     assert without.worst_settled_at_s / reference > 1.005
 
 
+def test_the_fast_search_scans_the_top_edge_of_the_box(monkeypatch):
+    # Plant 49 of seed 41: the optimum is a pocket just beyond the box, at (0.4494, 4.0021);
+    # before the fast search scanned the box's top edge gamma = GAMMA_MAX it ended at
+    # (0.270, 1.999), 5.4 % worse (measured; the largest miss of the five stored sets then).
+    from ascurve_ros.core import robust
+    plant, reference = _stored(41, 49)
+    r = plant.tune()
+    assert 0.999 < r.worst_settled_at_s / reference <= 1.001
+    assert r.gamma == pytest.approx(robust.GAMMA_MAX, abs=0.01)
+    original = robust._edge_lines
+    without = _tuned_with(monkeypatch, plant, '_edge_lines',
+                          lambda *args: original(*args)[:-1])
+    assert without.worst_settled_at_s / reference > 1.01
+
+
 #: Plants whose optimum lies on ``beta = 1`` beyond the box, which the fast search missed by
 #: 0.86 % and 0.80 % before both searches scanned that line: 29-40 at (1, 32.16), 13-60 at
 #: (1, 27.17).

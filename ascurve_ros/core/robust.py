@@ -1067,7 +1067,8 @@ def _scan(problem, point, worst, where, edges=False):
 
     With ``edges`` (the fast search) only the grid's lines on the edges of the box are
     scanned: ``gamma = 1`` (a symmetric move), ``beta = beta_min`` (the jerk limit) and, when
-    the box reaches it, ``beta = 1`` (no constant-acceleration phase). The best shape often
+    the box reaches them, ``beta = 1`` (no constant-acceleration phase) and ``gamma =
+    GAMMA_MAX`` (where a pocket just beyond the box is reached from). The best shape often
     lies on one of them (in the brute-force references of docs/BENCHMARKS.md, 93 of the 163
     of seeds 13, 29 and 31 when they stopped at ``GAMMA_MAX``; 34 with the search beyond it),
     where a search that starts inside can stall short of it or in another basin; the lines
@@ -1089,11 +1090,7 @@ def _scan(problem, point, worst, where, edges=False):
     staged = [(_mode_at(problem, f), np.array([f])) for f in singles] + windows
     screen = staged[:len(singles)] + [(m, np.array([f])) for m, fs in _sweeps(problem)
                                       for f in fs]
-    if edges:
-        lines = [(betas, gammas[:1]), (betas[:1], gammas[1:])]
-        lines += [(betas[-1:], gammas[1:])] if b_hi >= 1.0 else []
-    else:
-        lines = [(betas, gammas)]
+    lines = _edge_lines(betas, gammas, b_hi, g_hi) if edges else [(betas, gammas)]
     if g_hi >= GAMMA_MAX and b_hi >= 1.0:
         lines += [(np.ones(1), gs) for gs in _beyond_lines(problem, worst)]
     pts = []
@@ -1119,6 +1116,22 @@ def _scan(problem, point, worst, where, edges=False):
     start = pts[i]
     found, w, f, _ = _polish(problem, start, np.array(SCAN_STEP) / 2.0, w, f)
     return (found, w, f) if w < worst else (point, worst, where)
+
+
+def _edge_lines(betas, gammas, b_hi, g_hi):
+    """
+    Return the lines of the grid ``betas`` x ``gammas`` on the box's edges, as (betas, gammas).
+
+    ``gamma = 1``, ``beta = beta_min``, ``beta = 1`` when the box reaches it, last the top edge
+    ``gamma = GAMMA_MAX`` when the box reaches it (a pocket just beyond the box is reached from
+    there); each corner once.
+    """
+    lines = [(betas, gammas[:1]), (betas[:1], gammas[1:])]
+    if b_hi >= 1.0:
+        lines.append((betas[-1:], gammas[1:]))
+    if g_hi >= GAMMA_MAX:
+        lines.append((betas[1:-1] if b_hi >= 1.0 else betas[1:], gammas[-1:]))
+    return lines
 
 
 def _beyond_lines(problem, limit):
