@@ -25,10 +25,11 @@ the edge of the settled region, often where it meets the jerk limit, and rays sl
 that edge from the winner and from the box's lower edges (:func:`_settled_edge`); when the
 pattern search gained more than :data:`VALLEY_GAIN`, it may have stopped part of the way
 down a narrow valley, which a walk with steps in many directions follows
-(:func:`_valley_walk`). Last, a fine grid's lines on three edges of the box (``gamma = 1``,
+(:func:`_valley_walk`). Last, a fine grid's lines on the edges of the box (``gamma = 1``,
 ``beta = beta_min``, ``beta = 1``: the optimum often lies on one of them, in a basin the
-coarse grid can miss), and the line ``beta = 1`` beyond the box, are scanned with exact lower
-bounds (:func:`_scan` with ``edges``), and, unless the result ends settled, a walk in
+coarse grid can miss; ``gamma = GAMMA_MAX``, next to pockets just beyond it), and the line
+``beta = 1`` beyond the box, are scanned with exact lower bounds (:func:`_scan` with
+``edges``), and, unless the result ends settled, a walk in
 :data:`FAST_DIRECTIONS` directions whose every step is checked over the bands follows valleys
 thinner than that grid (:func:`_checked_walk`: the optimum is often such a needle).
 The reported worst case is the final continuous check. The crater is
@@ -1213,7 +1214,7 @@ def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=N
         Several modes (frequency, damping, band each) instead of ``fn, band,
         damping_ratio``; each mode rings on its own and the worst over all is minimised.
     search : str
-        ``'fast'`` (the search the module describes; a p99 of 65 ms per tuning in the last
+        ``'fast'`` (the search the module describes; a p99 of 58 ms per tuning in the last
         run here, on a slow machine: docs/BENCHMARKS.md, section 5) or ``'thorough'``, which
         goes on from the fast search's result: it scans the fine grid over the whole box
         ``gamma <= 4`` and the line ``beta = 1`` beyond it (:func:`_scan`), then walks down
