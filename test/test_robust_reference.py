@@ -108,6 +108,23 @@ def test_the_fast_search_scans_the_top_edge_of_the_box(monkeypatch):
     assert without.worst_settled_at_s / reference > 1.01
 
 
+def test_under_a_jerk_limit_both_searches_scan_its_line_beyond_the_box(monkeypatch):
+    # Plant 28 of seed 41: the reference lies on the jerk limit's line beta = beta_min beyond
+    # the box, at (0.6911, 10.179); the fast search ended 0.91 % above it at (0.6911, 8.530)
+    # before both searches screened that line as they do beta = 1 (measured).
+    from ascurve_ros.core import robust
+    plant, reference = _stored(41, 28)
+    for search in ('fast', 'thorough'):
+        r = plant.tune(search)
+        assert 0.999 < r.worst_settled_at_s / reference <= 1.001, search
+        assert r.beta == pytest.approx(plant.beta_min, rel=1e-9), search
+        assert r.gamma > robust.GAMMA_MAX, search
+    original = robust._beyond_edges
+    without = _tuned_with(monkeypatch, plant, '_beyond_edges', lambda *args: [
+        line for line in original(*args) if line[0][0] == 1.0])
+    assert without.worst_settled_at_s / reference > 1.005
+
+
 #: Plants whose optimum lies on ``beta = 1`` beyond the box, which the fast search missed by
 #: 0.86 % and 0.80 % before both searches scanned that line: 29-40 at (1, 32.16), 13-60 at
 #: (1, 27.17).

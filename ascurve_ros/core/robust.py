@@ -1079,7 +1079,8 @@ def _scan(problem, point, worst, where, edges=False):
     ``SCAN_BEYOND - 1`` of each octave's start (:func:`_beyond_lines`), when the box reaches
     both ends: 96 of
     the 154 references beyond the box lie on it (75 of them at GAMMA_LIMIT), and the search
-    beyond the box, refining a coarse grid from inside, stalled short of it on several.
+    beyond the box, refining a coarse grid from inside, stalled short of it on several. Under
+    a jerk limit they screen the line ``beta = beta_min`` there too (6 of those 154).
     """
     b_lo = problem.beta_min
     b_hi, g_hi = _box(problem, worst)
@@ -1092,8 +1093,8 @@ def _scan(problem, point, worst, where, edges=False):
     screen = staged[:len(singles)] + [(m, np.array([f])) for m, fs in _sweeps(problem)
                                       for f in fs]
     lines = _edge_lines(betas, gammas, b_hi, g_hi) if edges else [(betas, gammas)]
-    if g_hi >= GAMMA_MAX and b_hi >= 1.0:
-        lines += [(np.ones(1), gs) for gs in _beyond_lines(problem, worst)]
+    if g_hi >= GAMMA_MAX:
+        lines += _beyond_edges(problem, worst, b_hi)
     pts = []
     for bs, gs in lines:
         keep = _grid_screen(problem, bs, gs, screen, worst)
@@ -1132,6 +1133,20 @@ def _edge_lines(betas, gammas, b_hi, g_hi):
         lines.append((betas[-1:], gammas[1:]))
     if g_hi >= GAMMA_MAX:
         lines.append((betas[1:-1] if b_hi >= 1.0 else betas[1:], gammas[-1:]))
+    return lines
+
+
+def _beyond_edges(problem, limit, b_hi):
+    """
+    Return the lines beyond the box that the scans screen, as (betas, gammas).
+
+    ``beta = 1`` when the box reaches it, then, under a jerk limit, ``beta = beta_min``, each
+    out to where the move alone outlasts ``limit`` (:func:`_beyond_lines`).
+    """
+    gammas = _beyond_lines(problem, limit)
+    lines = [(np.ones(1), gs) for gs in gammas] if b_hi >= 1.0 else []
+    if problem.beta_min > 0.0:
+        lines += [(np.full(1, problem.beta_min), gs) for gs in gammas]
     return lines
 
 
