@@ -28,10 +28,10 @@ down a narrow valley, which a walk with steps in many directions follows
 (:func:`_valley_walk`). Last, a fine grid's lines on the edges of the box (``gamma = 1``,
 ``beta = beta_min``, ``beta = 1``: the optimum often lies on one of them, in a basin the
 coarse grid can miss; ``gamma = GAMMA_MAX``, next to pockets just beyond it), and the line
-``beta = 1`` beyond the box, are scanned with exact lower bounds (:func:`_scan` with
-``edges``), and, unless the result ends settled, a walk in
-:data:`FAST_DIRECTIONS` directions whose every step is checked over the bands follows valleys
-thinner than that grid (:func:`_checked_walk`: the optimum is often such a needle).
+``beta = 1`` beyond the box (under a jerk limit, ``beta = beta_min`` too), are scanned with
+exact lower bounds (:func:`_scan` with ``edges``), and, unless the result ends settled, a
+walk in :data:`FAST_DIRECTIONS` directions whose every step is checked over the bands
+follows valleys thinner than that grid (:func:`_checked_walk`: the optimum is often such a needle).
 The reported worst case is the final continuous check. The crater is
 a seed, so the result is never worse than the crater on the same check; when nothing beats
 it, the crater is returned with the reason. ``search='thorough'`` goes on from the fast
@@ -129,7 +129,8 @@ POLISH_OFFSETS = np.array([(i, j) for i in (-2, -1, 0, 1, 2) for j in (-2, -1, 0
 #: of the shapes it finds below the fast search's worst case get the continuous-band check.
 SCAN_STEP = (0.005, 0.02)
 SCAN_CHECK = 10
-#: Both scans also screen the line ``beta = 1`` beyond the box (:func:`_beyond_lines`), one
+#: Both scans also screen the lines ``beta = 1`` and ``beta_min`` beyond the box
+#: (:func:`_beyond_edges`), one
 #: even grid per octave of gamma at a step of 1 % of the octave's start.
 SCAN_BEYOND = 1.01
 #: The last walk (:func:`_checked_walk`): its directions in the thorough search and in the
@@ -1229,13 +1230,13 @@ def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=N
         Several modes (frequency, damping, band each) instead of ``fn, band,
         damping_ratio``; each mode rings on its own and the worst over all is minimised.
     search : str
-        ``'fast'`` (the search the module describes; a p99 of 58 ms per tuning in the last
+        ``'fast'`` (the search the module describes; a p99 of 67 ms per tuning in the last
         run here, on a slow machine: docs/BENCHMARKS.md, section 5) or ``'thorough'``, which
         goes on from the fast search's result: it scans the fine grid over the whole box
-        ``gamma <= 4`` and the line ``beta = 1`` beyond it (:func:`_scan`), then walks down
-        thin valleys in more directions (:func:`_checked_walk`): nearer the optimum on
-        plants where it is a narrow pocket or valley, never worse, at about 1.6 times the
-        time (docs/BENCHMARKS.md, section 5).
+        ``gamma <= 4`` and the lines ``beta = 1`` and ``beta_min`` beyond it (:func:`_scan`),
+        then walks down thin valleys in more directions (:func:`_checked_walk`): nearer the
+        optimum on plants where it is a narrow pocket or valley, never worse, at about 1.6
+        times the time (docs/BENCHMARKS.md, section 5).
 
     Returns
     -------
