@@ -127,6 +127,23 @@ def test_jerk_limit_is_held_exactly_at_the_edge_of_the_search():
     assert prof.jerk_accel <= 14.1 and prof.jerk_decel <= 14.1
 
 
+@pytest.mark.parametrize('beta_min', [0.997, 1.0])
+@pytest.mark.parametrize('search', ['fast', 'thorough'])
+def test_a_jerk_limit_that_leaves_beta_less_than_a_grid_step_still_tunes(beta_min, search):
+    # The scans' fine grid is then two betas wide, and the line of the box's top edge between
+    # its corners is empty: it raised IndexError before empty lines were left out (with the
+    # tolerance 0.01, where the box reaches gamma 4; measured).
+    jmax, tol = 1.4 / (beta_min * 0.1), 0.01
+    r = tune_robust(FN, distance=D, band=0.1, damping_ratio=ZETA, jmax=jmax, tol=tol,
+                    search=search, **PAPER)
+    prof = plan_move(0.0, D, beta=r.beta, gamma=r.gamma, **PAPER)
+    assert r.beta >= beta_min - 1e-12
+    assert prof.jerk_accel <= jmax * (1.0 + 1e-12) and prof.jerk_decel <= jmax * (1.0 + 1e-12)
+    worst, _ = worst_case(prof, FN, 0.1, ZETA, tol)
+    assert math.isfinite(r.worst_settled_at_s)
+    assert r.worst_settled_at_s == pytest.approx(worst, rel=1e-9)
+
+
 def test_undamped_mode_rings_on_and_raises_no_warning():
     # zeta = 0: the ringing never decays, so over a band the worst case is the end of the move
     # where the residual amplitude stays below tol everywhere and inf where it reaches tol.

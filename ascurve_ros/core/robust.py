@@ -1127,14 +1127,15 @@ def _edge_lines(betas, gammas, b_hi, g_hi):
 
     ``gamma = 1``, ``beta = beta_min``, ``beta = 1`` when the box reaches it, last the top edge
     ``gamma = GAMMA_MAX`` when the box reaches it (a pocket just beyond the box is reached from
-    there); each corner once.
+    there); each corner once, so a line can be empty (a grid two betas wide under a tight jerk
+    limit): those are left out.
     """
     lines = [(betas, gammas[:1]), (betas[:1], gammas[1:])]
     if b_hi >= 1.0:
         lines.append((betas[-1:], gammas[1:]))
     if g_hi >= GAMMA_MAX:
         lines.append((betas[1:-1] if b_hi >= 1.0 else betas[1:], gammas[-1:]))
-    return lines
+    return [(bs, gs) for bs, gs in lines if bs.size and gs.size]
 
 
 def _beyond_edges(problem, limit, b_hi):
