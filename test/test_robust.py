@@ -8,6 +8,7 @@ from ascurve_ros.core.beam import Beam, settling
 from ascurve_ros.core.profile import plan_move
 from ascurve_ros.core.robust import settled_at, tune_robust, worst_case
 from ascurve_ros.core.validation import AscurveValueError
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
@@ -142,6 +143,39 @@ def test_a_jerk_limit_that_leaves_beta_less_than_a_grid_step_still_tunes(beta_mi
     worst, _ = worst_case(prof, FN, 0.1, ZETA, tol)
     assert math.isfinite(r.worst_settled_at_s)
     assert r.worst_settled_at_s == pytest.approx(worst, rel=1e-9)
+
+
+@settings(max_examples=25, derandomize=True, deadline=None)
+@given(fn=st.floats(3.0, 50.0), fn_tau=st.floats(0.3, 5.0), amax=st.floats(0.5, 20.0),
+       moves=st.floats(-1.0, 1.5), zeta=st.floats(0.002, 0.05),
+       band=st.one_of(st.just(0.0), st.floats(0.0, 0.25)), tols=st.floats(-2.5, -0.7),
+       beta_min=st.one_of(st.none(), st.sampled_from([0.05, 0.995, 0.999, 1.0]),
+                          st.floats(0.05, 1.0)))
+def test_any_plant_of_the_issue_s_ranges_tunes_to_a_shape_inside_the_limits(
+        fn, fn_tau, amax, moves, zeta, band, tols, beta_min):
+    # The ranges of benchmarks/robust_reference.py's random plants, with the jerk limit's
+    # extremes drawn too (beta_min 0.997 raised IndexError once; the stored plants never drew
+    # beta_min > 0.995). Both searches: the shape holds the limits, the reported worst case is
+    # the one worst_case finds for it, thorough is never worse and neither is worse than a
+    # crater that keeps the jerk limit.
+    tau = fn_tau / fn
+    vmax = amax * tau
+    distance, tol = vmax * tau * 10.0 ** moves, amax * 10.0 ** tols
+    jmax = None if beta_min is None else amax / (beta_min * tau)
+    found = {}
+    for search in ('fast', 'thorough'):
+        r = tune_robust(fn, vmax, amax, distance, band=band, damping_ratio=zeta, jmax=jmax,
+                        tol=tol, search=search)
+        assert (beta_min or 0.0) - 1e-12 <= r.beta <= 1.0 and 1.0 <= r.gamma <= 64.0
+        prof = plan_move(0.0, distance, beta=r.beta, gamma=r.gamma, vmax=vmax, amax=amax)
+        if jmax is not None:
+            assert max(prof.jerk_accel, prof.jerk_decel) <= jmax * (1.0 + 1e-9)
+        worst, _ = worst_case(prof, fn, band, zeta, tol)
+        assert r.worst_settled_at_s == pytest.approx(worst, rel=1e-9)
+        if not r.crater_exceeds_jerk:
+            assert r.worst_settled_at_s <= r.crater_worst_settled_at_s * (1.0 + 1e-12)
+        found[search] = r.worst_settled_at_s
+    assert found['thorough'] <= found['fast']
 
 
 def test_undamped_mode_rings_on_and_raises_no_warning():
