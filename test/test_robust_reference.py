@@ -73,7 +73,7 @@ def test_refining_a_stored_reference_is_running_the_brute_force_again():
 #: which the scan of the whole fine grid reaches, and one whose optimum lies down a valley
 #: thinner than that grid (13-21), which the thorough search's walk in 32 directions follows
 #: and the fast one's in 16 does not.
-POCKETS = [(29, 22), (29, 30), (29, 35), (31, 3), (31, 7), (31, 24), (31, 45), (13, 21)]
+POCKETS = [(29, 22), (29, 30), (29, 35), (31, 3), (31, 7), (13, 21)]
 
 #: Held-out plants whose optimum lies on an edge of the box, which the fast search missed by
 #: 3.5 % and 3.2 % before it scanned the fine grid's lines there: beta = 1, gamma = 1.
@@ -91,6 +91,19 @@ def test_the_fast_search_scans_the_edges_of_the_box(seed, row, axis, value, monk
     without = _tuned_with(monkeypatch, plant, '_scan',
                           lambda problem, point, worst, where, edges=False: (point, worst, where))
     assert without.worst_settled_at_s / reference > 1.005
+
+
+@pytest.mark.parametrize('seed, row', [(31, 24), (31, 45), (37, 2)])
+def test_the_fast_search_scans_the_rows_next_to_the_symmetric_move(seed, row, monkeypatch):
+    # Their optima lie in pockets just off gamma = 1 (gamma 1.039, 1.014, 1.029); when the
+    # scan took the row gamma = 1 alone, the fast search ended on it, 0.15 %, 0.23 % and
+    # 0.17 % above the brute force (measured).
+    plant, reference = _stored(seed, row)
+    r = plant.tune()
+    assert 0.999 < r.worst_settled_at_s / reference <= 1.001
+    assert 1.0 < r.gamma < 1.05
+    without = _tuned_with(monkeypatch, plant, 'SCAN_SYMMETRIC_ROWS', 1)
+    assert without.worst_settled_at_s / reference > 1.001
 
 
 def test_the_fast_search_scans_the_top_edge_of_the_box(monkeypatch):

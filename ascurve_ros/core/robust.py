@@ -129,6 +129,9 @@ POLISH_OFFSETS = np.array([(i, j) for i in (-2, -1, 0, 1, 2) for j in (-2, -1, 0
 #: of the shapes it finds below the fast search's worst case get the continuous-band check.
 SCAN_STEP = (0.005, 0.02)
 SCAN_CHECK = 10
+#: Rows of that grid from ``gamma = 1`` up that the fast search's scan of the edges takes
+#: (several optima lie in pockets just off the symmetric move, gamma 1.01-1.04).
+SCAN_SYMMETRIC_ROWS = 3
 #: Both scans also screen the lines ``beta = 1`` and ``beta_min`` beyond the box
 #: (:func:`_beyond_edges`), one
 #: even grid per octave of gamma at a step of 1 % of the octave's start.
@@ -1125,14 +1128,16 @@ def _edge_lines(betas, gammas, b_hi, g_hi):
     """
     Return the lines of the grid ``betas`` x ``gammas`` on the box's edges, as (betas, gammas).
 
-    ``gamma = 1``, ``beta = beta_min``, ``beta = 1`` when the box reaches it, last the top edge
-    ``gamma = GAMMA_MAX`` when the box reaches it (a pocket just beyond the box is reached from
-    there); each corner once, so a line can be empty (a grid two betas wide under a tight jerk
-    limit): those are left out.
+    ``gamma = 1`` and the grid's rows next to it (:data:`SCAN_SYMMETRIC_ROWS` in all: pockets
+    just off the symmetric move), ``beta = beta_min``, ``beta = 1`` when the box reaches it,
+    last the top edge ``gamma = GAMMA_MAX`` when the box reaches it (a pocket just beyond the
+    box is reached from there); each point once, so a line can be empty (a grid two betas
+    wide under a tight jerk limit): those are left out.
     """
-    lines = [(betas, gammas[:1]), (betas[:1], gammas[1:])]
+    k = SCAN_SYMMETRIC_ROWS
+    lines = [(betas, gammas[:k]), (betas[:1], gammas[k:])]
     if b_hi >= 1.0:
-        lines.append((betas[-1:], gammas[1:]))
+        lines.append((betas[-1:], gammas[k:]))
     if g_hi >= GAMMA_MAX:
         lines.append((betas[1:-1] if b_hi >= 1.0 else betas[1:], gammas[-1:]))
     return [(bs, gs) for bs, gs in lines if bs.size and gs.size]
