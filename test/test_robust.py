@@ -131,10 +131,12 @@ def test_jerk_limit_is_held_exactly_at_the_edge_of_the_search():
 @pytest.mark.parametrize('beta_min', [0.997, 1.0])
 @pytest.mark.parametrize('search', ['fast', 'thorough'])
 def test_a_jerk_limit_that_leaves_beta_less_than_a_grid_step_still_tunes(beta_min, search):
-    # The scans' fine grid is then two betas wide, and the line of the box's top edge between
-    # its corners is empty: it raised IndexError before empty lines were left out (with the
-    # tolerance 0.01, where the box reaches gamma 4; measured).
-    jmax, tol = 1.4 / (beta_min * 0.1), 0.01
+    # The scans' fine grid is then two betas wide (one at beta_min = 1), and the line of the
+    # box's top edge between its corners is empty: it raised IndexError before empty lines
+    # were left out (with the tolerance 0.01, where the box reaches gamma 4; measured).
+    # beta_min = 1 is the smallest jerk itself, amax^2 / vmax, as the error message names it.
+    jmax = 1.4 ** 2 / 0.14 if beta_min == 1.0 else 1.4 / (beta_min * 0.1)
+    tol = 0.01
     r = tune_robust(FN, distance=D, band=0.1, damping_ratio=ZETA, jmax=jmax, tol=tol,
                     search=search, **PAPER)
     prof = plan_move(0.0, D, beta=r.beta, gamma=r.gamma, **PAPER)
@@ -176,6 +178,19 @@ def test_any_plant_of_the_issue_s_ranges_tunes_to_a_shape_inside_the_limits(
             assert r.worst_settled_at_s <= r.crater_worst_settled_at_s * (1.0 + 1e-12)
         found[search] = r.worst_settled_at_s
     assert found['thorough'] <= found['fast']
+
+
+@settings(max_examples=200, derandomize=True, deadline=None)
+@given(st.floats(0.001, 10.0), st.floats(0.01, 100.0))
+def test_the_smallest_jerk_the_error_names_is_accepted(vmax, amax):
+    # jmax = amax^2 / vmax gives beta_min = 1 in exact arithmetic, and came out a rounding
+    # above 1, then refused, for about 17 % of limits (measured).
+    problem, _ = robust._problem((robust.Mode(15.87, 0.01, 0.1),), vmax, amax, 0.27,
+                                 amax ** 2 / vmax, 0.1)
+    assert problem.beta_min == pytest.approx(1.0, rel=1e-12) and problem.beta_min <= 1.0
+    with pytest.raises(AscurveValueError, match='below the smallest jerk'):
+        robust._problem((robust.Mode(15.87, 0.01, 0.1),), vmax, amax, 0.27,
+                        0.999 * amax ** 2 / vmax, 0.1)
 
 
 def test_undamped_mode_rings_on_and_raises_no_warning():

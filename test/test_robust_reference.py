@@ -115,16 +115,24 @@ def test_the_fast_search_scans_the_top_edge_of_the_box(monkeypatch):
     r = plant.tune()
     assert 0.999 < r.worst_settled_at_s / reference <= 1.001
     assert r.gamma == pytest.approx(robust.GAMMA_MAX, abs=0.01)
-    original = robust._edge_lines
-    without = _tuned_with(monkeypatch, plant, '_edge_lines',
-                          lambda *args: original(*args)[:-1])
+    original, dropped = robust._edge_lines, []
+
+    def no_top_edge(*args):
+        lines = original(*args)
+        kept = [(bs, gs) for bs, gs in lines if not (gs.size == 1 and gs[0] == robust.GAMMA_MAX)]
+        dropped.append(len(lines) - len(kept))
+        return kept
+
+    without = _tuned_with(monkeypatch, plant, '_edge_lines', no_top_edge)
+    assert dropped == [1]
     assert without.worst_settled_at_s / reference > 1.01
 
 
 def test_under_a_jerk_limit_both_searches_scan_its_line_beyond_the_box(monkeypatch):
     # Plant 28 of seed 41: the reference lies on the jerk limit's line beta = beta_min beyond
     # the box, at (0.6911, 10.179); the fast search ended 0.91 % above it at (0.6911, 8.530)
-    # before both searches screened that line as they do beta = 1 (measured).
+    # before both searches screened that line as they do beta = 1 (measured). Both reach it
+    # now; without the line, the fast search misses again.
     from ascurve_ros.core import robust
     plant, reference = _stored(41, 28)
     for search in ('fast', 'thorough'):
@@ -152,8 +160,11 @@ def test_both_searches_scan_the_line_beta_1_beyond_the_box(seed, row, monkeypatc
         r = plant.tune(search)
         assert 0.999 < r.worst_settled_at_s / reference <= 1.001, search
         assert r.beta == pytest.approx(1.0, rel=1e-12) and r.gamma > robust.GAMMA_MAX, search
-    # Without that line the fast search stalls elsewhere beyond the box.
-    without = _tuned_with(monkeypatch, plant, '_beyond_lines', lambda problem, limit: [])
+    # Without that line (the jerk limit's line kept) the fast search stalls elsewhere beyond
+    # the box.
+    original = robust._beyond_edges
+    without = _tuned_with(monkeypatch, plant, '_beyond_edges', lambda *args: [
+        line for line in original(*args) if line[0][0] != 1.0])
     assert without.worst_settled_at_s / reference > 1.005
 
 

@@ -25,19 +25,20 @@ the edge of the settled region, often where it meets the jerk limit, and rays sl
 that edge from the winner and from the box's lower edges (:func:`_settled_edge`); when the
 pattern search gained more than :data:`VALLEY_GAIN`, it may have stopped part of the way
 down a narrow valley, which a walk with steps in many directions follows
-(:func:`_valley_walk`). Last, a fine grid's lines on the edges of the box (``gamma = 1``,
-``beta = beta_min``, ``beta = 1``: the optimum often lies on one of them, in a basin the
-coarse grid can miss; ``gamma = GAMMA_MAX``, next to pockets just beyond it), and the line
-``beta = 1`` beyond the box (under a jerk limit, ``beta = beta_min`` too), are scanned with
-exact lower bounds (:func:`_scan` with ``edges``), and, unless the result ends settled, a
-walk in :data:`FAST_DIRECTIONS` directions whose every step is checked over the bands
-follows valleys thinner than that grid (:func:`_checked_walk`: the optimum is often such a needle).
-The reported worst case is the final continuous check. The crater is
-a seed, so the result is never worse than the crater on the same check; when nothing beats
-it, the crater is returned with the reason. ``search='thorough'`` goes on from the fast
-search's result (so it is never worse): it scans that fine grid over the whole box (and that
-line beyond it), for the pockets narrower than the coarse grids (:func:`_scan`), and walks
-again in :data:`CHECKED_DIRECTIONS` directions.
+(:func:`_valley_walk`). Last, a fine grid's lines on the edges of the box (``gamma = 1``
+and the rows just above it, ``beta = beta_min``, ``beta = 1``: the optimum often lies on or
+next to one of them, in a basin the coarse grid can miss; ``gamma = GAMMA_MAX``, next to
+pockets just beyond it), and the line ``beta = 1`` beyond the box (under a jerk limit,
+``beta = beta_min`` too), are scanned with exact lower bounds (:func:`_scan` with
+``edges``), and, unless the result ends settled, a walk in :data:`FAST_DIRECTIONS`
+directions whose every step is checked over the bands follows valleys thinner than that
+grid (:func:`_checked_walk`: the optimum is often such a needle). The reported worst case
+is the final continuous check. The crater is a seed, so the result is never worse than the
+crater on the same check; when nothing beats it, the crater is returned with the reason.
+``search='thorough'`` goes on from the fast search's result (so it is never worse): it
+scans that fine grid over the whole box (and those lines beyond it), for the pockets
+narrower than the coarse grids (:func:`_scan`), and walks again in
+:data:`CHECKED_DIRECTIONS` directions.
 """
 
 from dataclasses import dataclass
@@ -59,7 +60,7 @@ from .validation import AscurveValueError, check_damping, check_positive, check_
 CACHE_SIZE = 256
 #: Upper end of gamma of the box: its grids, comb teeth, zeros, edge scans and the thorough
 #: search's scan (a deceleration four times as long as the acceleration); beyond it, a coarser
-#: grid, comb teeth up to BEYOND_COMB and the scans' line ``beta = 1``.
+#: grid, comb teeth up to BEYOND_COMB and the scans' lines ``beta = 1`` and ``beta_min``.
 GAMMA_MAX = 4.0
 #: Upper end of gamma of every shape (a deceleration at most 64 times as long as the
 #: acceleration; :data:`ascurve_ros.core.tuning.MOVE_GAMMA`, what a move may be given by hand).
@@ -132,9 +133,9 @@ SCAN_CHECK = 10
 #: Rows of that grid from ``gamma = 1`` up that the fast search's scan of the edges takes
 #: (several optima lie in pockets just off the symmetric move, gamma 1.01-1.04).
 SCAN_SYMMETRIC_ROWS = 3
-#: Both scans also screen the lines ``beta = 1`` and ``beta_min`` beyond the box
-#: (:func:`_beyond_edges`), one
-#: even grid per octave of gamma at a step of 1 % of the octave's start.
+#: Both scans also screen the lines ``beta = 1`` and (under a jerk limit) ``beta_min``
+#: beyond the box (:func:`_beyond_edges`), one even grid per octave of gamma at a step of 1 %
+#: of the octave's start.
 SCAN_BEYOND = 1.01
 #: The last walk (:func:`_checked_walk`): its directions in the thorough search and in the
 #: fast one (16: 6 of the 33 misses of the fast search on the 285 stored plants fixed, for
@@ -1071,24 +1072,26 @@ def _scan(problem, point, worst, where, edges=False):
     optimum narrower than its grid. A few ms per tuning here (docs/BENCHMARKS.md, section 5).
 
     With ``edges`` (the fast search) only the grid's lines on the edges of the box are
-    scanned: ``gamma = 1`` (a symmetric move), ``beta = beta_min`` (the jerk limit) and, when
-    the box reaches them, ``beta = 1`` (no constant-acceleration phase) and ``gamma =
-    GAMMA_MAX`` (where a pocket just beyond the box is reached from). The best shape often
-    lies on one of them (in the brute-force references of docs/BENCHMARKS.md, 93 of the 163
-    of seeds 13, 29 and 31 when they stopped at ``GAMMA_MAX``; 34 with the search beyond it),
-    where a search that starts inside can stall short of it or in another basin; the lines
-    are a few hundred points instead of the grid's thousands.
+    scanned (:func:`_edge_lines`): ``gamma = 1`` (a symmetric move) with the rows just above
+    it, ``beta = beta_min`` (the jerk limit) and, when the box reaches them, ``beta = 1`` (no
+    constant-acceleration phase) and ``gamma = GAMMA_MAX`` (where a pocket just beyond the box
+    is reached from). The best shape often lies on one of them (in the brute-force
+    references of docs/BENCHMARKS.md, 93 of the 163 of seeds 13, 29 and 31 when they stopped
+    at ``GAMMA_MAX``; 34 with the search beyond it), where a search that starts inside can
+    stall short of it or in another basin; the lines are at most about a thousand points
+    instead of the grid's tens of thousands.
 
-    Beyond ``GAMMA_MAX`` both scans screen the line ``beta = 1`` only, at a step of
-    ``SCAN_BEYOND - 1`` of each octave's start (:func:`_beyond_lines`), when the box reaches
-    both ends: 96 of
-    the 154 references beyond the box lie on it (75 of them at GAMMA_LIMIT), and the search
-    beyond the box, refining a coarse grid from inside, stalled short of it on several. Under
-    a jerk limit they screen the line ``beta = beta_min`` there too (6 of those 154).
+    Beyond ``GAMMA_MAX`` both scans screen lines of constant beta only, at a step of
+    ``SCAN_BEYOND - 1`` of each octave's start (:func:`_beyond_edges`): ``beta = 1`` when the
+    box reaches both ends (96 of the 154 references beyond the box lie on it, 75 of them at
+    GAMMA_LIMIT, and the search beyond the box, refining a coarse grid from inside, stalled
+    short of it on several) and, under a jerk limit, ``beta = beta_min`` when the box reaches
+    ``GAMMA_MAX`` (6 of those 154).
     """
     b_lo = problem.beta_min
     b_hi, g_hi = _box(problem, worst)
-    nb = max(2, int(math.ceil((b_hi - b_lo) / SCAN_STEP[0])) + 1)
+    # One beta when the jerk limit leaves no other (beta_min = 1): no line twice.
+    nb = 1 if b_hi <= b_lo else max(2, int(math.ceil((b_hi - b_lo) / SCAN_STEP[0])) + 1)
     ng = max(2, int(math.ceil((g_hi - 1.0) / SCAN_STEP[1])) + 1)
     betas, gammas = np.linspace(b_lo, b_hi, nb), np.linspace(1.0, g_hi, ng)
     windows = _windows(problem, point)
@@ -1135,11 +1138,12 @@ def _edge_lines(betas, gammas, b_hi, g_hi):
     wide under a tight jerk limit): those are left out.
     """
     k = SCAN_SYMMETRIC_ROWS
+    right = b_hi >= 1.0 and betas.size > 1
     lines = [(betas, gammas[:k]), (betas[:1], gammas[k:])]
-    if b_hi >= 1.0:
+    if right:
         lines.append((betas[-1:], gammas[k:]))
     if g_hi >= GAMMA_MAX:
-        lines.append((betas[1:-1] if b_hi >= 1.0 else betas[1:], gammas[-1:]))
+        lines.append((betas[1:-1] if right else betas[1:], gammas[-1:]))
     return [(bs, gs) for bs, gs in lines if bs.size and gs.size]
 
 
@@ -1147,14 +1151,14 @@ def _beyond_edges(problem, limit, b_hi):
     """
     Return the lines beyond the box that the scans screen, as (betas, gammas).
 
-    ``beta = 1`` when the box reaches it, then, under a jerk limit, ``beta = beta_min``, each
-    out to where the move alone outlasts ``limit`` (:func:`_beyond_lines`).
+    ``beta = 1`` when the box reaches it, then, under a jerk limit that leaves beta another
+    value, ``beta = beta_min``, each out to where the move alone outlasts ``limit``
+    (:func:`_beyond_lines`).
     """
-    gammas = _beyond_lines(problem, limit)
-    lines = [(np.ones(1), gs) for gs in gammas] if b_hi >= 1.0 else []
-    if problem.beta_min > 0.0:
-        lines += [(np.full(1, problem.beta_min), gs) for gs in gammas]
-    return lines
+    betas = [1.0] if b_hi >= 1.0 else []
+    if 0.0 < problem.beta_min < 1.0:
+        betas.append(problem.beta_min)
+    return [(np.full(1, b), gs) for b in betas for gs in _beyond_lines(problem, limit)]
 
 
 def _beyond_lines(problem, limit):
@@ -1197,10 +1201,12 @@ def _problem(modes, vmax, amax, distance, jmax, tol):
     if jmax is not None:
         jmax = check_positive('jmax', jmax)
         beta_min = float(amax) / (jmax * tm)
-        if beta_min > 1.0:
+        if beta_min > 1.0 + 1e-12:
             raise AscurveValueError(
                 'jmax = %r is below the smallest jerk amax^2/vmax = %r that any beta in [0, 1] '
                 'gives with these limits' % (jmax, float(amax) / tm))
+        # That smallest jerk itself can come out a rounding above 1.
+        beta_min = min(beta_min, 1.0)
     return _Problem(d, float(vmax), float(amax), modes, tol, beta_min), tm
 
 
