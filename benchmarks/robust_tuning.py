@@ -583,8 +583,12 @@ def describe(result):
         'gamma 6) were added after looking at misses on seed 31 and on the plants of the slow '
         'test (seed 2013), their effect measured on all five sets at once; the scans of the '
         'line beta = 1 beyond gamma = 4 were added after counting the stored optima on it (96 '
-        'of the 154 beyond the box), measured on all five sets at once too. Both sides use the '
-        'same exact evaluation '
+        'of the 154 beyond the box), measured on all five sets at once too. Last, three '
+        "additions to the fast search's scan, each after looking at misses and measured on "
+        "all five sets at once: the box's top edge gamma = 4 (plant 49 of seed 41, a pocket "
+        "just beyond it), the jerk limit's line beyond the box (plant 28 of seed 41) and the "
+        'two rows above gamma = 1 (plants 24 and 45 of seed 31, 2 of seed 37). Both sides use '
+        'the same exact evaluation '
         '(closed-form ringing, checked against `core.beam` to 1e-10 s; the band worst case '
         'against 100k- and 200k-point sweeps to 1e-6). Tuning times: each plant tuned %d times '
         'from scratch (the cache cleared) after one warm-up call on the same plant, wall clock '

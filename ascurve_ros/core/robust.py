@@ -1242,7 +1242,7 @@ def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=N
         Several modes (frequency, damping, band each) instead of ``fn, band,
         damping_ratio``; each mode rings on its own and the worst over all is minimised.
     search : str
-        ``'fast'`` (the search the module describes; a p99 of 67 ms per tuning in the last
+        ``'fast'`` (the search the module describes; a p99 of 58 ms per tuning in the last
         run here, on a slow machine: docs/BENCHMARKS.md, section 5) or ``'thorough'``, which
         goes on from the fast search's result: it scans the fine grid over the whole box
         ``gamma <= 4`` and the lines ``beta = 1`` and ``beta_min`` beyond it (:func:`_scan`),
