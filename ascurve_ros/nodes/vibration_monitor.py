@@ -25,7 +25,9 @@ The tip samples are matched to a move by their stamps (the server's sample clock
 reported ``observation_window_s`` after its commanded end, or earlier once the tip has stayed
 inside the band for ``settle_hold_s`` after the end (the free vibration of a damped mode only
 decays), or when the next move starts, or when no tip sample has arrived for
-``stream_timeout_s`` (incomplete).
+``stream_timeout_s`` (incomplete) while the monitor itself ran: after the monitor was held
+up (a long report, no CPU), the samples sent meanwhile may still be queued or on their way,
+so the time without one counts from when it resumed.
 """
 
 from collections import deque
@@ -52,6 +54,10 @@ BUFFER_RATE_HZ = 1000
 MAX_PENDING = 16
 #: Rate assumed for "samples behind" until a move_plan gives the stream's rate [Hz].
 DEFAULT_RATE_HZ = 333.0
+#: Period of the stream check [s], and the gap between two of its ticks beyond which this node
+#: was held up: the time without a sample then counts from that tick (the first of a run).
+CHECK_PERIOD_S = 0.1
+HELD_UP_S = 0.3
 
 
 class PendingMove:
@@ -111,7 +117,11 @@ class VibrationMonitor(Node):
         self.history_skipped = 0
         self.plan_sub = self.create_subscription(DiagnosticStatus, MOVE_PLAN, self._on_plan,
                                                  plan_qos())
-        self.watchdog = self.create_timer(0.1, self._check_stream)
+        self.last_check = time.monotonic()
+        self.resumed_at = -math.inf
+        self.was_held_up = False
+        self.hold_ups = 0
+        self.watchdog = self.create_timer(CHECK_PERIOD_S, self._check_stream)
         self.diagnostics = DiagnosticsPublisher(self, settings['diagnostics_period_s'],
                                                 self._health)
         self.get_logger().info('monitoring %s: tolerance +-%g m/s^2, window %g s after '
@@ -219,8 +229,17 @@ class VibrationMonitor(Node):
         self.max_behind_ns = max(self.max_behind_ns, self._behind_ns())
         timeout = self.params['stream_timeout_s']
         now = time.monotonic()
+        held_up = now - self.last_check > HELD_UP_S
+        if held_up and not self.was_held_up:
+            # This node was held up (its own callback, such as a report's first fit, or no
+            # CPU): the samples sent meanwhile wait in its queue (rclpy runs this timer before
+            # them) or in the middleware; the time without one counts from here. Only the
+            # first tick of a run of such gaps, so a starved node still decides.
+            self.resumed_at = now
+            self.hold_ups += 1
+        self.last_check, self.was_held_up = now, held_up
         for move in list(self.pending):
-            if now - move.last_sample_wall > timeout:
+            if now - max(move.last_sample_wall, self.resumed_at) > timeout:
                 if self.anchor_ns is None:
                     # Not one tip sample heard since this monitor started: say that, not
                     # that a stream it never heard stopped.
@@ -409,6 +428,8 @@ class VibrationMonitor(Node):
                                 # recent plans from the server's history and skips the old.
                                 'plans_received': self.plans_received,
                                 'history_plans_skipped': self.history_skipped,
+                                # Times this node was held up between two stream checks.
+                                'hold_ups': self.hold_ups,
                                 'plan_publishers': self.plan_sub.get_publisher_count(),
                                 'tip_publishers': self.tip_sub.get_publisher_count()}
 

@@ -1,0 +1,52 @@
+"""
+A monitor held up by its own work during a move still reports that move complete.
+
+The monitor judges the tip stream stopped when no sample has come for ``stream_timeout_s``.
+Its first report with a frequency fit imports scipy (0.6-0.9 s here, more beside a busy
+loop), inside the tip callback of the next move's first samples. The samples sent meanwhile
+wait in its queue, and rclpy runs the check's timer before them, so the running move was
+reported incomplete: "no tip_accel_batch sample for 2.24 s (the servo or the server
+stopped)", seen beside a busy loop with the default 2 s. Here the timeout is set below that
+import's time, and a long move starts while a short one still rings (0.1 s after its end, as
+in the soak test), so the short move's report and its fit fall inside the long move's stream.
+"""
+
+from ascurve_ros.messages import to_ns
+from ascurve_ros.nodes.runtime import values_of
+import pytest
+from reliability_util import by_id, start_stack, wait_monitor_hears_tips
+from std_msgs.msg import Float64
+
+#: Below the time of the monitor's first scipy import here (0.6-0.9 s, quiet).
+STREAM_TIMEOUT_S = 0.5
+
+
+@pytest.mark.ros
+def test_the_monitor_s_own_first_fit_does_not_cut_the_running_move(launch, probe):
+    nodes, recs, goal = start_stack(launch, probe,
+                                    monitor_params={'stream_timeout_s': STREAM_TIMEOUT_S})
+    wait_monitor_hears_tips(probe, recs)
+    goal.publish(Float64(data=0.05))
+    plan = values_of(recs['plan'].wait_for_count(1, 20)[0])
+    # Enough samples after its end for a fit (16 at 3 ms), then the next goal.
+    after = int(plan['last_sample_stamp_ns']) + 60_000_000
+    probe.wait_until(lambda: any(to_ns(m.header.stamp) > after
+                                 for m in recs['setpoint'].snapshot()[-3:]), 20,
+                     'the first move to end')
+    goal.publish(Float64(data=0.27))
+    ids = [values_of(p)['move_id'] for p in recs['plan'].wait_for_count(2, 20)[:2]]
+    first = by_id(recs['report'], ids[0], timeout=20)
+    # Cut by the next move while it rings, its frequency fitted (the scipy import).
+    assert 'when the next move began' in first.message, first.message
+    assert float(values_of(first)['fn_estimate_hz']) > 0.0, values_of(first)
+    second = by_id(recs['report'], ids[1], timeout=30)
+    assert values_of(second)['complete'] == 'True', second.message
+
+    def held_up():
+        for arr in recs['diag'].snapshot():
+            for s in arr.status:
+                if s.name.endswith('/vibration_monitor'):
+                    if int(values_of(s).get('hold_ups', 0)) >= 1:
+                        return True
+        return False
+    probe.wait_until(held_up, 20, 'the monitor to count its hold-up')
