@@ -337,8 +337,9 @@ PARAMETERS: Dict[str, List[Param]] = {
               (0.001, 60.0)),
         Param('stream_timeout_s', 'double', 2.0,
               'Wall time without tip samples after which a pending move is reported '
-              'incomplete (WARN) [s]; after this node was held up (its own work, no CPU) it '
-              'counts from when it resumed (diagnostics: hold_ups).', (0.05, 3600.0)),
+              'incomplete (WARN) [s]; a check more than 0.2 s after the one before (this node '
+              'held up: its own work, no CPU) judges the silence up to that one (diagnostics: '
+              'hold_ups).', (0.05, 3600.0)),
         Param('buffer_s', 'double', 60.0,
               'Length of the tip-sample history kept in memory (bounds memory and the longest '
               'move reported) [s].', (1.0, 3600.0), read_only=True),

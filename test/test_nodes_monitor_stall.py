@@ -7,8 +7,10 @@ loop), inside the tip callback of the next move's first samples. The samples sen
 wait in its queue, and rclpy runs the check's timer before them, so the running move was
 reported incomplete: "no tip_accel_batch sample for 2.24 s (the servo or the server
 stopped)", seen beside a busy loop with the default 2 s. Here the timeout is set below that
-import's time, and a long move starts while a short one still rings (0.1 s after its end, as
-in the soak test), so the short move's report and its fit fall inside the long move's stream.
+import's time, and a long move starts while a short one still rings (0.1-0.2 s after its
+end), so the short move's report and its fit fall inside the long move's stream. Where that
+fit takes less than the monitor's HELD_UP_S (a faster machine), nothing holds it up and the
+test says so (skip).
 """
 
 from ascurve_ros.messages import to_ns
@@ -36,17 +38,25 @@ def test_the_monitor_s_own_first_fit_does_not_cut_the_running_move(launch, probe
     goal.publish(Float64(data=0.27))
     ids = [values_of(p)['move_id'] for p in recs['plan'].wait_for_count(2, 20)[:2]]
     first = by_id(recs['report'], ids[0], timeout=20)
-    # Cut by the next move while it rings, its frequency fitted (the scipy import).
-    assert 'when the next move began' in first.message, first.message
-    assert float(values_of(first)['fn_estimate_hz']) > 0.0, values_of(first)
+    # Cut by the next move (before settle_hold_s, 1 s), its frequency fitted (the import).
+    v = values_of(first)
+    assert float(v['observed_after_end_s']) < 1.0 and float(v['fn_estimate_hz']) > 0.0, v
     second = by_id(recs['report'], ids[1], timeout=30)
     assert values_of(second)['complete'] == 'True', second.message
+    # The monitor's own count says whether it was held up (its start-up is not counted: the
+    # first check has none before it).
+    n = len(recs['diag'].messages)
+    probe.wait_until(lambda: hold_ups(recs['diag'].snapshot()[n:]) is not None, 20,
+                     'the monitor diagnostics after the report')
+    if not hold_ups(recs['diag'].snapshot()):
+        pytest.skip('the first fit did not hold the monitor up for more than HELD_UP_S here')
 
-    def held_up():
-        for arr in recs['diag'].snapshot():
-            for s in arr.status:
-                if s.name.endswith('/vibration_monitor'):
-                    if int(values_of(s).get('hold_ups', 0)) >= 1:
-                        return True
-        return False
-    probe.wait_until(held_up, 20, 'the monitor to count its hold-up')
+
+def hold_ups(arrays):
+    """Return the monitor's last ``hold_ups`` in ``/diagnostics`` arrays, or None."""
+    last = None
+    for arr in arrays:
+        for s in arr.status:
+            if s.name.endswith('/vibration_monitor'):
+                last = int(values_of(s)['hold_ups'])
+    return last

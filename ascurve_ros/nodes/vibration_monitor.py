@@ -25,9 +25,10 @@ The tip samples are matched to a move by their stamps (the server's sample clock
 reported ``observation_window_s`` after its commanded end, or earlier once the tip has stayed
 inside the band for ``settle_hold_s`` after the end (the free vibration of a damped mode only
 decays), or when the next move starts, or when no tip sample has arrived for
-``stream_timeout_s`` (incomplete) while the monitor itself ran: after the monitor was held
-up (a long report, no CPU), the samples sent meanwhile may still be queued or on their way,
-so the time without one counts from when it resumed.
+``stream_timeout_s`` (incomplete). A check that comes more than ``HELD_UP_S`` after the one
+before (the monitor was held up: a long report, no CPU) runs before the samples queued
+meanwhile, so it judges the silence up to that check before: a hold-up is never taken for a
+stopped stream, and a stopped one is still reported within the timeout and that hold-up.
 """
 
 from collections import deque
@@ -55,9 +56,9 @@ MAX_PENDING = 16
 #: Rate assumed for "samples behind" until a move_plan gives the stream's rate [Hz].
 DEFAULT_RATE_HZ = 333.0
 #: Period of the stream check [s], and the gap between two of its ticks beyond which this node
-#: was held up: the time without a sample then counts from that tick (the first of a run).
+#: was held up (the later tick then judges the silence up to the earlier one).
 CHECK_PERIOD_S = 0.1
-HELD_UP_S = 0.3
+HELD_UP_S = 0.2
 
 
 class PendingMove:
@@ -117,9 +118,7 @@ class VibrationMonitor(Node):
         self.history_skipped = 0
         self.plan_sub = self.create_subscription(DiagnosticStatus, MOVE_PLAN, self._on_plan,
                                                  plan_qos())
-        self.last_check = time.monotonic()
-        self.resumed_at = -math.inf
-        self.was_held_up = False
+        self.last_check = None
         self.hold_ups = 0
         self.watchdog = self.create_timer(CHECK_PERIOD_S, self._check_stream)
         self.diagnostics = DiagnosticsPublisher(self, settings['diagnostics_period_s'],
@@ -229,17 +228,16 @@ class VibrationMonitor(Node):
         self.max_behind_ns = max(self.max_behind_ns, self._behind_ns())
         timeout = self.params['stream_timeout_s']
         now = time.monotonic()
-        held_up = now - self.last_check > HELD_UP_S
-        if held_up and not self.was_held_up:
-            # This node was held up (its own callback, such as a report's first fit, or no
-            # CPU): the samples sent meanwhile wait in its queue (rclpy runs this timer before
-            # them) or in the middleware; the time without one counts from here. Only the
-            # first tick of a run of such gaps, so a starved node still decides.
-            self.resumed_at = now
+        before, self.last_check = self.last_check, now
+        # Held up since the last check (its own callback, such as a report's first fit, or no
+        # CPU): rclpy runs this timer before the samples queued meanwhile, so the silence is
+        # judged up to that check; the next, on time, sees them taken.
+        since = now
+        if before is not None and now - before > HELD_UP_S:
+            since = before
             self.hold_ups += 1
-        self.last_check, self.was_held_up = now, held_up
         for move in list(self.pending):
-            if now - max(move.last_sample_wall, self.resumed_at) > timeout:
+            if since - move.last_sample_wall > timeout:
                 if self.anchor_ns is None:
                     # Not one tip sample heard since this monitor started: say that, not
                     # that a stream it never heard stopped.
@@ -428,7 +426,7 @@ class VibrationMonitor(Node):
                                 # recent plans from the server's history and skips the old.
                                 'plans_received': self.plans_received,
                                 'history_plans_skipped': self.history_skipped,
-                                # Times this node was held up between two stream checks.
+                                # Stream checks more than HELD_UP_S after the one before.
                                 'hold_ups': self.hold_ups,
                                 'plan_publishers': self.plan_sub.get_publisher_count(),
                                 'tip_publishers': self.tip_sub.get_publisher_count()}
