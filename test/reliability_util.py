@@ -405,6 +405,12 @@ def wait_new_subscriptions(probe, before, timeout=30.0):
     probe.wait_until(new, timeout, lambda: 'new subscriptions on %s' % ', '.join(before))
 
 
+def monitor_values(arrays):
+    """Return the values of every vibration_monitor status in ``/diagnostics`` arrays, in order."""
+    return [values_of(s) for arr in arrays for s in arr.status
+            if s.name.endswith('/vibration_monitor')]
+
+
 def wait_monitor_hears_tips(probe, recs, timeout=20.0):
     """
     Wait until the monitor's count of received tip samples grows between two /diagnostics.
@@ -417,9 +423,6 @@ def wait_monitor_hears_tips(probe, recs, timeout=20.0):
     n = len(recs['diag'].messages)
 
     def growing():
-        counts = []
-        for arr in recs['diag'].snapshot()[n:]:
-            counts += [int(values_of(s)['samples_received']) for s in arr.status
-                       if s.name.endswith('/vibration_monitor')]
+        counts = [int(v['samples_received']) for v in monitor_values(recs['diag'].snapshot()[n:])]
         return len(counts) >= 2 and counts[-1] > counts[0]
     probe.wait_until(growing, timeout, 'the monitor to receive tip samples')

@@ -16,7 +16,7 @@ test says so (skip).
 from ascurve_ros.messages import to_ns
 from ascurve_ros.nodes.runtime import values_of
 import pytest
-from reliability_util import by_id, start_stack, wait_monitor_hears_tips
+from reliability_util import by_id, monitor_values, start_stack, wait_monitor_hears_tips
 from std_msgs.msg import Float64
 
 #: Below the time of the monitor's first scipy import here (0.6-0.9 s, quiet).
@@ -46,17 +46,7 @@ def test_the_monitor_s_own_first_fit_does_not_cut_the_running_move(launch, probe
     # The monitor's own count says whether it was held up (its start-up is not counted: the
     # first check has none before it).
     n = len(recs['diag'].messages)
-    probe.wait_until(lambda: hold_ups(recs['diag'].snapshot()[n:]) is not None, 20,
+    probe.wait_until(lambda: monitor_values(recs['diag'].snapshot()[n:]), 20,
                      'the monitor diagnostics after the report')
-    if not hold_ups(recs['diag'].snapshot()):
+    if not int(monitor_values(recs['diag'].snapshot())[-1]['hold_ups']):
         pytest.skip('the first fit did not hold the monitor up for more than HELD_UP_S here')
-
-
-def hold_ups(arrays):
-    """Return the monitor's last ``hold_ups`` in ``/diagnostics`` arrays, or None."""
-    last = None
-    for arr in arrays:
-        for s in arr.status:
-            if s.name.endswith('/vibration_monitor'):
-                last = int(values_of(s)['hold_ups'])
-    return last
