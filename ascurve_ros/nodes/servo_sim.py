@@ -35,8 +35,10 @@ when the samples arrive or are played.  The first sample places the stage (beam 
 stamp gap of more than 1.5 sample periods (lost samples, a restarted server) is bridged by
 holding the last position at rest.  A stream that stops (no new sample, and no received
 sample due, for ``setpoint_timeout_s``) is logged once per stop; samples that keep coming late
-are lag, reported on ``/diagnostics``, not timeouts.  A malformed or out-of-order message is
-logged (once per distinct reason), counted, and changes nothing.
+are lag, reported on ``/diagnostics``, not timeouts.  A tick more than two periods (or the
+timeout, if less) after the one before (this node held up) judges that silence only up to the
+tick before (``runtime.SilenceCheck``, ``hold_ups`` on ``/diagnostics``).  A malformed or
+out-of-order message is logged (once per distinct reason), counted, and changes nothing.
 """
 
 import time
@@ -48,8 +50,8 @@ from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.messages import (JOINT_STATES, joints_window_of, SETPOINT, TIP_ACCEL,
                                   TIP_ACCEL_BATCH, window_of)
 from ascurve_ros.nodes.realtime import raise_priority
-from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, NodeParameters, OK, reliable_qos,
-                                       run, to_stamp, WARN)
+from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, HELD_UP_PERIODS, NodeParameters,
+                                       OK, reliable_qos, run, SilenceCheck, to_stamp, WARN)
 from ascurve_ros.params import joint_names, joint_settings
 from builtin_interfaces.msg import Duration
 from rclpy.node import Node
@@ -111,7 +113,7 @@ class ServoSim(Node):
         self.last_ns = None
         self.last_setpoint = None
         self.last_arrival = None  # when the last new sample arrived [ns, steady]
-        self.last_tick_ns = None
+        self.silence = SilenceCheck()
         self.last_play_ns = 0
         self.in_timeout = False
         self.samples = 0
@@ -199,16 +201,16 @@ class ServoSim(Node):
 
     def _on_timer(self):
         now = time.monotonic_ns()
-        held = self.last_tick_ns is not None and (
-            now - self.last_tick_ns > self.params['setpoint_timeout_s'] * 1e9)
-        self.last_tick_ns = now
+        p = self.params.values
+        # After this node itself was held up, its timer runs before the setpoints that arrived
+        # meanwhile: the silence is judged only up to the tick before (those that came before
+        # it have been taken by now).
+        since = self.silence.since(now, 1e9 * min(HELD_UP_PERIODS / p['joint_states_rate_hz'],
+                                                  p['setpoint_timeout_s']))
         self._play(now)
         self._publish_batch()
         self._publish_joint_state()
-        if not held:
-            # After this node itself was held up, its timer runs before the setpoints that
-            # arrived meanwhile: they are taken first, and only then can a stop be told.
-            self._check_timeout(now)
+        self._check_timeout(since)
 
     def _play(self, now):
         """
@@ -426,6 +428,8 @@ class ServoSim(Node):
             'lead_s': 'none' if lead is None else lead * 1e-9, 'lag_s': behind,
             'underruns': self.underruns, 'stamp_gaps': self.gaps,
             'setpoint_timeouts': self.timeouts, 'ignored_setpoints': self.dropped,
+            # Ticks more than two periods (or the timeout) after the one before.
+            'hold_ups': self.silence.hold_ups,
             'last_ignored': self.last_problem or 'none',
             'changed_samples': self.playback.changed,
             'changed_played_samples': self.playback.changed_played,

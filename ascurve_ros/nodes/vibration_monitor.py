@@ -25,10 +25,11 @@ The tip samples are matched to a move by their stamps (the server's sample clock
 reported ``observation_window_s`` after its commanded end, or earlier once the tip has stayed
 inside the band for ``settle_hold_s`` after the end (the free vibration of a damped mode only
 decays), or when the next move starts, or when no tip sample has arrived for
-``stream_timeout_s`` (incomplete). A check that comes more than ``HELD_UP_S`` after the one
-before (the monitor was held up: a long report, no CPU) runs before the samples queued
-meanwhile, so it judges the silence up to that check before: a hold-up is never taken for a
-stopped stream, and a stopped one is still reported within the timeout and that hold-up.
+``stream_timeout_s`` (incomplete). A check that comes more than ``HELD_UP_S`` (or the timeout,
+if less) after the one before (the monitor was held up: a long report, no CPU) runs before the
+samples queued meanwhile, so it judges the silence up to that check before
+(``runtime.SilenceCheck``): a hold-up is never taken for a stopped stream, and a stopped one is
+still reported within the timeout and that hold-up.
 """
 
 from collections import deque
@@ -40,8 +41,9 @@ from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.messages import (axes_of, AXIS_PLAN_KEYS, axis_values, MOVE_PLAN, MovePlan,
                                   names_of, TIP_ACCEL, tip_rows_of, to_ns, VIBRATION_REPORT,
                                   VibrationReport)
-from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, key_values, NodeParameters, OK,
-                                       plan_qos, reliable_qos, run, values_of, WARN)
+from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, HELD_UP_PERIODS, key_values,
+                                       NodeParameters, OK, plan_qos, reliable_qos, run,
+                                       SilenceCheck, values_of, WARN)
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 from rclpy.node import Node
@@ -58,7 +60,7 @@ DEFAULT_RATE_HZ = 333.0
 #: Period of the stream check [s], and the gap between two of its ticks beyond which this node
 #: was held up (the later tick then judges the silence up to the earlier one).
 CHECK_PERIOD_S = 0.1
-HELD_UP_S = 0.2
+HELD_UP_S = HELD_UP_PERIODS * CHECK_PERIOD_S
 
 
 class PendingMove:
@@ -118,8 +120,7 @@ class VibrationMonitor(Node):
         self.history_skipped = 0
         self.plan_sub = self.create_subscription(DiagnosticStatus, MOVE_PLAN, self._on_plan,
                                                  plan_qos())
-        self.last_check = None
-        self.hold_ups = 0
+        self.silence = SilenceCheck()
         self.watchdog = self.create_timer(CHECK_PERIOD_S, self._check_stream)
         self.diagnostics = DiagnosticsPublisher(self, settings['diagnostics_period_s'],
                                                 self._health)
@@ -228,14 +229,10 @@ class VibrationMonitor(Node):
         self.max_behind_ns = max(self.max_behind_ns, self._behind_ns())
         timeout = self.params['stream_timeout_s']
         now = time.monotonic()
-        before, self.last_check = self.last_check, now
         # Held up since the last check (its own callback, such as a report's first fit, or no
-        # CPU): rclpy runs this timer before the samples queued meanwhile, so the silence is
-        # judged up to that check; the next, on time, sees them taken.
-        since = now
-        if before is not None and now - before > HELD_UP_S:
-            since = before
-            self.hold_ups += 1
+        # CPU): the silence is judged up to that check; the next, on time, sees the samples
+        # queued meanwhile taken.
+        since = self.silence.since(now, min(HELD_UP_S, timeout))
         for move in list(self.pending):
             if since - move.last_sample_wall > timeout:
                 if self.anchor_ns is None:
@@ -426,8 +423,9 @@ class VibrationMonitor(Node):
                                 # recent plans from the server's history and skips the old.
                                 'plans_received': self.plans_received,
                                 'history_plans_skipped': self.history_skipped,
-                                # Stream checks more than HELD_UP_S after the one before.
-                                'hold_ups': self.hold_ups,
+                                # Stream checks more than HELD_UP_S (or the timeout)
+                                # after the one before.
+                                'hold_ups': self.silence.hold_ups,
                                 'plan_publishers': self.plan_sub.get_publisher_count(),
                                 'tip_publishers': self.tip_sub.get_publisher_count()}
 
