@@ -310,8 +310,9 @@ PARAMETERS: Dict[str, List[Param]] = {
               'When no new setpoint sample has come and the received samples have run out '
               'for longer than this, it is logged once; the last setpoint is held (samples '
               'that keep coming late are lag, on /diagnostics) [s]; a tick more than two '
-              'periods (or this, if less) after the one before (this node held up) judges the '
-              'silence up to that one (diagnostics: hold_ups).', (0.005, 3600.0)),
+              'joint_states periods (or half this, if less) after the one before (this node '
+              'held up) judges the silence up to that one (diagnostics: hold_ups, the ticks '
+              'more than two periods late).', (0.005, 3600.0)),
         Param('joint_name', 'string', 'stage', 'Joint name in joint_states.', read_only=True),
         _joint_names(),
         Param('initial_position', 'double', 0.0,
@@ -339,9 +340,10 @@ PARAMETERS: Dict[str, List[Param]] = {
               (0.001, 60.0)),
         Param('stream_timeout_s', 'double', 2.0,
               'Wall time without tip samples after which a pending move is reported '
-              'incomplete (WARN) [s]; a check more than 0.2 s (or this, if less) after the '
-              'one before (this node held up: its own work, no CPU) judges the silence up to '
-              'that one (diagnostics: hold_ups).', (0.05, 3600.0)),
+              'incomplete (WARN) [s]; a check more than 0.2 s (or half this, if less) after '
+              'the one before (this node held up: its own work, no CPU) judges the silence up '
+              'to that one (diagnostics: hold_ups, the checks more than 0.2 s late).',
+              (0.05, 3600.0)),
         Param('buffer_s', 'double', 60.0,
               'Length of the tip-sample history kept in memory (bounds memory and the longest '
               'move reported) [s].', (1.0, 3600.0), read_only=True),

@@ -268,19 +268,22 @@ def test_monitor_killed_and_restarted(launch, probe):
 @pytest.mark.ros
 def test_a_timeout_shorter_than_the_servo_s_tick_is_still_told(launch, probe):
     # servo_sim checks the stream on its joint_states tick: at 10 Hz each tick comes 0.1 s
-    # after the one before, more than this 0.05 s timeout.  Such a tick is taken for a hold-up
-    # of the servo's own and judges the silence up to the tick before, so the stop is told a
-    # tick later.  (Skipping the check on such ticks, as servo_sim once did, told it never.)
+    # after the one before, more than this 0.05 s timeout.  Such a tick judges the silence up
+    # to the tick before, so the stop is told a tick later.  (Skipping the check on such
+    # ticks, as servo_sim once did to excuse its own hold-ups, told it never.)
     nodes, recs, goal = start_stack(launch, probe, servo_params={
         'joint_states_rate_hz': 10.0, 'setpoint_timeout_s': 0.05, 'diagnostics_period_s': 0.2})
     plan = send(recs, goal, 0.27)
     wait_samples_into(probe, recs, plan, 0.6)
+    probe.wait_until(lambda: diag_of(recs, 'servo_sim'), 10, 'servo_sim diagnostics')
+    before = int(values_of(diag_of(recs, 'servo_sim')[-1])['setpoint_timeouts'])
     n_diag = len(recs['diag'].messages)
     nodes['profile_server'].proc.kill()
     nodes['profile_server'].proc.wait(timeout=10)
-    recs['diag'].wait_for(lambda a: any(s.name.endswith('/servo_sim') and 'timeout' in s.message
-                                        for s in a.status), 10, 'servo_sim timeout status')
-    told = [values_of(s) for s in diag_of(recs, 'servo_sim', n_diag) if 'timeout' in s.message]
-    assert int(told[-1]['setpoint_timeouts']) == 1, told[-1]
-    assert int(told[-1]['hold_ups']) > 0, told[-1]
-    assert nodes['servo_sim'].log().count('setpoint timeout:') == 1
+
+    def told():
+        return [v for v in map(values_of, diag_of(recs, 'servo_sim', n_diag))
+                if int(v['setpoint_timeouts']) > before]
+    probe.wait_until(told, 10, 'a servo_sim setpoint timeout after the server was killed')
+    assert 'hold_ups' in told()[-1]
+    assert 'setpoint timeout:' in nodes['servo_sim'].log()

@@ -14,7 +14,8 @@ steady clock: every window's first sample is due when it is sent, so
 ``stamp - arrival`` of the earliest arriving window maps stamps to the local clock (the
 smallest transport delay seen); a late message plays its overdue samples at once.  A transport
 stall shorter than the window's lead therefore costs nothing: the samples are already there.
-Pure Python, no rclpy.
+:class:`SilenceCheck` tells the receiver's periodic check of the stream when its own hold-up
+is no stop.  Pure Python, no rclpy.
 """
 
 import bisect
@@ -428,6 +429,60 @@ class Playback:
     def reset_max_late(self):
         """Start a new period for :attr:`max_late_ns`."""
         self.max_late_ns = 0
+
+
+#: A check more than this many of its periods after the one before: the node was held up.
+HELD_UP_PERIODS = 2
+
+
+class SilenceCheck:
+    """
+    Up to when a periodic check of a stream may judge the stream's silence.
+
+    After a node was held up (a long callback of its own, no CPU), rclpy's single-threaded
+    executor runs a timer that fell due meanwhile before the messages that came meanwhile:
+    judged at that instant, a live stream looks stopped.  So a check that comes more than
+    ``limit`` after the one before judges the silence only up to that one before (the messages
+    that came before it have been taken by now), ``limit`` being the smaller of
+    :data:`HELD_UP_PERIODS` periods and half the timeout.  A hold-up up to ``limit`` adds at
+    most half the timeout to the silence judged, and a stream that has stopped is still told,
+    at most one check later.
+
+    Parameters
+    ----------
+    period : float
+        The check's period, in the unit of the instants (s or ns).
+
+    Attributes
+    ----------
+    hold_ups : int
+        Checks more than :data:`HELD_UP_PERIODS` periods after the one before (the first
+        check, with none before it, is never one).
+
+    Examples
+    --------
+    >>> check = SilenceCheck(period=1.0)
+    >>> [check.since(t, timeout=10.0) for t in (0.0, 1.0, 2.5, 6.0)]
+    [0.0, 1.0, 2.5, 2.5]
+    >>> check.hold_ups
+    1
+
+    """
+
+    def __init__(self, period):
+        self.period = period
+        self.last = None
+        self.hold_ups = 0
+
+    def since(self, now, timeout):
+        """Return up to when the check at ``now`` may judge a silence (``now`` or before)."""
+        before, self.last = self.last, now
+        if before is None:
+            return now
+        gap, late = now - before, HELD_UP_PERIODS * self.period
+        if gap > late:
+            self.hold_ups += 1
+        return before if gap > min(late, 0.5 * timeout) else now
 
 
 def flatten_windows(windows):

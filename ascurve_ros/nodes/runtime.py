@@ -11,8 +11,6 @@ What the nodes share at run time: the Jazzy ``main()`` shape, QoS, key/values, /
 - :class:`NodeParameters` declares a node's parameters from :mod:`ascurve_ros.params` and
   validates every set.
 - :class:`DiagnosticsPublisher` publishes the node's health on ``/diagnostics`` periodically.
-- :class:`SilenceCheck` tells a periodic check of a stream up to when it may judge a silence,
-  after the node itself was held up.
 """
 
 import atexit
@@ -194,46 +192,6 @@ class DiagnosticsPublisher:
                                        message=message, hardware_id=self.hardware_id,
                                        values=key_values(values))]
         self.pub.publish(msg)
-
-
-class SilenceCheck:
-    """
-    Up to when a periodic check of a stream may judge the stream's silence.
-
-    After a node was held up (a long callback of its own, no CPU), rclpy's single-threaded
-    executor runs a timer that fell due meanwhile before the messages that came meanwhile:
-    judged at that instant, a live stream looks stopped.  So a check that comes more than
-    ``held_up`` after the one before judges the silence only up to that one before (the
-    messages that came before it have been taken by now).  A hold-up is then never taken for
-    a stopped stream, and a stream that has stopped is still told, one check later.
-
-    Instants and ``held_up`` are in one unit, any (s, ns).  A node passes as ``held_up`` the
-    smaller of :data:`HELD_UP_PERIODS` check periods and its timeout: a hold-up shorter than
-    the timeout cannot fake it, and judging one check back costs only that check's delay.
-
-    Attributes
-    ----------
-    hold_ups : int
-        Checks that came more than ``held_up`` after the one before (the first check, with
-        none before it, is never one).
-
-    """
-
-    def __init__(self):
-        self.last = None
-        self.hold_ups = 0
-
-    def since(self, now, held_up):
-        """Return up to when the check at ``now`` may judge the silence (``now`` or before)."""
-        before, self.last = self.last, now
-        if before is not None and now - before > held_up:
-            self.hold_ups += 1
-            return before
-        return now
-
-
-#: A check more than this many periods after the one before was held up (see SilenceCheck).
-HELD_UP_PERIODS = 2
 
 
 def _params_files(args):

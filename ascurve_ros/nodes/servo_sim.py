@@ -35,9 +35,10 @@ when the samples arrive or are played.  The first sample places the stage (beam 
 stamp gap of more than 1.5 sample periods (lost samples, a restarted server) is bridged by
 holding the last position at rest.  A stream that stops (no new sample, and no received
 sample due, for ``setpoint_timeout_s``) is logged once per stop; samples that keep coming late
-are lag, reported on ``/diagnostics``, not timeouts.  A tick more than two periods (or the
-timeout, if less) after the one before (this node held up) judges that silence only up to the
-tick before (``runtime.SilenceCheck``, ``hold_ups`` on ``/diagnostics``).  A malformed or
+are lag, reported on ``/diagnostics``, not timeouts.  A tick more than two periods (or half
+the timeout, if less) after the one before (this node held up) judges that silence only up to
+the tick before (``core.stream.SilenceCheck``; ``hold_ups`` on ``/diagnostics`` counts the
+ticks more than two periods late).  A malformed or
 out-of-order message is logged (once per distinct reason), counted, and changes nothing.
 """
 
@@ -45,13 +46,13 @@ import time
 
 from ascurve_ros.core.plant import (AxisPlant, BeamPlant, ModalBeamPlant, MultiAxisPlant,
                                     StageModel)
-from ascurve_ros.core.stream import Playback
+from ascurve_ros.core.stream import Playback, SilenceCheck
 from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.messages import (JOINT_STATES, joints_window_of, SETPOINT, TIP_ACCEL,
                                   TIP_ACCEL_BATCH, window_of)
 from ascurve_ros.nodes.realtime import raise_priority
-from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, HELD_UP_PERIODS, NodeParameters,
-                                       OK, reliable_qos, run, SilenceCheck, to_stamp, WARN)
+from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, NodeParameters, OK, reliable_qos,
+                                       run, to_stamp, WARN)
 from ascurve_ros.params import joint_names, joint_settings
 from builtin_interfaces.msg import Duration
 from rclpy.node import Node
@@ -113,7 +114,7 @@ class ServoSim(Node):
         self.last_ns = None
         self.last_setpoint = None
         self.last_arrival = None  # when the last new sample arrived [ns, steady]
-        self.silence = SilenceCheck()
+        self.silence = SilenceCheck(1e9 / p['joint_states_rate_hz'])  # ns
         self.last_play_ns = 0
         self.in_timeout = False
         self.samples = 0
@@ -201,16 +202,14 @@ class ServoSim(Node):
 
     def _on_timer(self):
         now = time.monotonic_ns()
-        p = self.params.values
         # After this node itself was held up, its timer runs before the setpoints that arrived
         # meanwhile: the silence is judged only up to the tick before (those that came before
         # it have been taken by now).
-        since = self.silence.since(now, 1e9 * min(HELD_UP_PERIODS / p['joint_states_rate_hz'],
-                                                  p['setpoint_timeout_s']))
+        since = self.silence.since(now, self.params['setpoint_timeout_s'] * 1e9)
         self._play(now)
         self._publish_batch()
         self._publish_joint_state()
-        self._check_timeout(since)
+        self._check_timeout(now, since)
 
     def _play(self, now):
         """
@@ -350,7 +349,8 @@ class ServoSim(Node):
         js.velocity = [float(vel)]
         self.joint_pub.publish(js)
 
-    def _check_timeout(self, now):
+    def _check_timeout(self, now, since):
+        """Tell a stopped stream, judged on its silence up to ``since`` (``now`` or before)."""
         if self.last_arrival is None or self.in_timeout:
             return
         # A timeout is a stream that has stopped: no new sample for the limit, and the samples
@@ -359,11 +359,14 @@ class ServoSim(Node):
         # are lag, which /diagnostics reports: counted as timeouts they logged two lines per
         # tick while this node caught up, and the logging (about 1 ms a line here) kept it
         # behind.
-        lead = self.playback.lead_ns(now)
-        idle = 0.0 if lead is None else -lead * 1e-9
-        silent = (now - self.last_arrival) * 1e-9
+
+        def silence(at):
+            lead = self.playback.lead_ns(at)
+            return 0.0 if lead is None else -lead * 1e-9, (at - self.last_arrival) * 1e-9
+
         limit = self.params['setpoint_timeout_s']
-        if min(idle, silent) > limit:
+        if min(silence(since)) > limit:
+            idle, silent = silence(now)  # told as it is now
             self.in_timeout = True
             self.timeouts += 1
             self.get_logger().warning('setpoint timeout: no new setpoint for %.3f s and '
@@ -428,7 +431,7 @@ class ServoSim(Node):
             'lead_s': 'none' if lead is None else lead * 1e-9, 'lag_s': behind,
             'underruns': self.underruns, 'stamp_gaps': self.gaps,
             'setpoint_timeouts': self.timeouts, 'ignored_setpoints': self.dropped,
-            # Ticks more than two periods (or the timeout) after the one before.
+            # Ticks more than two periods after the one before.
             'hold_ups': self.silence.hold_ups,
             'last_ignored': self.last_problem or 'none',
             'changed_samples': self.playback.changed,

@@ -25,11 +25,11 @@ The tip samples are matched to a move by their stamps (the server's sample clock
 reported ``observation_window_s`` after its commanded end, or earlier once the tip has stayed
 inside the band for ``settle_hold_s`` after the end (the free vibration of a damped mode only
 decays), or when the next move starts, or when no tip sample has arrived for
-``stream_timeout_s`` (incomplete). A check that comes more than ``HELD_UP_S`` (or the timeout,
-if less) after the one before (the monitor was held up: a long report, no CPU) runs before the
-samples queued meanwhile, so it judges the silence up to that check before
-(``runtime.SilenceCheck``): a hold-up is never taken for a stopped stream, and a stopped one is
-still reported within the timeout and that hold-up.
+``stream_timeout_s`` (incomplete). A check that comes more than ``HELD_UP_S`` (or half the
+timeout, if less) after the one before (the monitor was held up: a long report, no CPU) runs
+before the samples queued meanwhile, so it judges the silence up to that check before
+(``core.stream.SilenceCheck``): a hold-up adds at most half the timeout to the silence judged,
+and a stopped stream is still reported within the timeout and that hold-up.
 """
 
 from collections import deque
@@ -37,13 +37,13 @@ import math
 import time
 
 from ascurve_ros.core.measure import history_reason, observe_axes, observe_move
+from ascurve_ros.core.stream import HELD_UP_PERIODS, SilenceCheck
 from ascurve_ros.core.validation import AscurveValueError
 from ascurve_ros.messages import (axes_of, AXIS_PLAN_KEYS, axis_values, MOVE_PLAN, MovePlan,
                                   names_of, TIP_ACCEL, tip_rows_of, to_ns, VIBRATION_REPORT,
                                   VibrationReport)
-from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, HELD_UP_PERIODS, key_values,
-                                       NodeParameters, OK, plan_qos, reliable_qos, run,
-                                       SilenceCheck, values_of, WARN)
+from ascurve_ros.nodes.runtime import (DiagnosticsPublisher, key_values, NodeParameters, OK,
+                                       plan_qos, reliable_qos, run, values_of, WARN)
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 from rclpy.node import Node
@@ -58,7 +58,8 @@ MAX_PENDING = 16
 #: Rate assumed for "samples behind" until a move_plan gives the stream's rate [Hz].
 DEFAULT_RATE_HZ = 333.0
 #: Period of the stream check [s], and the gap between two of its ticks beyond which this node
-#: was held up (the later tick then judges the silence up to the earlier one).
+#: was held up (the later tick then judges the silence up to the earlier one; so does one
+#: more than half the timeout later, if that is less).
 CHECK_PERIOD_S = 0.1
 HELD_UP_S = HELD_UP_PERIODS * CHECK_PERIOD_S
 
@@ -120,7 +121,7 @@ class VibrationMonitor(Node):
         self.history_skipped = 0
         self.plan_sub = self.create_subscription(DiagnosticStatus, MOVE_PLAN, self._on_plan,
                                                  plan_qos())
-        self.silence = SilenceCheck()
+        self.silence = SilenceCheck(CHECK_PERIOD_S)
         self.watchdog = self.create_timer(CHECK_PERIOD_S, self._check_stream)
         self.diagnostics = DiagnosticsPublisher(self, settings['diagnostics_period_s'],
                                                 self._health)
@@ -232,7 +233,7 @@ class VibrationMonitor(Node):
         # Held up since the last check (its own callback, such as a report's first fit, or no
         # CPU): the silence is judged up to that check; the next, on time, sees the samples
         # queued meanwhile taken.
-        since = self.silence.since(now, min(HELD_UP_S, timeout))
+        since = self.silence.since(now, timeout)
         for move in list(self.pending):
             if since - move.last_sample_wall > timeout:
                 if self.anchor_ns is None:
@@ -423,8 +424,7 @@ class VibrationMonitor(Node):
                                 # recent plans from the server's history and skips the old.
                                 'plans_received': self.plans_received,
                                 'history_plans_skipped': self.history_skipped,
-                                # Stream checks more than HELD_UP_S (or the timeout)
-                                # after the one before.
+                                # Stream checks more than HELD_UP_S after the one before.
                                 'hold_ups': self.silence.hold_ups,
                                 'plan_publishers': self.plan_sub.get_publisher_count(),
                                 'tip_publishers': self.tip_sub.get_publisher_count()}
