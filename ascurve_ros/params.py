@@ -217,7 +217,7 @@ PARAMETERS: Dict[str, List[Param]] = {
               'Band on the tip acceleration whose worst-case settling robust tuning minimises '
               '[m/s^2].', (1e-9, 1e6), shape=True),
         Param('robust_search', 'string', 'fast',
-              'Search of robust tuning: fast (p99 58 ms per new move in the last run here, on '
+              'Search of robust tuning: fast (p99 53 ms per new move in the last run here, on '
               'a slow machine), thorough '
               '(goes on from the fast result: scans a fine beta x gamma grid over the whole '
               'box gamma <= 4, not only its edges, then '

@@ -1,6 +1,7 @@
 """Robust tuning against the exact brute-force reference of benchmarks/robust_reference.py."""
 
 import json
+import math
 from pathlib import Path
 import sys
 
@@ -73,7 +74,7 @@ def test_refining_a_stored_reference_is_running_the_brute_force_again():
 #: which the scan of the whole fine grid reaches, and one whose optimum lies down a valley
 #: thinner than that grid (13-21), which the thorough search's walk in 32 directions follows
 #: and the fast one's in 16 does not.
-POCKETS = [(29, 22), (29, 30), (29, 35), (31, 3), (31, 7), (13, 21)]
+POCKETS = [(29, 22), (29, 30), (29, 35), (31, 3), (31, 7)]
 
 #: Held-out plants whose optimum lies on an edge of the box, which the fast search missed by
 #: 3.5 % and 3.2 % before it scanned the fine grid's lines there: beta = 1, gamma = 1.
@@ -159,7 +160,8 @@ def test_both_searches_scan_the_line_beta_1_beyond_the_box(seed, row, monkeypatc
     for search in ('fast', 'thorough'):
         r = plant.tune(search)
         assert 0.999 < r.worst_settled_at_s / reference <= 1.001, search
-        assert r.beta == pytest.approx(1.0, rel=1e-12) and r.gamma > robust.GAMMA_MAX, search
+        # On that line, or a step of the last walk (under 1e-4 in beta) off it.
+        assert r.beta == pytest.approx(1.0, abs=1e-4) and r.gamma > robust.GAMMA_MAX, search
     # Without that line (the jerk limit's line kept) the fast search stalls elsewhere beyond
     # the box.
     original = robust._beyond_edges
@@ -297,6 +299,18 @@ def test_the_fast_search_ends_with_a_walk_down_a_needle(monkeypatch, seed, row):
     without = _tuned_with(monkeypatch, plant, '_checked_walk',
                           lambda problem, point, worst, where, directions=None: (
                               point, worst, where))
+    assert without.worst_settled_at_s / reference > 1.001
+
+
+@pytest.mark.parametrize('seed, row', [(37, 31), (37, 17), (13, 21)])
+def test_the_last_walk_reaches_as_far_in_gamma_relative_to_gamma(monkeypatch, seed, row):
+    # Optima at gamma 28.2, 15.9 and 4.0, 0.064, 0.067 and under 0.001 in gamma from where
+    # the fast search ended with the walk's reach in gamma fixed at 0.002: 0.85 %, 0.83 % and
+    # 0.28 % above the brute force (measured).  Its reach in gamma now grows with gamma.
+    plant, reference = _stored(seed, row)
+    r = plant.tune()
+    assert 0.999 < r.worst_settled_at_s / reference <= 1.001
+    without = _tuned_with(monkeypatch, plant, 'CHECKED_REACH_GAMMA', math.inf)
     assert without.worst_settled_at_s / reference > 1.001
 
 

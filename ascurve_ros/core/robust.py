@@ -144,6 +144,10 @@ SCAN_BEYOND = 1.01
 CHECKED_DIRECTIONS = 32
 FAST_DIRECTIONS = 16
 CHECKED_REACH = (0.0005, 0.002)
+#: Above this gamma the walk's reach in gamma grows in proportion to gamma (the reach chosen
+#: near it, kept as a ratio): on the 285 stored plants, 3 of the fast search's 22 misses fixed
+#: (at gamma 4-28), none new, in the same time (interleaved A/B).
+CHECKED_REACH_GAMMA = 2.0
 CHECKED_CANDIDATES = 3
 CHECKED_STEPS = 40
 CHECKED_LEAST = 1e-3
@@ -670,7 +674,8 @@ def _checked_walk(problem, point, worst, where, directions=CHECKED_DIRECTIONS):
     being the worst frequencies part of the way down. Here every step tries ``directions``
     directions all around (:data:`CHECKED_DIRECTIONS` in the thorough search,
     :data:`FAST_DIRECTIONS` in the fast one; per axis :data:`CHECKED_REACH` times a
-    radius) on the windows of the start (:func:`_windows`), screened by the window holding the
+    radius, in gamma also times the start's gamma over :data:`CHECKED_REACH_GAMMA` above it)
+    on the windows of the start (:func:`_windows`), screened by the window holding the
     current worst frequency; the best :data:`CHECKED_CANDIDATES` below the current worst case
     are checked over the continuous bands in that order, and the first that is better there
     becomes the shape and doubles the radius (at most 1). A candidate the bands judge worse
@@ -680,7 +685,10 @@ def _checked_walk(problem, point, worst, where, directions=CHECKED_DIRECTIONS):
     """
     windows = list(_windows(problem, point))
     ang = np.arange(directions) * (2.0 * np.pi / directions)
-    dirs = np.column_stack((np.cos(ang), np.sin(ang))) * np.asarray(CHECKED_REACH)
+    # A step in gamma moves the profile's zeros by its ratio to gamma: the reach in gamma
+    # keeps its ratio above CHECKED_REACH_GAMMA.
+    reach = np.asarray(CHECKED_REACH) * (1.0, max(1.0, float(point[1]) / CHECKED_REACH_GAMMA))
+    dirs = np.column_stack((np.cos(ang), np.sin(ang))) * reach
     lo, hi = np.array([problem.beta_min, 1.0]), np.array([1.0, GAMMA_LIMIT])
     best = (float(worst), np.asarray(point, dtype=float), float(where))
     radius = 1.0
@@ -1242,7 +1250,7 @@ def tune_robust(fn, vmax, amax, distance, *, band=0.1, damping_ratio=0.0, jmax=N
         Several modes (frequency, damping, band each) instead of ``fn, band,
         damping_ratio``; each mode rings on its own and the worst over all is minimised.
     search : str
-        ``'fast'`` (the search the module describes; a p99 of 58 ms per tuning in the last
+        ``'fast'`` (the search the module describes; a p99 of 53 ms per tuning in the last
         run here, on a slow machine: docs/BENCHMARKS.md, section 5) or ``'thorough'``, which
         goes on from the fast search's result: it scans the fine grid over the whole box
         ``gamma <= 4`` and the lines ``beta = 1`` and ``beta_min`` beyond it (:func:`_scan`),
