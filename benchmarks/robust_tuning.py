@@ -500,8 +500,8 @@ def _below_line(result):
     if not below:
         return ('No tuning, with either search, is more than 0.01 % below the brute force: '
                 'on every plant the reference is as good as the tuner or better.')
-    return ('Below 0.9999 (%d tunings) the tuner found a pocket of the worst case thinner '
-            'than the grids and the walk of the reference.' % below)
+    return ('Below 0.9999 (%d tunings) the tuner found a better shape than the grids and '
+            'the walk of the reference reached.' % below)
 
 
 def fragility_lines(result):
@@ -587,7 +587,8 @@ def describe(result):
         "additions to the fast search's scan, each after looking at misses and measured on "
         "all five sets at once: the box's top edge gamma = 4 (plant 49 of seed 41, a pocket "
         "just beyond it), the jerk limit's line beyond the box (plant 28 of seed 41) and the "
-        'two rows above gamma = 1 (plants 24 and 45 of seed 31, 2 of seed 37). Both sides use '
+        'two rows above gamma = 1 (plants 24 and 45 of seed 31, 2 of seed 37); then the last '
+        "walk's reach in gamma growing with gamma (plants 17 and 31 of seed 37). Both sides use "
         'the same exact evaluation '
         '(closed-form ringing, checked against `core.beam` to 1e-10 s; the band worst case '
         'against 100k- and 200k-point sweeps to 1e-6). Tuning times: each plant tuned %d times '

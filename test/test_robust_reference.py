@@ -71,9 +71,7 @@ def test_refining_a_stored_reference_is_running_the_brute_force_again():
 #: Plants (seed, row of the stored reference) on which the fast search ends more than 0.1 %
 #: above the brute force (docs/BENCHMARKS.md, section 5) and the thorough search does not:
 #: held-out plants whose optimum lies in a pocket narrower than the fast search's grids,
-#: which the scan of the whole fine grid reaches, and one whose optimum lies down a valley
-#: thinner than that grid (13-21), which the thorough search's walk in 32 directions follows
-#: and the fast one's in 16 does not.
+#: which the scan of the whole fine grid reaches.
 POCKETS = [(29, 22), (29, 30), (29, 35), (31, 3), (31, 7)]
 
 #: Held-out plants whose optimum lies on an edge of the box, which the fast search missed by
@@ -160,7 +158,8 @@ def test_both_searches_scan_the_line_beta_1_beyond_the_box(seed, row, monkeypatc
     for search in ('fast', 'thorough'):
         r = plant.tune(search)
         assert 0.999 < r.worst_settled_at_s / reference <= 1.001, search
-        # On that line, or a step of the last walk (under 1e-4 in beta) off it.
+        # On that line, or within 1e-4 of it in beta where the last walk stepped off it
+        # (measured on these two plants).
         assert r.beta == pytest.approx(1.0, abs=1e-4) and r.gamma > robust.GAMMA_MAX, search
     # Without that line (the jerk limit's line kept) the fast search stalls elsewhere beyond
     # the box.

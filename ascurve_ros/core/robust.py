@@ -140,7 +140,8 @@ SCAN_BEYOND = 1.01
 #: The last walk (:func:`_checked_walk`): its directions in the thorough search and in the
 #: fast one (16: 6 of the 33 misses of the fast search on the 285 stored plants fixed, for
 #: about 17 % more time; 32 fixed 8 for 25 %), their length per axis (beta, gamma) at radius
-#: 1, the candidates of a step checked over the bands, the most steps and the least radius.
+#: 1 (in gamma, for a start at gamma <= CHECKED_REACH_GAMMA), the candidates of a step checked
+#: over the bands, the most steps and the least radius.
 CHECKED_DIRECTIONS = 32
 FAST_DIRECTIONS = 16
 CHECKED_REACH = (0.0005, 0.002)
