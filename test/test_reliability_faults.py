@@ -16,7 +16,8 @@ keep running, with the paper's setup.
 - ``vibration_monitor`` killed: server and servo keep running with a gap-free stream; the
   restarted monitor reports the next move normally.
 - ``profile_server`` killed with a servo whose tick (10 Hz) is longer than its setpoint
-  timeout (0.05 s): the timeout is still told, once.
+  timeout (0.05 s): the timeout is still told (its count on /diagnostics grows after the
+  kill).
 """
 
 import math

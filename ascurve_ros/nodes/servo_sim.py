@@ -38,8 +38,8 @@ sample due, for ``setpoint_timeout_s``) is logged once per stop; samples that ke
 are lag, reported on ``/diagnostics``, not timeouts.  A tick more than two periods (or half
 the timeout, if less) after the one before (this node held up) judges that silence only up to
 the tick before (``core.stream.SilenceCheck``; ``hold_ups`` on ``/diagnostics`` counts the
-ticks more than two periods late).  A malformed or
-out-of-order message is logged (once per distinct reason), counted, and changes nothing.
+ticks more than two periods late).  A malformed or out-of-order message is logged (once per
+distinct reason), counted, and changes nothing.
 """
 
 import time
